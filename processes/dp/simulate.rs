@@ -1,0 +1,139 @@
+//! `dp simulate`: the in-process reference runner.
+
+use anyhow::{Context, Result, anyhow, bail};
+use dp_config::ScenarioBundle;
+use dp_config::data::DataDir;
+use dp_model::plant::VesselData;
+use dp_sim::run::{RunOptions, simulate};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (TOML), e.g. config/scenarios/sea_state_2.toml.
+    #[arg(required_unless_present = "all", conflicts_with = "all")]
+    scenario: Option<PathBuf>,
+    /// Run every scenario in --scenarios-dir and write one combined report with Tables I and II.
+    #[arg(long)]
+    all: bool,
+    /// Folder of the scenarios for --all.
+    #[arg(long, default_value = "config/scenarios")]
+    scenarios_dir: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the random streams (default: the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Simulated run length in seconds (default: the scenario's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Skip the PNG/SVG plots.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+/// Loads a scenario bundle and its vessel data.
+pub fn load(scenario: &Path, data_dir: Option<&Path>) -> Result<(ScenarioBundle, VesselData)> {
+    let bundle = ScenarioBundle::load(scenario).map_err(|e| anyhow!("{e}"))?;
+    for w in bundle.gains.passivity_warnings() {
+        eprintln!("warning: {}: {w}", bundle.gains_path.display());
+    }
+    let dir = DataDir::resolve(data_dir).map_err(|e| anyhow!("{e}"))?;
+    let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
+    Ok((bundle, data))
+}
+
+fn progress_bar(name: &str) -> Option<ProgressBar> {
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let pb = ProgressBar::new(0);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} s simulated ({eta} left)")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(name.to_string());
+    Some(pb)
+}
+
+fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo, dp_sim::Metrics)> {
+    let (bundle, data) = load(scenario, args.data_dir.as_deref())?;
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds (got {d})");
+    }
+    let opts = RunOptions {
+        out: out.to_path_buf(),
+        seed: args.seed,
+        duration: args.duration,
+        plots: !args.no_plots,
+    };
+    let pb = progress_bar(&bundle.scenario.name);
+    let hz = bundle.scenario.rates.control_hz;
+    let mut progress = |done: u64, total: u64| {
+        if let Some(pb) = &pb {
+            pb.set_length((total as f64 / hz) as u64);
+            pb.set_position((done as f64 / hz) as u64);
+        }
+    };
+    let result = simulate(&bundle, &data, &opts, &mut progress);
+    if let Some(pb) = pb {
+        pb.finish_and_clear();
+    }
+    let metrics = result.map_err(|e| {
+        anyhow!(
+            "{}: {e} (rows written so far are kept in {})",
+            scenario.display(),
+            out.display()
+        )
+    })?;
+    let info = dp_sim::RunInfo::new(
+        &bundle,
+        opts.seed.unwrap_or(bundle.scenario.seed),
+        opts.duration.unwrap_or(bundle.scenario.duration_s),
+    );
+    eprintln!(
+        "{}: {} ticks, {:.0}x real time -> {}",
+        bundle.scenario.name,
+        metrics.steps,
+        metrics.wall_clock.realtime_factor,
+        out.display()
+    );
+    Ok((info, metrics))
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if !args.all {
+        let scenario = args.scenario.clone().expect("clap requires a scenario without --all");
+        run_one(&scenario, &args.out, &args)?;
+        return Ok(());
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&args.scenarios_dir)
+        .with_context(|| format!("reading {}", args.scenarios_dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{} holds no scenario files (*.toml)", args.scenarios_dir.display());
+    }
+    let mut runs = Vec::new();
+    for f in &files {
+        let name = f
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        runs.push(run_one(f, &args.out.join(&name), &args)?);
+    }
+    let report = dp_sim::report::combined_report(&runs);
+    dp_sim::run::write_atomic(&args.out.join("report.md"), &report).map_err(|e| anyhow!(e))?;
+    eprintln!("combined report: {}", args.out.join("report.md").display());
+    Ok(())
+}

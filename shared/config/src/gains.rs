@@ -1,0 +1,330 @@
+//! The observer gain file (`config/gains/*.toml`), eqs. 57–64, and the gain rule that turns the
+//! design parameters (ω_o, λ, ζ_n, ω_c) into K1, K2 (Fossen & Strand 1999).
+
+use crate::load::{Issues, Validate};
+use serde::{Deserialize, Serialize};
+
+pub type Mat3 = [[f64; 3]; 3];
+pub type Mat63 = [[f64; 3]; 6];
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    #[serde(default)]
+    pub description: String,
+    pub wave_filter: WaveFilter,
+    pub injection: Injection,
+    pub bias: Bias,
+    pub crane: CraneGains,
+}
+
+/// Wave model A_w (eq. 58): per DOF ξ̈ = −ω_o² ξ − 2 λ ω_o ξ̇.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveFilter {
+    /// Wave-filter (notch) frequency ω_o per DOF (rad/s).
+    pub omega_o_rad_s: [f64; 3],
+    /// Relative damping λ of the wave model per DOF (-).
+    pub lambda: [f64; 3],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InjectionForm {
+    /// K1 and K2 are given as matrices.
+    Matrices,
+    /// K1 and K2 follow from ζ_n and ω_c with the gain rule.
+    Design,
+}
+
+/// Output-injection gains K1 (6×3, eq. 59) and K2 (3×3, eq. 60), or their design parameters.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Injection {
+    pub form: InjectionForm,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k1: Option<Mat63>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k2: Option<Mat3>,
+    /// Notch damping ζ_n per DOF (-), design form.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zeta_n: Option<[f64; 3]>,
+    /// Filter cut-off ω_c per DOF (rad/s), design form.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega_c_rad_s: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scaling {
+    /// K3, K4 as printed, in SI units.
+    Literal,
+    /// K3' = diag(M) K3, K4' = diag(M) K4 (keeps K3/K4 and the passivity ordering).
+    MassScaled,
+}
+
+/// Bias model (eq. 39) and its injection gains K3 (eq. 61), K4 (eq. 62).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bias {
+    /// Bias time constants T_b per DOF (s).
+    pub time_constants_s: [f64; 3],
+    pub k3: Mat3,
+    pub k4: Mat3,
+    pub scaling: Scaling,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum K5Form {
+    /// k̂ = k′(F_meas) + diag(K5 ỹ) (eq. 42 read as matrix + diagonal).
+    Additive,
+    /// k̂ = k′(F_meas) (I + diag(K5 ỹ)).
+    Relative,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TipCorrection {
+    /// Tip offset by rotation: R_nb(φ, θ, ψ) r_ct − R_z(ψ) r_ct (horizontal part, body axes).
+    Rotation,
+    /// Eq. 41 with the printed √(x_ct² + z_ct²) reading (the printed √(x² + y²) gives −20 m).
+    Printed,
+    /// No pitch/roll correction (η̂′ = η̂).
+    None,
+}
+
+/// Crane-force model (eqs. 40–42): K5 (eq. 63) and q (eq. 64).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CraneGains {
+    pub k5: Mat3,
+    pub k5_form: K5Form,
+    pub q: Mat3,
+    pub tip_correction: TipCorrection,
+    /// Time constant of the first-order low-pass on the measured roll and pitch before the tip
+    /// correction (s): the wave-frequency attitude is filtered out of the force estimate.
+    pub attitude_lowpass_s: f64,
+}
+
+/// K1, K2 from the design parameters (Fossen & Strand 1999, parameters.md §5):
+/// K1 = [diag(−2(ζ_n − λ) ω_c/ω_o); diag(2 ω_o (ζ_n − λ))], K2 = diag(ω_c).
+pub fn injection_from_design(
+    omega_o: [f64; 3],
+    lambda: [f64; 3],
+    zeta_n: [f64; 3],
+    omega_c: [f64; 3],
+) -> (Mat63, Mat3) {
+    let mut k1 = [[0.0; 3]; 6];
+    let mut k2 = [[0.0; 3]; 3];
+    for i in 0..3 {
+        k1[i][i] = -2.0 * (zeta_n[i] - lambda[i]) * omega_c[i] / omega_o[i];
+        k1[i + 3][i] = 2.0 * omega_o[i] * (zeta_n[i] - lambda[i]);
+        k2[i][i] = omega_c[i];
+    }
+    (k1, k2)
+}
+
+/// The gains with K1, K2 as matrices, whatever form the file used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedGains {
+    pub omega_o: [f64; 3],
+    pub lambda: [f64; 3],
+    pub k1: Mat63,
+    pub k2: Mat3,
+    pub t_b: [f64; 3],
+    pub k3: Mat3,
+    pub k4: Mat3,
+    pub scaling: Scaling,
+    pub k5: Mat3,
+    pub k5_form: K5Form,
+    pub q: Mat3,
+    pub tip_correction: TipCorrection,
+    pub attitude_lowpass_s: f64,
+}
+
+impl Gains {
+    /// K1, K2 as matrices. Call after validation (the design form has all its parameters then).
+    pub fn resolve(&self) -> ResolvedGains {
+        let wf = &self.wave_filter;
+        let (k1, k2) = match self.injection.form {
+            InjectionForm::Matrices => (
+                self.injection.k1.unwrap_or([[0.0; 3]; 6]),
+                self.injection.k2.unwrap_or([[0.0; 3]; 3]),
+            ),
+            InjectionForm::Design => injection_from_design(
+                wf.omega_o_rad_s,
+                wf.lambda,
+                self.injection.zeta_n.unwrap_or([0.0; 3]),
+                self.injection.omega_c_rad_s.unwrap_or([0.0; 3]),
+            ),
+        };
+        ResolvedGains {
+            omega_o: wf.omega_o_rad_s,
+            lambda: wf.lambda,
+            k1,
+            k2,
+            t_b: self.bias.time_constants_s,
+            k3: self.bias.k3,
+            k4: self.bias.k4,
+            scaling: self.bias.scaling,
+            k5: self.crane.k5,
+            k5_form: self.crane.k5_form,
+            q: self.crane.q,
+            tip_correction: self.crane.tip_correction,
+            attitude_lowpass_s: self.crane.attitude_lowpass_s,
+        }
+    }
+
+    /// Warnings (not errors) about the passivity ordering 1/T_b ≪ K3/K4 < ω_o < ω_c per DOF.
+    pub fn passivity_warnings(&self) -> Vec<String> {
+        self.resolve().passivity_warnings()
+    }
+}
+
+impl ResolvedGains {
+    /// Passivity needs 1/T_b ≪ K3/K4 < ω_o < ω_c in each DOF (Fossen & Strand 1999); ω_c is read
+    /// off K2's diagonal. "≪" is checked as a factor of 10.
+    pub fn passivity_warnings(&self) -> Vec<String> {
+        let dof = ["surge", "sway", "yaw"];
+        let mut w = Vec::new();
+        for i in 0..3 {
+            let inv_t = 1.0 / self.t_b[i];
+            let ratio = self.k3[i][i] / self.k4[i][i];
+            let wo = self.omega_o[i];
+            let wc = self.k2[i][i];
+            // Written so that a NaN also warns.
+            if (10.0 * inv_t).partial_cmp(&ratio) != Some(std::cmp::Ordering::Less) {
+                w.push(format!(
+                    "{}: 1/T_b = {inv_t:.3e} is not much smaller than K3/K4 = {ratio:.3e} (passivity wants 1/T_b << K3/K4)",
+                    dof[i]
+                ));
+            }
+            if ratio.partial_cmp(&wo) != Some(std::cmp::Ordering::Less) {
+                w.push(format!("{}: K3/K4 = {ratio:.3e} is not below omega_o = {wo}", dof[i]));
+            }
+            if wo.partial_cmp(&wc) != Some(std::cmp::Ordering::Less) {
+                w.push(format!("{}: omega_o = {wo} is not below omega_c = K2 = {wc}", dof[i]));
+            }
+        }
+        w
+    }
+
+    pub fn all_values(&self) -> impl Iterator<Item = f64> + '_ {
+        let m3 = |m: &Mat3| m.iter().flatten().copied().collect::<Vec<_>>();
+        self.omega_o
+            .iter()
+            .chain(&self.lambda)
+            .chain(self.k1.iter().flatten())
+            .chain(&self.t_b)
+            .chain(std::iter::once(&self.attitude_lowpass_s))
+            .copied()
+            .chain(m3(&self.k2))
+            .chain(m3(&self.k3))
+            .chain(m3(&self.k4))
+            .chain(m3(&self.k5))
+            .chain(m3(&self.q))
+    }
+}
+
+impl Validate for Gains {
+    fn validate(&self, is: &mut Issues) {
+        let wf = &self.wave_filter;
+        for i in 0..3 {
+            is.range(
+                &format!("wave_filter.omega_o_rad_s[{i}]"),
+                wf.omega_o_rad_s[i],
+                0.05,
+                5.0,
+                "0.05 to 5 rad/s",
+            );
+            is.range(&format!("wave_filter.lambda[{i}]"), wf.lambda[i], 0.0, 2.0, "0 to 2");
+        }
+        let inj = &self.injection;
+        match inj.form {
+            InjectionForm::Matrices => {
+                match &inj.k1 {
+                    Some(k1) => is.matrix_finite("injection.k1", k1),
+                    None => is.push("injection", "form = \"matrices\" needs k1 (6 rows of 3)"),
+                }
+                match &inj.k2 {
+                    Some(k2) => is.matrix_finite("injection.k2", k2),
+                    None => is.push("injection", "form = \"matrices\" needs k2 (3 rows of 3)"),
+                }
+                if inj.zeta_n.is_some() || inj.omega_c_rad_s.is_some() {
+                    is.push(
+                        "injection.form",
+                        "zeta_n / omega_c_rad_s are only used with form = \"design\"; remove them or switch the form",
+                    );
+                }
+            }
+            InjectionForm::Design => {
+                match (&inj.zeta_n, &inj.omega_c_rad_s) {
+                    (Some(z), Some(c)) => {
+                        for i in 0..3 {
+                            is.range(&format!("injection.zeta_n[{i}]"), z[i], 0.0, 5.0, "0 to 5");
+                            is.range(
+                                &format!("injection.omega_c_rad_s[{i}]"),
+                                c[i],
+                                0.01,
+                                20.0,
+                                "0.01 to 20 rad/s",
+                            );
+                            if z[i].is_finite() && wf.lambda[i].is_finite() && z[i] <= wf.lambda[i] {
+                                is.push(
+                                    format!("injection.zeta_n[{i}]"),
+                                    format!(
+                                        "zeta_n = {} must exceed lambda = {} (otherwise there is no notch)",
+                                        z[i], wf.lambda[i]
+                                    ),
+                                );
+                            }
+                        }
+                    }
+                    _ => is.push(
+                        "injection",
+                        "form = \"design\" needs zeta_n and omega_c_rad_s (3 values each)",
+                    ),
+                }
+                if inj.k1.is_some() || inj.k2.is_some() {
+                    is.push(
+                        "injection.form",
+                        "k1 / k2 are only used with form = \"matrices\"; remove them or switch the form",
+                    );
+                }
+            }
+        }
+        let b = &self.bias;
+        for i in 0..3 {
+            is.positive(
+                &format!("bias.time_constants_s[{i}]"),
+                b.time_constants_s[i],
+                "T_b > 0 s",
+            );
+        }
+        is.matrix_finite("bias.k3", &b.k3);
+        is.matrix_finite("bias.k4", &b.k4);
+        for i in 0..3 {
+            if b.k4[i][i].is_finite() && b.k4[i][i] <= 0.0 {
+                is.push(
+                    format!("bias.k4[{i}][{i}]"),
+                    format!("{} must be > 0 (K4 enters K3/K4)", b.k4[i][i]),
+                );
+            }
+            is.non_negative(&format!("bias.k3[{i}][{i}]"), b.k3[i][i], ">= 0");
+        }
+        let c = &self.crane;
+        is.matrix_finite("crane.k5", &c.k5);
+        is.matrix_finite("crane.q", &c.q);
+        is.range(
+            "crane.attitude_lowpass_s",
+            c.attitude_lowpass_s,
+            0.0,
+            600.0,
+            "0 to 600 s (0: no filter)",
+        );
+        for i in 0..3 {
+            is.range(&format!("crane.q[{i}][{i}]"), c.q[i][i], 0.0, 10.0, "0 to 10");
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! DP controller and thrust allocation (paper §II-E, eqs. 19–20, 53–56).
+//!
+//! PID (eq. 19 with the sign and rotation reading of parameters.md §5):
+//! τ_ctl = −Rᵀ(ψ) (K_p e + K_i ∫e dt + K_d ė), e = η − η_ref (heading error wrapped to
+//! [−π, π)), ė = R(ψ) ν, all in the earth frame; τ_ctl in body axes (N, N, N m). The integral is
+//! advanced by backward Euler at the control step, and each DOF's integral term is clamped to
+//! the configured limit (anti-windup). Allocation (eq. 20): f = B_TA τ_ctl.
+//! Optional crane-force feedforward: τ_ctl −= g · LP(τ̂_crane) with a first-order low-pass.
+
+use crate::math::{Mat3, Vec3, rot_z, ssa};
+use dp_config::scenario::Controller as ControllerCfg;
+
+/// The command of one control tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Command {
+    /// Generalised force τ_ctl = [X, Y, N] in body axes (N, N, N m), feedforward included.
+    pub tau: Vec3,
+    /// The feedforward part of `tau` (N, N, N m).
+    pub feedforward: Vec3,
+    /// The integral term K_i ∫e (earth frame, N, N, N m), after clamping.
+    pub integral: Vec3,
+}
+
+#[derive(Debug, Clone)]
+pub struct Pid {
+    kp: Mat3,
+    ki: Mat3,
+    kd: Mat3,
+    limit: Vec3,
+    setpoint: Vec3,
+    integ: Vec3,
+    ff_enabled: bool,
+    ff_gain: f64,
+    ff_tc: f64,
+    ff_state: Vec3,
+}
+
+impl Pid {
+    pub fn new(cfg: &ControllerCfg) -> Self {
+        Self {
+            kp: Mat3::from_diagonal(&Vec3::from(cfg.kp)),
+            ki: Mat3::from_diagonal(&Vec3::from(cfg.ki)),
+            kd: Mat3::from_diagonal(&Vec3::from(cfg.kd)),
+            limit: Vec3::from(cfg.integral_limit),
+            setpoint: Vec3::from(cfg.setpoint),
+            integ: Vec3::zeros(),
+            ff_enabled: cfg.feedforward.enabled,
+            ff_gain: cfg.feedforward.gain,
+            ff_tc: cfg.feedforward.lowpass_time_constant_s,
+            ff_state: Vec3::zeros(),
+        }
+    }
+
+    pub fn setpoint(&self) -> Vec3 {
+        self.setpoint
+    }
+
+    /// Starts the integral so that the first command holds `tau_env` (body axes) at heading ψ:
+    /// −Rᵀ(ψ) K_i z = −τ_env.
+    pub fn initialise_integral(&mut self, tau_env: &Vec3, psi: f64) {
+        let target = rot_z(psi) * tau_env;
+        for i in 0..3 {
+            if self.ki[(i, i)] > 0.0 {
+                let v = target[i].clamp(-self.limit[i], self.limit[i]);
+                self.integ[i] = v / self.ki[(i, i)];
+            }
+        }
+    }
+
+    /// One control tick of `dt` (s) on pose η = [N, E, ψ] and body velocity ν = [u, v, r];
+    /// `crane_estimate` is the estimated crane load on the vessel (body axes) for feedforward.
+    pub fn step(&mut self, eta: &Vec3, nu: &Vec3, crane_estimate: &Vec3, dt: f64) -> Command {
+        let mut e = eta - self.setpoint;
+        e[2] = ssa(e[2]);
+        let r = rot_z(eta[2]);
+        self.integ += e * dt;
+        let mut integral = self.ki * self.integ;
+        for i in 0..3 {
+            if integral[i].abs() > self.limit[i] && self.ki[(i, i)] > 0.0 {
+                integral[i] = integral[i].clamp(-self.limit[i], self.limit[i]);
+                self.integ[i] = integral[i] / self.ki[(i, i)];
+            }
+        }
+        let e_dot = r * nu;
+        let pid = -(r.transpose() * (self.kp * e + integral + self.kd * e_dot));
+        let feedforward = if self.ff_enabled {
+            if self.ff_tc > 0.0 {
+                let a = dt / (self.ff_tc + dt);
+                self.ff_state += (crane_estimate - self.ff_state) * a;
+            } else {
+                self.ff_state = *crane_estimate;
+            }
+            -self.ff_state * self.ff_gain
+        } else {
+            Vec3::zeros()
+        };
+        Command {
+            tau: pid + feedforward,
+            feedforward,
+            integral,
+        }
+    }
+}
+
+/// Thrust allocation with a fixed matrix B_TA (eq. 20): one demand per unit (N).
+#[derive(Debug, Clone)]
+pub struct Allocation {
+    rows: Vec<[f64; 3]>,
+}
+
+impl Allocation {
+    pub fn new(b_ta: &[[f64; 3]]) -> Self {
+        Self { rows: b_ta.to_vec() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// f = B_TA τ, written into `out` (N).
+    pub fn allocate(&self, tau: &Vec3, out: &mut [f64]) {
+        for (o, r) in out.iter_mut().zip(&self.rows) {
+            *o = r[0] * tau[0] + r[1] * tau[1] + r[2] * tau[2];
+        }
+    }
+
+    pub fn matrix(&self) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(self.rows.len(), 3, |r, c| self.rows[r][c])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> ControllerCfg {
+        ControllerCfg::default()
+    }
+
+    #[test]
+    fn pid_pushes_back_towards_the_setpoint() {
+        let mut pid = Pid::new(&cfg());
+        // North of the set-point at heading 0: push south (negative surge).
+        let c = pid.step(&Vec3::new(1.0, 0.0, 0.0), &Vec3::zeros(), &Vec3::zeros(), 0.1);
+        assert!(c.tau[0] < 0.0 && c.tau[1].abs() < 1e-9);
+        // Heading east, offset to the east: that is ahead of the bow, push aft.
+        let mut pid = Pid::new(&cfg());
+        let c = pid.step(
+            &Vec3::new(0.0, 1.0, std::f64::consts::FRAC_PI_2),
+            &Vec3::zeros(),
+            &Vec3::zeros(),
+            0.1,
+        );
+        assert!(c.tau[0] < 0.0, "{:?}", c.tau);
+        // Heading error of +0.1 rad: negative yaw moment, on the short way round.
+        let mut pid = Pid::new(&cfg());
+        let c = pid.step(&Vec3::new(0.0, 0.0, 0.1), &Vec3::zeros(), &Vec3::zeros(), 0.1);
+        assert!(c.tau[2] < 0.0);
+    }
+
+    #[test]
+    fn integral_is_clamped() {
+        let mut pid = Pid::new(&cfg());
+        for _ in 0..100_000 {
+            pid.step(&Vec3::new(100.0, 0.0, 0.0), &Vec3::zeros(), &Vec3::zeros(), 0.1);
+        }
+        let c = pid.step(&Vec3::new(100.0, 0.0, 0.0), &Vec3::zeros(), &Vec3::zeros(), 0.1);
+        assert!((c.integral[0] - cfg().integral_limit[0]).abs() < 1e-6);
+    }
+
+    #[test]
+    fn initialised_integral_holds_the_environment() {
+        let mut c = cfg();
+        c.setpoint = [0.0, 0.0, 0.3];
+        let mut pid = Pid::new(&c);
+        let env = Vec3::new(2.0e5, -5.0e4, 1.0e6);
+        pid.initialise_integral(&env, 0.3);
+        let c = pid.step(&Vec3::new(0.0, 0.0, 0.3), &Vec3::zeros(), &Vec3::zeros(), 0.0);
+        assert!((c.tau + env).norm() < 1e-6 * env.norm(), "{:?}", c.tau);
+    }
+}

@@ -1,0 +1,173 @@
+//! Small helpers used by every model: skew matrix S(a), rotations R(ψ) and R_nb(φ, θ, ψ),
+//! the Euler-rate transform T(Θ), the 6-DOF kinematics J(η), the smallest signed angle, and
+//! clamped linear interpolation. Conventions: Fossen (2021), NED earth frame, body x forward,
+//! y starboard, z down, zyx Euler angles.
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+pub type Vec3 = Vector3<f64>;
+pub type Vec6 = Vector6<f64>;
+pub type Mat3 = Matrix3<f64>;
+pub type Mat6 = Matrix6<f64>;
+
+/// Skew-symmetric matrix S(a) with S(a) b = a × b (Fossen 2021, eq. 2.10).
+pub fn skew(a: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// Rotation about z by ψ (rad): body → NED in the horizontal plane (3-DOF R(ψ), eq. 22).
+pub fn rot_z(psi: f64) -> Mat3 {
+    let (s, c) = psi.sin_cos();
+    Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// Body → NED rotation R_nb(φ, θ, ψ) = R_z(ψ) R_y(θ) R_x(φ) (Fossen 2021, eq. 2.18), angles rad.
+pub fn rot_nb(phi: f64, theta: f64, psi: f64) -> Mat3 {
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    Mat3::new(
+        cp * ct,
+        -sp * cf + cp * st * sf,
+        sp * sf + cp * cf * st,
+        sp * ct,
+        cp * cf + sf * st * sp,
+        -cp * sf + st * sp * cf,
+        -st,
+        ct * sf,
+        ct * cf,
+    )
+}
+
+/// Euler-angle rate transform T(Θ): Θ̇ = T(Θ) ω (Fossen 2021, eq. 2.29); singular at θ = ±π/2.
+pub fn euler_rate(phi: f64, theta: f64) -> Mat3 {
+    let (sf, cf) = phi.sin_cos();
+    let (ct, tt) = (theta.cos(), theta.tan());
+    Mat3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
+}
+
+/// 6-DOF kinematics η̇ = J(η) ν (eq. 2): η = [x, y, z, φ, θ, ψ] (m, rad), ν = [u, v, w, p, q, r].
+pub fn eta_dot(eta: &Vec6, nu: &Vec6) -> Vec6 {
+    let r = rot_nb(eta[3], eta[4], eta[5]);
+    let t = euler_rate(eta[3], eta[4]);
+    let p = r * Vec3::new(nu[0], nu[1], nu[2]);
+    let a = t * Vec3::new(nu[3], nu[4], nu[5]);
+    Vec6::new(p.x, p.y, p.z, a.x, a.y, a.z)
+}
+
+/// Coriolis-centripetal force C(ν) ν of a symmetric inertia matrix M (Fossen 2021, Thm 3.2):
+/// C(ν) = [[0, −S(M11 ν1 + M12 ν2)], [−S(M11 ν1 + M12 ν2), −S(M21 ν1 + M22 ν2)]].
+pub fn coriolis_force(m: &Mat6, nu: &Vec6) -> Vec6 {
+    let mnu = m * nu;
+    let a = Vec3::new(mnu[0], mnu[1], mnu[2]);
+    let b = Vec3::new(mnu[3], mnu[4], mnu[5]);
+    let v1 = Vec3::new(nu[0], nu[1], nu[2]);
+    let v2 = Vec3::new(nu[3], nu[4], nu[5]);
+    // C(ν)ν = [−S(a) ν2; −S(a) ν1 − S(b) ν2] = [a × ν2 ... with sign]: −S(a)ν2 = −a × ν2.
+    let f = -a.cross(&v2);
+    let m_ = -a.cross(&v1) - b.cross(&v2);
+    Vec6::new(f.x, f.y, f.z, m_.x, m_.y, m_.z)
+}
+
+/// Smallest signed angle: maps an angle (rad) to [−π, π).
+pub fn ssa(angle: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    (angle + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
+}
+
+/// Index `i` and weight `w` so that a value `x` on the increasing grid lies between `grid[i]` and
+/// `grid[i+1]` with weight `w` on the upper point; clamps (w = 0 or 1) outside the grid, never
+/// extrapolates.
+pub fn bracket(grid: &[f64], x: f64) -> (usize, f64) {
+    let n = grid.len();
+    debug_assert!(n >= 2);
+    if x <= grid[0] {
+        return (0, 0.0);
+    }
+    if x >= grid[n - 1] {
+        return (n - 2, 1.0);
+    }
+    let i = grid.partition_point(|g| *g <= x) - 1;
+    let i = i.min(n - 2);
+    (i, (x - grid[i]) / (grid[i + 1] - grid[i]))
+}
+
+/// Clamped linear interpolation of `values` over `grid` at `x`.
+pub fn interp(grid: &[f64], values: &[f64], x: f64) -> f64 {
+    let (i, w) = bracket(grid, x);
+    values[i] * (1.0 - w) + values[i + 1] * w
+}
+
+/// Copies a row-major 6×6 array into a matrix.
+pub fn mat6(a: &[[f64; 6]; 6]) -> Mat6 {
+    Mat6::from_fn(|i, j| a[i][j])
+}
+
+/// The surge, sway and yaw rows/columns (0, 1, 5) of a 6×6 matrix.
+pub fn dp_block(m: &Mat6) -> Mat3 {
+    const I: [usize; 3] = [0, 1, 5];
+    Mat3::from_fn(|i, j| m[(I[i], I[j])])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    #[test]
+    fn rotations_are_orthonormal_and_match_rot_z() {
+        let r = rot_nb(0.1, -0.2, 2.5);
+        assert!((r.transpose() * r - Mat3::identity()).norm() < 1e-14);
+        assert!((r.determinant() - 1.0).abs() < 1e-14);
+        assert!((rot_nb(0.0, 0.0, 0.7) - rot_z(0.7)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn positive_pitch_raises_the_bow() {
+        // A point on the bow (x > 0) moves up (z < 0 in NED) for θ > 0.
+        let p = rot_nb(0.0, 0.01, 0.0) * Vec3::new(100.0, 0.0, 0.0);
+        assert!(p.z < 0.0);
+        // Positive roll lowers the starboard side (z > 0 for y > 0).
+        let p = rot_nb(0.01, 0.0, 0.0) * Vec3::new(0.0, 10.0, 0.0);
+        assert!(p.z > 0.0);
+    }
+
+    #[test]
+    fn surge_at_heading_east_moves_east() {
+        let d = eta_dot(
+            &Vec6::new(0.0, 0.0, 0.0, 0.0, 0.0, FRAC_PI_2),
+            &Vec6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        );
+        assert!((d[0]).abs() < 1e-15 && (d[1] - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn coriolis_does_no_work() {
+        let m = Mat6::from_fn(|i, j| {
+            if i == j {
+                10.0 + i as f64
+            } else {
+                0.3 * ((i + j) as f64).sin()
+            }
+        });
+        let m = (m + m.transpose()) * 0.5;
+        let nu = Vec6::new(0.3, -0.2, 0.1, 0.05, -0.02, 0.04);
+        assert!(nu.dot(&coriolis_force(&m, &nu)).abs() < 1e-13);
+    }
+
+    #[test]
+    fn ssa_wraps() {
+        assert!((ssa(3.0 * PI) - (-PI)).abs() < 1e-12);
+        assert!((ssa(-0.1) + 0.1).abs() < 1e-15);
+        assert!((ssa(2.0 * PI + 0.1) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bracket_clamps_at_the_ends() {
+        let g = [1.0, 2.0, 4.0];
+        assert_eq!(bracket(&g, 0.0), (0, 0.0));
+        assert_eq!(bracket(&g, 5.0), (1, 1.0));
+        assert_eq!(bracket(&g, 3.0), (1, 0.5));
+        assert_eq!(interp(&g, &[0.0, 10.0, 30.0], 3.0), 20.0);
+    }
+}

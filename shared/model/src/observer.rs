@@ -1,0 +1,326 @@
+//! The joint position / crane-force observer (paper §III, eqs. 35–42, gains eqs. 57–64): the
+//! nonlinear passive observer of Fossen & Strand (1999) with the mooring-stiffness crane term.
+//! Readings of the printed equations (parameters.md §5, docs/model.md):
+//!
+//! - ỹ = y − ŷ, ŷ = η̂ + C_w ξ̂ (eq. 36), heading component wrapped to [−π, π).
+//! - ξ̂' = A_w ξ̂ + K1 ỹ (eq. 38); η̂' = R(y_ψ) ν̂ + K2 ỹ (eq. 37, measured heading);
+//!   b̂' = −T_b⁻¹ b̂ + K3 ỹ (eq. 39 with the stable sign);
+//!   M ν̂' = −D ν̂ + Rᵀ(y_ψ) b̂ + τ_ctl + Rᵀ(y_ψ) K4 ỹ − τ̂_crane (eq. 35).
+//! - τ̂_crane = k̂ Δ, the spring reaction of the wires, with Δ = Rᵀ(y_ψ)(η̂ − η_ref) + q c the
+//!   body-axis offset of the crane tip (eqs. 40–41) and c the tip shift due to roll and pitch;
+//!   the crane load on the vessel is −τ̂_crane (reported in the same frame and about the same
+//!   point as the plant's crane load: body axes, body origin).
+//! - k′ = k0 [[1, 0, 0], [0, 1, −R_ct], [0, −R_ct, R_ct²]] (eq. 34), k0 = F_meas / l0 (eq. 33),
+//!   R_ct the horizontal distance from the body origin to the tip; k̂ = k′ + diag(K5 ỹ) or
+//!   k′(I + diag(K5 ỹ)) (eq. 42).
+//! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
+
+use crate::math::{Mat3, Vec3, rot_nb, rot_z, ssa};
+use crate::sensors::Measurement;
+use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use nalgebra::{SMatrix, SVector};
+
+type Mat6 = SMatrix<f64, 6, 6>;
+type Mat63 = SMatrix<f64, 6, 3>;
+type Vec6 = SVector<f64, 6>;
+
+/// The crane as the observer knows it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CraneGeometry {
+    /// Tip position in body axes r_ct (m).
+    pub tip: Vec3,
+    /// Wire length l0 at the start of the work (m), eq. 33.
+    pub l0: f64,
+}
+
+impl CraneGeometry {
+    /// Horizontal distance body origin → tip R_ct (m).
+    pub fn radius(&self) -> f64 {
+        (self.tip.x.powi(2) + self.tip.y.powi(2)).sqrt()
+    }
+}
+
+/// What the observer estimates at one tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Estimate {
+    /// Low-frequency pose η̂ = [N, E, ψ] (m, m, rad).
+    pub eta: Vec3,
+    /// Low-frequency body velocity ν̂ = [u, v, r] (m/s, m/s, rad/s).
+    pub nu: Vec3,
+    /// Bias b̂ (earth frame, N, N, N m).
+    pub bias: Vec3,
+    /// Crane load on the vessel −τ̂_crane (body axes about the body origin: N, N, N m).
+    pub crane: Vec3,
+    /// Mooring stiffness k0 = F_meas / l0 (N/m).
+    pub k0: f64,
+    /// Innovation ỹ = y − ŷ (m, m, rad).
+    pub innovation: Vec3,
+}
+
+/// Why an estimate was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Divergence {
+    /// Which check failed.
+    pub reason: &'static str,
+    /// Offending quantity.
+    pub value: f64,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} ({})", self.reason, self.value)
+    }
+}
+
+/// Innovation beyond which the estimate is declared diverged (m or rad).
+const MAX_INNOVATION: [f64; 3] = [100.0, 100.0, 1.0];
+/// Low-frequency speed beyond which the estimate is declared diverged (m/s, m/s, rad/s).
+const MAX_SPEED: [f64; 3] = [20.0, 20.0, 1.0];
+
+/// The observer's matrices after resolving the gain file against its model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Matrices {
+    aw: Mat6,
+    k1: Mat63,
+    k2: Mat3,
+    k3: Mat3,
+    k4: Mat3,
+    tb_inv: Vec3,
+    k5: Mat3,
+    k5_form: K5Form,
+    q: Mat3,
+    tip: TipCorrection,
+    attitude_tc: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Observer {
+    mat: Matrices,
+    gains: ResolvedGains,
+    m: Mat3,
+    m_inv: Mat3,
+    d: Mat3,
+    eta_ref: Vec3,
+    crane: Option<CraneGeometry>,
+    xi: Vec6,
+    eta: Vec3,
+    bias: Vec3,
+    nu: Vec3,
+    attitude: [f64; 2],
+    started: bool,
+}
+
+fn m3(a: &[[f64; 3]; 3]) -> Mat3 {
+    Mat3::from_fn(|i, j| a[i][j])
+}
+
+impl Matrices {
+    fn new(g: &ResolvedGains, m: &Mat3) -> Self {
+        let mut aw = Mat6::zeros();
+        for i in 0..3 {
+            aw[(i, i + 3)] = 1.0;
+            aw[(i + 3, i)] = -g.omega_o[i] * g.omega_o[i];
+            aw[(i + 3, i + 3)] = -2.0 * g.lambda[i] * g.omega_o[i];
+        }
+        let scale = match g.scaling {
+            Scaling::Literal => Mat3::identity(),
+            Scaling::MassScaled => Mat3::from_diagonal(&m.diagonal()),
+        };
+        Self {
+            aw,
+            k1: Mat63::from_fn(|i, j| g.k1[i][j]),
+            k2: m3(&g.k2),
+            k3: scale * m3(&g.k3),
+            k4: scale * m3(&g.k4),
+            tb_inv: Vec3::from_fn(|i, _| 1.0 / g.t_b[i]),
+            k5: m3(&g.k5),
+            k5_form: g.k5_form,
+            q: m3(&g.q),
+            tip: g.tip_correction,
+            attitude_tc: g.attitude_lowpass_s,
+        }
+    }
+}
+
+impl Observer {
+    /// An observer with model inertia `m` and damping `d` (3-DOF, surge-sway-yaw), the gains,
+    /// the set-point η_ref (the nominal position where the wires hang vertically) and the crane
+    /// (`None`: the plain passive observer without the crane term).
+    pub fn new(
+        gains: &ResolvedGains,
+        m: Mat3,
+        d: Mat3,
+        eta_ref: Vec3,
+        crane: Option<CraneGeometry>,
+    ) -> Result<Self, String> {
+        let m_inv = m.try_inverse().ok_or("the observer's mass matrix is singular")?;
+        Ok(Self {
+            mat: Matrices::new(gains, &m),
+            gains: gains.clone(),
+            m,
+            m_inv,
+            d,
+            eta_ref,
+            crane,
+            xi: Vec6::zeros(),
+            eta: Vec3::zeros(),
+            bias: Vec3::zeros(),
+            nu: Vec3::zeros(),
+            attitude: [0.0; 2],
+            started: false,
+        })
+    }
+
+    pub fn gains(&self) -> &ResolvedGains {
+        &self.gains
+    }
+
+    /// The gains' matrices as the observer applies them (K3, K4 after scaling).
+    pub fn applied_k3_k4(&self) -> (Mat3, Mat3) {
+        (self.mat.k3, self.mat.k4)
+    }
+
+    /// Adopts a new gain set from the next step on; the state is kept.
+    pub fn set_gains(&mut self, gains: &ResolvedGains) {
+        self.mat = Matrices::new(gains, &self.m);
+        self.gains = gains.clone();
+    }
+
+    /// Starts the bias estimate at `bias` (earth frame, N, N, N m).
+    pub fn set_bias(&mut self, bias: Vec3) {
+        self.bias = bias;
+    }
+
+    /// Tip shift c = [Δx, Δy, Δψ] (m, m, rad, body axes) of the crane tip due to roll φ and pitch
+    /// θ, by the configured reading of eq. 41.
+    pub fn tip_shift(&self, crane: &CraneGeometry, phi: f64, theta: f64) -> Vec3 {
+        let r = crane.tip;
+        let yaw_equiv = |dy: f64| if r.x.abs() > 1.0 { dy / r.x } else { 0.0 };
+        match self.mat.tip {
+            TipCorrection::None => Vec3::zeros(),
+            TipCorrection::Rotation => {
+                let d = rot_nb(phi, theta, 0.0) * r - r;
+                Vec3::new(d.x, d.y, yaw_equiv(d.y))
+            }
+            TipCorrection::Printed => {
+                let (x, z) = (r.x.abs(), r.z.abs());
+                let lateral = z * phi.sin();
+                Vec3::new(
+                    (x * x + z * z).sqrt() * ((z / x).atan() - theta).cos() - x,
+                    lateral,
+                    -(lateral / x).asin(),
+                )
+            }
+        }
+    }
+
+    /// The mooring-stiffness crane term for offset `delta` (body axes) and tension `tension`:
+    /// returns (crane load on the vessel −k̂ Δ, k0).
+    fn crane_load(&self, crane: &CraneGeometry, delta: &Vec3, tension: f64, innovation: &Vec3) -> (Vec3, f64) {
+        let k0 = tension / crane.l0;
+        let rc = crane.radius();
+        let kp = Mat3::new(k0, 0.0, 0.0, 0.0, k0, -rc * k0, 0.0, -rc * k0, rc * rc * k0);
+        let corr = Mat3::from_diagonal(&(self.mat.k5 * innovation));
+        let k_hat = match self.mat.k5_form {
+            K5Form::Additive => kp + corr,
+            K5Form::Relative => kp * (Mat3::identity() + corr),
+        };
+        (-(k_hat * delta), k0)
+    }
+
+    /// One observer step of `dt` (s) with measurement `y` and the control command `tau_ctl`
+    /// (body axes) that acted over the step. The first call starts the state at the measured
+    /// pose and attitude.
+    pub fn step(&mut self, y: &Measurement, tau_ctl: &Vec3, dt: f64) -> Result<Estimate, Divergence> {
+        let y3 = Vec3::new(y.north, y.east, y.heading);
+        if !self.started {
+            self.eta = y3;
+            self.attitude = [y.roll, y.pitch];
+            self.started = true;
+        }
+        let mat = &self.mat;
+        let y_hat = self.eta + Vec3::new(self.xi[3], self.xi[4], self.xi[5]);
+        let mut innovation = y3 - y_hat;
+        innovation[2] = ssa(innovation[2]);
+        let r = rot_z(y.heading);
+        let rt = r.transpose();
+        if mat.attitude_tc > 0.0 {
+            let a = dt / (mat.attitude_tc + dt);
+            self.attitude[0] += a * (y.roll - self.attitude[0]);
+            self.attitude[1] += a * (y.pitch - self.attitude[1]);
+        } else {
+            self.attitude = [y.roll, y.pitch];
+        }
+        let (crane, k0) = match &self.crane {
+            Some(c) => {
+                let mut off = self.eta - self.eta_ref;
+                off[2] = ssa(off[2]);
+                let delta = rt * off + mat.q * self.tip_shift(c, self.attitude[0], self.attitude[1]);
+                self.crane_load(c, &delta, y.tension, &innovation)
+            }
+            None => (Vec3::zeros(), 0.0),
+        };
+        let xi_dot = mat.aw * self.xi + mat.k1 * innovation;
+        let eta_dot = r * self.nu + mat.k2 * innovation;
+        let bias_dot = -self.bias.component_mul(&mat.tb_inv) + mat.k3 * innovation;
+        let nu_dot = self.m_inv * (-self.d * self.nu + rt * self.bias + tau_ctl + rt * (mat.k4 * innovation) + crane);
+        self.xi += xi_dot * dt;
+        self.eta += eta_dot * dt;
+        self.bias += bias_dot * dt;
+        self.nu += nu_dot * dt;
+        let est = Estimate {
+            eta: self.eta,
+            nu: self.nu,
+            bias: self.bias,
+            crane,
+            k0,
+            innovation,
+        };
+        self.check(&est)?;
+        Ok(est)
+    }
+
+    fn check(&self, e: &Estimate) -> Result<(), Divergence> {
+        let finite = self
+            .xi
+            .iter()
+            .chain(self.eta.iter())
+            .chain(self.bias.iter())
+            .chain(self.nu.iter())
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err(Divergence {
+                reason: "non-finite observer state",
+                value: f64::NAN,
+            });
+        }
+        for i in 0..3 {
+            if e.innovation[i].abs() > MAX_INNOVATION[i] {
+                return Err(Divergence {
+                    reason: [
+                        "north innovation beyond 100 m",
+                        "east innovation beyond 100 m",
+                        "heading innovation beyond 1 rad",
+                    ][i],
+                    value: e.innovation[i],
+                });
+            }
+            if e.nu[i].abs() > MAX_SPEED[i] {
+                return Err(Divergence {
+                    reason: [
+                        "surge speed estimate beyond 20 m/s",
+                        "sway speed estimate beyond 20 m/s",
+                        "yaw rate estimate beyond 1 rad/s",
+                    ][i],
+                    value: e.nu[i],
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The linear part's state (ξ̂, η̂) for tests of its transfer function.
+    pub fn wave_state(&self) -> (Vec6, Vec3) {
+        (self.xi, self.eta)
+    }
+}

@@ -1,0 +1,459 @@
+//! The plant: vessel, environment, crane and propulsion integrated together with a fixed-step
+//! RK4 (default 0.01 s). One state vector holds η, ν, the fluid-memory states, the winch and the
+//! propulsion; exogenous inputs (wave phasors, wind speed and direction, the delayed thrust
+//! demand, the wave heading) are fixed at the start of each step. Deterministic for a seed.
+
+use crate::crane::{CraneModel, WINCH_STATES, WireState};
+use crate::env::{flow_velocity_body, relative_wave_heading, wave_travel_direction};
+use crate::math::{Vec3, Vec6, eta_dot, rot_nb};
+use crate::propulsion::{Propulsion, UNIT_STATES, UnitOutput};
+use crate::rng::{Stream, stream};
+use crate::vessel::VesselModel;
+use crate::waves::{Jonswap, WaveComponents, WaveLoads};
+use crate::wind::{WindField, WindLoadModel, relative_wind};
+use dp_config::data::{DataDir, HydroData, RaoTable, WindCoefficients};
+use dp_config::{ConfigError, Scenario, Vessel};
+use rand_chacha::ChaCha8Rng;
+
+/// Most thrusters a vessel may have (fixed so outputs stay allocation-free and message-sized).
+pub const MAX_UNITS: usize = 8;
+
+/// The vessel's data files, read and checked.
+#[derive(Debug, Clone)]
+pub struct VesselData {
+    pub hydro: HydroData,
+    pub force_rao: RaoTable,
+    pub drift: RaoTable,
+    pub wind: WindCoefficients,
+}
+
+impl VesselData {
+    pub fn load(dir: &DataDir, vessel: &Vessel) -> Result<Self, ConfigError> {
+        let d = &vessel.data;
+        let hydro = HydroData::load(&dir.file(&d.hydro))?;
+        let force_rao = RaoTable::load(&dir.file(&d.force_rao), 6, true)?;
+        let drift = RaoTable::load(&dir.file(&d.wave_drift), 3, false)?;
+        let wind = WindCoefficients::load(&dir.file(&d.wind_coefficients), &vessel.wind.blendermann_type)?;
+        Ok(Self {
+            hydro,
+            force_rao,
+            drift,
+            wind,
+        })
+    }
+}
+
+/// Every load on the vessel at one instant, body axes about the body origin (N, N m).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Loads {
+    pub wind: Vec6,
+    pub wave1: Vec6,
+    pub wave2: Vec6,
+    pub current: Vec6,
+    pub crane: Vec6,
+    /// Horizontal crane load in the level (yaw-only) frame: X, Y (N), N about the vertical (N m).
+    pub crane_horizontal: Vec3,
+    pub thrust: Vec6,
+    pub external: Vec6,
+}
+
+/// A constant extra load for analyses and tests: a body-axes load plus a force of fixed
+/// earth-frame direction acting at a body point.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExternalLoad {
+    pub body: Vec6,
+    pub ned_force: Vec3,
+    pub ned_point: Vec3,
+}
+
+/// What the plant shows at one instant: the truth every other part is compared with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantOutput {
+    /// Time (s).
+    pub t: f64,
+    /// Pose η = [x, y, z, φ, θ, ψ] (m, rad), earth frame.
+    pub eta: Vec6,
+    /// Velocity ν = [u, v, w, p, q, r] (m/s, rad/s), body frame.
+    pub nu: Vec6,
+    pub loads: Loads,
+    /// Wire tension F (N), geometric length l and unstretched length l_ini (m).
+    pub tension: f64,
+    pub wire_length: f64,
+    pub wire_unstretched: f64,
+    /// Hoist force demanded by the load profile (N).
+    pub tension_demand: f64,
+    /// Per unit: the delayed demand it acts on (N) and what it does.
+    pub unit_demand: [f64; MAX_UNITS],
+    pub units: [UnitOutput; MAX_UNITS],
+    pub n_units: usize,
+}
+
+/// Offsets of the parts of the state vector.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    memory: usize,
+    winch: usize,
+    prop: usize,
+    len: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct Plant {
+    dt: f64,
+    step: u64,
+    vessel: VesselModel,
+    waves: Option<WaveLoads>,
+    wave_travel: f64,
+    /// First-order wave loads at the stage times of the current step.
+    stage_wave: [Vec6; 3],
+    wind_model: WindLoadModel,
+    wind: Option<WindField>,
+    wind_rng: ChaCha8Rng,
+    step_wind: (f64, f64),
+    current: Option<(f64, f64)>,
+    crane: Option<CraneModel>,
+    propulsion: Propulsion,
+    demand: [f64; MAX_UNITS],
+    external: ExternalLoad,
+    layout: Layout,
+    x: Vec<f64>,
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+    scratch_units: [UnitOutput; MAX_UNITS],
+}
+
+impl Plant {
+    /// Builds the plant of a scenario with its vessel and data, at rest at the set-point.
+    pub fn new(scenario: &Scenario, vessel: &Vessel, data: &VesselData) -> Result<Self, String> {
+        let dt = scenario.rates.plant_dt();
+        let model = VesselModel::new(&data.hydro, vessel.hydrodynamics)?;
+        let env = &scenario.environment;
+        let mut wave_travel = 0.0;
+        let waves = match &env.waves {
+            Some(w) if w.hs_m > 0.0 => {
+                let spec = Jonswap {
+                    hs: w.hs_m,
+                    omega_p: w.omega_p_rad_s,
+                    gamma: w.gamma,
+                };
+                let mut rng = stream(scenario.seed, Stream::Waves);
+                let comps = WaveComponents::realise(
+                    &spec,
+                    w.components,
+                    w.omega_range_rad_s[0],
+                    w.omega_range_rad_s[1],
+                    &mut rng,
+                );
+                let loads = WaveLoads::new(&comps, dt, &data.force_rao, &data.drift, w.first_order, w.drift)?;
+                wave_travel = wave_travel_direction(w.from_deg.to_radians());
+                Some(loads)
+            }
+            _ => None,
+        };
+        let wind = env.wind.as_ref().map(|w| {
+            let mut rng = stream(scenario.seed, Stream::Gusts);
+            WindField::new(w, dt, &mut rng)
+        });
+        let current = env
+            .current
+            .as_ref()
+            .filter(|c| c.speed_m_s > 0.0)
+            .map(|c| (c.speed_m_s, c.from_deg.to_radians()));
+        let sp = scenario.controller.setpoint;
+        let crane = scenario
+            .crane
+            .enabled
+            .then(|| CraneModel::new(&vessel.crane, vessel.crane_tip_m(), &scenario.crane, model.g, sp));
+        let propulsion = Propulsion::new(&vessel.propulsion, dt);
+        if propulsion.len() > MAX_UNITS {
+            return Err(format!(
+                "{} thrusters; at most {MAX_UNITS} are supported",
+                propulsion.len()
+            ));
+        }
+        let n_mem = model.memory_states();
+        let layout = Layout {
+            memory: 12,
+            winch: 12 + n_mem,
+            prop: 12 + n_mem + WINCH_STATES,
+            len: 12 + n_mem + WINCH_STATES + UNIT_STATES * propulsion.len(),
+        };
+        let mut x = vec![0.0; layout.len];
+        x[0] = sp[0];
+        x[1] = sp[1];
+        x[5] = sp[2];
+        if let Some(c) = &crane {
+            x[layout.winch..layout.winch + WINCH_STATES].copy_from_slice(&c.initial_state());
+        }
+        Ok(Self {
+            dt,
+            step: 0,
+            vessel: model,
+            waves,
+            wave_travel,
+            stage_wave: [Vec6::zeros(); 3],
+            wind_model: WindLoadModel {
+                coeff: data.wind,
+                areas: vessel.wind.clone(),
+            },
+            wind,
+            wind_rng: stream(scenario.seed, Stream::WindVariation),
+            step_wind: (0.0, 0.0),
+            current,
+            crane,
+            propulsion,
+            demand: [0.0; MAX_UNITS],
+            external: ExternalLoad::default(),
+            layout,
+            k: [
+                vec![0.0; layout.len],
+                vec![0.0; layout.len],
+                vec![0.0; layout.len],
+                vec![0.0; layout.len],
+            ],
+            tmp: vec![0.0; layout.len],
+            x,
+            scratch_units: [UnitOutput::default(); MAX_UNITS],
+        })
+    }
+
+    pub fn vessel(&self) -> &VesselModel {
+        &self.vessel
+    }
+
+    pub fn crane(&self) -> Option<&CraneModel> {
+        self.crane.as_ref()
+    }
+
+    pub fn propulsion(&self) -> &Propulsion {
+        &self.propulsion
+    }
+
+    pub fn waves(&self) -> Option<&WaveLoads> {
+        self.waves.as_ref()
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Sets pose and velocity (free-decay tests, warm starts).
+    pub fn set_motion(&mut self, eta: &Vec6, nu: &Vec6) {
+        self.x[0..6].copy_from_slice(eta.as_slice());
+        self.x[6..12].copy_from_slice(nu.as_slice());
+    }
+
+    /// A constant extra load, e.g. a vertical point load for a static check.
+    pub fn set_external_load(&mut self, load: ExternalLoad) {
+        self.external = load;
+    }
+
+    /// Sets the propeller speeds (rev/s) directly, e.g. to start in a steady state.
+    pub fn set_unit_speeds(&mut self, speeds: &[f64]) {
+        for (i, n) in speeds.iter().enumerate() {
+            self.x[self.layout.prop + UNIT_STATES * i] = *n;
+        }
+    }
+
+    pub fn eta(&self) -> Vec6 {
+        Vec6::from_column_slice(&self.x[0..6])
+    }
+
+    pub fn nu(&self) -> Vec6 {
+        Vec6::from_column_slice(&self.x[6..12])
+    }
+
+    /// Fixes the exogenous inputs for the step that starts now: the wave heading, the
+    /// first-order wave loads at the stage times, and the wind speed and direction.
+    fn prepare(&mut self) {
+        if let Some(w) = &mut self.waves {
+            w.set_heading(relative_wave_heading(self.wave_travel, self.x[5]));
+            self.stage_wave = w.stage_loads();
+        }
+        if let Some(f) = &self.wind {
+            self.step_wind = f.now();
+        }
+    }
+
+    /// Advances the exogenous inputs to the end of the step.
+    fn advance_inputs(&mut self) {
+        if let Some(w) = &mut self.waves {
+            w.advance();
+        }
+        if let Some(f) = &mut self.wind {
+            f.step(&mut self.wind_rng);
+        }
+    }
+
+    /// ẋ at time t for state x with the wave loads of RK4 stage time `stage` (0: t, 1: t + h/2,
+    /// 2: t + h). Returns the loads and the wire state.
+    fn derivative(
+        &self,
+        stage: usize,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+        units: &mut [UnitOutput],
+    ) -> (Loads, Option<WireState>) {
+        let eta = Vec6::from_column_slice(&x[0..6]);
+        let nu = Vec6::from_column_slice(&x[6..12]);
+        dx[0..6].copy_from_slice(eta_dot(&eta, &nu).as_slice());
+        let nu_c = match self.current {
+            Some((speed, from)) => {
+                let v = flow_velocity_body(speed, from, eta[3], eta[4], eta[5]);
+                Vec6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0)
+            }
+            None => Vec6::zeros(),
+        };
+        let nu_r = nu - nu_c;
+        let ly = self.layout;
+        let mu = match &self.vessel.memory {
+            Some(m) => m.derivative(&x[ly.memory..ly.winch], &nu, &mut dx[ly.memory..ly.winch]),
+            None => Vec6::zeros(),
+        };
+        let mut loads = Loads::default();
+        let ext = &self.external;
+        loads.external = ext.body;
+        if ext.ned_force != Vec3::zeros() {
+            let f = rot_nb(eta[3], eta[4], eta[5]).transpose() * ext.ned_force;
+            let m = ext.ned_point.cross(&f);
+            loads.external += Vec6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        }
+        if self.current.is_some() {
+            loads.current = self.vessel.current_force(&nu, &nu_r);
+        }
+        if self.wind.is_some() {
+            let (speed, from) = self.step_wind;
+            let (v_rw, gamma) = relative_wind(speed, from, nu[0], nu[1], eta[5]);
+            loads.wind = self.wind_model.load(v_rw, gamma);
+        }
+        if let Some(w) = &self.waves {
+            loads.wave1 = self.stage_wave[stage];
+            loads.wave2 = w.drift();
+        }
+        let wire = match &self.crane {
+            Some(c) => {
+                let s = c.derivative(t, &eta, &nu, &x[ly.winch..ly.prop], &mut dx[ly.winch..ly.prop]);
+                loads.crane = s.load;
+                loads.crane_horizontal = s.horizontal;
+                Some(s)
+            }
+            None => {
+                dx[ly.winch..ly.prop].fill(0.0);
+                None
+            }
+        };
+        let n = self.propulsion.len();
+        loads.thrust = self.propulsion.derivative(
+            &nu,
+            &self.demand[..n],
+            &x[ly.prop..ly.len],
+            &mut dx[ly.prop..ly.len],
+            units,
+        );
+        // Eq. 1: M ν̇ = τ_hydro + τ_wind + τ_wave + τ_crane + τ_thr; the current acts through
+        // ν_r inside τ_hydro (its share is reported as `loads.current`).
+        let tau = self.vessel.hydro_force(&eta, &nu, &nu_r, &mu)
+            + loads.wind
+            + loads.wave1
+            + loads.wave2
+            + loads.crane
+            + loads.thrust
+            + loads.external;
+        dx[6..12].copy_from_slice((self.vessel.m_inv * tau).as_slice());
+        (loads, wire)
+    }
+
+    /// One RK4 step of `dt` with the thrust demands (N) issued for this step (before the delay).
+    pub fn step(&mut self, demands: &[f64]) {
+        let n = self.propulsion.len();
+        let t = self.time();
+        self.prepare();
+        let mut delayed = [0.0; MAX_UNITS];
+        self.propulsion.delay(&demands[..n], &mut delayed[..n]);
+        self.demand = delayed;
+        let h = self.dt;
+        let len = self.layout.len;
+        let mut units = self.scratch_units;
+        let mut k = std::mem::take(&mut self.k);
+        let mut tmp = std::mem::take(&mut self.tmp);
+        self.derivative(0, t, &self.x, &mut k[0], &mut units);
+        for i in 0..len {
+            tmp[i] = self.x[i] + 0.5 * h * k[0][i];
+        }
+        self.derivative(1, t + 0.5 * h, &tmp, &mut k[1], &mut units);
+        for i in 0..len {
+            tmp[i] = self.x[i] + 0.5 * h * k[1][i];
+        }
+        self.derivative(1, t + 0.5 * h, &tmp, &mut k[2], &mut units);
+        for i in 0..len {
+            tmp[i] = self.x[i] + h * k[2][i];
+        }
+        self.derivative(2, t + h, &tmp, &mut k[3], &mut units);
+        for i in 0..len {
+            self.x[i] += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+        }
+        self.k = k;
+        self.tmp = tmp;
+        self.advance_inputs();
+        self.step += 1;
+    }
+
+    /// The truth at the current time: state, every load, wire and thrusters. Advances nothing.
+    pub fn output(&mut self) -> PlantOutput {
+        let t = self.time();
+        self.prepare();
+        let n = self.propulsion.len();
+        let mut pending = [0.0; MAX_UNITS];
+        self.propulsion.pending(&mut pending[..n]);
+        let saved = self.demand;
+        self.demand = pending;
+        let mut units = [UnitOutput::default(); MAX_UNITS];
+        let mut dx = std::mem::take(&mut self.tmp);
+        let (loads, wire) = self.derivative(0, t, &self.x, &mut dx, &mut units);
+        self.tmp = dx;
+        self.demand = saved;
+        let ly = self.layout;
+        PlantOutput {
+            t,
+            eta: self.eta(),
+            nu: self.nu(),
+            loads,
+            tension: wire.map_or(0.0, |w| w.tension),
+            wire_length: wire.map_or(0.0, |w| w.length),
+            wire_unstretched: if self.crane.is_some() { self.x[ly.winch] } else { 0.0 },
+            tension_demand: self.crane.as_ref().map_or(0.0, |c| c.profile.demand(t)),
+            unit_demand: pending,
+            units,
+            n_units: n,
+        }
+    }
+
+    /// The mean environmental load at the current pose with the vessel at rest (body axes):
+    /// mean wind, mean drift and current. Used to start the observer's bias and the DP
+    /// integrator in a steady state.
+    pub fn mean_environment_load(&mut self) -> Vec6 {
+        self.prepare();
+        let eta = self.eta();
+        let mut tau = Vec6::zeros();
+        if let Some(f) = &self.wind {
+            let (speed, from) = f.mean();
+            let (v_rw, gamma) = relative_wind(speed, from, 0.0, 0.0, eta[5]);
+            tau += self.wind_model.load(v_rw, gamma);
+        }
+        if let Some(w) = &self.waves {
+            tau += w.drift();
+        }
+        if let Some((speed, from)) = self.current {
+            let v = flow_velocity_body(speed, from, eta[3], eta[4], eta[5]);
+            let nu_r = -Vec6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
+            tau += self.vessel.current_force(&Vec6::zeros(), &nu_r);
+        }
+        tau
+    }
+}

@@ -1,0 +1,98 @@
+//! Sensors with noise (eqs. 25–26): the position fix y = [N, E, ψ] of the body origin with its
+//! wave-frequency motion, roll and pitch from the motion reference unit (used by the observer's
+//! tip correction, eq. 41), and the wire tension as a scalar. Gaussian noise on position and
+//! attitude; tension noise a fraction of the value (uniform in ±fraction·F, or Gaussian).
+//! One seeded stream, drawn in a fixed order per tick: N, E, ψ, φ, θ, tension.
+
+use crate::rng::{Stream, stream};
+use dp_config::scenario::{NoiseShape, Sensors as SensorsCfg};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// One sample of every sensor.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Measurement {
+    /// Position fix north, east (m) and heading (rad).
+    pub north: f64,
+    pub east: f64,
+    pub heading: f64,
+    /// Roll and pitch (rad).
+    pub roll: f64,
+    pub pitch: f64,
+    /// Wire tension (N).
+    pub tension: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Sensors {
+    sigma: [f64; 3],
+    attitude_sigma: [f64; 2],
+    fraction: f64,
+    shape: NoiseShape,
+    rng: ChaCha8Rng,
+}
+
+impl Sensors {
+    pub fn new(cfg: &SensorsCfg, seed: u64) -> Self {
+        Self {
+            sigma: cfg.position_sigma,
+            attitude_sigma: cfg.attitude_sigma_rad,
+            fraction: cfg.tension_noise_fraction,
+            shape: cfg.tension_noise,
+            rng: stream(seed, Stream::Sensors),
+        }
+    }
+
+    fn normal(&mut self) -> f64 {
+        StandardNormal.sample(&mut self.rng)
+    }
+
+    /// Samples the sensors for true pose (x, y, ψ, φ, θ) and tension F (N).
+    pub fn sample(&mut self, north: f64, east: f64, heading: f64, roll: f64, pitch: f64, tension: f64) -> Measurement {
+        let n = self.normal();
+        let e = self.normal();
+        let h = self.normal();
+        let r = self.normal();
+        let p = self.normal();
+        let noise = match self.shape {
+            NoiseShape::Uniform => self.fraction * tension * (2.0 * self.rng.random::<f64>() - 1.0),
+            NoiseShape::Gaussian => self.fraction * tension * self.normal(),
+        };
+        Measurement {
+            north: north + self.sigma[0] * n,
+            east: east + self.sigma[1] * e,
+            heading: heading + self.sigma[2] * h,
+            roll: roll + self.attitude_sigma[0] * r,
+            pitch: pitch + self.attitude_sigma[1] * p,
+            tension: (tension + noise).max(0.0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_has_the_configured_size() {
+        let cfg = SensorsCfg {
+            position_sigma: [0.05, 0.02, 0.001],
+            attitude_sigma_rad: [2e-4, 2e-4],
+            tension_noise_fraction: 0.02,
+            tension_noise: NoiseShape::Uniform,
+        };
+        let mut s = Sensors::new(&cfg, 4);
+        let n = 50_000;
+        let (mut sx, mut sy, mut max_t) = (0.0, 0.0, 0.0f64);
+        for _ in 0..n {
+            let m = s.sample(0.0, 0.0, 0.0, 0.0, 0.0, 1.0e6);
+            sx += m.north * m.north;
+            sy += m.east * m.east;
+            max_t = max_t.max((m.tension - 1.0e6).abs());
+        }
+        assert!(((sx / n as f64).sqrt() - 0.05).abs() < 0.002);
+        assert!(((sy / n as f64).sqrt() - 0.02).abs() < 0.001);
+        assert!(max_t <= 0.02 * 1.0e6 && max_t > 0.019 * 1.0e6, "{max_t}");
+    }
+}

@@ -1,0 +1,246 @@
+//! Vessel hydrodynamics (eq. 1 and the Cummins form, Fossen 2021 ch. 5–6): inertia, damping,
+//! restoring and fluid memory of the S-175 data set, and the 6-DOF acceleration
+//!
+//! (M_RB + M_A) ν̇ + C_RB(ν) ν + C_A(ν_r) ν_r + D_p ν + D_v ν_r + μ + G η = τ
+//!
+//! where D_p is potential (radiation) damping and μ the fluid memory, both driven by the body's
+//! own motion ν, and D_v the viscous damping driven by the velocity relative to the current
+//! ν_r = ν − ν_c (a uniform steady current radiates no waves). Which added mass and damping each
+//! radiation model uses is listed in `docs/model.md`.
+
+use crate::math::{Mat3, Mat6, Vec6, bracket, dp_block, mat6};
+use dp_config::data::HydroData;
+use dp_config::vessel::Hydrodynamics;
+
+/// One fluid-memory block ẋ = A_r x + B_r ν_j, μ_i += C_r x (data set `fluid_memory_ss`).
+#[derive(Debug, Clone)]
+struct MemoryBlock {
+    row: usize,
+    col: usize,
+    n: usize,
+    offset: usize,
+    ar: [[f64; 4]; 4],
+    br: [f64; 4],
+    cr: [f64; 4],
+}
+
+/// The fluid-memory term μ = Σ K_ij * ν_j as a state-space model of all DOF pairs.
+#[derive(Debug, Clone)]
+pub struct FluidMemory {
+    blocks: Vec<MemoryBlock>,
+    n_states: usize,
+}
+
+impl FluidMemory {
+    fn new(data: &HydroData) -> Result<Self, String> {
+        let mut blocks = Vec::new();
+        let mut offset = 0;
+        for b in &data.fluid_memory {
+            let n = b.ar.len();
+            if n > 4 {
+                return Err(format!(
+                    "{}: fluid_memory_ss block {}{} has order {n}; at most 4 is supported",
+                    data.file.display(),
+                    b.row + 1,
+                    b.col + 1
+                ));
+            }
+            let mut ar = [[0.0; 4]; 4];
+            let mut br = [0.0; 4];
+            let mut cr = [0.0; 4];
+            for i in 0..n {
+                ar[i][..n].copy_from_slice(&b.ar[i]);
+                br[i] = b.br[i];
+                cr[i] = b.cr[i];
+            }
+            blocks.push(MemoryBlock {
+                row: b.row,
+                col: b.col,
+                n,
+                offset,
+                ar,
+                br,
+                cr,
+            });
+            offset += n;
+        }
+        Ok(Self {
+            blocks,
+            n_states: offset,
+        })
+    }
+
+    /// Number of states.
+    pub fn len(&self) -> usize {
+        self.n_states
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n_states == 0
+    }
+
+    /// Writes ẋ for states `x` driven by ν and returns μ (N, N m).
+    pub fn derivative(&self, x: &[f64], nu: &Vec6, dx: &mut [f64]) -> Vec6 {
+        let mut mu = Vec6::zeros();
+        for b in &self.blocks {
+            let xs = &x[b.offset..b.offset + b.n];
+            let dxs = &mut dx[b.offset..b.offset + b.n];
+            let mut out = 0.0;
+            for i in 0..b.n {
+                let mut s = b.br[i] * nu[b.col];
+                for j in 0..b.n {
+                    s += b.ar[i][j] * xs[j];
+                }
+                dxs[i] = s;
+                out += b.cr[i] * xs[i];
+            }
+            mu[b.row] += out;
+        }
+        mu
+    }
+}
+
+/// The vessel's rigid-body and hydrodynamic matrices for one radiation model.
+#[derive(Debug, Clone)]
+pub struct VesselModel {
+    pub hydrodynamics: Hydrodynamics,
+    pub mass: f64,
+    pub rho: f64,
+    pub g: f64,
+    /// Rigid-body inertia M_RB about the body origin (eq. 3).
+    pub mrb: Mat6,
+    /// Added mass used in M: A(∞) (fluid memory) or A(ω_i) per DOF (fixed).
+    pub ma: Mat6,
+    /// M = M_RB + M_A and its inverse.
+    pub m: Mat6,
+    pub m_inv: Mat6,
+    /// Potential damping acting on ν: B(∞) (fluid memory) or B(ω_i) (fixed).
+    pub d_potential: Mat6,
+    /// Viscous damping acting on ν_r: B_v at the lowest frequency.
+    pub d_viscous: Mat6,
+    /// Hydrostatic restoring G (N/m, N m/rad).
+    pub g_restoring: Mat6,
+    /// Fluid memory (fluid-memory model only).
+    pub memory: Option<FluidMemory>,
+    /// Frequency (rad/s) at which each DOF's added mass and damping are taken (fixed model).
+    pub fixed_frequencies: [f64; 6],
+    /// Low-frequency 3-DOF (surge, sway, yaw) inertia M_RB + A(ω_min) for the observer.
+    pub dp_mass: Mat3,
+    /// Low-frequency 3-DOF damping B(ω_min) + B_v(ω_min) for the observer.
+    pub dp_damping: Mat3,
+}
+
+fn symmetrise(m: &Mat6) -> Mat6 {
+    (m + m.transpose()) * 0.5
+}
+
+/// A(ω) or B(ω) entry (i, j) at frequency `w`, interpolated on the data grid (clamped).
+fn entry_at(table: &[[[f64; 6]; 6]], freqs: &[f64], i: usize, j: usize, w: f64) -> f64 {
+    let (k, t) = bracket(freqs, w);
+    table[k][i][j] * (1.0 - t) + table[k + 1][i][j] * t
+}
+
+/// Undamped natural frequency of DOF `i` with frequency-dependent added mass, by fixed-point
+/// iteration ω = √(C_ii / (M_RB,ii + A_ii(ω))).
+pub fn natural_frequency(data: &HydroData, i: usize) -> f64 {
+    let mut w = 0.5;
+    for _ in 0..200 {
+        let a = entry_at(&data.a, &data.freqs, i, i, w);
+        let next = (data.c[i][i] / (data.mrb[i][i] + a)).sqrt();
+        if (next - w).abs() < 1e-12 {
+            return next;
+        }
+        w = 0.5 * (w + next);
+    }
+    w
+}
+
+impl VesselModel {
+    pub fn new(data: &HydroData, hydrodynamics: Hydrodynamics) -> Result<Self, String> {
+        let mrb = mat6(&data.mrb);
+        let w_min = data.freqs[0];
+        let last = data.freqs.len() - 1;
+        let d_viscous = mat6(&data.bv[0]);
+        let g_restoring = mat6(&data.c);
+        let mut fixed_frequencies = [w_min; 6];
+        let (ma, d_potential, memory) = match hydrodynamics {
+            Hydrodynamics::FluidMemory => (
+                symmetrise(&mat6(&data.ma_abc)),
+                mat6(&data.b[last]),
+                Some(FluidMemory::new(data)?),
+            ),
+            Hydrodynamics::FixedAddedMass => {
+                for i in [2, 3, 4] {
+                    fixed_frequencies[i] = natural_frequency(data, i);
+                }
+                let w = |i: usize, j: usize| (fixed_frequencies[i] * fixed_frequencies[j]).sqrt();
+                let a = Mat6::from_fn(|i, j| entry_at(&data.a, &data.freqs, i, j, w(i, j)));
+                let b = Mat6::from_fn(|i, j| entry_at(&data.b, &data.freqs, i, j, w(i, j)));
+                (symmetrise(&a), symmetrise(&b), None)
+            }
+        };
+        let m = mrb + ma;
+        let m_inv = m
+            .cholesky()
+            .ok_or_else(|| format!("{}: M_RB + M_A is not symmetric positive definite", data.file.display()))?
+            .inverse();
+        let dp_mass = dp_block(&(mrb + symmetrise(&mat6(&data.a[0]))));
+        let dp_damping = dp_block(&(symmetrise(&mat6(&data.b[0])) + d_viscous));
+        Ok(Self {
+            hydrodynamics,
+            mass: data.mass,
+            rho: data.rho,
+            g: data.g,
+            mrb,
+            ma,
+            m,
+            m_inv,
+            d_potential,
+            d_viscous,
+            g_restoring,
+            memory,
+            fixed_frequencies,
+            dp_mass,
+            dp_damping,
+        })
+    }
+
+    /// Number of fluid-memory states.
+    pub fn memory_states(&self) -> usize {
+        self.memory.as_ref().map_or(0, FluidMemory::len)
+    }
+
+    /// Hydrostatic restoring force (body axes, N and N m). The linear C gives the change of
+    /// buoyancy Z_h = −(C33 z + C35 θ) and the roll and pitch moments; Z_h is an earth-vertical
+    /// force, so it is rotated into body axes, R_nbᵀ [0, 0, Z_h] = Z_h [−sin θ, cos θ sin φ,
+    /// cos θ cos φ] (Fossen 2021, eq. 4.6 with W − B = Z_h). With a crane load the buoyancy
+    /// exceeds the weight, and this tilted buoyancy balances the tilted wire force; the plain
+    /// linear −Gη would drop that surge force (docs/model.md, "hydrostatics with a crane load").
+    pub fn restoring_force(&self, eta: &Vec6) -> Vec6 {
+        let lin = -(self.g_restoring * eta);
+        let zh = lin[2];
+        let (sf, cf) = eta[3].sin_cos();
+        let (st, ct) = eta[4].sin_cos();
+        Vec6::new(-st * zh, ct * sf * zh, ct * cf * zh, lin[3], lin[4], lin[5])
+    }
+
+    /// Hydrodynamic and hydrostatic force on the vessel (body axes, N and N m), the right-hand
+    /// side of eq. 1 without external loads: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν_r − μ + g,
+    /// with g the restoring force of [`VesselModel::restoring_force`]. `mu` is the fluid-memory
+    /// output (zero for the fixed model).
+    pub fn hydro_force(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6) -> Vec6 {
+        -crate::math::coriolis_force(&self.mrb, nu)
+            - crate::math::coriolis_force(&self.ma, nu_r)
+            - self.d_potential * nu
+            - self.d_viscous * nu_r
+            - mu
+            + self.restoring_force(eta)
+    }
+
+    /// The part of the hydrodynamic force that is due to the current (N, N m): the difference
+    /// between the force at ν_r and the force the same motion would meet in still water.
+    pub fn current_force(&self, nu: &Vec6, nu_r: &Vec6) -> Vec6 {
+        crate::math::coriolis_force(&self.ma, nu) - crate::math::coriolis_force(&self.ma, nu_r)
+            + self.d_viscous * (nu - nu_r)
+    }
+}

@@ -1,0 +1,336 @@
+//! Irregular long-crested waves: the JONSWAP spectrum, its seeded harmonic realisation, and the
+//! first-order (force RAO) and second-order mean-drift loads on the vessel (eq. 6).
+//!
+//! Realisation (parameters.md §2): ζ(t) = Σ A_k cos(ω_k t + ε_k), A_k = √(2 S(ω_k) Δω), with one
+//! uniformly random frequency inside each of N equal intervals (no repetition period) and
+//! uniformly random phases. First-order load τ_i = Σ Re{F_i(ω_k, β_r) A_k e^{i(ω_k t + ε_k)}};
+//! mean drift τ_i = Σ D_i(ω_k, β_r) A_k² (surge, sway, yaw; no slowly varying part).
+//! RAOs are interpolated in their real and imaginary parts (the phases are unwrapped along
+//! frequency), clamped at the ends of the frequency grid, and periodic in heading.
+
+use crate::math::{Vec6, bracket};
+use crate::oscillators::Oscillators;
+use dp_config::data::RaoTable;
+use rand::RngExt;
+use std::f64::consts::TAU;
+
+/// JONSWAP spectrum, DNV form (parameters.md §2):
+/// S(ω) = (1 − 0.287 ln γ)(5/16) Hs² ω_p⁴ ω⁻⁵ exp(−1.25 (ω_p/ω)⁴) γ^r,
+/// r = exp(−(ω − ω_p)² / (2 σ² ω_p²)), σ = 0.07 (ω ≤ ω_p) or 0.09.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Jonswap {
+    /// Significant wave height (m).
+    pub hs: f64,
+    /// Peak frequency (rad/s).
+    pub omega_p: f64,
+    /// Peak enhancement (-).
+    pub gamma: f64,
+}
+
+impl Jonswap {
+    /// Spectral density S(ω) (m² s/rad).
+    pub fn density(&self, w: f64) -> f64 {
+        if w <= 0.0 || self.hs <= 0.0 {
+            return 0.0;
+        }
+        let wp = self.omega_p;
+        let sigma = if w <= wp { 0.07 } else { 0.09 };
+        let r = (-(w - wp).powi(2) / (2.0 * sigma * sigma * wp * wp)).exp();
+        (1.0 - 0.287 * self.gamma.ln())
+            * (5.0 / 16.0)
+            * self.hs.powi(2)
+            * wp.powi(4)
+            * w.powi(-5)
+            * (-1.25 * (wp / w).powi(4)).exp()
+            * self.gamma.powf(r)
+    }
+}
+
+/// A seeded harmonic realisation of a wave spectrum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaveComponents {
+    /// Component frequencies ω_k (rad/s).
+    pub omega: Vec<f64>,
+    /// Amplitudes A_k (m).
+    pub amplitude: Vec<f64>,
+    /// Phases ε_k (rad).
+    pub phase: Vec<f64>,
+    /// Interval width Δω (rad/s).
+    pub d_omega: f64,
+}
+
+impl WaveComponents {
+    /// `n` components over `[lo, hi]` rad/s, one random frequency inside each interval.
+    pub fn realise(spec: &Jonswap, n: usize, lo: f64, hi: f64, rng: &mut impl rand::Rng) -> Self {
+        let d_omega = (hi - lo) / n as f64;
+        let mut omega = Vec::with_capacity(n);
+        let mut amplitude = Vec::with_capacity(n);
+        let mut phase = Vec::with_capacity(n);
+        for k in 0..n {
+            let w = lo + (k as f64 + rng.random::<f64>()) * d_omega;
+            omega.push(w);
+            amplitude.push((2.0 * spec.density(w) * d_omega).sqrt());
+            phase.push(TAU * rng.random::<f64>());
+        }
+        Self {
+            omega,
+            amplitude,
+            phase,
+            d_omega,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.omega.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.omega.is_empty()
+    }
+
+    /// Zeroth spectral moment of the realisation, m0 = Σ A_k²/2 (m²).
+    pub fn m0(&self) -> f64 {
+        self.amplitude.iter().map(|a| 0.5 * a * a).sum()
+    }
+
+    /// Significant wave height of the realisation, 4 √m0 (m).
+    pub fn hs(&self) -> f64 {
+        4.0 * self.m0().sqrt()
+    }
+
+    /// Elevation at the body origin ζ(t) (m).
+    pub fn elevation(&self, t: f64) -> f64 {
+        self.omega
+            .iter()
+            .zip(&self.amplitude)
+            .zip(&self.phase)
+            .map(|((w, a), e)| a * (w * t + e).cos())
+            .sum()
+    }
+}
+
+/// Wave loads of one realisation on the vessel, tabulated per data-set heading so that a step
+/// only interpolates in heading.
+#[derive(Debug, Clone)]
+pub struct WaveLoads {
+    n: usize,
+    /// Phasors of the components, stepped with the plant.
+    osc: Oscillators,
+    /// Quantised relative heading the coefficients were last interpolated at.
+    beta_set: i64,
+    /// Heading grid step (rad); headings are 0, Δ, …, 2π − Δ.
+    d_heading: f64,
+    n_heading: usize,
+    /// Re/Im of A_k F_i(ω_k, β_h), index [(h * 6 + dof) * n + k].
+    c_re: Vec<f64>,
+    c_im: Vec<f64>,
+    /// Σ_k D_i(ω_k, β_h) A_k² per heading for surge, sway, yaw (N, N, N m).
+    drift: Vec<[f64; 3]>,
+    first_order: bool,
+    drift_on: bool,
+    /// Coefficients interpolated at the current relative heading, index [dof * n + k].
+    cur_re: Vec<f64>,
+    cur_im: Vec<f64>,
+    cur_drift: [f64; 3],
+    half_cos: Vec<f64>,
+    half_sin: Vec<f64>,
+}
+
+/// The relative heading is quantised to this step (rad) before interpolating the coefficients:
+/// far below the 10° grid of the data, it spares the work on most steps, and the loads depend
+/// only on the current heading, never on which headings were set before.
+const HEADING_QUANTUM: f64 = 1.0e-4;
+
+/// Mean-drift table with the yaw sign of headings 190–350° rebuilt from 0–180°
+/// (parameters.md §1): X(360−β) = X(β), Y(360−β) = −Y(β), N(360−β) = −N(β).
+pub fn repaired_drift(table: &RaoTable) -> Vec<Vec<Vec<f64>>> {
+    let mut amp = table.amp.clone();
+    let nh = table.headings.len();
+    for (h, beta) in table.headings.iter().enumerate() {
+        let deg = beta.to_degrees();
+        if deg > 180.0 + 1e-6 {
+            let mirror = (360.0 - deg) / 360.0 * nh as f64;
+            let m = mirror.round() as usize % nh;
+            for f in 0..table.freqs.len() {
+                amp[0][f][h] = table.amp[0][f][m];
+                amp[1][f][h] = -table.amp[1][f][m];
+                amp[2][f][h] = -table.amp[2][f][m];
+            }
+        }
+    }
+    amp
+}
+
+fn check_uniform_headings(t: &RaoTable) -> Result<f64, String> {
+    let n = t.headings.len();
+    let step = TAU / n as f64;
+    for (h, b) in t.headings.iter().enumerate() {
+        if (b - h as f64 * step).abs() > 1e-6 {
+            return Err(format!(
+                "{}: headings_rad must be the uniform grid 0, 2π/{n}, …; entry {h} is {b}",
+                t.file.display()
+            ));
+        }
+    }
+    Ok(step)
+}
+
+impl WaveLoads {
+    /// Loads of `comps` for a plant stepped at `dt` (s).
+    pub fn new(
+        comps: &WaveComponents,
+        dt: f64,
+        force_rao: &RaoTable,
+        drift_table: &RaoTable,
+        first_order: bool,
+        drift_on: bool,
+    ) -> Result<Self, String> {
+        let d_heading = check_uniform_headings(force_rao)?;
+        let d_heading_drift = check_uniform_headings(drift_table)?;
+        if force_rao.headings.len() != drift_table.headings.len() || (d_heading - d_heading_drift).abs() > 1e-9 {
+            return Err(format!(
+                "{} and {} must share one heading grid",
+                force_rao.file.display(),
+                drift_table.file.display()
+            ));
+        }
+        let n = comps.len();
+        let nh = force_rao.headings.len();
+        let phase_tab = force_rao
+            .phase
+            .as_ref()
+            .ok_or_else(|| format!("{}: the force RAO has no phase", force_rao.file.display()))?;
+        let mut c_re = vec![0.0; nh * 6 * n];
+        let mut c_im = vec![0.0; nh * 6 * n];
+        for (k, (&w, &a)) in comps.omega.iter().zip(&comps.amplitude).enumerate() {
+            let (f, t) = bracket(&force_rao.freqs, w);
+            for h in 0..nh {
+                for dof in 0..6 {
+                    let z = |fi: usize| {
+                        let amp = force_rao.amp[dof][fi][h];
+                        let ph = phase_tab[dof][fi][h];
+                        (amp * ph.cos(), amp * ph.sin())
+                    };
+                    let (r0, i0) = z(f);
+                    let (r1, i1) = z(f + 1);
+                    let idx = (h * 6 + dof) * n + k;
+                    c_re[idx] = a * (r0 * (1.0 - t) + r1 * t);
+                    c_im[idx] = a * (i0 * (1.0 - t) + i1 * t);
+                }
+            }
+        }
+        let drift_amp = repaired_drift(drift_table);
+        let mut drift = vec![[0.0; 3]; nh];
+        for (h, d) in drift.iter_mut().enumerate() {
+            for (&w, &a) in comps.omega.iter().zip(&comps.amplitude) {
+                let (f, t) = bracket(&drift_table.freqs, w);
+                for dof in 0..3 {
+                    let v = drift_amp[dof][f][h] * (1.0 - t) + drift_amp[dof][f + 1][h] * t;
+                    d[dof] += v * a * a;
+                }
+            }
+        }
+        let mut s = Self {
+            n,
+            osc: Oscillators::new(comps.omega.clone(), comps.phase.clone(), dt),
+            beta_set: i64::MIN,
+            d_heading,
+            n_heading: nh,
+            c_re,
+            c_im,
+            drift,
+            first_order,
+            drift_on,
+            cur_re: vec![0.0; 6 * n],
+            cur_im: vec![0.0; 6 * n],
+            cur_drift: [0.0; 3],
+            half_cos: vec![0.0; n],
+            half_sin: vec![0.0; n],
+        };
+        s.set_heading(0.0);
+        Ok(s)
+    }
+
+    /// Number of wave components.
+    pub fn components(&self) -> usize {
+        self.n
+    }
+
+    /// Interpolates the load coefficients at relative heading β_r (rad, MSS convention),
+    /// quantised to [`HEADING_QUANTUM`].
+    pub fn set_heading(&mut self, beta_r: f64) {
+        let q = (beta_r.rem_euclid(TAU) / HEADING_QUANTUM).round() as i64;
+        if q == self.beta_set {
+            return;
+        }
+        self.beta_set = q;
+        let x = (q as f64 * HEADING_QUANTUM).rem_euclid(TAU) / self.d_heading;
+        let h0 = (x.floor() as usize) % self.n_heading;
+        let h1 = (h0 + 1) % self.n_heading;
+        let w = x - x.floor();
+        let n = self.n;
+        for dof in 0..6 {
+            let a = (h0 * 6 + dof) * n;
+            let b = (h1 * 6 + dof) * n;
+            let c = dof * n;
+            for k in 0..n {
+                self.cur_re[c + k] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
+                self.cur_im[c + k] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
+            }
+        }
+        for i in 0..3 {
+            self.cur_drift[i] = self.drift[h0][i] * (1.0 - w) + self.drift[h1][i] * w;
+        }
+    }
+
+    /// First-order loads at the three RK4 stage times t, t + dt/2, t + dt of the coming step.
+    pub fn stage_loads(&mut self) -> [Vec6; 3] {
+        let now = self.first_order(&self.osc.cos, &self.osc.sin);
+        let (mut c, mut s) = (std::mem::take(&mut self.half_cos), std::mem::take(&mut self.half_sin));
+        self.osc.ahead(0.5, &mut c, &mut s);
+        let half = self.first_order(&c, &s);
+        self.osc.ahead(1.0, &mut c, &mut s);
+        let full = self.first_order(&c, &s);
+        self.half_cos = c;
+        self.half_sin = s;
+        [now, half, full]
+    }
+
+    /// First-order load at the current time.
+    pub fn load_now(&self) -> Vec6 {
+        self.first_order(&self.osc.cos, &self.osc.sin)
+    }
+
+    /// Advances the component phasors by one plant step.
+    pub fn advance(&mut self) {
+        self.osc.advance();
+    }
+
+    /// First-order wave load (body axes, N and N m) for the given phasors, at the heading last
+    /// set: τ_i = Σ_k Re(c_ik) cos θ_k − Im(c_ik) sin θ_k.
+    fn first_order(&self, cos: &[f64], sin: &[f64]) -> Vec6 {
+        let mut tau = Vec6::zeros();
+        if !self.first_order {
+            return tau;
+        }
+        let n = self.n;
+        for dof in 0..6 {
+            let re = &self.cur_re[dof * n..(dof + 1) * n];
+            let im = &self.cur_im[dof * n..(dof + 1) * n];
+            let mut s = 0.0;
+            for k in 0..n {
+                s += re[k] * cos[k] - im[k] * sin[k];
+            }
+            tau[dof] = s;
+        }
+        tau
+    }
+
+    /// Mean drift load (body axes: surge N, sway N, yaw N m) at the heading last set.
+    pub fn drift(&self) -> Vec6 {
+        if !self.drift_on {
+            return Vec6::zeros();
+        }
+        Vec6::new(self.cur_drift[0], self.cur_drift[1], 0.0, 0.0, 0.0, self.cur_drift[2])
+    }
+}

@@ -1,0 +1,237 @@
+//! Running a scenario to an output directory and writing its results: `timeseries.csv` (rows
+//! flushed per tick), `metrics.json`, `report.md` and `plots/`. The same `finish` is used by the
+//! in-process runner (`dp simulate`) and the pipeline launcher (`dp run`), so both write the
+//! same files from the same rows.
+
+use crate::closed_loop::ClosedLoop;
+use crate::metrics::{Evaluation, evaluate};
+use crate::record::{RowWriter, TickRecord};
+use crate::series::Series;
+use dp_config::ScenarioBundle;
+use dp_model::plant::VesselData;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    pub out: PathBuf,
+    /// Overrides the scenario's seed.
+    pub seed: Option<u64>,
+    /// Overrides the scenario's run length (s).
+    pub duration: Option<f64>,
+    /// Write PNG/SVG plots.
+    pub plots: bool,
+}
+
+/// What identifies a run in its outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    pub scenario: String,
+    pub description: String,
+    pub seed: u64,
+    /// Requested run length (s).
+    pub duration_s: f64,
+    pub vessel_file: String,
+    pub gains_file: String,
+    pub control_hz: f64,
+    pub plant_hz: f64,
+}
+
+impl RunInfo {
+    pub fn new(bundle: &ScenarioBundle, seed: u64, duration_s: f64) -> Self {
+        let s = &bundle.scenario;
+        Self {
+            scenario: s.name.clone(),
+            description: s.description.clone(),
+            seed,
+            duration_s,
+            vessel_file: bundle.vessel_path.display().to_string(),
+            gains_file: bundle.gains_path.display().to_string(),
+            control_hz: s.rates.control_hz,
+            plant_hz: s.rates.plant_hz,
+        }
+    }
+
+    /// Control ticks of the run.
+    pub fn ticks(&self) -> u64 {
+        (self.duration_s * self.control_hz).round() as u64
+    }
+}
+
+/// A gain set adopted by the observer during a run (from the tuning TUI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GainChange {
+    /// First tick the new gains acted on.
+    pub tick: u64,
+    pub version: u64,
+    /// The gain set as TOML.
+    pub gains_toml: String,
+}
+
+/// The result of a run as `metrics.json` stores it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    pub scenario: String,
+    pub seed: u64,
+    /// Simulated time of the last row (s).
+    pub t_end: f64,
+    /// Control ticks (rows) written.
+    pub steps: u64,
+    /// Did the run reach its requested length?
+    pub complete: bool,
+    /// Last tick written, if any.
+    pub last_tick: Option<u64>,
+    /// Why the run stopped early.
+    pub error: Option<String>,
+    #[serde(flatten)]
+    pub evaluation: Evaluation,
+    pub gain_changes: Vec<GainChange>,
+    /// Runner-specific and wall-clock fields: excluded when two runs are compared.
+    pub wall_clock: WallClock,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WallClock {
+    pub runner: String,
+    pub seconds: f64,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+    /// Paced mode: tick releases that came late (0 in lockstep).
+    pub overruns: u64,
+}
+
+/// Collects rows: writes each to the CSV at once and keeps the series for the evaluation.
+pub struct Recorder {
+    writer: RowWriter,
+    series: Series,
+    last_tick: Option<u64>,
+}
+
+impl Recorder {
+    pub fn create(out: &Path, n_units: usize) -> std::io::Result<Self> {
+        std::fs::create_dir_all(out)?;
+        Ok(Self {
+            writer: RowWriter::create(&out.join("timeseries.csv"), n_units)?,
+            series: Series::default(),
+            last_tick: None,
+        })
+    }
+
+    pub fn push(&mut self, r: &TickRecord) -> std::io::Result<()> {
+        self.writer.push(r)?;
+        self.series.push(r);
+        self.last_tick = Some(r.tick);
+        Ok(())
+    }
+
+    pub fn series(&self) -> &Series {
+        &self.series
+    }
+
+    pub fn rows(&self) -> u64 {
+        self.writer.rows()
+    }
+
+    /// Closes the CSV and writes metrics, report and plots.
+    pub fn finish(self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, String> {
+        let rows = self.writer.rows();
+        self.writer
+            .finish()
+            .map_err(|e| format!("{}: {e}", out.join("timeseries.csv").display()))?;
+        let evaluation = evaluate(&self.series);
+        let complete = end.error.is_none() && rows >= info.ticks();
+        let metrics = Metrics {
+            scenario: info.scenario.clone(),
+            seed: info.seed,
+            t_end: self.series.t.last().copied().unwrap_or(0.0),
+            steps: rows,
+            complete,
+            last_tick: self.last_tick,
+            error: end.error,
+            evaluation,
+            gain_changes: end.gain_changes,
+            wall_clock: end.wall_clock,
+        };
+        write_atomic(
+            &out.join("metrics.json"),
+            &(serde_json::to_string_pretty(&metrics).map_err(|e| e.to_string())? + "\n"),
+        )?;
+        let plot_files = if plots && !self.series.is_empty() {
+            crate::plots::write_run_plots(&self.series, &info.scenario, &out.join("plots"))?
+        } else {
+            Vec::new()
+        };
+        let report = crate::report::run_report(info, &metrics, &plot_files, out);
+        write_atomic(&out.join("report.md"), &report)?;
+        Ok(metrics)
+    }
+}
+
+/// How a run ended, for [`Recorder::finish`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunEnd {
+    pub error: Option<String>,
+    pub gain_changes: Vec<GainChange>,
+    pub wall_clock: WallClock,
+}
+
+/// Writes a file through a temporary name and a rename, so readers never see half a file.
+pub fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Runs a scenario in one process (the reference runner) and writes its outputs.
+/// `progress(done, total)` is called every simulated second.
+pub fn simulate(
+    bundle: &ScenarioBundle,
+    data: &VesselData,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Metrics, String> {
+    let seed = opts.seed.unwrap_or(bundle.scenario.seed);
+    let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);
+    let info = RunInfo::new(bundle, seed, duration);
+    let mut lp = ClosedLoop::new(bundle, data, seed)?;
+    let n_units = lp.plant.propulsion().len();
+    let mut rec = Recorder::create(&opts.out, n_units).map_err(|e| format!("{}: {e}", opts.out.display()))?;
+    let total = info.ticks();
+    let every = (bundle.scenario.rates.control_hz.round() as u64).max(1);
+    let start = Instant::now();
+    let mut error = None;
+    for k in 0..total {
+        match lp.tick() {
+            Ok(r) => rec
+                .push(&r)
+                .map_err(|e| format!("{}: {e}", opts.out.join("timeseries.csv").display()))?,
+            Err(e) => {
+                error = Some(e.to_string());
+                break;
+            }
+        }
+        if k % every == 0 {
+            progress(k, total);
+        }
+    }
+    progress(total, total);
+    let seconds = start.elapsed().as_secs_f64();
+    let simulated = rec.rows() as f64 / info.control_hz;
+    let end = RunEnd {
+        error: error.clone(),
+        gain_changes: Vec::new(),
+        wall_clock: WallClock {
+            runner: "simulate".into(),
+            seconds,
+            realtime_factor: if seconds > 0.0 { simulated / seconds } else { 0.0 },
+            overruns: 0,
+        },
+    };
+    let m = rec.finish(&opts.out, &info, end, opts.plots)?;
+    match error {
+        Some(e) => Err(e),
+        None => Ok(m),
+    }
+}
