@@ -21,6 +21,14 @@ pub struct Command {
     pub integral: Vec3,
 }
 
+/// What the controller issues at one tick: the command and its allocation.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Actuation {
+    pub command: Command,
+    /// Thrust demand per unit (N), B_TA τ_ctl.
+    pub demands: [f64; crate::plant::MAX_UNITS],
+}
+
 #[derive(Debug, Clone)]
 pub struct Pid {
     kp: Mat3,

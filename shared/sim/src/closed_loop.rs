@@ -12,7 +12,8 @@
 use crate::record::TickRecord;
 use dp_config::ScenarioBundle;
 use dp_config::scenario::Feedback;
-use dp_model::control::{Allocation, Command, Pid};
+pub use dp_model::control::Actuation;
+use dp_model::control::{Allocation, Pid};
 use dp_model::observer::{CraneGeometry, Divergence, Estimate, Observer};
 use dp_model::plant::{MAX_UNITS, Plant, PlantOutput, VesselData};
 use dp_model::sensors::{Measurement, Sensors};
@@ -35,14 +36,6 @@ pub struct Controller {
     pub pid: Pid,
     pub allocation: Allocation,
     pub feedback: Feedback,
-}
-
-/// What the controller issues at one tick.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Actuation {
-    pub command: Command,
-    /// Thrust demand per unit (N), B_TA τ_ctl.
-    pub demands: [f64; MAX_UNITS],
 }
 
 impl Controller {
@@ -158,6 +151,16 @@ impl ClosedLoop {
 
     pub fn tick_index(&self) -> u64 {
         self.tick
+    }
+
+    /// Plant sub-steps per control tick.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// Control step (s): sensors, observer and controller.
+    pub fn control_dt(&self) -> f64 {
+        self.control_dt
     }
 
     /// Sensor sample of a truth (the sensors process's step).
