@@ -6,7 +6,8 @@
 //! Wire force (eq. 7): F = k_w (l − l_ini) + D d(l − l_ini)/dt, never negative, zero when slack.
 //! Winch: motor torque T = η_hyd Q Δp / 2π (eq. 8), line force T / r (eq. 9), displacement Q from
 //! a PI on the torque error δT = r F_demand − r F (eq. 10); the drum has inertia, so l_ini is a
-//! state: J ω̇ = T − r F − b ω, l̇_ini = −r ω (ω > 0 hauls in).
+//! state: J ω̇ = T − r F − b ω, l̇_ini = −r ω (ω > 0 hauls in). With no demand and a slack wire
+//! the winch holds its brake: no motor torque, and the integral bleeds off.
 
 use crate::math::{Mat3, Vec3, Vec6, rot_nb, skew};
 use dp_config::scenario::CraneLoad;
@@ -93,6 +94,9 @@ pub struct CraneModel {
 /// Number of winch states: l_ini (m), drum speed ω (rad/s), ∫δT dt (N m s).
 pub const WINCH_STATES: usize = 3;
 
+/// Time constant with which the torque integral bleeds off while the winch is braked (s).
+const BRAKE_TIME_CONSTANT_S: f64 = 1.0;
+
 impl CraneModel {
     /// The crane of `vessel` with the wire attached below the tip at the nominal position
     /// `nominal` = (north, east, heading) (m, m, rad).
@@ -163,10 +167,18 @@ impl CraneModel {
         let (l_ini, omega, integ) = (x[0], x[1], x[2]);
         let l_ini_rate = -self.drum_radius * omega;
         let wire = self.wire(eta, nu, l_ini, l_ini_rate);
-        let torque_error = self.drum_radius * (self.profile.demand(t) - wire.tension);
+        let demand = self.profile.demand(t);
+        dx[0] = l_ini_rate;
+        if demand <= 0.0 && wire.tension <= 0.0 {
+            // Nothing to hold and a slack wire: the winch is braked (no motor torque) and the
+            // integrator bleeds off, so a slack wire is never hauled in and snatched taut.
+            dx[1] = -self.drum_friction * omega / self.drum_inertia;
+            dx[2] = -integ / BRAKE_TIME_CONSTANT_S;
+            return wire;
+        }
+        let torque_error = self.drum_radius * (demand - wire.tension);
         let q = self.kp * torque_error + self.ki * integ;
         let motor = self.motor_gain * q;
-        dx[0] = l_ini_rate;
         dx[1] = (motor - self.drum_radius * wire.tension - self.drum_friction * omega) / self.drum_inertia;
         dx[2] = torque_error;
         wire

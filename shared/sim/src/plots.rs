@@ -44,6 +44,8 @@ const LABEL_PX: u32 = 15;
 const DESC_PX: u32 = 17;
 const LEGEND_PX: u32 = 15;
 const LEGEND_MARGIN: u32 = 6;
+/// Width of a y-axis label area (px).
+const AXIS_AREA: u32 = 100;
 
 const TRUE_C: RGBColor = RGBColor(20, 20, 20);
 const MEAS_C: RGBColor = RGBColor(150, 185, 225);
@@ -59,28 +61,34 @@ fn ensure_font() -> Result<(), String> {
 }
 
 fn load_font() -> Result<(), String> {
-    let (path, bytes) = match std::env::var_os(FONT_ENV) {
+    let (path, bytes) = read_font(std::env::var_os(FONT_ENV), FONT_PATHS)?;
+    // plotters keeps a `&'static` reference to the font data: leak it (once per process).
+    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+    plotters::style::register_font(FONT, FontStyle::Normal, bytes)
+        .map_err(|_| format!("plots: `{}` is not a usable TrueType/OpenType font", path.display()))
+}
+
+/// The font file named by `env` (the value of `$DP_FONT`) if set, else the first readable of
+/// `paths`.
+fn read_font(env: Option<std::ffi::OsString>, paths: &[&str]) -> Result<(PathBuf, Vec<u8>), String> {
+    match env {
         Some(p) if !p.is_empty() => {
             let path = PathBuf::from(p);
-            let bytes = std::fs::read(&path)
-                .map_err(|e| format!("plots: font from ${FONT_ENV} `{}`: {e}", path.display()))?;
-            (path, bytes)
+            let bytes =
+                std::fs::read(&path).map_err(|e| format!("plots: font from ${FONT_ENV} `{}`: {e}", path.display()))?;
+            Ok((path, bytes))
         }
-        _ => FONT_PATHS
+        _ => paths
             .iter()
             .find_map(|p| std::fs::read(p).ok().map(|b| (PathBuf::from(p), b)))
             .ok_or_else(|| {
                 format!(
                     "plots: no font found (tried {}); install DejaVu Sans (e.g. fonts-dejavu-core) or set \
                      ${FONT_ENV} to a TrueType font file",
-                    FONT_PATHS.join(", ")
+                    paths.join(", ")
                 )
-            })?,
-    };
-    // plotters keeps a `&'static` reference to the font data: leak it (once per process).
-    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-    plotters::style::register_font(FONT, FontStyle::Normal, bytes)
-        .map_err(|_| format!("plots: `{}` is not a usable TrueType/OpenType font", path.display()))
+            }),
+    }
 }
 
 /// One line of a panel, already scaled to the panel's unit and downsampled.
@@ -210,12 +218,15 @@ fn tick(v: f64, span: f64, mag: f64) -> String {
     if v.abs() < 1e-12 * mag.max(f64::MIN_POSITIVE) {
         return "0".into();
     }
-    if mag >= 1e6 || mag < 1e-3 {
-        let s = format!("{v:.2e}");
-        return s;
+    if !(1e-3..1e6).contains(&mag) {
+        return format!("{v:.2e}");
     }
     let step = span / 8.0;
-    let decimals = if step > 0.0 { (-step.log10().floor()).clamp(0.0, 8.0) as usize } else { 2 };
+    let decimals = if step > 0.0 {
+        (-step.log10().floor()).clamp(0.0, 8.0) as usize
+    } else {
+        2
+    };
     format!("{v:.decimals$}")
 }
 
@@ -227,8 +238,8 @@ fn formatter(r: &Range<f64>) -> impl Fn(&f64) -> String + use<> {
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
-fn draw_lines<DB: DrawingBackend>(
-    chart: &mut Chart<'_, DB>,
+fn draw_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
     lines: &[Line],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     for l in lines {
@@ -250,6 +261,8 @@ fn render<DB: DrawingBackend>(
     let body = root.titled(&fig.title, (FONT, TITLE_PX))?;
     let areas = body.split_evenly((fig.panels.len().max(1), 1));
     let n = fig.panels.len();
+    // With a right axis in any panel, every panel keeps its width free so the time axes align.
+    let any_right = fig.panels.iter().any(|p| p.secondary.is_some());
     for (i, (area, p)) in areas.iter().zip(&fig.panels).enumerate() {
         let last = i + 1 == n;
         let (top, bottom) = (8, 6);
@@ -263,37 +276,30 @@ fn render<DB: DrawingBackend>(
         b.margin_top(top)
             .margin_bottom(bottom)
             .margin_left(12)
-            .margin_right(if p.secondary.is_some() { 12 } else { 30 })
+            .margin_right(match (p.secondary.is_some(), any_right) {
+                (true, _) => 12,
+                (false, true) => 12 + AXIS_AREA,
+                (false, false) => 30,
+            })
             .x_label_area_size(x_area)
-            .y_label_area_size(100);
+            .y_label_area_size(AXIS_AREA);
         if p.secondary.is_some() {
-            b.right_y_label_area_size(100);
+            b.right_y_label_area_size(AXIS_AREA);
         }
         let mut chart = b.build_cartesian_2d(fig.t.clone(), y.clone())?;
-        let xfmt = formatter(&fig.t);
-        let yfmt = formatter(&y);
-        chart
-            .configure_mesh()
-            .x_labels(14)
-            .y_labels(6)
-            .x_desc(if last { "Time (s)" } else { "" })
-            .y_desc(p.ylabel.as_str())
-            .x_label_formatter(&xfmt)
-            .y_label_formatter(&yfmt)
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, DESC_PX))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .light_line_style(RGBColor(240, 240, 240))
-            .draw()?;
         match &p.secondary {
             None => {
+                mesh(&mut chart, last, &p.ylabel, &fig.t, &y)?;
                 draw_lines(&mut chart, &p.lines)?;
                 legend(&mut chart)?;
             }
             Some((label, lines2)) => {
                 let y2 = y_range(lines2, headroom);
                 let y2fmt = formatter(&y2);
+                // The mesh after the conversion: the primary axis then no longer owns the right
+                // label area (otherwise its labels would be drawn on both sides).
                 let mut chart = chart.set_secondary_coord(fig.t.clone(), y2);
+                mesh(&mut chart, last, &p.ylabel, &fig.t, &y)?;
                 chart
                     .configure_secondary_axes()
                     .y_labels(6)
@@ -318,7 +324,31 @@ fn render<DB: DrawingBackend>(
     root.present()
 }
 
-fn legend<DB: DrawingBackend>(chart: &mut Chart<'_, DB>) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+fn mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    last: bool,
+    ylabel: &str,
+    x: &Range<f64>,
+    y: &Range<f64>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let xfmt = formatter(x);
+    let yfmt = formatter(y);
+    chart
+        .configure_mesh()
+        .x_labels(14)
+        .y_labels(6)
+        .x_desc(if last { "Time (s)" } else { "" })
+        .y_desc(ylabel)
+        .x_label_formatter(&xfmt)
+        .y_label_formatter(&yfmt)
+        .label_style((FONT, LABEL_PX))
+        .axis_desc_style((FONT, DESC_PX))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()
+}
+
+fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -353,7 +383,11 @@ fn position_figure(s: &Series, title: &str) -> Figure {
         lines: [
             line("measured", t, meas, 1.0, MEAS_C, 1),
             line("true", t, truth, 1.0, TRUE_C, 2),
-            if est { line("estimate", t, estimate, 1.0, EST_C, 2) } else { None },
+            if est {
+                line("estimate", t, estimate, 1.0, EST_C, 2)
+            } else {
+                None
+            },
         ]
         .into_iter()
         .flatten()
@@ -383,7 +417,11 @@ fn crane_figure(s: &Series, title: &str) -> Figure {
         ylabel: ylabel.to_string(),
         lines: [
             line("true", t, truth, 1e-3, TRUE_C, 2),
-            if est_ok(estimate) { line("estimate", t, estimate, 1e-3, EST_C, 2) } else { None },
+            if est_ok(estimate) {
+                line("estimate", t, estimate, 1e-3, EST_C, 2)
+            } else {
+                None
+            },
         ]
         .into_iter()
         .flatten()
@@ -393,8 +431,8 @@ fn crane_figure(s: &Series, title: &str) -> Figure {
     let wire = Panel {
         ylabel: "Wire tension (kN)".into(),
         lines: [
-            line("tension demand", t, &s.tension_demand, 1e-3, DEMAND_C, 2),
             line("tension", t, &s.tension, 1e-3, TENSION_C, 2),
+            line("tension demand", t, &s.tension_demand, 1e-3, DEMAND_C, 1),
         ]
         .into_iter()
         .flatten()
@@ -507,9 +545,35 @@ mod tests {
     }
 
     #[test]
+    fn plots_of_a_half_hour_run_are_written_quickly() {
+        // 18000 ticks = 1800 s at 10 Hz, as `sea_state_2`. The bound is loose for debug builds;
+        // release builds take a fraction of a second (printed with --nocapture).
+        let s = synthetic(18000, true, false);
+        let dir = tempfile::tempdir().unwrap();
+        let start = std::time::Instant::now();
+        write_run_plots(&s, "long", dir.path()).unwrap();
+        let secs = start.elapsed().as_secs_f64();
+        println!("write_run_plots, 18000 samples: {secs:.3} s");
+        assert!(secs < 30.0, "{secs} s");
+    }
+
+    #[test]
+    fn a_missing_font_is_a_clear_error() {
+        let e = read_font(None, &["/nonexistent/a.ttf", "/nonexistent/b.ttf"]).unwrap_err();
+        assert!(
+            e.contains("/nonexistent/a.ttf") && e.contains("/nonexistent/b.ttf") && e.contains("DP_FONT"),
+            "{e}"
+        );
+        let e = read_font(Some("/nonexistent/c.ttf".into()), FONT_PATHS).unwrap_err();
+        assert!(e.contains("DP_FONT") && e.contains("/nonexistent/c.ttf"), "{e}");
+    }
+
+    #[test]
     fn envelope_keeps_extremes_and_bounds_points() {
         let t: Vec<f64> = (0..18000).map(|k| k as f64 * 0.1).collect();
-        let y: Vec<f64> = (0..18000).map(|k| if k == 12345 { 9.0 } else { (k % 7) as f64 }).collect();
+        let y: Vec<f64> = (0..18000)
+            .map(|k| if k == 12345 { 9.0 } else { (k % 7) as f64 })
+            .collect();
         let e = envelope(&t, &y, 1.0, MAX_POINTS);
         assert!(e.len() <= MAX_POINTS);
         assert!(e.iter().any(|p| p.1 == 9.0));
@@ -527,7 +591,10 @@ mod tests {
         };
         for data in [vec![], vec![0.0, 0.0], vec![5.0; 3], vec![-1e-9, -1e-9]] {
             let r = y_range(&[l(data.clone())], 0.2);
-            assert!(r.end > r.start && r.start.is_finite() && r.end.is_finite(), "{data:?}: {r:?}");
+            assert!(
+                r.end > r.start && r.start.is_finite() && r.end.is_finite(),
+                "{data:?}: {r:?}"
+            );
         }
         let r = y_range(&[l(vec![0.0, 1.0])], 0.25);
         assert!(r.start < 0.0 && r.end > 1.0);

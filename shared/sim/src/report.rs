@@ -84,13 +84,22 @@ fn mantissa(v: f64, exponent: i32) -> String {
     let m = v / 10f64.powi(exponent);
     let s = format!("{m:.4}");
     // No "-0.0000".
-    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { "0.0000".into() } else { s }
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        "0.0000".into()
+    } else {
+        s
+    }
 }
 
 /// "×10⁻³" and the like.
 pub fn times_ten(exponent: i32) -> String {
     const SUP: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
-    let digits: String = exponent.unsigned_abs().to_string().chars().map(|c| SUP[c as usize - '0' as usize]).collect();
+    let digits: String = exponent
+        .unsigned_abs()
+        .to_string()
+        .chars()
+        .map(|c| SUP[c as usize - '0' as usize])
+        .collect();
     format!("×10{}{digits}", if exponent < 0 { "⁻" } else { "" })
 }
 
@@ -120,7 +129,10 @@ fn stats_row(out: &mut String, name: &str, unit: &str, e: &ErrorStats, extra: &[
 
 /// The path of a plot relative to the report's folder `out`, with forward slashes.
 fn relative(p: &Path, out: &Path) -> String {
-    let rel = p.strip_prefix(out).map(Path::to_path_buf).unwrap_or_else(|_| p.to_path_buf());
+    let rel = p
+        .strip_prefix(out)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|_| p.to_path_buf());
     rel.components()
         .map(|c| c.as_os_str().to_string_lossy().into_owned())
         .collect::<Vec<_>>()
@@ -173,7 +185,10 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
                 "Error e = estimate − truth. ē is eq. 67, the signed mean (1/t_end)∫e dt; lag is the \
                  estimate's delay behind the truth by cross-correlation.\n"
             );
-            let _ = writeln!(r, "| | unit | ē (eq. 67) | RMSE | max \\|e\\| | lag (s) | truth peak \\|·\\| |");
+            let _ = writeln!(
+                r,
+                "| | unit | ē (eq. 67) | RMSE | max \\|e\\| | lag (s) | truth peak \\|·\\| |"
+            );
             let _ = writeln!(r, "|---|---|---:|---:|---:|---:|---:|");
             stats_row(&mut r, "N", "m", &ps.x, &[p.x_m]);
             stats_row(&mut r, "E", "m", &ps.y, &[p.y_m]);
@@ -247,7 +262,8 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
             }
             r.push_str("\n\n");
         }
-        let shown = |p: &String| p.ends_with(".png") || (p.ends_with(".svg") && rel.contains(&p.replace(".svg", ".png")));
+        let shown =
+            |p: &String| p.ends_with(".png") || (p.ends_with(".svg") && rel.contains(&p.replace(".svg", ".png")));
         for other in rel.iter().filter(|p| !shown(p)) {
             let _ = writeln!(r, "- [{other}]({other})\n");
         }
@@ -260,17 +276,25 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
         w.runner,
         w.seconds,
         w.realtime_factor,
-        if w.overruns > 0 { format!(", {} overruns", w.overruns) } else { String::new() }
+        if w.overruns > 0 {
+            format!(", {} overruns", w.overruns)
+        } else {
+            String::new()
+        }
     );
     r
 }
 
 fn position_means(m: &Metrics) -> Option<[f64; 3]> {
-    m.evaluation.position.map(|p: PositionStats| [p.x.signed_mean, p.y.signed_mean, p.psi.signed_mean])
+    m.evaluation
+        .position
+        .map(|p: PositionStats| [p.x.signed_mean, p.y.signed_mean, p.psi.signed_mean])
 }
 
 fn crane_means(m: &Metrics) -> Option<[f64; 3]> {
-    m.evaluation.crane.map(|c: CraneStats| [c.fx.signed_mean, c.fy.signed_mean, c.mz.signed_mean])
+    m.evaluation
+        .crane
+        .map(|c: CraneStats| [c.fx.signed_mean, c.fy.signed_mean, c.mz.signed_mean])
 }
 
 fn paper_table(
@@ -285,7 +309,10 @@ fn paper_table(
     let _ = writeln!(r, "| Case | {} | {} | {} |", columns[0], columns[1], columns[2]);
     let _ = writeln!(r, "|---|---:|---:|---:|");
     for p in rows {
-        let mine = runs.iter().find(|(i, _)| i.scenario == p.scenario).and_then(|(_, m)| ours(m));
+        let mine = runs
+            .iter()
+            .find(|(i, _)| i.scenario == p.scenario)
+            .and_then(|(_, m)| ours(m));
         let _ = write!(r, "| {} ({}) |", p.case, times_ten(p.exponent));
         for (k, paper) in p.values.iter().enumerate() {
             let o = mine.map_or_else(|| MISSING.to_string(), |v| mantissa(v[k], p.exponent));
@@ -357,7 +384,12 @@ pub fn combined_report(runs: &[(RunInfo, Metrics)]) -> String {
         "| Scenario | seed | status | N [m] | E [m] | ψ [rad] | surge [N] | sway [N] | yaw [N m] | report |"
     );
     let _ = writeln!(r, "|---|---:|---|---:|---:|---:|---:|---:|---:|---|");
-    let order = |i: &RunInfo| PAPER_TABLE_I.iter().position(|p| p.scenario == i.scenario).unwrap_or(usize::MAX);
+    let order = |i: &RunInfo| {
+        PAPER_TABLE_I
+            .iter()
+            .position(|p| p.scenario == i.scenario)
+            .unwrap_or(usize::MAX)
+    };
     let mut sorted: Vec<&(RunInfo, Metrics)> = runs.iter().collect();
     sorted.sort_by_key(|(i, _)| order(i));
     let rl = |e: &ErrorStats| format!("{} · {}", sci(e.rmse), seconds(e.lag_s));
@@ -473,11 +505,22 @@ mod tests {
         assert!(r.contains("Table I"), "{r}");
         assert!(r.contains("Table II"), "{r}");
         // Ours / paper, in the row's multiplier.
-        assert!(r.contains("| Sea State 2 (×10⁻³) | -0.1234 / -0.1079 | -3.0000 / -3.3436 | 0.2000 / 0.2169 |"), "{r}");
+        assert!(
+            r.contains("| Sea State 2 (×10⁻³) | -0.1234 / -0.1079 | -3.0000 / -3.3436 | 0.2000 / 0.2169 |"),
+            "{r}"
+        );
         assert!(r.contains("| With Current (×10⁻²) | -3.0000 / -3.4018 |"), "{r}");
-        assert!(r.contains("| Sea State 2 (×10⁴) | 0.0005 / 0.0002 | 0.0300 / 0.0306 | -3.0000 / -3.5198 |"), "{r}");
+        assert!(
+            r.contains("| Sea State 2 (×10⁴) | 0.0005 / 0.0002 | 0.0300 / 0.0306 | -3.0000 / -3.5198 |"),
+            "{r}"
+        );
         // A row without a run.
-        assert!(r.contains(&format!("| Sea State 0 (×10⁻³) | {MISSING} / 0.1174 | {MISSING} / -0.0117 |")), "{r}");
+        assert!(
+            r.contains(&format!(
+                "| Sea State 0 (×10⁻³) | {MISSING} / 0.1174 | {MISSING} / -0.0117 |"
+            )),
+            "{r}"
+        );
         assert!(r.contains(&format!("| High Load (×10⁴) | {MISSING} / 0.0229 |")), "{r}");
         // The scenario the paper does not have, with our values.
         assert!(r.contains("Scenarios not in the paper"), "{r}");
@@ -495,7 +538,10 @@ mod tests {
     fn combined_report_without_observer_shows_missing() {
         let runs = vec![run("low_load", [0.0; 3], [0.0; 3], false)];
         let r = combined_report(&runs);
-        assert!(r.contains(&format!("| Low Load (×10⁻³) | {MISSING} / -0.7234 |")), "{r}");
+        assert!(
+            r.contains(&format!("| Low Load (×10⁻³) | {MISSING} / -0.7234 |")),
+            "{r}"
+        );
         assert!(!r.contains("Scenarios not in the paper"));
     }
 
@@ -516,10 +562,22 @@ mod tests {
         assert!(r.contains("| Status | complete |"));
         assert!(r.contains("config/vessels/s175.toml") && r.contains("config/gains/default.toml"));
         assert!(r.contains("## Position estimate") && r.contains("## Horizontal crane load"));
-        assert!(r.contains("| N | m | -1.234e-4 | 0.01230 | 0.04560 | 0.48 | 0.1200 |"), "{r}");
-        assert!(r.contains("| ψ | rad | 2.000e-4 | 1.500e-4 | 6.000e-4 | 1.97 | 6.000e-3 |"), "{r}");
-        assert!(r.contains("| surge | N | 5.000 | 812.5 | 2400 | 3.25 | 123.4 | 2.500e4 |"), "{r}");
-        assert!(r.contains("| yaw | N m | -3.000e4 | 2.500e5 | 9.000e5 | 5.75 | 4.321e4 | 1.900e6 |"), "{r}");
+        assert!(
+            r.contains("| N | m | -1.234e-4 | 0.01230 | 0.04560 | 0.48 | 0.1200 |"),
+            "{r}"
+        );
+        assert!(
+            r.contains("| ψ | rad | 2.000e-4 | 1.500e-4 | 6.000e-4 | 1.97 | 6.000e-3 |"),
+            "{r}"
+        );
+        assert!(
+            r.contains("| surge | N | 5.000 | 812.5 | 2400 | 3.25 | 123.4 | 2.500e4 |"),
+            "{r}"
+        );
+        assert!(
+            r.contains("| yaw | N m | -3.000e4 | 2.500e5 | 9.000e5 | 5.75 | 4.321e4 | 1.900e6 |"),
+            "{r}"
+        );
         assert!(r.contains("30 s MA tracking RMSE"));
         assert!(r.contains("![position](plots/position.png)"), "{r}");
         assert!(r.contains("(plots/crane_load.svg)"), "{r}");
