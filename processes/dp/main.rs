@@ -1,5 +1,6 @@
 //! `dp`: the crane-vessel DP simulator's command line.
 
+mod observe;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -24,12 +25,15 @@ enum Command {
     /// Run a scenario in one process (the reference runner) and write timeseries.csv,
     /// metrics.json, report.md and plots/.
     Simulate(simulate::Args),
+    /// Run the observer offline over recorded measurements (a CSV) and write its estimates.
+    Observe(observe::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(a) => simulate::run(a),
+        Command::Observe(a) => observe::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

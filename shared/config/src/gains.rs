@@ -328,3 +328,54 @@ impl Validate for Gains {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn gain_file(name: &str) -> Gains {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config/gains")
+            .join(name);
+        crate::load::load_validated(&p).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn paper_k1_k2_are_the_gain_rule_at_the_paper_design_point() {
+        // Eqs. 59-60 equal K1, K2 of the rule at ω_o 0.8, λ 0.4, ζ_n 0.8, ω_c 1.0 rad/s.
+        let (k1, k2) = injection_from_design([0.8; 3], [0.4; 3], [0.8; 3], [1.0; 3]);
+        let g = gain_file("paper.toml").resolve();
+        for i in 0..6 {
+            for j in 0..3 {
+                assert!((g.k1[i][j] - k1[i][j]).abs() < 1e-12, "K1[{i}][{j}]");
+            }
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((g.k2[i][j] - k2[i][j]).abs() < 1e-12, "K2[{i}][{j}]");
+            }
+        }
+    }
+
+    #[test]
+    fn paper_gains_satisfy_the_passivity_ordering() {
+        assert!(gain_file("paper.toml").passivity_warnings().is_empty());
+        let mut g = gain_file("paper.toml");
+        g.bias.time_constants_s = [5.0, 1000.0, 1000.0];
+        let w = g.passivity_warnings();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("surge"), "{w:?}");
+    }
+
+    #[test]
+    fn every_gain_file_in_the_repository_is_valid() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/gains");
+        for f in std::fs::read_dir(dir).unwrap() {
+            let p = f.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                crate::load::load_validated::<Gains>(&p).unwrap_or_else(|e| panic!("{e}"));
+            }
+        }
+    }
+}

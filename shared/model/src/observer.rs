@@ -228,6 +228,25 @@ impl Observer {
         (-(k_hat * delta), k0)
     }
 
+    /// The crane load on the vessel −τ̂_crane (body axes) and k0 for pose estimate η̂, heading ψ
+    /// (rad), tension (N), filtered attitude [φ, θ] (rad) and innovation ỹ (eqs. 33–34, 40–42).
+    pub fn crane_term(
+        &self,
+        eta: &Vec3,
+        heading: f64,
+        tension: f64,
+        attitude: [f64; 2],
+        innovation: &Vec3,
+    ) -> (Vec3, f64) {
+        let Some(c) = &self.crane else {
+            return (Vec3::zeros(), 0.0);
+        };
+        let mut off = eta - self.eta_ref;
+        off[2] = ssa(off[2]);
+        let delta = rot_z(heading).transpose() * off + self.mat.q * self.tip_shift(c, attitude[0], attitude[1]);
+        self.crane_load(c, &delta, tension, innovation)
+    }
+
     /// One observer step of `dt` (s) with measurement `y` and the control command `tau_ctl`
     /// (body axes) that acted over the step. The first call starts the state at the measured
     /// pose and attitude.
@@ -238,28 +257,20 @@ impl Observer {
             self.attitude = [y.roll, y.pitch];
             self.started = true;
         }
-        let mat = &self.mat;
         let y_hat = self.eta + Vec3::new(self.xi[3], self.xi[4], self.xi[5]);
         let mut innovation = y3 - y_hat;
         innovation[2] = ssa(innovation[2]);
         let r = rot_z(y.heading);
         let rt = r.transpose();
-        if mat.attitude_tc > 0.0 {
-            let a = dt / (mat.attitude_tc + dt);
+        if self.mat.attitude_tc > 0.0 {
+            let a = dt / (self.mat.attitude_tc + dt);
             self.attitude[0] += a * (y.roll - self.attitude[0]);
             self.attitude[1] += a * (y.pitch - self.attitude[1]);
         } else {
             self.attitude = [y.roll, y.pitch];
         }
-        let (crane, k0) = match &self.crane {
-            Some(c) => {
-                let mut off = self.eta - self.eta_ref;
-                off[2] = ssa(off[2]);
-                let delta = rt * off + mat.q * self.tip_shift(c, self.attitude[0], self.attitude[1]);
-                self.crane_load(c, &delta, y.tension, &innovation)
-            }
-            None => (Vec3::zeros(), 0.0),
-        };
+        let (crane, k0) = self.crane_term(&self.eta, y.heading, y.tension, self.attitude, &innovation);
+        let mat = &self.mat;
         let xi_dot = mat.aw * self.xi + mat.k1 * innovation;
         let eta_dot = r * self.nu + mat.k2 * innovation;
         let bias_dot = -self.bias.component_mul(&mat.tb_inv) + mat.k3 * innovation;
@@ -322,5 +333,153 @@ impl Observer {
     /// The linear part's state (ξ̂, η̂) for tests of its transfer function.
     pub fn wave_state(&self) -> (Vec6, Vec3) {
         (self.xi, self.eta)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dp_config::gains::{K5Form, Scaling, TipCorrection, injection_from_design};
+
+    /// The paper's gains (eqs. 57–64) with the given K3/K4 scaling.
+    fn paper(scaling: Scaling) -> ResolvedGains {
+        let (k1, k2) = injection_from_design([0.8; 3], [0.4; 3], [0.8; 3], [1.0; 3]);
+        let diag = |a: [f64; 3]| [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]];
+        ResolvedGains {
+            omega_o: [0.8; 3],
+            lambda: [0.4; 3],
+            k1,
+            k2,
+            t_b: [1000.0; 3],
+            k3: diag([0.1, 0.1, 0.01]),
+            k4: diag([1.0, 1.0, 0.1]),
+            scaling,
+            k5: diag([10.0, 10.0, 1.0]),
+            k5_form: K5Form::Additive,
+            q: diag([1.0, 1.0, 0.0]),
+            tip_correction: TipCorrection::Rotation,
+            attitude_lowpass_s: 10.0,
+        }
+    }
+
+    /// The S-175's low-frequency 3-DOF model (parameters.md §1).
+    fn model() -> (Mat3, Mat3) {
+        (
+            Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10),
+            Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9)),
+        )
+    }
+
+    fn meas(n: f64, e: f64, psi: f64, tension: f64) -> Measurement {
+        Measurement {
+            north: n,
+            east: e,
+            heading: psi,
+            roll: 0.0,
+            pitch: 0.0,
+            tension,
+        }
+    }
+
+    /// Amplitude of the north estimate's response to a unit sine of the north measurement.
+    fn gain_at(w: f64) -> f64 {
+        let (m, d) = model();
+        let mut o = Observer::new(&paper(Scaling::Literal), m, d, Vec3::zeros(), None).unwrap();
+        let dt = 0.005;
+        let settle = 200.0 + 40.0 * std::f64::consts::TAU / w;
+        let span = 10.0 * std::f64::consts::TAU / w;
+        let (mut t, mut peak) = (0.0, 0.0f64);
+        while t < settle + span {
+            let e = o.step(&meas((w * t).sin(), 0.0, 0.0, 0.0), &Vec3::zeros(), dt).unwrap();
+            if t > settle {
+                peak = peak.max(e.eta[0].abs());
+            }
+            t += dt;
+        }
+        peak
+    }
+
+    #[test]
+    fn wave_filter_notch_sits_at_omega_o() {
+        // y → η̂ is ω_c h0(s) with h0 = (s² + 2λω_o s + ω_o²)/((s² + 2ζ_n ω_o s + ω_o²)(s + ω_c)):
+        // |h0(jω_o)| = (λ/ζ_n)/|jω_o + ω_c| = 0.5/1.28 = 0.39 (parameters.md §5). With the
+        // literal K4 the velocity loop does not disturb it.
+        let at = gain_at(0.8);
+        assert!((at - 0.3904).abs() < 0.01, "|H(jω_o)| = {at}");
+        assert!(gain_at(0.55) > at && gain_at(1.1) > at, "not a notch");
+        assert!((gain_at(0.02) - 1.0).abs() < 0.02, "low frequencies pass");
+    }
+
+    #[test]
+    fn with_zero_input_the_state_decays() {
+        let (m, d) = model();
+        let mut o = Observer::new(&paper(Scaling::MassScaled), m, d, Vec3::zeros(), None).unwrap();
+        o.step(&meas(1.0, -2.0, 0.05, 0.0), &Vec3::zeros(), 0.1).unwrap();
+        o.set_bias(Vec3::new(1.0e5, -5.0e4, 2.0e6));
+        let norm = |o: &Observer| o.xi.norm() + o.eta.norm() + o.nu.norm() + o.bias.norm() / 1.0e5;
+        let start = norm(&o);
+        for _ in 0..60_000 {
+            o.step(&meas(0.0, 0.0, 0.0, 0.0), &Vec3::zeros(), 0.1).unwrap();
+        }
+        assert!(
+            norm(&o) < 1e-3 * start,
+            "state after 6000 s: {} (from {start})",
+            norm(&o)
+        );
+    }
+
+    #[test]
+    fn crane_term_is_the_mooring_stiffness_times_the_offset() {
+        let (m, d) = model();
+        let mut g = paper(Scaling::MassScaled);
+        g.tip_correction = TipCorrection::None;
+        let crane = CraneGeometry {
+            tip: Vec3::new(-115.0, 0.0, -79.282),
+            l0: 70.0,
+        };
+        let o = Observer::new(&g, m, d, Vec3::zeros(), Some(crane)).unwrap();
+        let f = 4.905e6;
+        let k0 = f / 70.0;
+        let rc = 115.0;
+        for (dx, dy, dpsi) in [
+            (0.3, 0.0, 0.0),
+            (0.0, -0.2, 0.0),
+            (0.0, 0.0, 0.004),
+            (0.1, 0.05, -0.002),
+        ] {
+            let (load, k) = o.crane_term(&Vec3::new(dx, dy, dpsi), 0.0, f, [0.0; 2], &Vec3::zeros());
+            let expect = -Vec3::new(dx, dy - rc * dpsi, -rc * dy + rc * rc * dpsi) * k0;
+            assert!((load - expect).norm() <= 1e-9 * expect.norm(), "{load:?} vs {expect:?}");
+            assert_eq!(k, k0);
+        }
+    }
+
+    #[test]
+    fn tip_correction_by_rotation_gives_the_pitch_shift() {
+        let (m, d) = model();
+        let crane = CraneGeometry {
+            tip: Vec3::new(-115.0, 0.0, -79.282),
+            l0: 70.0,
+        };
+        let o = Observer::new(&paper(Scaling::MassScaled), m, d, Vec3::zeros(), Some(crane)).unwrap();
+        // 0.011 rad bow-up moves the aft, raised tip 0.87 m aft (parameters.md §3).
+        let c = o.tip_shift(&crane, 0.0, 0.011);
+        assert!((c.x + 0.865).abs() < 0.005 && c.y.abs() < 1e-12, "{c:?}");
+        // Roll to starboard moves the raised tip to starboard; the yaw row is the same shift
+        // seen as a rotation about the origin.
+        let c = o.tip_shift(&crane, 0.002, 0.0);
+        assert!(
+            (c.y - 79.282 * 0.002).abs() < 1e-3 && (c.z - c.y / -115.0).abs() < 1e-12,
+            "{c:?}"
+        );
+    }
+
+    #[test]
+    fn divergence_is_reported_not_written() {
+        let (m, d) = model();
+        let mut o = Observer::new(&paper(Scaling::MassScaled), m, d, Vec3::zeros(), None).unwrap();
+        o.step(&meas(0.0, 0.0, 0.0, 0.0), &Vec3::zeros(), 0.1).unwrap();
+        let e = o.step(&meas(f64::NAN, 0.0, 0.0, 0.0), &Vec3::zeros(), 0.1).unwrap_err();
+        assert!(e.reason.contains("non-finite"), "{e}");
     }
 }

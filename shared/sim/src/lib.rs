@@ -3,6 +3,7 @@
 
 pub mod closed_loop;
 pub mod metrics;
+pub mod observe;
 pub mod plots;
 pub mod record;
 pub mod report;

@@ -1,0 +1,125 @@
+//! `dp observe`: the observer over recorded measurements.
+
+use anyhow::{Result, anyhow, bail};
+use dp_config::data::DataDir;
+use dp_config::{ScenarioBundle, Vessel};
+use dp_model::Vec3;
+use dp_model::observer::{CraneGeometry, Observer};
+use dp_model::vessel::VesselModel;
+use dp_sim::observe::{infer_dt, read_input, run as run_observer};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Measurements: columns t, meas_x, meas_y, meas_psi, meas_tension, ctl_fx, ctl_fy, ctl_mz
+    /// (optionally meas_phi, meas_theta), e.g. a `dp simulate` timeseries.csv.
+    #[arg(long)]
+    input: PathBuf,
+    /// Observer gain file (TOML). Required unless --scenario names one.
+    #[arg(long, required_unless_present = "scenario")]
+    gains: Option<PathBuf>,
+    /// Vessel file (TOML) for the observer's model and the crane geometry.
+    #[arg(long, default_value = "config/vessels/s175.toml")]
+    vessel: PathBuf,
+    /// Take gains, vessel, set-point, model scaling and initial bias from a scenario, as
+    /// `dp simulate` does (explicit options still override the gains and vessel).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Output CSV of the estimates.
+    #[arg(long)]
+    out: PathBuf,
+    /// Set-point η_ref where the wires hang vertically: north (m), east (m), heading (rad).
+    #[arg(long, value_delimiter = ',', num_args = 3, allow_negative_numbers = true)]
+    setpoint: Option<Vec<f64>>,
+    /// Initial bias estimate (earth frame: N, N, N m).
+    #[arg(long, value_delimiter = ',', num_args = 3, allow_negative_numbers = true)]
+    initial_bias: Option<Vec<f64>>,
+    /// Observer step rate (Hz); default inferred from the time column.
+    #[arg(long)]
+    rate_hz: Option<f64>,
+    /// Skip rows that are not usable (reported with their line numbers) instead of stopping.
+    #[arg(long)]
+    skip_bad_rows: bool,
+    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let bundle = match &a.scenario {
+        Some(s) => Some(ScenarioBundle::load(s).map_err(|e| anyhow!("{e}"))?),
+        None => None,
+    };
+    let vessel_path = match (&bundle, a.vessel.as_os_str() != "config/vessels/s175.toml") {
+        (Some(b), false) => b.vessel_path.clone(),
+        _ => a.vessel.clone(),
+    };
+    let vessel: Vessel = dp_config::load::load_validated(&vessel_path).map_err(|e| anyhow!("{e}"))?;
+    let gains = match (&a.gains, &bundle) {
+        (Some(g), _) => ScenarioBundle::load_gains(g).map_err(|e| anyhow!("{e}"))?,
+        (None, Some(b)) => b.gains.clone(),
+        (None, None) => unreachable!("clap requires --gains without --scenario"),
+    };
+    for w in gains.passivity_warnings() {
+        eprintln!("warning: gains: {w}");
+    }
+    let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
+    let hydro = dp_config::data::HydroData::load(&dir.file(&vessel.data.hydro)).map_err(|e| anyhow!("{e}"))?;
+    let model = VesselModel::new(&hydro, vessel.hydrodynamics).map_err(|e| anyhow!(e))?;
+    let obs_setup = bundle.as_ref().map(|b| b.scenario.observer.clone()).unwrap_or_default();
+    let setpoint = match (&a.setpoint, &bundle) {
+        (Some(v), _) => Vec3::new(v[0], v[1], v[2]),
+        (None, Some(b)) => Vec3::from(b.scenario.controller.setpoint),
+        (None, None) => Vec3::zeros(),
+    };
+    let crane = CraneGeometry {
+        tip: Vec3::from(vessel.crane_tip_m()),
+        l0: vessel.crane.wire_length_m,
+    };
+    let with_crane = bundle.as_ref().is_none_or(|b| b.scenario.crane.enabled);
+    let mut observer = Observer::new(
+        &gains.resolve(),
+        model.dp_mass * obs_setup.mass_scale,
+        model.dp_damping * obs_setup.damping_scale,
+        setpoint,
+        with_crane.then_some(crane),
+    )
+    .map_err(|e| anyhow!(e))?;
+    if let Some(b) = &a.initial_bias {
+        observer.set_bias(Vec3::new(b[0], b[1], b[2]));
+    } else if let Some(b) = &bundle
+        && b.scenario.observer.initialise_bias
+    {
+        // The same initial bias as the closed loop: the mean environment at the start.
+        let data = dp_model::plant::VesselData::load(&dir, &b.vessel).map_err(|e| anyhow!("{e}"))?;
+        let mut plant = dp_model::Plant::new(&b.scenario, &b.vessel, &data).map_err(|e| anyhow!(e))?;
+        let env = dp_sim::closed_loop::dp3(&plant.mean_environment_load());
+        observer.set_bias(dp_model::math::rot_z(b.scenario.controller.setpoint[2]) * env);
+    }
+    let input = read_input(&a.input, a.skip_bad_rows).map_err(|e| anyhow!(e))?;
+    for b in &input.bad {
+        eprintln!("skipped {}: {b}", a.input.display());
+    }
+    if !input.bad.is_empty() {
+        eprintln!("{}: skipped {} bad row(s)", a.input.display(), input.bad.len());
+    }
+    if !input.has_attitude {
+        eprintln!(
+            "note: {} has no meas_phi/meas_theta columns: the tip correction sees zero roll and pitch",
+            a.input.display()
+        );
+    }
+    let dt = match a.rate_hz {
+        Some(r) if r.is_finite() && r > 0.0 => 1.0 / r,
+        Some(r) => bail!("--rate-hz must be a positive number (got {r})"),
+        None => infer_dt(&input.rows).ok_or_else(|| {
+            anyhow!(
+                "{}: cannot infer the step from the time column; give --rate-hz",
+                a.input.display()
+            )
+        })?,
+    };
+    let n = run_observer(&mut observer, &input, dt, &a.out).map_err(|e| anyhow!(e))?;
+    eprintln!("{n} estimates ({:.0} Hz) -> {}", 1.0 / dt, a.out.display());
+    Ok(())
+}
