@@ -33,7 +33,7 @@ fn run(demand: impl Fn(f64) -> f64, seconds: f64) -> Vec<(f64, UnitOutput)> {
     for step in 0..(seconds / dt) as usize {
         let t = step as f64 * dt;
         p.delay(&vec![demand(t); n], &mut delayed);
-        let mut f = |x: &[f64], out: &mut [UnitOutput]| {
+        let f = |x: &[f64], out: &mut [UnitOutput]| {
             let mut dx = vec![0.0; x.len()];
             p.derivative(&nu, &delayed, x, &mut dx, out);
             dx
