@@ -23,6 +23,9 @@ pub struct Args {
     /// Output directory (created if missing).
     #[arg(long)]
     out: PathBuf,
+    /// Observer gain file to use instead of each scenario's own.
+    #[arg(long)]
+    gains: Option<PathBuf>,
     /// Seed of the random streams (default: the scenario's).
     #[arg(long)]
     seed: Option<u64>,
@@ -37,9 +40,13 @@ pub struct Args {
     no_plots: bool,
 }
 
-/// Loads a scenario bundle and its vessel data.
-pub fn load(scenario: &Path, data_dir: Option<&Path>) -> Result<(ScenarioBundle, VesselData)> {
-    let bundle = ScenarioBundle::load(scenario).map_err(|e| anyhow!("{e}"))?;
+/// Loads a scenario bundle (optionally with another gain file) and its vessel data.
+pub fn load(scenario: &Path, gains: Option<&Path>, data_dir: Option<&Path>) -> Result<(ScenarioBundle, VesselData)> {
+    let mut bundle = ScenarioBundle::load(scenario).map_err(|e| anyhow!("{e}"))?;
+    if let Some(g) = gains {
+        bundle.gains = ScenarioBundle::load_gains(g).map_err(|e| anyhow!("{e}"))?;
+        bundle.gains_path = g.to_path_buf();
+    }
     for w in bundle.gains.passivity_warnings() {
         eprintln!("warning: {}: {w}", bundle.gains_path.display());
     }
@@ -63,7 +70,7 @@ fn progress_bar(name: &str) -> Option<ProgressBar> {
 }
 
 fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo, dp_sim::Metrics)> {
-    let (bundle, data) = load(scenario, args.data_dir.as_deref())?;
+    let (bundle, data) = load(scenario, args.gains.as_deref(), args.data_dir.as_deref())?;
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {

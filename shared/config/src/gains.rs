@@ -369,6 +369,17 @@ mod tests {
     }
 
     #[test]
+    fn the_design_form_file_resolves_to_the_default_matrices() {
+        let (a, b) = (
+            gain_file("design_form.toml").resolve(),
+            gain_file("default.toml").resolve(),
+        );
+        let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-12);
+        assert!(close(a.k1.as_flattened(), b.k1.as_flattened()) && close(a.k2.as_flattened(), b.k2.as_flattened()));
+        assert_eq!((a.k3, a.k4, a.q, a.scaling), (b.k3, b.k4, b.q, b.scaling));
+    }
+
+    #[test]
     fn every_gain_file_in_the_repository_is_valid() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/gains");
         for f in std::fs::read_dir(dir).unwrap() {
