@@ -1,7 +1,11 @@
 //! `dp`: the crane-vessel DP simulator's command line.
 
+mod estimators;
 mod observe;
+mod run;
 mod simulate;
+mod sweep;
+mod tui;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -25,15 +29,31 @@ enum Command {
     /// Run a scenario in one process (the reference runner) and write timeseries.csv,
     /// metrics.json, report.md and plots/.
     Simulate(simulate::Args),
+    /// Run a scenario in the four-process iceoryx2 pipeline (plant, sensors, observer,
+    /// controller) and write the same files as `simulate`, plus latency.json.
+    Run(run::Args),
     /// Run the observer offline over recorded measurements (a CSV) and write its estimates.
     Observe(observe::Args),
+    /// The tuning terminal: start a paced pipeline (or --attach to one) and watch the estimates,
+    /// retune the observer gains live and read the latency histograms.
+    Tui(tui::Args),
+    /// Compare the joint observer, the plain passive observer and two EKFs on the same inputs
+    /// over every scenario of a folder; writes estimators.md and estimators.json.
+    Estimators(estimators::Args),
+    /// Monte Carlo: N seeded runs of a scenario in parallel (optionally varying scenario keys),
+    /// with mean, standard deviation and worst case of every metric; sweep.md, sweep.json, plot.
+    Sweep(sweep::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(a) => simulate::run(a),
+        Command::Run(a) => run::run(a),
         Command::Observe(a) => observe::run(a),
+        Command::Tui(a) => tui::run(a),
+        Command::Estimators(a) => estimators::run(a),
+        Command::Sweep(a) => sweep::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -18,9 +18,10 @@ pub struct Args {
     /// Observer gain file (TOML). Required unless --scenario names one.
     #[arg(long, required_unless_present = "scenario")]
     gains: Option<PathBuf>,
-    /// Vessel file (TOML) for the observer's model and the crane geometry.
-    #[arg(long, default_value = "config/vessels/s175.toml")]
-    vessel: PathBuf,
+    /// Vessel file (TOML) for the observer's model and the crane geometry (default: the
+    /// scenario's, else config/vessels/s175.toml of the repository).
+    #[arg(long)]
+    vessel: Option<PathBuf>,
     /// Take gains, vessel, set-point, model scaling and initial bias from a scenario, as
     /// `dp simulate` does (explicit options still override the gains and vessel).
     #[arg(long)]
@@ -50,9 +51,10 @@ pub fn run(a: Args) -> Result<()> {
         Some(s) => Some(ScenarioBundle::load(s).map_err(|e| anyhow!("{e}"))?),
         None => None,
     };
-    let vessel_path = match (&bundle, a.vessel.as_os_str() != "config/vessels/s175.toml") {
-        (Some(b), false) => b.vessel_path.clone(),
-        _ => a.vessel.clone(),
+    let vessel_path = match (&a.vessel, &bundle) {
+        (Some(v), _) => v.clone(),
+        (None, Some(b)) => b.vessel_path.clone(),
+        (None, None) => dp_config::data::repo_path(std::path::Path::new("config/vessels/s175.toml")),
     };
     let vessel: Vessel = dp_config::load::load_validated(&vessel_path).map_err(|e| anyhow!("{e}"))?;
     let gains = match (&a.gains, &bundle) {
@@ -65,7 +67,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let hydro = dp_config::data::HydroData::load(&dir.file(&vessel.data.hydro)).map_err(|e| anyhow!("{e}"))?;
-    let model = VesselModel::new(&hydro, vessel.hydrodynamics).map_err(|e| anyhow!(e))?;
+    let model = VesselModel::new(&hydro, vessel.hydrodynamics)
+        .map_err(|e| anyhow!(e))?
+        .with_observer_model(vessel.observer_model.as_ref());
     let obs_setup = bundle.as_ref().map(|b| b.scenario.observer.clone()).unwrap_or_default();
     let setpoint = match (&a.setpoint, &bundle) {
         (Some(v), _) => Vec3::new(v[0], v[1], v[2]),

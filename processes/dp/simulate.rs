@@ -17,7 +17,7 @@ pub struct Args {
     /// Run every scenario in --scenarios-dir and write one combined report with Tables I and II.
     #[arg(long)]
     all: bool,
-    /// Folder of the scenarios for --all.
+    /// Folder of the scenarios for --all (relative paths also resolve from the repository root).
     #[arg(long, default_value = "config/scenarios")]
     scenarios_dir: PathBuf,
     /// Output directory (created if missing).
@@ -116,14 +116,29 @@ fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo,
     Ok((info, metrics))
 }
 
+extern "C" fn on_signal(sig: libc::c_int) {
+    dp_sim::run::request_stop(sig);
+}
+
+/// SIGINT and SIGTERM stop the run at the next tick; the files are then written completely.
+fn install_stop_handlers() {
+    // SAFETY: the handler only stores into an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
 pub fn run(args: Args) -> Result<()> {
+    install_stop_handlers();
     if !args.all {
         let scenario = args.scenario.clone().expect("clap requires a scenario without --all");
         run_one(&scenario, &args.out, &args)?;
         return Ok(());
     }
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&args.scenarios_dir)
-        .with_context(|| format!("reading {}", args.scenarios_dir.display()))?
+    let dir = dp_config::data::repo_path(&args.scenarios_dir);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
@@ -139,7 +154,28 @@ pub fn run(args: Args) -> Result<()> {
             .unwrap_or_default();
         runs.push(run_one(f, &args.out.join(&name), &args)?);
     }
-    let report = dp_sim::report::combined_report(&runs);
+    let mut report = dp_sim::report::combined_report(&runs);
+    if !args.no_plots {
+        let series = files
+            .iter()
+            .map(|f| {
+                let name = f
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().to_string())
+                    .unwrap_or_default();
+                dp_sim::Series::read_csv(&args.out.join(&name).join("timeseries.csv")).map(|s| (name, s))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| anyhow!(e))?;
+        let refs: Vec<(&str, &dp_sim::Series)> = series.iter().map(|(n, s)| (n.as_str(), s)).collect();
+        let title = args
+            .scenarios_dir
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        dp_sim::plots::write_comparison(&refs, &title, &args.out, "comparison").map_err(|e| anyhow!(e))?;
+        report.push_str("## Comparison\n\n![comparison](comparison.png)\n");
+    }
     dp_sim::run::write_atomic(&args.out.join("report.md"), &report).map_err(|e| anyhow!(e))?;
     eprintln!("combined report: {}", args.out.join("report.md").display());
     Ok(())

@@ -1,1 +1,5 @@
-fn main() {}
+//! dp-sensors: a process of the `dp run` pipeline (started by it; see docs/architecture.md).
+
+fn main() -> std::process::ExitCode {
+    dp_ipc::roles::main(dp_msgs::Role::Sensors)
+}

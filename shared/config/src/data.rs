@@ -18,6 +18,16 @@ pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// A repository path given relative to the workspace root (e.g. `config/vessels/s175.toml`):
+/// as is when it exists from the current directory, else under the workspace root.
+pub fn repo_path(rel: &Path) -> PathBuf {
+    if rel.is_absolute() || rel.exists() {
+        rel.to_path_buf()
+    } else {
+        workspace_root().join(rel)
+    }
+}
+
 /// The default data directory: `<workspace>/../shared/reference/data`.
 pub fn default_data_dir() -> PathBuf {
     workspace_root().join("../shared/reference/data")

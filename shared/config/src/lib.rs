@@ -41,7 +41,13 @@ impl ScenarioBundle {
     /// file), and checks what spans files (the load against the crane's rating).
     pub fn load(scenario_path: &Path) -> Result<Self, ConfigErrors> {
         let src = load::read_text(scenario_path)?;
-        let scenario: Scenario = load::parse_validated(scenario_path, &src)?;
+        Self::from_source(scenario_path, &src)
+    }
+
+    /// [`Self::load`] with the scenario's text given (e.g. edited by `dp sweep --vary`); errors
+    /// are located in `src` and name `scenario_path`, against which the other files resolve.
+    pub fn from_source(scenario_path: &Path, src: &str) -> Result<Self, ConfigErrors> {
+        let scenario: Scenario = load::parse_validated(scenario_path, src)?;
         let vessel_path = relative_to(scenario_path, &scenario.vessel);
         let vessel: Vessel = load::load_validated(&vessel_path)?;
         let gains_path = relative_to(scenario_path, &scenario.gains);
@@ -60,7 +66,7 @@ impl ScenarioBundle {
             );
         }
         if !issues.is_empty() {
-            return Err(issues.into_errors(scenario_path, &src));
+            return Err(issues.into_errors(scenario_path, src));
         }
         Ok(Self {
             scenario_path: scenario_path.to_path_buf(),

@@ -28,31 +28,35 @@ impl Issues {
 
     /// A value that must be finite.
     pub fn finite(&mut self, key: &str, v: f64) -> bool {
+        self.finite_in(key, v, "any finite number")
+    }
+
+    fn finite_in(&mut self, key: &str, v: f64, what: &str) -> bool {
         if v.is_finite() {
             true
         } else {
-            self.push(key, format!("must be a finite number (got {v})"));
+            self.push(key, format!("must be a finite number (got {v}); valid: {what}"));
             false
         }
     }
 
     /// A finite value inside `[lo, hi]`; `what` says what would be valid, with units.
     pub fn range(&mut self, key: &str, v: f64, lo: f64, hi: f64, what: &str) {
-        if self.finite(key, v) && !(lo..=hi).contains(&v) {
+        if self.finite_in(key, v, what) && !(lo..=hi).contains(&v) {
             self.push(key, format!("{v} is out of range; valid: {what}"));
         }
     }
 
     /// A finite value strictly greater than zero.
     pub fn positive(&mut self, key: &str, v: f64, what: &str) {
-        if self.finite(key, v) && v <= 0.0 {
+        if self.finite_in(key, v, what) && v <= 0.0 {
             self.push(key, format!("{v} must be > 0; valid: {what}"));
         }
     }
 
     /// A finite value greater than or equal to zero.
     pub fn non_negative(&mut self, key: &str, v: f64, what: &str) {
-        if self.finite(key, v) && v < 0.0 {
+        if self.finite_in(key, v, what) && v < 0.0 {
             self.push(key, format!("{v} must be >= 0; valid: {what}"));
         }
     }

@@ -287,13 +287,28 @@ pub enum Feedback {
     Truth,
 }
 
-/// Crane-force feedforward: τ_ctl += −gain · lowpass(τ̂_crane).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeedforwardMode {
+    /// The whole crane-load estimate −τ̂_crane = −k̂ Δ, wire stiffness included (issue 9's form):
+    /// it cancels the restoring stiffness of the wires, so its lag acts as positive feedback.
+    Full,
+    /// Only the load at the set-point, −k̂ q c (the tip shifted by roll and pitch): a pure
+    /// disturbance estimate that does not depend on the vessel's position.
+    Setpoint,
+}
+
+/// Crane-force feedforward: τ_ctl −= gain · lowpass(crane load estimate).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Feedforward {
     pub enabled: bool,
-    #[serde(default = "one")]
-    pub gain: f64,
+    #[serde(default = "default_ff_mode")]
+    pub mode: FeedforwardMode,
+    /// Gain per DOF (surge, sway, yaw), 0–2. The default forwards surge only: in sway and yaw
+    /// the crane load is mostly the wires' stiffness (docs/feedforward.md).
+    #[serde(default = "default_ff_gain")]
+    pub gain: [f64; 3],
     /// First-order low-pass time constant on the estimate (s); 0 disables the filter.
     #[serde(default = "default_ff_tc")]
     pub lowpass_time_constant_s: f64,
@@ -301,6 +316,12 @@ pub struct Feedforward {
 
 fn one() -> f64 {
     1.0
+}
+fn default_ff_gain() -> [f64; 3] {
+    [1.0, 0.0, 0.0]
+}
+fn default_ff_mode() -> FeedforwardMode {
+    FeedforwardMode::Setpoint
 }
 fn default_ff_tc() -> f64 {
     5.0
@@ -310,7 +331,8 @@ impl Default for Feedforward {
     fn default() -> Self {
         Self {
             enabled: false,
-            gain: 1.0,
+            mode: default_ff_mode(),
+            gain: default_ff_gain(),
             lowpass_time_constant_s: default_ff_tc(),
         }
     }
@@ -501,7 +523,7 @@ impl Validate for Scenario {
         if !(0.0 <= a && a < b && b <= d && d < e) {
             is.push(
                 "crane.ramp_up_s",
-                format!("the profile [{a}, {b}] then [{d}, {e}] must satisfy 0 <= up start < up end <= down start < down end (s)"),
+                format!("the profile [{a}, {b}] then [{d}, {e}] is not in order; valid: 0 <= up start < up end <= down start < down end (s)"),
             );
         }
         let s = &self.sensors;
@@ -531,7 +553,9 @@ impl Validate for Scenario {
         }
         is.all_finite("controller.setpoint", &k.setpoint);
         let f = &k.feedforward;
-        is.range("controller.feedforward.gain", f.gain, 0.0, 2.0, "0 to 2");
+        for (i, g) in f.gain.iter().enumerate() {
+            is.range(&format!("controller.feedforward.gain[{i}]"), *g, 0.0, 2.0, "0 to 2");
+        }
         is.non_negative(
             "controller.feedforward.lowpass_time_constant_s",
             f.lowpass_time_constant_s,

@@ -15,6 +15,19 @@ pub struct Vessel {
     pub wind: WindAreas,
     pub crane: Crane,
     pub propulsion: Propulsion,
+    /// The observer's own 3-DOF model, instead of the one derived from the data set.
+    #[serde(default)]
+    pub observer_model: Option<ObserverModel>,
+}
+
+/// A surge-sway-yaw inertia and damping for the observer (eq. 35), e.g. from sea trials.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverModel {
+    /// M = M_RB + M_A, 3×3 (kg, kg m, kg m²); symmetric positive definite.
+    pub mass: [[f64; 3]; 3],
+    /// D, 3×3 (N s/m, N s, N m s); its symmetric part positive semi-definite.
+    pub damping: [[f64; 3]; 3],
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -284,5 +297,46 @@ impl Validate for Vessel {
             );
         }
         is.matrix_finite("propulsion.allocation", &p.allocation);
+        if let Some(m) = &self.observer_model {
+            check_model_matrix(is, "observer_model.mass", &m.mass, true);
+            check_model_matrix(is, "observer_model.damping", &m.damping, false);
+        }
+    }
+}
+
+/// A 3×3 model matrix: finite; the mass symmetric positive definite, the damping's symmetric
+/// part positive semi-definite.
+fn check_model_matrix(is: &mut Issues, key: &str, m: &[[f64; 3]; 3], mass: bool) {
+    let before = is.list.len();
+    is.matrix_finite(key, m);
+    if is.list.len() > before {
+        return;
+    }
+    let a = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
+    let sym = (a + a.transpose()) * 0.5;
+    if mass {
+        let asym = (a - a.transpose()).abs().max();
+        if asym > 1e-9 * a.abs().max() {
+            is.push(
+                key,
+                format!(
+                    "is not symmetric (largest |M - Mᵀ| entry {asym:.3e}); valid: a symmetric positive definite matrix"
+                ),
+            );
+            return;
+        }
+        if sym.cholesky().is_none() {
+            let eig = sym.symmetric_eigenvalues();
+            is.push(key, format!("is not positive definite (eigenvalues {:.3e}, {:.3e}, {:.3e}); valid: a symmetric positive definite matrix", eig[0], eig[1], eig[2]));
+        }
+    } else {
+        let eig = sym.symmetric_eigenvalues();
+        let min = eig.iter().copied().fold(f64::INFINITY, f64::min);
+        if min < -1e-9 * sym.abs().max() {
+            is.push(
+                key,
+                format!("has a negative eigenvalue {min:.3e} (it would feed energy in); valid: positive semi-definite"),
+            );
+        }
     }
 }

@@ -8,7 +8,7 @@
 //! Optional crane-force feedforward: τ_ctl −= g · LP(τ̂_crane) with a first-order low-pass.
 
 use crate::math::{Mat3, Vec3, rot_z, ssa};
-use dp_config::scenario::Controller as ControllerCfg;
+use dp_config::scenario::{Controller as ControllerCfg, FeedforwardMode};
 
 /// The command of one control tick.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -38,7 +38,8 @@ pub struct Pid {
     setpoint: Vec3,
     integ: Vec3,
     ff_enabled: bool,
-    ff_gain: f64,
+    ff_mode: FeedforwardMode,
+    ff_gain: Vec3,
     ff_tc: f64,
     ff_state: Vec3,
 }
@@ -53,7 +54,8 @@ impl Pid {
             setpoint: Vec3::from(cfg.setpoint),
             integ: Vec3::zeros(),
             ff_enabled: cfg.feedforward.enabled,
-            ff_gain: cfg.feedforward.gain,
+            ff_mode: cfg.feedforward.mode,
+            ff_gain: Vec3::from(cfg.feedforward.gain),
             ff_tc: cfg.feedforward.lowpass_time_constant_s,
             ff_state: Vec3::zeros(),
         }
@@ -75,8 +77,13 @@ impl Pid {
         }
     }
 
+    /// Which crane-load estimate the feedforward uses.
+    pub fn feedforward_mode(&self) -> FeedforwardMode {
+        self.ff_mode
+    }
+
     /// One control tick of `dt` (s) on pose η = [N, E, ψ] and body velocity ν = [u, v, r];
-    /// `crane_estimate` is the estimated crane load on the vessel (body axes) for feedforward.
+    /// `crane_estimate` is the crane load estimate the feedforward acts on (body axes).
     pub fn step(&mut self, eta: &Vec3, nu: &Vec3, crane_estimate: &Vec3, dt: f64) -> Command {
         let mut e = eta - self.setpoint;
         e[2] = ssa(e[2]);
@@ -98,7 +105,7 @@ impl Pid {
             } else {
                 self.ff_state = *crane_estimate;
             }
-            -self.ff_state * self.ff_gain
+            -self.ff_state.component_mul(&self.ff_gain)
         } else {
             Vec3::zeros()
         };

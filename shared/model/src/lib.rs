@@ -5,9 +5,11 @@
 
 pub mod control;
 pub mod crane;
+pub mod ekf;
 pub mod env;
 pub mod math;
 pub mod observer;
+pub mod observer_baseline;
 pub mod oscillators;
 pub mod plant;
 pub mod propulsion;

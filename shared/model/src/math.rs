@@ -39,6 +39,14 @@ pub fn rot_nb(phi: f64, theta: f64, psi: f64) -> Mat3 {
     )
 }
 
+/// R_nb(φ, θ, 0) = R_y(θ) R_x(φ): the attitude without yaw, with two sin/cos instead of three
+/// (the same values as [`rot_nb`] at ψ = 0).
+pub fn rot_yx(phi: f64, theta: f64) -> Mat3 {
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    Mat3::new(ct, st * sf, cf * st, 0.0, cf, -sf, -st, ct * sf, ct * cf)
+}
+
 /// Euler-angle rate transform T(Θ): Θ̇ = T(Θ) ω (Fossen 2021, eq. 2.29); singular at θ = ±π/2.
 pub fn euler_rate(phi: f64, theta: f64) -> Mat3 {
     let (sf, cf) = phi.sin_cos();
@@ -69,10 +77,16 @@ pub fn coriolis_force(m: &Mat6, nu: &Vec6) -> Vec6 {
     Vec6::new(f.x, f.y, f.z, m_.x, m_.y, m_.z)
 }
 
-/// Smallest signed angle: maps an angle (rad) to [−π, π).
+/// Smallest signed angle: maps an angle (rad) to [−π, π), as (ψ + π) mod 2π − π. The common
+/// case ψ + π ∈ [0, 2π) skips the remainder (it would return ψ + π unchanged): same bits.
+#[inline]
 pub fn ssa(angle: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    (angle + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
+    let x = angle + std::f64::consts::PI;
+    if (0.0..std::f64::consts::TAU).contains(&x) {
+        x - std::f64::consts::PI
+    } else {
+        x.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    }
 }
 
 /// Index `i` and weight `w` so that a value `x` on the increasing grid lies between `grid[i]` and
@@ -153,6 +167,20 @@ mod tests {
         let m = (m + m.transpose()) * 0.5;
         let nu = Vec6::new(0.3, -0.2, 0.1, 0.05, -0.02, 0.04);
         assert!(nu.dot(&coriolis_force(&m, &nu)).abs() < 1e-13);
+    }
+
+    #[test]
+    fn shortcuts_give_the_same_bits() {
+        for i in -400..=400 {
+            let a = i as f64 * 0.0173;
+            let b = (i as f64 * 0.731).sin() * 0.3;
+            let (p, q) = (rot_yx(b, a), rot_nb(b, a, 0.0));
+            assert!(p.iter().zip(q.iter()).all(|(x, y)| x == y), "{a} {b}: {p} vs {q}");
+            for v in [a, a * 100.0] {
+                let remainder = (v + PI).rem_euclid(std::f64::consts::TAU) - PI;
+                assert_eq!(ssa(v).to_bits(), remainder.to_bits(), "{v}");
+            }
+        }
     }
 
     #[test]

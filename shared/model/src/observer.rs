@@ -15,12 +15,11 @@
 //!   k′(I + diag(K5 ỹ)) (eq. 42).
 //! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
 
-use crate::math::{Mat3, Vec3, rot_nb, rot_z, ssa};
+use crate::math::{Mat3, Vec3, rot_yx, rot_z, ssa};
 use crate::sensors::Measurement;
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use nalgebra::{SMatrix, SVector};
 
-type Mat6 = SMatrix<f64, 6, 6>;
 type Mat63 = SMatrix<f64, 6, 3>;
 type Vec6 = SVector<f64, 6>;
 
@@ -49,12 +48,26 @@ pub struct Estimate {
     pub nu: Vec3,
     /// Bias b̂ (earth frame, N, N, N m).
     pub bias: Vec3,
-    /// Crane load on the vessel −τ̂_crane (body axes about the body origin: N, N, N m).
+    /// Crane load on the vessel −τ̂_crane (level frame about the body origin: N, N, N m).
     pub crane: Vec3,
+    /// The part of that load the crane applies with the vessel at the set-point: −k̂ q c, the
+    /// pull of the tip shifted by roll and pitch. It does not depend on the vessel's position.
+    pub crane_at_setpoint: Vec3,
     /// Mooring stiffness k0 = F_meas / l0 (N/m).
     pub k0: f64,
     /// Innovation ỹ = y − ŷ (m, m, rad).
     pub innovation: Vec3,
+}
+
+/// The crane term of one step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CraneTerm {
+    /// Crane load on the vessel −k̂ Δ (N, N, N m).
+    pub load: Vec3,
+    /// Its part at the set-point, −k̂ q c.
+    pub at_setpoint: Vec3,
+    /// k0 = F_meas / l0 (N/m).
+    pub k0: f64,
 }
 
 /// Why an estimate was refused.
@@ -80,7 +93,9 @@ const MAX_SPEED: [f64; 3] = [20.0, 20.0, 1.0];
 /// The observer's matrices after resolving the gain file against its model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Matrices {
-    aw: Mat6,
+    /// A_w = [[0, I], [−Ω², −2ΛΩ]] (eq. 58) by its non-zero blocks: −ω_o² and −2λω_o per DOF.
+    aw_stiffness: Vec3,
+    aw_damping: Vec3,
     k1: Mat63,
     k2: Mat3,
     k3: Mat3,
@@ -116,18 +131,13 @@ fn m3(a: &[[f64; 3]; 3]) -> Mat3 {
 
 impl Matrices {
     fn new(g: &ResolvedGains, m: &Mat3) -> Self {
-        let mut aw = Mat6::zeros();
-        for i in 0..3 {
-            aw[(i, i + 3)] = 1.0;
-            aw[(i + 3, i)] = -g.omega_o[i] * g.omega_o[i];
-            aw[(i + 3, i + 3)] = -2.0 * g.lambda[i] * g.omega_o[i];
-        }
         let scale = match g.scaling {
             Scaling::Literal => Mat3::identity(),
             Scaling::MassScaled => Mat3::from_diagonal(&m.diagonal()),
         };
         Self {
-            aw,
+            aw_stiffness: Vec3::from_fn(|i, _| -g.omega_o[i] * g.omega_o[i]),
+            aw_damping: Vec3::from_fn(|i, _| -2.0 * g.lambda[i] * g.omega_o[i]),
             k1: Mat63::from_fn(|i, j| g.k1[i][j]),
             k2: m3(&g.k2),
             k3: scale * m3(&g.k3),
@@ -199,7 +209,7 @@ impl Observer {
         match self.mat.tip {
             TipCorrection::None => Vec3::zeros(),
             TipCorrection::Rotation => {
-                let d = rot_nb(phi, theta, 0.0) * r - r;
+                let d = rot_yx(phi, theta) * r - r;
                 Vec3::new(d.x, d.y, yaw_equiv(d.y))
             }
             TipCorrection::Printed => {
@@ -214,22 +224,9 @@ impl Observer {
         }
     }
 
-    /// The mooring-stiffness crane term for offset `delta` (body axes) and tension `tension`:
-    /// returns (crane load on the vessel −k̂ Δ, k0).
-    fn crane_load(&self, crane: &CraneGeometry, delta: &Vec3, tension: f64, innovation: &Vec3) -> (Vec3, f64) {
-        let k0 = tension / crane.l0;
-        let rc = crane.radius();
-        let kp = Mat3::new(k0, 0.0, 0.0, 0.0, k0, -rc * k0, 0.0, -rc * k0, rc * rc * k0);
-        let corr = Mat3::from_diagonal(&(self.mat.k5 * innovation));
-        let k_hat = match self.mat.k5_form {
-            K5Form::Additive => kp + corr,
-            K5Form::Relative => kp * (Mat3::identity() + corr),
-        };
-        (-(k_hat * delta), k0)
-    }
-
-    /// The crane load on the vessel −τ̂_crane (body axes) and k0 for pose estimate η̂, heading ψ
-    /// (rad), tension (N), filtered attitude [φ, θ] (rad) and innovation ỹ (eqs. 33–34, 40–42).
+    /// The crane term (eqs. 33–34, 40–42) for pose estimate η̂, heading ψ (rad), tension (N),
+    /// filtered attitude [φ, θ] (rad) and innovation ỹ: k̂ from the tension, Δ = Rᵀ(ψ)(η̂ − η_ref)
+    /// + q c, and the crane load on the vessel −k̂ Δ.
     pub fn crane_term(
         &self,
         eta: &Vec3,
@@ -237,14 +234,40 @@ impl Observer {
         tension: f64,
         attitude: [f64; 2],
         innovation: &Vec3,
-    ) -> (Vec3, f64) {
+    ) -> CraneTerm {
+        self.crane_term_rotated(eta, &rot_z(heading).transpose(), tension, attitude, innovation)
+    }
+
+    /// [`Self::crane_term`] with Rᵀ(ψ) given (the step has it already).
+    #[inline(always)]
+    fn crane_term_rotated(
+        &self,
+        eta: &Vec3,
+        rt: &Mat3,
+        tension: f64,
+        attitude: [f64; 2],
+        innovation: &Vec3,
+    ) -> CraneTerm {
         let Some(c) = &self.crane else {
-            return (Vec3::zeros(), 0.0);
+            return CraneTerm::default();
+        };
+        let k0 = tension / c.l0;
+        let rc = c.radius();
+        let kp = Mat3::new(k0, 0.0, 0.0, 0.0, k0, -rc * k0, 0.0, -rc * k0, rc * rc * k0);
+        let corr = Mat3::from_diagonal(&(self.mat.k5 * innovation));
+        let k_hat = match self.mat.k5_form {
+            K5Form::Additive => kp + corr,
+            K5Form::Relative => kp * (Mat3::identity() + corr),
         };
         let mut off = eta - self.eta_ref;
         off[2] = ssa(off[2]);
-        let delta = rot_z(heading).transpose() * off + self.mat.q * self.tip_shift(c, attitude[0], attitude[1]);
-        self.crane_load(c, &delta, tension, innovation)
+        let shift = self.mat.q * self.tip_shift(c, attitude[0], attitude[1]);
+        let at_setpoint = -(k_hat * shift);
+        CraneTerm {
+            load: -(k_hat * (rt * off)) + at_setpoint,
+            at_setpoint,
+            k0,
+        }
     }
 
     /// One observer step of `dt` (s) with measurement `y` and the control command `tau_ctl`
@@ -269,9 +292,14 @@ impl Observer {
         } else {
             self.attitude = [y.roll, y.pitch];
         }
-        let (crane, k0) = self.crane_term(&self.eta, y.heading, y.tension, self.attitude, &innovation);
+        let ct = self.crane_term_rotated(&self.eta, &rt, y.tension, self.attitude, &innovation);
+        let crane = ct.load;
         let mat = &self.mat;
-        let xi_dot = mat.aw * self.xi + mat.k1 * innovation;
+        // A_w ξ̂ = [ξ̂₂; −Ω² ξ̂₁ − 2ΛΩ ξ̂₂] with ξ̂ = [ξ̂₁; ξ̂₂] (the zero entries of A_w skipped).
+        let (xi1, xi2) = (self.xi.fixed_rows::<3>(0), self.xi.fixed_rows::<3>(3));
+        let aw_xi2 = mat.aw_stiffness.component_mul(&xi1) + mat.aw_damping.component_mul(&xi2);
+        let aw_xi = Vec6::new(xi2[0], xi2[1], xi2[2], aw_xi2[0], aw_xi2[1], aw_xi2[2]);
+        let xi_dot = aw_xi + mat.k1 * innovation;
         let eta_dot = r * self.nu + mat.k2 * innovation;
         let bias_dot = -self.bias.component_mul(&mat.tb_inv) + mat.k3 * innovation;
         let nu_dot = self.m_inv * (-self.d * self.nu + rt * self.bias + tau_ctl + rt * (mat.k4 * innovation) + crane);
@@ -284,7 +312,8 @@ impl Observer {
             nu: self.nu,
             bias: self.bias,
             crane,
-            k0,
+            crane_at_setpoint: ct.at_setpoint,
+            k0: ct.k0,
             innovation,
         };
         self.check(&est)?;
@@ -292,13 +321,13 @@ impl Observer {
     }
 
     fn check(&self, e: &Estimate) -> Result<(), Divergence> {
-        let finite = self
-            .xi
-            .iter()
-            .chain(self.eta.iter())
-            .chain(self.bias.iter())
-            .chain(self.nu.iter())
-            .all(|v| v.is_finite());
+        // 0·v is ±0 for a finite v and NaN for ±∞ or NaN: the sum is 0 iff all are finite.
+        let zero = |v: &[f64]| v.iter().fold(0.0, |acc, x| acc + 0.0 * x);
+        let finite = zero(self.xi.as_slice())
+            + zero(self.eta.as_slice())
+            + zero(self.bias.as_slice())
+            + zero(self.nu.as_slice())
+            == 0.0;
         if !finite {
             return Err(Divergence {
                 reason: "non-finite observer state",
@@ -447,10 +476,15 @@ mod tests {
             (0.0, 0.0, 0.004),
             (0.1, 0.05, -0.002),
         ] {
-            let (load, k) = o.crane_term(&Vec3::new(dx, dy, dpsi), 0.0, f, [0.0; 2], &Vec3::zeros());
+            let ct = o.crane_term(&Vec3::new(dx, dy, dpsi), 0.0, f, [0.0; 2], &Vec3::zeros());
             let expect = -Vec3::new(dx, dy - rc * dpsi, -rc * dy + rc * rc * dpsi) * k0;
-            assert!((load - expect).norm() <= 1e-9 * expect.norm(), "{load:?} vs {expect:?}");
-            assert_eq!(k, k0);
+            assert!(
+                (ct.load - expect).norm() <= 1e-9 * expect.norm(),
+                "{:?} vs {expect:?}",
+                ct.load
+            );
+            assert_eq!(ct.k0, k0);
+            assert_eq!(ct.at_setpoint, Vec3::zeros());
         }
     }
 

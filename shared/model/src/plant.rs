@@ -126,7 +126,8 @@ impl Plant {
     /// Builds the plant of a scenario with its vessel and data, at rest at the set-point.
     pub fn new(scenario: &Scenario, vessel: &Vessel, data: &VesselData) -> Result<Self, String> {
         let dt = scenario.rates.plant_dt();
-        let model = VesselModel::new(&data.hydro, vessel.hydrodynamics)?;
+        let model =
+            VesselModel::new(&data.hydro, vessel.hydrodynamics)?.with_observer_model(vessel.observer_model.as_ref());
         let env = &scenario.environment;
         let mut wave_travel = 0.0;
         let waves = match &env.waves {

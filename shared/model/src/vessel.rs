@@ -205,6 +205,15 @@ impl VesselModel {
         })
     }
 
+    /// Replaces the observer's 3-DOF model with the vessel file's `observer_model`, if it has one.
+    pub fn with_observer_model(mut self, model: Option<&dp_config::vessel::ObserverModel>) -> Self {
+        if let Some(m) = model {
+            self.dp_mass = Mat3::from_fn(|i, j| m.mass[i][j]);
+            self.dp_damping = Mat3::from_fn(|i, j| m.damping[i][j]);
+        }
+        self
+    }
+
     /// Number of fluid-memory states.
     pub fn memory_states(&self) -> usize {
         self.memory.as_ref().map_or(0, FluidMemory::len)

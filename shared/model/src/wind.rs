@@ -35,7 +35,11 @@ impl WindLoadModel {
     pub fn coefficients(&self, gamma: f64) -> WindCoefs {
         let b = &self.coeff.blendermann;
         let a = &self.areas;
-        let g = if gamma.abs() <= std::f64::consts::PI { gamma } else { crate::math::ssa(gamma) };
+        let g = if gamma.abs() <= std::f64::consts::PI {
+            gamma
+        } else {
+            crate::math::ssa(gamma)
+        };
         let sign = if g < 0.0 { -1.0 } else { 1.0 };
         let g = g.abs();
         let cdl_af = if g <= FRAC_PI_2 { b.cd_l_af_bow } else { b.cd_l_af_stern };

@@ -117,7 +117,7 @@ impl Est {
             tick,
             stamp_ns: 0,
             status,
-            values: [0.0; 16],
+            values: [0.0; 19],
             gains_version: 0,
             step_ns: 0,
             fault: FixedText::default(),
@@ -125,13 +125,14 @@ impl Est {
     }
 
     pub fn from_estimate(tick: u64, e: &Estimate, gains_version: u64, step_ns: u64) -> Self {
-        let mut v = [0.0; 16];
+        let mut v = [0.0; 19];
         v[0..3].copy_from_slice(e.eta.as_slice());
         v[3..6].copy_from_slice(e.nu.as_slice());
         v[6..9].copy_from_slice(e.bias.as_slice());
         v[9..12].copy_from_slice(e.crane.as_slice());
         v[12] = e.k0;
         v[13..16].copy_from_slice(e.innovation.as_slice());
+        v[16..19].copy_from_slice(e.crane_at_setpoint.as_slice());
         Self {
             values: v,
             gains_version,
@@ -167,6 +168,7 @@ impl Est {
             crane: v3(9),
             k0: v[12],
             innovation: v3(13),
+            crane_at_setpoint: v3(16),
         })
     }
 }
@@ -252,7 +254,14 @@ impl GainUpdate {
         let mut it = self.values.iter().copied();
         let omega_o = take(&mut it);
         let lambda = take(&mut it);
-        let k1 = [take(&mut it), take(&mut it), take(&mut it), take(&mut it), take(&mut it), take(&mut it)];
+        let k1 = [
+            take(&mut it),
+            take(&mut it),
+            take(&mut it),
+            take(&mut it),
+            take(&mut it),
+            take(&mut it),
+        ];
         let k2 = take3x3(&mut it);
         let t_b = take(&mut it);
         let k3 = take3x3(&mut it);
@@ -331,6 +340,7 @@ mod tests {
             crane: Vec3::new(odd(10), odd(11), odd(12)),
             k0: odd(13),
             innovation: Vec3::new(odd(14), odd(15), odd(16)),
+            crane_at_setpoint: Vec3::new(odd(17), odd(18), odd(19)),
         };
         assert_eq!(Est::from_estimate(3, &e, 1, 0).to_estimate(), Some(e));
         assert_eq!(Est::absent(3).to_estimate(), None);

@@ -62,13 +62,15 @@ pub struct Est {
     pub tick: u64,
     pub stamp_ns: u64,
     pub status: EstStatus,
-    /// η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3).
-    pub values: [f64; 16],
+    /// η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at the set-point (3).
+    pub values: [f64; 19],
     /// Version of the gain set this step used.
     pub gains_version: u64,
     /// Duration of the observer step in the observer process (ns).
     pub step_ns: u64,
-    pub fault: FixedText<192>,
+    /// Why the observer diverged (the full reference-runner message, so both runners log the
+    /// same error).
+    pub fault: FixedText<512>,
 }
 
 /// Controller → plant, observer and recorder: the command of tick k.

@@ -89,7 +89,10 @@ impl Channel {
 pub const MAX_PORTS: usize = 8;
 
 /// The publish-subscribe builder of `channel` with the run's QoS.
-pub fn pubsub<T: Debug + ZeroCopySend>(node: &Node<ipc::Service>, channel: Channel) -> PubSubBuilder<T, (), ipc::Service> {
+pub fn pubsub<T: Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    channel: Channel,
+) -> PubSubBuilder<T, (), ipc::Service> {
     node.service_builder(&channel.service_name())
         .publish_subscribe::<T>()
         .enable_safe_overflow(channel.kind() == ChannelKind::Monitoring)

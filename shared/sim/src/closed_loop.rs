@@ -11,7 +11,7 @@
 
 use crate::record::TickRecord;
 use dp_config::ScenarioBundle;
-use dp_config::scenario::Feedback;
+use dp_config::scenario::{Feedback, FeedforwardMode};
 pub use dp_model::control::Actuation;
 use dp_model::control::{Allocation, Pid};
 use dp_model::observer::{CraneGeometry, Divergence, Estimate, Observer};
@@ -41,12 +41,15 @@ pub struct Controller {
 impl Controller {
     /// One controller tick on the estimate (or the truth, by configuration).
     pub fn step(&mut self, truth: &PlantOutput, est: Option<&Estimate>, dt: f64) -> Actuation {
-        let (eta, nu, crane) = match (self.feedback, est) {
-            (Feedback::Estimate, Some(e)) => (e.eta, e.nu, e.crane),
+        let crane = est.map_or(Vec3::zeros(), |e| match self.pid.feedforward_mode() {
+            FeedforwardMode::Full => e.crane,
+            FeedforwardMode::Setpoint => e.crane_at_setpoint,
+        });
+        let (eta, nu) = match (self.feedback, est) {
+            (Feedback::Estimate, Some(e)) => (e.eta, e.nu),
             _ => (
                 Vec3::new(truth.eta[0], truth.eta[1], truth.eta[5]),
                 Vec3::new(truth.nu[0], truth.nu[1], truth.nu[5]),
-                est.map_or(Vec3::zeros(), |e| e.crane),
             ),
         };
         let command = self.pid.step(&eta, &nu, &crane, dt);

@@ -2,6 +2,7 @@
 //! their CSV form, metrics (eq. 67, RMSE, max, lag), reports with the paper's tables, and plots.
 
 pub mod closed_loop;
+pub mod estimators;
 pub mod metrics;
 pub mod observe;
 pub mod plots;
@@ -9,6 +10,7 @@ pub mod record;
 pub mod report;
 pub mod run;
 pub mod series;
+pub mod sweep;
 
 pub use closed_loop::ClosedLoop;
 pub use record::TickRecord;

@@ -145,6 +145,61 @@ pub struct Tracking {
     pub mz_rmse: f64,
 }
 
+/// How well DP holds the vessel, and at what cost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DpPerformance {
+    /// Largest offset from the set-point during loading (the load ramp-up window): north,
+    /// east (m), heading (rad).
+    pub max_offset_loading: [f64; 3],
+    /// Time from the end of loading until the horizontal offset stays below
+    /// [`SETTLE_BAND_M`] for the rest of the hold at full load (s); None if it never does.
+    pub settle_after_loading_s: Option<f64>,
+    /// Mean absolute delivered thrust (N, N, N m) and its largest total horizontal force (N).
+    pub mean_abs_thrust: [f64; 3],
+    pub max_thrust_n: f64,
+}
+
+/// Offset band (m) for [`DpPerformance::settle_after_loading_s`].
+pub const SETTLE_BAND_M: f64 = 0.1;
+
+fn dp_performance(s: &Series) -> DpPerformance {
+    let [sp_x, sp_y, sp_psi] = s.setpoint;
+    let [start, end, hold_end, _] = s.profile;
+    let off = |i: usize| (s.x[i] - sp_x, s.y[i] - sp_y, ssa(s.psi[i] - sp_psi));
+    let mut max_offset_loading = [0.0f64; 3];
+    for i in (0..s.len()).filter(|&i| s.t[i] >= start && s.t[i] <= end) {
+        let (x, y, p) = off(i);
+        max_offset_loading = [
+            max_offset_loading[0].max(x.abs()),
+            max_offset_loading[1].max(y.abs()),
+            max_offset_loading[2].max(p.abs()),
+        ];
+    }
+    let after: Vec<usize> = (0..s.len()).filter(|&i| s.t[i] >= end && s.t[i] <= hold_end).collect();
+    let outside = after.iter().rposition(|&i| {
+        let (x, y, _) = off(i);
+        x.hypot(y) >= SETTLE_BAND_M
+    });
+    let settle_after_loading_s = match outside {
+        None if !after.is_empty() => Some(0.0),
+        Some(k) if k + 1 < after.len() => Some(s.t[after[k + 1]] - end),
+        _ => None,
+    };
+    let n = s.len().max(1) as f64;
+    let mean = |v: &[f64]| v.iter().map(|x| x.abs()).sum::<f64>() / n;
+    DpPerformance {
+        max_offset_loading,
+        settle_after_loading_s,
+        mean_abs_thrust: [mean(&s.thr_fx), mean(&s.thr_fy), mean(&s.thr_mz)],
+        max_thrust_n: s
+            .thr_fx
+            .iter()
+            .zip(&s.thr_fy)
+            .map(|(a, b)| a.hypot(*b))
+            .fold(0.0, f64::max),
+    }
+}
+
 /// Everything `metrics.json` holds except the run's identity and wall-clock fields.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
@@ -152,6 +207,7 @@ pub struct Evaluation {
     pub crane: Option<CraneStats>,
     pub crane_tracking: Option<Tracking>,
     pub peaks: Peaks,
+    pub dp: DpPerformance,
 }
 
 fn peak(x: &[f64]) -> f64 {
@@ -194,6 +250,7 @@ pub fn evaluate(s: &Series) -> Evaluation {
             crane_mz_n_m: peak(&s.crane_mz),
             tension_n: peak(&s.tension),
         },
+        dp: dp_performance(s),
     }
 }
 

@@ -55,7 +55,7 @@ const DEMAND_C: RGBColor = RGBColor(255, 150, 40);
 const LENGTH_C: RGBColor = RGBColor(44, 160, 44);
 
 /// Loads and registers the font once per process; later calls return the first outcome.
-fn ensure_font() -> Result<(), String> {
+pub(crate) fn ensure_font() -> Result<(), String> {
     static DONE: OnceLock<Result<(), String>> = OnceLock::new();
     DONE.get_or_init(load_font).clone()
 }
@@ -464,6 +464,52 @@ fn crane_figure(s: &Series, title: &str) -> Figure {
 /// heading: true, measured, estimated) and `crane_load.png/.svg` (horizontal crane load surge,
 /// sway, yaw: true and estimated; wire tension and length). Runs without an observer show the
 /// truth (and the measurement) only.
+/// Colours of the runs in a comparison (tab10).
+const RUN_COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(20, 20, 20),
+];
+
+fn comparison_figure(runs: &[(&str, &Series)], title: &str) -> Figure {
+    let t = runs
+        .iter()
+        .max_by_key(|(_, s)| s.len())
+        .map(|(_, s)| s.t.as_slice())
+        .unwrap_or(&[]);
+    let panel = |ylabel: &str, pick: fn(&Series) -> &[f64], scale: f64| Panel {
+        ylabel: ylabel.to_string(),
+        lines: runs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, (name, s))| line(name, &s.t, pick(s), scale, RUN_COLOURS[i % RUN_COLOURS.len()], 2))
+            .collect(),
+        secondary: None,
+    };
+    Figure {
+        title: format!("{title}: station keeping of each run"),
+        t: t_range(t),
+        panels: vec![
+            panel("North offset (m)", |s| &s.x, 1.0),
+            panel("East offset (m)", |s| &s.y, 1.0),
+            panel("Heading (rad)", |s| &s.psi, 1.0),
+            panel("Surge thrust (kN)", |s| &s.thr_fx, 1e-3),
+            panel("Sway thrust (kN)", |s| &s.thr_fy, 1e-3),
+        ],
+    }
+}
+
+/// Writes `<stem>.png` and `<stem>.svg` into `dir`: the offsets and thrust of several runs
+/// overlaid (e.g. with and without crane-force feedforward).
+pub fn write_comparison(runs: &[(&str, &Series)], title: &str, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, String> {
+    ensure_font()?;
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    write_figure(&comparison_figure(runs, title), dir, stem)
+}
+
 pub fn write_run_plots(s: &Series, title: &str, dir: &Path) -> Result<Vec<PathBuf>, String> {
     ensure_font()?;
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;

@@ -239,6 +239,7 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
         }
     }
     let _ = writeln!(r, "\nPeak wire tension: {} N.\n", sci(p.tension_n));
+    dp_performance_table(&mut r, &[(info, m)]);
 
     if !m.gain_changes.is_empty() {
         let _ = writeln!(r, "## Gain changes\n");
@@ -283,6 +284,41 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
         }
     );
     r
+}
+
+/// DP performance (holding the vessel under the crane load) of one or more runs.
+fn dp_performance_table(r: &mut String, runs: &[(&RunInfo, &Metrics)]) {
+    let _ = writeln!(r, "## Station keeping\n");
+    let _ = writeln!(
+        r,
+        "Largest offset from the set-point while the load ramps up; time after the end of loading until the \
+         horizontal offset stays within {} m for the hold at full load; delivered thrust.\n",
+        crate::metrics::SETTLE_BAND_M
+    );
+    let _ = writeln!(
+        r,
+        "| Scenario | max N offset loading [m] | max E offset loading [m] | max ψ offset loading [rad] | settling [s] | mean \\|X\\| [N] | mean \\|Y\\| [N] | mean \\|N\\| [N m] | max thrust [N] |"
+    );
+    let _ = writeln!(r, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for (i, m) in runs {
+        let d = &m.evaluation.dp;
+        let settle = d
+            .settle_after_loading_s
+            .map_or_else(|| "not within the hold".to_string(), seconds);
+        let _ = writeln!(
+            r,
+            "| `{}` | {} | {} | {} | {settle} | {} | {} | {} | {} |",
+            cell(&i.scenario),
+            sci(d.max_offset_loading[0]),
+            sci(d.max_offset_loading[1]),
+            sci(d.max_offset_loading[2]),
+            sci(d.mean_abs_thrust[0]),
+            sci(d.mean_abs_thrust[1]),
+            sci(d.mean_abs_thrust[2]),
+            sci(d.max_thrust_n)
+        );
+    }
+    r.push('\n');
 }
 
 fn position_means(m: &Metrics) -> Option<[f64; 3]> {
@@ -374,6 +410,17 @@ pub fn combined_report(runs: &[(RunInfo, Metrics)]) -> String {
         r.push('\n');
     }
 
+    {
+        let mut sorted: Vec<(&RunInfo, &Metrics)> = runs.iter().map(|(i, m)| (i, m)).collect();
+        sorted.sort_by_key(|(i, _)| {
+            PAPER_TABLE_I
+                .iter()
+                .position(|p| p.scenario == i.scenario)
+                .unwrap_or(usize::MAX)
+        });
+        dp_performance_table(&mut r, &sorted);
+    }
+
     let _ = writeln!(r, "## RMSE and lag per scenario\n");
     let _ = writeln!(
         r,
@@ -446,6 +493,8 @@ mod tests {
             gains_file: "config/gains/default.toml".into(),
             control_hz: 10.0,
             plant_hz: 100.0,
+            setpoint: [0.0; 3],
+            profile: [50.0, 800.0, 1000.0, 1750.0],
         };
         let evaluation = Evaluation {
             position: observer.then(|| PositionStats {
@@ -472,6 +521,12 @@ mod tests {
                 crane_fy_n: 3.1e3,
                 crane_mz_n_m: 1.9e6,
                 tension_n: 4.9e6,
+            },
+            dp: crate::metrics::DpPerformance {
+                max_offset_loading: [0.7, 0.05, 2e-3],
+                settle_after_loading_s: Some(42.0),
+                mean_abs_thrust: [1e4, 2e4, 3e5],
+                max_thrust_n: 5e4,
             },
         };
         let m = Metrics {

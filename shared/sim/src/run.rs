@@ -11,7 +11,25 @@ use dp_config::ScenarioBundle;
 use dp_model::plant::VesselData;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicI32, Ordering};
 use std::time::Instant;
+
+/// Signal number that asked the running simulation to stop (0: none). Set from a signal
+/// handler; the loop stops at the next tick boundary and writes complete files.
+static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// Asks a running [`simulate`] to stop at the next tick (async-signal-safe).
+pub fn request_stop(signal: i32) {
+    STOP_SIGNAL.store(signal, Ordering::SeqCst);
+}
+
+/// The signal that asked the run to stop, if any.
+pub fn stop_requested() -> Option<i32> {
+    match STOP_SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
 
 /// Options of one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +55,9 @@ pub struct RunInfo {
     pub gains_file: String,
     pub control_hz: f64,
     pub plant_hz: f64,
+    /// DP set-point (m, m, rad) and the load profile [up start, up end, down start, down end] (s).
+    pub setpoint: [f64; 3],
+    pub profile: [f64; 4],
 }
 
 impl RunInfo {
@@ -51,6 +72,13 @@ impl RunInfo {
             gains_file: bundle.gains_path.display().to_string(),
             control_hz: s.rates.control_hz,
             plant_hz: s.rates.plant_hz,
+            setpoint: s.controller.setpoint,
+            profile: [
+                s.crane.ramp_up_s[0],
+                s.crane.ramp_up_s[1],
+                s.crane.ramp_down_s[0],
+                s.crane.ramp_down_s[1],
+            ],
         }
     }
 
@@ -135,7 +163,9 @@ impl Recorder {
     }
 
     /// Closes the CSV and writes metrics, report and plots.
-    pub fn finish(self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, String> {
+    pub fn finish(mut self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, String> {
+        self.series.setpoint = info.setpoint;
+        self.series.profile = info.profile;
         let rows = self.writer.rows();
         self.writer
             .finish()
@@ -203,6 +233,13 @@ pub fn simulate(
     let start = Instant::now();
     let mut error = None;
     for k in 0..total {
+        if let Some(sig) = stop_requested() {
+            error = Some(format!(
+                "interrupted by signal {sig} at tick {k} (t = {:.1} s)",
+                k as f64 / info.control_hz
+            ));
+            break;
+        }
         match lp.tick() {
             Ok(r) => rec
                 .push(&r)

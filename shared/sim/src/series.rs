@@ -44,6 +44,10 @@ pub struct Series {
     pub thr_fx: Vec<f64>,
     pub thr_fy: Vec<f64>,
     pub thr_mz: Vec<f64>,
+    /// Set-point (north, east, heading) and the load profile's times: ramp-up start and end,
+    /// ramp-down start and end (s). Filled in by the recorder from the run's info.
+    pub setpoint: [f64; 3],
+    pub profile: [f64; 4],
 }
 
 impl Series {

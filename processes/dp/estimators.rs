@@ -1,0 +1,87 @@
+//! `dp estimators`: the joint observer, the plain passive observer and two EKFs on the same
+//! inputs over every scenario of a folder (docs/estimators.md).
+
+use crate::simulate::load;
+use anyhow::{Context, Result, anyhow, bail};
+use dp_sim::estimators::{ScenarioComparison, compare, markdown, sort_paper_order};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Folder of the scenarios (every *.toml directly in it).
+    #[arg(long, default_value = "config/scenarios")]
+    scenarios_dir: PathBuf,
+    /// Output directory for estimators.md and estimators.json (created if missing).
+    #[arg(long, default_value = "out/estimators")]
+    out: PathBuf,
+    /// Seed of the random streams (default: each scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Simulated run length in seconds (default: each scenario's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if let Some(d) = a.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds (got {d})");
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&a.scenarios_dir)
+        .with_context(|| format!("reading {}", a.scenarios_dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{} holds no scenario files (*.toml)", a.scenarios_dir.display());
+    }
+    let mut all: Vec<ScenarioComparison> = Vec::new();
+    for f in &files {
+        let (bundle, data) = load(f, None, a.data_dir.as_deref())?;
+        let seed = a.seed.unwrap_or(bundle.scenario.seed);
+        let duration = a.duration.unwrap_or(bundle.scenario.duration_s);
+        let c = compare(&bundle, &data, seed, duration).map_err(|e| anyhow!("{}: {e}", f.display()))?;
+        eprintln!(
+            "{}: {}",
+            c.scenario,
+            c.estimators
+                .iter()
+                .map(|e| format!("{} {:.0} ns/step", e.name, e.ns_per_step))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        all.push(c);
+    }
+    sort_paper_order(&mut all);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut md = String::from("# Estimators on the same inputs\n\n");
+    md.push_str(&format!(
+        "Scenarios of `{}`; each run's own seed and length unless overridden. Command: `dp estimators --scenarios-dir {}{}{}`.\n\n",
+        a.scenarios_dir.display(),
+        a.scenarios_dir.display(),
+        a.seed.map_or(String::new(), |s| format!(" --seed {s}")),
+        a.duration.map_or(String::new(), |d| format!(" --duration {d}")),
+    ));
+    md.push_str(&markdown(&all));
+    dp_sim::run::write_atomic(&a.out.join("estimators.md"), &md).map_err(|e| anyhow!(e))?;
+    let json = serde_json::to_string_pretty(&all)? + "\n";
+    dp_sim::run::write_atomic(&a.out.join("estimators.json"), &json).map_err(|e| anyhow!(e))?;
+    eprintln!("-> {}", a.out.join("estimators.md").display());
+    let bad: Vec<&str> = all
+        .iter()
+        .filter(|c| !c.joint_matches_run)
+        .map(|c| c.scenario.as_str())
+        .collect();
+    if !bad.is_empty() {
+        bail!(
+            "the joint observer did not reproduce the run's estimates in: {}",
+            bad.join(", ")
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,160 @@
+//! `dp run`: the scenario in the four-process iceoryx2 pipeline (dp-plant, dp-sensors,
+//! dp-observer, dp-controller), writing the same files as `dp simulate` plus `latency.json`.
+
+use anyhow::{Result, anyhow, bail};
+use dp_ipc::launcher::{LaunchOptions, launch};
+use dp_ipc::{Mode, Waiting};
+use dp_msgs::Role;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (TOML), e.g. config/scenarios/sea_state_2.toml.
+    scenario: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// lockstep: as fast as the pipeline goes, bit-identical to `dp simulate`; paced: on a
+    /// wall-clock grid at --speed times real time (same values, later).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    mode: Mode,
+    /// Paced mode: simulated seconds per wall-clock second (1 = real time).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Seed of the random streams (default: the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Simulated run length in seconds (default: the scenario's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Run name: selects the run's iceoryx2 prefix dp_<NAME>_ (default: unique from pid and time).
+    /// A TUI attaches to a running pipeline by this name.
+    #[arg(long)]
+    name: Option<String>,
+    /// Skip the PNG/SVG plots.
+    #[arg(long)]
+    no_plots: bool,
+    /// How the processes wait for their inputs: block in a WaitSet, or poll briefly first.
+    #[arg(long, value_enum, default_value = "block")]
+    waiting: Waiting,
+    /// With --waiting spin-then-block: how long to poll before blocking (µs).
+    #[arg(long, default_value_t = 50)]
+    spin_us: u64,
+    /// on: run dp run and the four processes on one CPU (the last allowed); off: let the
+    /// scheduler place them. The tick chain is sequential: on one CPU its hand-overs need no
+    /// wake-up of another (idle) CPU, which makes lockstep runs faster and steadier.
+    #[arg(long, value_enum, default_value = "on")]
+    pin: Pin,
+    /// Test hook: make one process panic at a tick, e.g. observer:100.
+    #[arg(long, hide = true)]
+    fail_at_tick: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Pin {
+    On,
+    Off,
+}
+
+fn parse_fail(s: &str) -> Result<(Role, u64)> {
+    let (who, tick) = s
+        .split_once(':')
+        .ok_or_else(|| anyhow!("--fail-at-tick wants ROLE:TICK (got {s:?})"))?;
+    let role = match who {
+        "plant" => Role::Plant,
+        "sensors" => Role::Sensors,
+        "observer" => Role::Observer,
+        "controller" => Role::Controller,
+        _ => bail!("--fail-at-tick: unknown process {who:?} (plant, sensors, observer, controller)"),
+    };
+    Ok((role, tick.parse().map_err(|e| anyhow!("--fail-at-tick {s:?}: {e}"))?))
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let opts = LaunchOptions {
+        scenario: a.scenario.clone(),
+        out: a.out.clone(),
+        mode: a.mode,
+        speed: a.speed,
+        seed: a.seed,
+        duration: a.duration,
+        data_dir: a.data_dir.clone(),
+        name: a.name.clone(),
+        plots: !a.no_plots,
+        waiting: a.waiting,
+        spin_us: a.spin_us,
+        fail: a.fail_at_tick.as_deref().map(parse_fail).transpose()?,
+        bin_dir: None,
+        pin: a.pin == Pin::On,
+    };
+    let pb = std::io::stderr().is_terminal().then(|| {
+        let pb = ProgressBar::new(0);
+        pb.set_style(
+            ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} s simulated ({eta} left)")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        pb.set_prefix(format!("run {}", a.mode.name()));
+        pb
+    });
+    let mut hz = 10.0;
+    if let Ok(b) = dp_config::ScenarioBundle::load(&a.scenario) {
+        hz = b.scenario.rates.control_hz;
+    }
+    let mut progress = |done: u64, total: u64| {
+        if let Some(pb) = &pb {
+            pb.set_length((total as f64 / hz) as u64);
+            pb.set_position((done as f64 / hz) as u64);
+        }
+    };
+    let outcome = launch(&opts, &mut progress);
+    if let Some(pb) = pb {
+        pb.finish_and_clear();
+    }
+    let o = outcome?;
+    let m = &o.metrics;
+    eprint!("{}", o.latency.summary());
+    let paced = if a.mode == Mode::Paced {
+        format!(
+            ", {} overrun{} at {}x",
+            m.wall_clock.overruns,
+            if m.wall_clock.overruns == 1 { "" } else { "s" },
+            a.speed
+        )
+    } else {
+        String::new()
+    };
+    eprintln!(
+        "{}: {} ticks in {:.2} s ({:.0}x real time{paced}), run {:?} -> {}",
+        m.scenario,
+        m.steps,
+        m.wall_clock.seconds,
+        m.wall_clock.realtime_factor,
+        o.run_name,
+        a.out.display()
+    );
+    if !o.leftovers.is_empty() && o.attached.is_empty() {
+        eprintln!(
+            "warning: iceoryx2 files of the run remain: {}",
+            o.leftovers
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    match o.error {
+        Some(e) => bail!(
+            "{e} (metrics.json says incomplete, last tick {}; the {} rows written are kept in {})",
+            m.last_tick.map_or("none".to_string(), |t| t.to_string()),
+            m.steps,
+            a.out.join("timeseries.csv").display()
+        ),
+        None => Ok(()),
+    }
+}

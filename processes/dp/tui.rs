@@ -1,0 +1,143 @@
+//! `dp tui`: the tuning terminal. Starts a paced pipeline (`dp run … --mode paced`) and shows it
+//! live, or attaches to a running one by its run name.
+
+use anyhow::{Context, Result, anyhow, bail};
+use dp_config::ScenarioBundle;
+use dp_tui::app::Session;
+use dp_tui::pipeline::{Launch, Pipeline};
+use dp_tui::state::{App, Setup};
+use dp_tui::view::Theme;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+/// The scenario `dp tui` runs when none is given.
+const DEFAULT_SCENARIO: &str = "config/scenarios/sea_state_2.toml";
+
+#[derive(clap::Args)]
+#[command(
+    after_help = "Keys: q quits, ? shows every key. Tab or 1/2/3 switch between the main screen, \
+the gain editor and the latency histograms.\n\nExamples:\n  dp tui                                      # sea state 2 at real time\n  \
+dp tui config/scenarios/sea_state_2.toml --speed 10\n  dp run config/scenarios/sea_state_2.toml --mode paced --name lab & \
+dp tui --attach lab --gains config/gains/default.toml"
+)]
+pub struct Args {
+    /// Scenario to run in a paced pipeline (default: config/scenarios/sea_state_2.toml). With
+    /// --attach it only names the gain file the editor starts from.
+    scenario: Option<PathBuf>,
+    /// Attach to the running pipeline of this run name (`dp run --name RUN`) instead of
+    /// starting one; quitting leaves it running.
+    #[arg(long, value_name = "RUN")]
+    attach: Option<String>,
+    /// Simulated seconds per wall-clock second of the pipeline it starts (`[` and `]` change it live).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Output directory of the pipeline it starts (default: out/<run name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// S-175 data directory, passed to `dp run` (default: $DP_DATA_DIR, else ../shared/reference/data).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Simulated run length in seconds (default: the scenario's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Seed of the random streams (default: the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run name of the pipeline it starts (default: tui-<unique>); selects its iceoryx2 prefix.
+    #[arg(long)]
+    name: Option<String>,
+    /// Gain file the editor starts from (default: the scenario's gain file).
+    #[arg(long)]
+    gains: Option<PathBuf>,
+    /// Where `s` saves the gains (default: the gain file itself; comments are kept).
+    #[arg(long)]
+    save_gains: Option<PathBuf>,
+    /// Redraws per second (the screen is redrawn at this fixed rate, not per message).
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    /// Chart window in simulated seconds (`w` cycles 30/60/120/300/600).
+    #[arg(long, default_value_t = 120.0)]
+    window: f64,
+    /// Sliding window of the latency panes in wall-clock seconds.
+    #[arg(long, default_value_t = 10.0)]
+    latency_window: f64,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if !std::io::stdout().is_terminal() {
+        bail!("dp tui needs a terminal (stdout is not one); use `dp run` for a run without a screen");
+    }
+    if !(a.fps.is_finite() && (5.0..=60.0).contains(&a.fps)) {
+        bail!("--fps must be between 5 and 60 (got {})", a.fps);
+    }
+    if !(a.window.is_finite() && a.window > 0.0 && a.window <= dp_tui::state::charts::MAX_WINDOW_S) {
+        bail!("--window must be in (0, 600] s (got {})", a.window);
+    }
+    if !(a.latency_window.is_finite() && a.latency_window >= 1.0) {
+        bail!("--latency-window must be at least 1 s (got {})", a.latency_window);
+    }
+    let scenario = match (&a.scenario, &a.attach) {
+        (Some(s), _) => Some(s.clone()),
+        (None, None) => Some(PathBuf::from(DEFAULT_SCENARIO)),
+        (None, Some(_)) => None,
+    };
+    let bundle = scenario
+        .as_deref()
+        .map(|s| ScenarioBundle::load(s).map_err(|e| anyhow!("{e}")))
+        .transpose()?;
+    let gains_file = match (&a.gains, &bundle) {
+        (Some(g), _) => g.clone(),
+        (None, Some(b)) => b.gains_path.clone(),
+        (None, None) => bail!("--attach needs the scenario or --gains to know which gain file the run uses"),
+    };
+    let gains = ScenarioBundle::load_gains(&gains_file).map_err(|e| anyhow!("{e}"))?;
+    // Shown on the gains tab, and the default target of `s`: say exactly which file it is.
+    let gains_file = std::fs::canonicalize(&gains_file).unwrap_or(gains_file);
+    let save_to = a.save_gains.clone().unwrap_or_else(|| gains_file.clone());
+
+    let (run_name, pipeline, out_dir) = match &a.attach {
+        Some(name) => {
+            dp_ipc::RunIpc::for_run(name)?;
+            (name.clone(), None, a.out.clone())
+        }
+        None => {
+            if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 10_000.0) {
+                bail!("--speed must be a number in (0, 10000] (got {})", a.speed);
+            }
+            let name = a
+                .name
+                .clone()
+                .unwrap_or_else(|| format!("tui-{}", dp_ipc::RunIpc::unique_name()));
+            dp_ipc::RunIpc::for_run(&name)?;
+            let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&name));
+            let launch = Launch {
+                exe: std::env::current_exe().context("finding the dp executable")?,
+                scenario: scenario.clone().expect("a scenario without --attach"),
+                name: name.clone(),
+                out: out.clone(),
+                speed: a.speed,
+                duration: a.duration,
+                seed: a.seed,
+                data_dir: a.data_dir.clone(),
+            };
+            (name, Some(Pipeline::spawn(&launch)?), Some(out))
+        }
+    };
+    let app = App::new(Setup {
+        run_name,
+        attached: a.attach.is_some(),
+        out_dir,
+        launcher_pid: pipeline.as_ref().map(Pipeline::pid),
+        gains_file,
+        save_to,
+        gains,
+        window_s: a.window,
+        latency_window_ms: (a.latency_window * 1000.0) as u64,
+    });
+    dp_tui::app::run(Session {
+        app,
+        theme: Theme::from_env(),
+        fps: a.fps,
+        pipeline,
+    })
+}

@@ -1,0 +1,412 @@
+//! What the four pipeline processes share: their command line (given by `dp run`), set-up
+//! (scenario, vessel data, the same [`ClosedLoop`] as `dp simulate`, the node and the
+//! monitoring ports), the WaitSet helper, the start-up barrier, status and latency reports, and
+//! the end of a run.
+
+use crate::isolation::RunIpc;
+use crate::latency::LatencySet;
+use crate::ports::{In, Out, Svc, node};
+use anyhow::{Context, Result, anyhow, bail};
+use dp_config::ScenarioBundle;
+use dp_config::data::DataDir;
+use dp_model::plant::VesselData;
+use dp_msgs::{Channel, FixedText, Latency, LatencySource, ProcessState, Role, RunCommand, RunControl, Status};
+use dp_sim::ClosedLoop;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// How the plant releases ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// As fast as the pipeline goes: each tick starts when the previous one is complete.
+    Lockstep,
+    /// On a wall-clock grid at `--speed` times real time.
+    Paced,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Paced => "paced",
+        }
+    }
+}
+
+/// How a process waits for its next input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Waiting {
+    /// Block in the WaitSet until the input's event arrives.
+    Block,
+    /// Poll the input for a bounded time first, then block.
+    SpinThenBlock,
+}
+
+impl Waiting {
+    pub fn name(self) -> &'static str {
+        match self {
+            Waiting::Block => "block",
+            Waiting::SpinThenBlock => "spin-then-block",
+        }
+    }
+}
+
+/// The command line of a pipeline process (set by `dp run`; not meant for people).
+#[derive(clap::Parser, Debug, Clone)]
+#[command(about = "A process of the dp pipeline; started by `dp run`, which passes these options")]
+pub struct ChildArgs {
+    /// Scenario file.
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// The run's iceoryx2 file prefix.
+    #[arg(long)]
+    pub ipc_prefix: String,
+    /// The run's iceoryx2 root directory.
+    #[arg(long)]
+    pub ipc_root: PathBuf,
+    /// Seed of the random streams.
+    #[arg(long)]
+    pub seed: u64,
+    /// Control ticks of the run.
+    #[arg(long)]
+    pub ticks: u64,
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: Mode,
+    /// Paced mode: simulated seconds per wall-clock second.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    #[arg(long, value_enum, default_value = "block")]
+    pub waiting: Waiting,
+    /// Spin-then-block: how long to poll before blocking (µs).
+    #[arg(long, default_value_t = 50)]
+    pub spin_us: u64,
+    /// S-175 data directory.
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    /// Test hook: panic when tick N is handled.
+    #[arg(long, hide = true)]
+    pub fail_at_tick: Option<u64>,
+}
+
+impl ChildArgs {
+    /// The bounded poll before blocking, if spin-then-block is on.
+    pub fn spin(&self) -> Option<Duration> {
+        (self.waiting == Waiting::SpinThenBlock && self.spin_us > 0).then(|| Duration::from_micros(self.spin_us))
+    }
+}
+
+/// Ports every process has: its node, status and latency out, run control in.
+pub struct Common {
+    pub role: Role,
+    pub node: Node<Svc>,
+    pub status: Out<Status>,
+    pub latency: Out<Latency>,
+    pub control: In<RunControl>,
+}
+
+/// Progress and monitoring state of a process.
+pub struct Monitor {
+    pub role: Role,
+    pub pid: u32,
+    pub lat: LatencySet,
+    /// Last tick handled.
+    pub tick: u64,
+    pub overruns: u64,
+    next_report_ns: u64,
+}
+
+/// Wall-clock interval of status and latency reports.
+pub const REPORT_NS: u64 = 1_000_000_000;
+/// How long a process waits for `Start` after reporting ready.
+pub const START_TIMEOUT: Duration = Duration::from_secs(120);
+/// How long a finished process waits for the launcher's `Stop` before leaving on its own.
+pub const EXIT_TIMEOUT: Duration = Duration::from_secs(30);
+
+impl Monitor {
+    pub fn new(role: Role, sources: &[LatencySource]) -> Self {
+        Self {
+            role,
+            pid: std::process::id(),
+            lat: LatencySet::new(sources),
+            tick: 0,
+            overruns: 0,
+            next_report_ns: dp_msgs::monotonic_ns() + REPORT_NS,
+        }
+    }
+
+    pub fn status(&self, c: &Common, state: ProcessState, message: &str) -> Result<()> {
+        c.status.send(Status {
+            role: self.role,
+            pid: self.pid,
+            state,
+            tick: self.tick,
+            overruns: self.overruns,
+            message: FixedText::new(message),
+        })
+    }
+
+    /// Time until the next report is due.
+    pub fn due_in(&self) -> Duration {
+        Duration::from_nanos(self.next_report_ns.saturating_sub(dp_msgs::monotonic_ns()))
+    }
+
+    /// Sends the interval histograms and a `Running` status when a second has passed.
+    pub fn maybe_report(&mut self, c: &Common) -> Result<()> {
+        let now = dp_msgs::monotonic_ns();
+        if now < self.next_report_ns {
+            return Ok(());
+        }
+        self.next_report_ns = now + REPORT_NS;
+        self.report(c, ProcessState::Running, "")
+    }
+
+    /// Sends the histograms now and a status.
+    pub fn report(&mut self, c: &Common, state: ProcessState, message: &str) -> Result<()> {
+        self.lat.flush(&c.latency, self.tick)?;
+        self.status(c, state, message)
+    }
+}
+
+/// Everything a process builds before the barrier.
+pub struct Child {
+    pub args: ChildArgs,
+    pub bundle: ScenarioBundle,
+    pub lp: ClosedLoop,
+    pub common: Common,
+    pub mon: Monitor,
+}
+
+impl Child {
+    /// Loads the scenario, builds the closed loop exactly as `dp simulate` does (so initial
+    /// bias and integrator match), creates the node and the common ports.
+    pub fn start(role: Role, args: ChildArgs, sources: &[LatencySource]) -> Result<Self> {
+        crate::sys::trace(role.name(), "start");
+        let bundle = ScenarioBundle::load(&args.scenario).map_err(|e| anyhow!("{e}"))?;
+        let dir = DataDir::resolve(args.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
+        let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
+        let lp = ClosedLoop::new(&bundle, &data, args.seed).map_err(|e| anyhow!("{e}"))?;
+        crate::sys::trace(role.name(), "closed loop built");
+        let ipc = RunIpc::from_parts(&args.ipc_prefix, &args.ipc_root)?;
+        // iceoryx2 handles SIGINT/SIGTERM here: a WaitSet returns a termination request and the
+        // process leaves in order. The launcher owns the run's lifetime.
+        let node = node(&ipc, role.name(), SignalHandlingMode::HandleTerminationRequests)?;
+        let common = Common {
+            role,
+            status: Out::open(&node, Channel::Status)?,
+            latency: Out::open(&node, Channel::Latency)?,
+            control: In::open(&node, Channel::Control, true)?,
+            node,
+        };
+        let mon = Monitor::new(role, sources);
+        mon.status(&common, ProcessState::Starting, "ports created")?;
+        crate::sys::trace(role.name(), "common ports created");
+        Ok(Self {
+            args,
+            bundle,
+            lp,
+            common,
+            mon,
+        })
+    }
+}
+
+/// Panics at the test hook's tick.
+pub fn fail_hook(args: &ChildArgs, role: Role, tick: u64) {
+    if args.fail_at_tick == Some(tick) {
+        panic!("{}: --fail-at-tick {tick} reached (test hook)", role.name());
+    }
+}
+
+/// Why a wait returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// One or more listeners fired (their notifications are consumed).
+    Events,
+    /// The timeout passed.
+    Timeout,
+    /// SIGINT or SIGTERM (processes that let iceoryx2 handle them).
+    Terminate,
+}
+
+/// A WaitSet of a process with its listeners attached.
+pub struct Attached<'ws, 'l> {
+    pairs: Vec<(iceoryx2::waitset::WaitSetGuard<'ws, 'l, Svc>, &'l Listener<Svc>)>,
+    ws: &'ws WaitSet<Svc>,
+}
+
+pub fn waitset(signals: SignalHandlingMode) -> Result<WaitSet<Svc>> {
+    WaitSetBuilder::new()
+        .signal_handling_mode(signals)
+        .create::<Svc>()
+        .map_err(|e| anyhow!("creating a WaitSet: {e:?}"))
+}
+
+impl<'ws, 'l> Attached<'ws, 'l> {
+    pub fn new(ws: &'ws WaitSet<Svc>, listeners: &[&'l Listener<Svc>]) -> Result<Self> {
+        let mut pairs = Vec::new();
+        for l in listeners {
+            let g = ws
+                .attach_notification(*l)
+                .map_err(|e| anyhow!("attaching a listener to the WaitSet: {e:?}"))?;
+            pairs.push((g, *l));
+        }
+        Ok(Self { pairs, ws })
+    }
+
+    /// Blocks until a listener fires or `timeout` passes; consumes the notifications of the
+    /// listeners that fired (the caller then drains all samples: one notification may stand
+    /// for several samples, and several for one).
+    pub fn wait(&self, timeout: Option<Duration>) -> Result<Wake> {
+        let mut fired = false;
+        let r = self
+            .ws
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    for (g, l) in &self.pairs {
+                        if id.has_event_from(g) {
+                            fired = true;
+                            let _ = l.try_wait(|_| {});
+                        }
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout.unwrap_or(Duration::MAX),
+            )
+            .map_err(|e| anyhow!("waiting in the WaitSet: {e:?}"))?;
+        Ok(match r {
+            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => Wake::Terminate,
+            _ if fired => Wake::Events,
+            _ => Wake::Timeout,
+        })
+    }
+}
+
+impl Attached<'_, '_> {
+    /// Like [`Attached::wait`], but with `spin` first polls `ready` (e.g. "the input has a
+    /// sample") for that long and returns at once when it turns true, before blocking. The
+    /// notification that goes with such a sample is consumed by a later wait.
+    pub fn wait_for(
+        &self,
+        timeout: Option<Duration>,
+        spin: Option<Duration>,
+        ready: impl Fn() -> bool,
+    ) -> Result<Wake> {
+        if let Some(spin) = spin {
+            let start = std::time::Instant::now();
+            let limit = timeout.map_or(spin, |t| t.min(spin));
+            loop {
+                if ready() {
+                    return Ok(Wake::Events);
+                }
+                if start.elapsed() >= limit {
+                    break;
+                }
+                std::hint::spin_loop();
+            }
+        }
+        self.wait(timeout)
+    }
+}
+
+/// Reports ready and waits for the launcher's `Start` (true) or a `Stop` (false).
+pub fn barrier(c: &Common, mon: &mut Monitor, att: &Attached) -> Result<bool> {
+    mon.status(c, ProcessState::Ready, "waiting for start")?;
+    crate::sys::trace(c.role.name(), "ready");
+    let deadline = dp_msgs::monotonic_ns() + START_TIMEOUT.as_nanos() as u64;
+    loop {
+        let mut verdict = None;
+        c.control.drain(|m| match m.command {
+            RunCommand::Start => verdict = verdict.or(Some(true)),
+            RunCommand::Stop => verdict = Some(false),
+            _ => {}
+        })?;
+        if let Some(v) = verdict {
+            if v {
+                mon.status(c, ProcessState::Running, "started")?;
+            }
+            return Ok(v);
+        }
+        let now = dp_msgs::monotonic_ns();
+        if now >= deadline {
+            bail!("no Start from dp run within {} s", START_TIMEOUT.as_secs());
+        }
+        if att.wait(Some(Duration::from_nanos(deadline - now)))? == Wake::Terminate {
+            bail!("terminated by a signal before the start");
+        }
+    }
+}
+
+/// Run-control commands seen in one drain.
+#[derive(Debug, Default, Clone)]
+pub struct Commands {
+    pub stop: bool,
+    pub other: Vec<RunControl>,
+}
+
+pub fn commands(c: &Common) -> Result<Commands> {
+    let mut out = Commands::default();
+    c.control.drain(|m| match m.command {
+        RunCommand::Stop => out.stop = true,
+        RunCommand::Start => {}
+        _ => out.other.push(*m),
+    })?;
+    Ok(out)
+}
+
+/// After the last tick: reports `Finished` and waits for the launcher's `Stop` (so every
+/// sample is read before this process's ports go), at most [`EXIT_TIMEOUT`].
+pub fn finish(c: &Common, mon: &mut Monitor, att: &Attached, message: &str, stop_seen: bool) -> Result<()> {
+    mon.report(c, ProcessState::Finished, message)?;
+    crate::sys::trace(c.role.name(), "finished");
+    if stop_seen {
+        return Ok(());
+    }
+    let deadline = dp_msgs::monotonic_ns() + EXIT_TIMEOUT.as_nanos() as u64;
+    loop {
+        if commands(c)?.stop {
+            return Ok(());
+        }
+        let now = dp_msgs::monotonic_ns();
+        if now >= deadline {
+            return Ok(());
+        }
+        if att.wait(Some(Duration::from_nanos(deadline - now)))? == Wake::Terminate {
+            return Ok(());
+        }
+    }
+}
+
+/// Checks that a lockstep input carries exactly the expected tick.
+pub fn expect_tick(what: &str, got: u64, want: u64) -> Result<()> {
+    if got != want {
+        bail!("lockstep violated: expected {what} of tick {want}, received tick {got}");
+    }
+    Ok(())
+}
+
+/// The `main` of a pipeline process: parse the options, run the role, report a failure on the
+/// status channel and stderr (naming the process), and exit non-zero on error.
+pub fn main(role: Role, run: fn(&mut Child) -> Result<()>, sources: &[LatencySource]) -> ExitCode {
+    use clap::Parser;
+    let args = ChildArgs::parse();
+    let mut child = match Child::start(role, args, sources).with_context(|| format!("{} start-up", role.name())) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{}: error: {e:#}", role.name());
+            return ExitCode::FAILURE;
+        }
+    };
+    match run(&mut child) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let msg = format!("{e:#}");
+            let _ = child.mon.report(&child.common, ProcessState::Failed, &msg);
+            eprintln!("{}: error at tick {}: {msg}", role.name(), child.mon.tick);
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,189 @@
+//! The few POSIX pieces the pipeline needs beyond iceoryx2: a `signalfd` the launcher's WaitSet
+//! wakes on (child exits, SIGINT, SIGTERM — no polling), the spawn of a child that dies with its
+//! parent, and readable exit statuses.
+
+use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
+use std::io;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::process::{Child, Command, ExitStatus};
+
+/// A non-blocking `signalfd` for a set of signals, which this thread blocks so that they are
+/// delivered only through the descriptor. Attach it to a WaitSet like a listener.
+#[derive(Debug)]
+pub struct SignalFd {
+    fd: FileDescriptor,
+}
+
+fn sigset(signals: &[i32]) -> libc::sigset_t {
+    // SAFETY: sigset_t is plain data; sigemptyset/sigaddset initialise it.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for &s in signals {
+            libc::sigaddset(&mut set, s);
+        }
+        set
+    }
+}
+
+impl SignalFd {
+    /// Blocks `signals` in the calling thread (call it before any other thread exists, so the
+    /// whole process blocks them) and opens a descriptor that becomes readable when one arrives.
+    pub fn new(signals: &[i32]) -> io::Result<Self> {
+        let set = sigset(signals);
+        // SAFETY: valid sigset; the old mask is not needed.
+        let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) };
+        if rc != 0 {
+            return Err(io::Error::from_raw_os_error(rc));
+        }
+        // SAFETY: -1 creates a new descriptor for the blocked set.
+        let raw = unsafe { libc::signalfd(-1, &set, libc::SFD_NONBLOCK | libc::SFD_CLOEXEC) };
+        if raw < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        let fd = FileDescriptor::new(raw).ok_or_else(|| io::Error::other("signalfd returned an invalid descriptor"))?;
+        Ok(Self { fd })
+    }
+
+    /// Every signal that arrived since the last call (signals of one kind coalesce).
+    pub fn drain(&self) -> Vec<i32> {
+        let mut out = Vec::new();
+        loop {
+            // SAFETY: signalfd_siginfo is plain data and read writes at most its size.
+            let mut info: libc::signalfd_siginfo = unsafe { std::mem::zeroed() };
+            let n = unsafe {
+                libc::read(
+                    self.fd.native_handle(),
+                    (&mut info as *mut libc::signalfd_siginfo).cast(),
+                    std::mem::size_of::<libc::signalfd_siginfo>(),
+                )
+            };
+            if n != std::mem::size_of::<libc::signalfd_siginfo>() as isize {
+                break;
+            }
+            out.push(info.ssi_signo as i32);
+        }
+        out
+    }
+}
+
+impl FileDescriptorBased for SignalFd {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for SignalFd {}
+
+/// The CPUs this process may run on (ascending).
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: cpu_set_t is plain data; sched_getaffinity fills it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+fn cpu_set(cpus: &[usize]) -> libc::cpu_set_t {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET initialise it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_ZERO(&mut set);
+        for &c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        set
+    }
+}
+
+/// Restricts this process (its calling thread) to `cpus`.
+pub fn pin_self(cpus: &[usize]) -> io::Result<()> {
+    let set = cpu_set(cpus);
+    // SAFETY: a valid cpu_set_t of the right size.
+    if unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// Spawns `cmd` so that the child: is killed (SIGKILL) when this process dies
+/// (`PR_SET_PDEATHSIG`, checked against a parent that died before the call), runs in its own
+/// process group (a terminal's Ctrl-C reaches only the launcher, which stops the run in
+/// order), and starts with an empty signal mask (the launcher blocks the signals its
+/// `signalfd` reads). It inherits this process's CPU affinity.
+pub fn spawn_bound_to_parent(cmd: &mut Command) -> io::Result<Child> {
+    // SAFETY: getpid has no preconditions.
+    let parent = unsafe { libc::getpid() };
+    // SAFETY: the closure runs between fork and exec and calls only async-signal-safe functions.
+    unsafe {
+        cmd.pre_exec(move || {
+            let empty = {
+                let mut set: libc::sigset_t = std::mem::zeroed();
+                libc::sigemptyset(&mut set);
+                set
+            };
+            libc::pthread_sigmask(libc::SIG_SETMASK, &empty, std::ptr::null_mut());
+            libc::setpgid(0, 0);
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(io::Error::last_os_error());
+            }
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    cmd.spawn()
+}
+
+/// Sends `signal` to `pid` (errors, e.g. an already reaped process, are ignored).
+pub fn send_signal(pid: u32, signal: i32) {
+    // SAFETY: kill has no memory-safety preconditions.
+    unsafe {
+        libc::kill(pid as libc::pid_t, signal);
+    }
+}
+
+/// The usual name of a signal number.
+pub fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGHUP => "SIGHUP",
+        libc::SIGINT => "SIGINT",
+        libc::SIGQUIT => "SIGQUIT",
+        libc::SIGILL => "SIGILL",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        libc::SIGFPE => "SIGFPE",
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGPIPE => "SIGPIPE",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGCHLD => "SIGCHLD",
+        _ => "signal",
+    }
+}
+
+/// "exited with code 3" / "was killed by signal 9 (SIGKILL)".
+pub fn describe_exit(status: &ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(0), _) => "exited normally".to_string(),
+        (Some(101), _) => "exited with code 101 (it panicked; its message is above)".to_string(),
+        (Some(c), _) => format!("exited with code {c}"),
+        (None, Some(s)) => format!("was killed by signal {s} ({})", signal_name(s)),
+        (None, None) => format!("ended ({status})"),
+    }
+}
+
+/// With `DP_TRACE=1` in the environment, prints `what` on stderr with the process name and
+/// CLOCK_MONOTONIC in ms (for start-up and shutdown timing; silent otherwise).
+pub fn trace(who: &str, what: &str) {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    if *ON.get_or_init(|| std::env::var_os("DP_TRACE").is_some_and(|v| v == "1")) {
+        eprintln!("[{:.3} ms] {who}: {what}", dp_msgs::monotonic_ns() as f64 / 1e6);
+    }
+}

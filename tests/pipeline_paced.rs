@@ -1,0 +1,111 @@
+//! Paced mode: the plant is released on an absolute wall-clock grid at `--speed` × real time.
+//! At speed 10, 60 simulated seconds take 6 to 7 s of wall time, overruns are counted and
+//! reported, and — since pacing only delays releases and never changes an input — the values
+//! are bit-identical to the lockstep run (the tolerance is zero; we assert byte equality of
+//! timeseries.csv). A speed the pipeline cannot follow shows the overrun count at work.
+
+mod pipeline_support;
+
+use pipeline_support::*;
+
+/// Overruns tolerated on a busy CI host at speed 10 (10 ms periods; 0 on an idle machine).
+const MAX_OVERRUNS_AT_10X: u64 = 3;
+
+#[test]
+fn paced_run_keeps_pace_and_gives_the_lockstep_values() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let ss2 = ss2();
+    let scenario = ss2.to_str().unwrap();
+    let (lock, paced) = (tmp.path().join("lockstep"), tmp.path().join("paced"));
+    let name = unique("paced");
+    let (o, _) = dp_cmd(&[
+        "run",
+        scenario,
+        "--out",
+        lock.to_str().unwrap(),
+        "--duration",
+        "60",
+        "--no-plots",
+        "--name",
+        &name,
+    ]);
+    assert_success(&o, "dp run lockstep");
+    let (o, wall) = dp_cmd(&[
+        "run",
+        scenario,
+        "--out",
+        paced.to_str().unwrap(),
+        "--duration",
+        "60",
+        "--no-plots",
+        "--name",
+        &name,
+        "--mode",
+        "paced",
+        "--speed",
+        "10",
+    ]);
+    assert_success(&o, "dp run paced");
+    assert_clean(&name);
+    let m = metrics(&paced);
+    let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
+    let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
+    eprintln!(
+        "paced 60 s at 10x: {:.3} s in the run, {:.3} s for the whole dp run, {overruns} overruns",
+        run_s,
+        wall.as_secs_f64()
+    );
+    // The grid: 600 ticks of 10 ms, the last ending at 6.0 s after the start.
+    assert!((6.0..7.0).contains(&run_s), "the run took {run_s} s");
+    assert!((6.0..7.0).contains(&wall.as_secs_f64()), "dp run took {wall:?} in all");
+    assert_eq!(m["wall_clock"]["runner"], "run paced");
+    assert!(overruns <= MAX_OVERRUNS_AT_10X, "{overruns} overruns at 10x");
+    let err = stderr(&o);
+    assert!(
+        err.contains(&format!("{overruns} overrun")),
+        "the overruns are not reported on stderr:\n{err}"
+    );
+    assert_eq!(m["complete"], true);
+    // Pacing delays releases only: same inputs, same operations, same bytes.
+    assert!(
+        csv_bytes(&lock) == csv_bytes(&paced),
+        "paced values differ from lockstep"
+    );
+    assert_eq!(
+        metrics_text_without_wall_clock(&lock),
+        metrics_text_without_wall_clock(&paced)
+    );
+}
+
+#[test]
+fn a_speed_the_pipeline_cannot_follow_counts_overruns() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("fast");
+    let name = unique("overrun");
+    // 5000x: 20 µs per tick, less than the pipeline's round trip of a tick.
+    let (o, _) = dp_cmd(&[
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "20",
+        "--no-plots",
+        "--name",
+        &name,
+        "--mode",
+        "paced",
+        "--speed",
+        "5000",
+    ]);
+    assert_success(&o, "dp run paced 5000x");
+    assert_clean(&name);
+    let m = metrics(&out);
+    let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
+    assert!(overruns > 20, "only {overruns} overruns of 200 ticks at 5000x");
+    let err = stderr(&o);
+    assert!(err.contains("dp-plant: overrun 1: tick"), "{err}");
+    assert!(err.contains(&format!("{overruns} overruns at 5000x")), "{err}");
+}

@@ -1,0 +1,254 @@
+//! End to end: the real `dp tui` in tmux against the real paced pipeline it starts. One gain
+//! is stepped and applied through the keyboard; the observer's own output (the run's
+//! metrics.json and timeseries.csv) must show the change from the tick the TUI reported, and
+//! nothing of the run (processes, shared memory) may be left after `q`.
+
+use dp_ipc::RunIpc;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn has_tmux() -> bool {
+    Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// A tmux server of its own (socket `-L`), killed on drop.
+struct Tmux {
+    socket: String,
+}
+
+impl Tmux {
+    fn run(&self, args: &[&str]) -> Output {
+        Command::new("tmux")
+            .arg("-L")
+            .arg(&self.socket)
+            .args(args)
+            .output()
+            .expect("running tmux")
+    }
+
+    fn capture(&self) -> String {
+        String::from_utf8_lossy(&self.run(&["capture-pane", "-p", "-t", "tui"]).stdout).into_owned()
+    }
+
+    fn keys(&self, keys: &[&str]) {
+        for k in keys {
+            let o = self.run(&["send-keys", "-t", "tui", k]);
+            assert!(
+                o.status.success(),
+                "send-keys {k}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            // One key per read: crossterm then sees separate presses.
+            std::thread::sleep(Duration::from_millis(60));
+        }
+    }
+
+    /// Waits until the screen satisfies `f`, returning what `f` found.
+    fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&str) -> Option<T>) -> T {
+        let t0 = Instant::now();
+        loop {
+            let screen = self.capture();
+            if let Some(v) = f(&screen) {
+                return v;
+            }
+            if t0.elapsed() > timeout {
+                panic!("timed out after {timeout:?} waiting for {what}; the screen:\n{screen}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        self.run(&["kill-server"]);
+    }
+}
+
+/// The number after `prefix` on the screen.
+fn number_after(screen: &str, prefix: &str) -> Option<u64> {
+    let rest = &screen[screen.find(prefix)? + prefix.len()..];
+    let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
+    digits.parse().ok()
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header").split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    (header, rows)
+}
+
+/// Processes whose command line mentions `needle` (other than this test).
+fn processes_mentioning(needle: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    let me = std::process::id().to_string();
+    for e in std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()) {
+        let name = e.file_name().to_string_lossy().to_string();
+        if !name.chars().all(|c| c.is_ascii_digit()) || name == me {
+            continue;
+        }
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            if cmd.contains(needle) && !cmd.starts_with("tmux") {
+                found.push(format!("{name}: {cmd}"));
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn tui_applies_a_gain_that_the_observer_adopts_at_the_reported_tick_and_leaves_nothing() {
+    if !has_tmux() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it; `apt-get install tmux`)");
+        return;
+    }
+    let id = std::process::id();
+    let name = format!("tuie2e{id}");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let saved = dir.path().join("tuned.toml");
+    let scenario = workspace().join("config/scenarios/sea_state_2.toml");
+    let dp = env!("CARGO_BIN_EXE_dp");
+    let duration = 600;
+    let tui = format!(
+        "{dp} tui {} --speed 20 --duration {duration} --name {name} --out {} --save-gains {}",
+        scenario.display(),
+        out.display(),
+        saved.display()
+    );
+    let tmux = Tmux {
+        socket: format!("dp-tui-e2e-{id}"),
+    };
+    let shell = format!("{tui}; echo TUI-EXIT=$?; sleep 120");
+    let o = tmux.run(&[
+        "new-session",
+        "-d",
+        "-s",
+        "tui",
+        "-x",
+        "160",
+        "-y",
+        "48",
+        "-c",
+        &workspace().display().to_string(),
+        &shell,
+    ]);
+    assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
+
+    // The pipeline runs and its telemetry arrives.
+    tmux.wait_for("telemetry", Duration::from_secs(60), |s| {
+        (s.contains("connected to run") && number_after(s, "│ tick ").is_some_and(|t| t > 0)).then_some(())
+    });
+
+    // Gains tab, ω_c surge: +10 % (1 → 1.1, K1 and K2 follow the design rule), apply.
+    tmux.keys(&["2", "Down", "Down", "Down", "+"]);
+    tmux.wait_for("the edited cell", Duration::from_secs(10), |s| {
+        s.contains("[1.1*]").then_some(())
+    });
+    tmux.keys(&["a"]);
+    let tick = tmux.wait_for("the GainAck", Duration::from_secs(20), |s| {
+        number_after(s, "gains v1 adopted by the observer from tick ")
+    });
+    tmux.keys(&["s"]);
+    tmux.wait_for("the save", Duration::from_secs(10), |s| {
+        s.contains("ok: saved the gains to").then_some(())
+    });
+    // Let the run go on past the change, then quit.
+    tmux.wait_for("ticks after the change", Duration::from_secs(60), |s| {
+        number_after(s, "│ tick ").filter(|t| *t > tick + 50).map(|_| ())
+    });
+    tmux.keys(&["q"]);
+    let screen = tmux.wait_for("the TUI to exit", Duration::from_secs(60), |s| {
+        s.contains("TUI-EXIT=").then(|| s.to_string())
+    });
+    assert!(screen.contains("TUI-EXIT=0"), "{screen}");
+    assert!(
+        !screen.contains("1 Main │ 2 Gains"),
+        "the terminal is restored:\n{screen}"
+    );
+    assert!(screen.contains(&format!("dp tui: pipeline {name}")), "{screen}");
+
+    // The observer's log: metrics.json names version 1 from the reported tick.
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let changes = metrics["gain_changes"].as_array().expect("gain_changes");
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    assert_eq!(changes[0]["version"], 1);
+    assert_eq!(changes[0]["tick"].as_u64(), Some(tick), "{changes:?}");
+    let toml = changes[0]["gains_toml"].as_str().unwrap();
+    assert!(toml.contains("[1.1, 0.0, 0.0]"), "K2 row 1 in the logged set:\n{toml}");
+
+    // Its estimates: identical to the reference runner (same seed, old gains) before the tick,
+    // different from the tick on.
+    let reference = dir.path().join("reference");
+    let o = Command::new(dp)
+        .current_dir(workspace())
+        .args(["simulate", &scenario.display().to_string(), "--no-plots", "--duration"])
+        .arg(duration.to_string())
+        .arg("--out")
+        .arg(&reference)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "dp simulate: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let (header, rows) = read_csv(&out.join("timeseries.csv"));
+    let (ref_header, ref_rows) = read_csv(&reference.join("timeseries.csv"));
+    assert_eq!(header, ref_header);
+    let est: Vec<usize> = (0..header.len()).filter(|&i| header[i].starts_with("est_")).collect();
+    let x = header.iter().position(|h| h == "est_x").unwrap();
+    let k = tick as usize;
+    assert!(rows.len() > k + 50, "{} rows", rows.len());
+    for (i, (a, b)) in rows.iter().zip(&ref_rows).take(k).enumerate() {
+        for &c in &est {
+            assert_eq!(a[c], b[c], "row {i} {} before the change", header[c]);
+        }
+    }
+    assert_ne!(
+        rows[k][x], ref_rows[k][x],
+        "est_x at the reported tick {k} uses the new K2"
+    );
+
+    // The saved file: the new design parameters, and every comment of the original.
+    let text = std::fs::read_to_string(&saved).unwrap();
+    assert!(text.contains("omega_c_rad_s = [1.1, 1.0, 1.0]"), "{text}");
+    let original = std::fs::read_to_string(workspace().join("config/gains/default.toml")).unwrap();
+    let comments = |s: &str| {
+        s.lines()
+            .filter(|l| l.starts_with('#'))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(comments(&text), comments(&original));
+
+    // Nothing of the run is left: no process, no shared memory, no iceoryx2 root. (The pane's
+    // shell mentions the name too: end tmux first.)
+    drop(tmux);
+    let t0 = Instant::now();
+    let ipc = RunIpc::for_run(&name).unwrap();
+    loop {
+        let procs = processes_mentioning(&name);
+        let files = ipc.leftovers();
+        if procs.is_empty() && files.is_empty() {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "left after quitting: {procs:?} {files:?}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}

@@ -1,0 +1,210 @@
+//! The IPC thread: the TUI's iceoryx2 node and ports, on one thread (`ipc::Service` ports must
+//! stay on the thread that made them). It turns Telemetry, Status, Latency and GainAck samples
+//! into [`Action`]s on the loop's channel, and publishes the GainUpdate and RunControl messages
+//! the loop hands it.
+//!
+//! It creates its node only after the launcher's node exists (`dp run` refuses to start a run
+//! whose name already has a live node), and closes it when the launcher's node is gone, then
+//! removes what the run left (the launcher cannot while another node of the run is alive).
+
+use crate::update::Action;
+use anyhow::{Result, anyhow};
+use dp_ipc::RunIpc;
+use dp_ipc::ports::{In, Out, node};
+use dp_msgs::{
+    Channel, GainAck, GainUpdate, HISTOGRAM_BYTES, Latency, Role, RunCommand, RunControl, Status, Telemetry,
+};
+use iceoryx2::prelude::SignalHandlingMode;
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// What the loop asks the IPC thread to send.
+#[derive(Debug, Clone)]
+pub enum Outgoing {
+    Gains(Box<GainUpdate>),
+    Control(RunCommand, f64),
+    /// Close the node now (the loop is quitting).
+    Close,
+}
+
+/// How often the thread looks for samples and for messages to send.
+const POLL: Duration = Duration::from_millis(10);
+/// How often it checks that the launcher is still there.
+const LAUNCHER_CHECK: Duration = Duration::from_secs(1);
+/// How long it waits for the run's services once the launcher exists.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(30);
+
+struct Ports {
+    telemetry: In<Telemetry>,
+    status: In<Status>,
+    latency: In<Latency>,
+    ack: In<GainAck>,
+    gains: Out<GainUpdate>,
+    control: Out<RunControl>,
+}
+
+impl Ports {
+    fn open(n: &iceoryx2::prelude::Node<dp_ipc::ports::Svc>) -> Result<Self> {
+        Ok(Self {
+            telemetry: In::open(n, Channel::Telemetry, false)?,
+            status: In::open(n, Channel::Status, false)?,
+            latency: In::open(n, Channel::Latency, false)?,
+            ack: In::open(n, Channel::GainAck, false)?,
+            gains: Out::open(n, Channel::Gains)?,
+            control: Out::open(n, Channel::Control)?,
+        })
+    }
+}
+
+fn launcher_alive(ipc: &RunIpc) -> bool {
+    ipc.alive_nodes()
+        .is_ok_and(|nodes| nodes.iter().any(|(_, name)| name == Role::Launcher.name()))
+}
+
+/// Starts the IPC thread for the run `name`. `start` is the TUI's clock origin (for the ms
+/// stamps of status and latency samples).
+pub fn spawn(name: String, start: Instant, tx: Sender<Action>, rx: Receiver<Outgoing>) -> Result<JoinHandle<()>> {
+    let ipc = RunIpc::for_run(&name)?;
+    let handle = std::thread::Builder::new().name("dp-tui-ipc".into()).spawn(move || {
+        if let Err(e) = run(&ipc, &name, start, &tx, &rx) {
+            let _ = tx.send(Action::Failed(format!("IPC: {e:#}")));
+        }
+    })?;
+    Ok(handle)
+}
+
+enum Flow {
+    Continue,
+    Stop,
+}
+
+/// Takes the messages waiting to be sent; `None` (not connected yet) drops them with a note.
+fn outgoing(rx: &Receiver<Outgoing>, tx: &Sender<Action>, ports: Option<&Ports>, seq: &mut u64) -> Flow {
+    loop {
+        let msg = match rx.try_recv() {
+            Ok(Outgoing::Close) | Err(TryRecvError::Disconnected) => return Flow::Stop,
+            Ok(m) => m,
+            Err(TryRecvError::Empty) => return Flow::Continue,
+        };
+        let Some(p) = ports else {
+            let _ = tx.send(Action::Failed("not connected to the run yet: nothing sent".into()));
+            continue;
+        };
+        let r = match msg {
+            Outgoing::Gains(g) => p.gains.send(*g),
+            Outgoing::Control(command, value) => {
+                *seq += 1;
+                p.control.send(RunControl {
+                    seq: *seq,
+                    command,
+                    value,
+                })
+            }
+            Outgoing::Close => unreachable!("handled above"),
+        };
+        if let Err(e) = r {
+            let _ = tx.send(Action::Failed(format!("IPC: {e:#}")));
+        }
+    }
+}
+
+fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Receiver<Outgoing>) -> Result<()> {
+    let mut seq = 0u64;
+    // 1. The launcher first.
+    let mut noted = false;
+    while !launcher_alive(ipc) {
+        if let Flow::Stop = outgoing(rx, tx, None, &mut seq) {
+            return Ok(());
+        }
+        if !noted && start.elapsed() > Duration::from_secs(3) {
+            let _ = tx.send(Action::Note(format!(
+                "waiting for a run named {name:?} (dp run --name {name})"
+            )));
+            noted = true;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // 2. Our node, and the run's services once the launcher has created them.
+    let node = node(ipc, Role::Tui.name(), SignalHandlingMode::Disabled)?;
+    let t0 = Instant::now();
+    let ports = loop {
+        match Ports::open(&node) {
+            Ok(p) => break p,
+            Err(e) if t0.elapsed() > OPEN_TIMEOUT => return Err(e),
+            Err(_) => {
+                if let Flow::Stop = outgoing(rx, tx, None, &mut seq) {
+                    return Ok(());
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    };
+    let _ = tx.send(Action::Note(format!("connected to run {name}")));
+    // 3. Samples in, messages out, until the loop quits or the launcher leaves.
+    let mut last_check = Instant::now();
+    let ended = loop {
+        if let Flow::Stop = outgoing(rx, tx, Some(&ports), &mut seq) {
+            break false;
+        }
+        let at_ms = start.elapsed().as_millis() as u64;
+        let mut gone = false;
+        let mut send = |a: Action| gone |= tx.send(a).is_err();
+        let received = (|| -> Result<()> {
+            ports.telemetry.drain(|m| send(Action::Telemetry(*m)))?;
+            ports.status.drain(|s| {
+                send(Action::Status {
+                    at_ms,
+                    status: Box::new(*s),
+                })
+            })?;
+            ports.latency.drain(|l| {
+                let n = (l.len as usize).min(HISTOGRAM_BYTES);
+                send(Action::Latency {
+                    at_ms,
+                    source: l.source,
+                    tick: l.tick,
+                    bytes: l.bytes[..n].to_vec(),
+                })
+            })?;
+            ports.ack.drain(|a| send(Action::GainAck(Box::new(*a))))?;
+            Ok(())
+        })();
+        if let Err(e) = received {
+            let _ = tx.send(Action::Failed(format!("IPC: {e:#}")));
+            std::thread::sleep(LAUNCHER_CHECK);
+        }
+        if gone {
+            break false;
+        }
+        if last_check.elapsed() >= LAUNCHER_CHECK {
+            last_check = Instant::now();
+            if !launcher_alive(ipc) {
+                break true;
+            }
+        }
+        std::thread::sleep(POLL);
+    };
+    drop(ports);
+    drop(node);
+    if ended {
+        // The launcher could not remove the run's files while this node was alive.
+        match ipc.remove_leftovers() {
+            Ok(()) => {
+                let _ = tx.send(Action::Note(
+                    "the run has ended; its iceoryx2 resources are removed".into(),
+                ));
+            }
+            Err(e) => {
+                let _ = tx.send(Action::Failed(format!("the run has ended; clean-up: {e:#}")));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Removes the run's iceoryx2 files once no node of it is alive (after the TUI's own node is
+/// closed and the pipeline it started has exited).
+pub fn remove_leftovers(name: &str) -> Result<()> {
+    RunIpc::for_run(name)?.remove_leftovers().map_err(|e| anyhow!("{e:#}"))
+}
