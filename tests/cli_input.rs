@@ -254,6 +254,21 @@ fn simulate(scenario: &Path, out: &Path, extra: &[&str]) -> Output {
 }
 
 #[test]
+fn an_unwritable_output_directory_is_named() {
+    let o = simulate(
+        &repo("config/scenarios/sea_state_2.toml"),
+        Path::new("/proc/no-such-dir"),
+        &["--duration", "1", "--no-plots"],
+    );
+    let e = stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("cannot create the output directory /proc/no-such-dir"),
+        "{e}"
+    );
+    assert!(!e.contains("kept"), "{e}");
+}
+
+#[test]
 fn a_diverging_observer_stops_the_run_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");

@@ -252,3 +252,64 @@ fn tui_applies_a_gain_that_the_observer_adopts_at_the_reported_tick_and_leaves_n
         std::thread::sleep(Duration::from_millis(200));
     }
 }
+
+#[test]
+fn sigterm_to_the_tui_restores_the_terminal_and_stops_its_pipeline() {
+    if !has_tmux() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it; `apt-get install tmux`)");
+        return;
+    }
+    let id = std::process::id();
+    let name = format!("tuiterm{id}");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let dp = env!("CARGO_BIN_EXE_dp");
+    let scenario = workspace().join("config/scenarios/sea_state_2.toml");
+    let tui = format!(
+        "{dp} tui {} --speed 20 --duration 600 --name {name} --out {}",
+        scenario.display(),
+        out.display()
+    );
+    let tmux = Tmux {
+        socket: format!("dp-tui-term-{id}"),
+    };
+    let shell = format!("{tui}; echo TUI-EXIT=$?; sleep 120");
+    let o = tmux.run(&["new-session", "-d", "-s", "tui", "-x", "160", "-y", "48", &shell]);
+    assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
+    tmux.wait_for("telemetry", Duration::from_secs(60), |s| {
+        number_after(s, "│ tick ").filter(|t| *t > 20).map(|_| ())
+    });
+    let pids: Vec<i32> = processes_mentioning(&format!("tui {}", scenario.display()))
+        .iter()
+        .filter(|p| p.contains(&name) && p.split_once(": ").is_some_and(|(_, cmd)| cmd.starts_with(dp)))
+        .filter_map(|p| p.split(':').next()?.parse().ok())
+        .collect();
+    assert_eq!(pids.len(), 1, "the dp tui process: {pids:?}");
+    // SAFETY: kill(2) on the TUI process this test started.
+    unsafe { libc::kill(pids[0], libc::SIGTERM) };
+    let screen = tmux.wait_for("the TUI to exit", Duration::from_secs(20), |s| {
+        s.contains("TUI-EXIT=").then(|| s.to_string())
+    });
+    assert!(
+        !screen.contains("1 Main │ 2 Gains"),
+        "the terminal is not restored:\n{screen}"
+    );
+    // The pipeline it started stopped in order: complete files, whole rows.
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], false);
+    let (header, rows) = read_csv(&out.join("timeseries.csv"));
+    assert!(rows.len() as u64 == m["steps"].as_u64().unwrap() && rows.iter().all(|r| r.len() == header.len()));
+    drop(tmux);
+    let ipc = RunIpc::for_run(&name).unwrap();
+    let t0 = Instant::now();
+    while !(processes_mentioning(&name).is_empty() && ipc.leftovers().is_empty()) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "left after SIGTERM: {:?} {:?}",
+            processes_mentioning(&name),
+            ipc.leftovers()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}

@@ -95,11 +95,15 @@ fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo,
         pb.finish_and_clear();
     }
     let metrics = result.map_err(|e| {
-        anyhow!(
-            "{}: {e} (rows written so far are kept in {})",
-            scenario.display(),
-            out.display()
-        )
+        if out.join("timeseries.csv").exists() {
+            anyhow!(
+                "{}: {e} (the rows written so far are kept in {})",
+                scenario.display(),
+                out.display()
+            )
+        } else {
+            anyhow!("{}: {e}", scenario.display())
+        }
     })?;
     let info = dp_sim::RunInfo::new(
         &bundle,

@@ -316,8 +316,11 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     let run_name = opts.name.clone().unwrap_or_else(RunIpc::unique_name);
     let ipc = RunIpc::for_run(&run_name)?;
     for old in RunIpc::abandoned(ABANDONED_AGE) {
-        if old != ipc {
-            let _ = old.remove_leftovers();
+        if old != ipc && old.remove_leftovers().is_ok() {
+            eprintln!(
+                "note: removed the shared memory of an abandoned run (prefix {})",
+                old.prefix()
+            );
         }
     }
     let alive = ipc.alive_nodes()?;
@@ -329,6 +332,13 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
                 .map(|(pid, n)| format!("{n} pid {pid}"))
                 .collect::<Vec<_>>()
                 .join(", ")
+        );
+    }
+    let stale = ipc.leftovers();
+    if !stale.is_empty() {
+        eprintln!(
+            "note: an earlier run named {run_name:?} ended without cleaning up (killed?): removing its {} stale file(s) in /dev/shm",
+            stale.len()
         );
     }
     ipc.remove_leftovers()
@@ -396,6 +406,13 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             }
             Ok(())
         })();
+        if let Ok(v) = std::env::var("XP_LAUNCHER_CPU") {
+            let cpus: Vec<usize> = v.split(',').filter_map(|c| c.parse().ok()).collect();
+            let _ = crate::sys::pin_self(&cpus);
+        }
+        if let Ok(v) = std::env::var("XP_LAUNCHER_NICE") {
+            unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, v.parse().unwrap_or(0)) };
+        }
         let r = match spawned {
             Ok(()) => supervise(
                 opts,

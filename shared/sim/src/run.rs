@@ -227,7 +227,8 @@ pub fn simulate(
     let info = RunInfo::new(bundle, seed, duration);
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
     let n_units = lp.plant.propulsion().len();
-    let mut rec = Recorder::create(&opts.out, n_units).map_err(|e| format!("{}: {e}", opts.out.display()))?;
+    let mut rec = Recorder::create(&opts.out, n_units)
+        .map_err(|e| format!("cannot create the output directory {}: {e}", opts.out.display()))?;
     let total = info.ticks();
     let every = (bundle.scenario.rates.control_hz.round() as u64).max(1);
     let start = Instant::now();
