@@ -47,11 +47,6 @@ const BIAS: usize = 9;
 const NU: usize = 12;
 const SCALE: usize = 15;
 
-/// Innovation beyond which the estimate is declared diverged (m, m, rad), as the observer.
-const MAX_INNOVATION: [f64; 3] = [100.0, 100.0, 1.0];
-/// Speed estimate beyond which the estimate is declared diverged (m/s, m/s, rad/s).
-const MAX_SPEED: [f64; 3] = [20.0, 20.0, 1.0];
-
 /// Noise and initial-uncertainty figures of the filter (SI units; see docs/estimators.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfTuning {
@@ -469,29 +464,7 @@ impl<const N: usize> Ekf<N> {
                 value: v,
             });
         }
-        for i in 0..3 {
-            if e.innovation[i].abs() > MAX_INNOVATION[i] {
-                return Err(Divergence {
-                    reason: [
-                        "north innovation beyond 100 m",
-                        "east innovation beyond 100 m",
-                        "heading innovation beyond 1 rad",
-                    ][i],
-                    value: e.innovation[i],
-                });
-            }
-            if e.nu[i].abs() > MAX_SPEED[i] {
-                return Err(Divergence {
-                    reason: [
-                        "surge speed estimate beyond 20 m/s",
-                        "sway speed estimate beyond 20 m/s",
-                        "yaw rate estimate beyond 1 rad/s",
-                    ][i],
-                    value: e.nu[i],
-                });
-            }
-        }
-        Ok(())
+        crate::observer::check_bounds(e)
     }
 }
 

@@ -79,16 +79,44 @@ pub struct Divergence {
     pub value: f64,
 }
 
+/// The bounds of a sane low-frequency estimate: an innovation beyond 100 m (1 rad) or a speed
+/// beyond 20 m/s (1 rad/s) is a divergence. Shared by every estimator of the project.
+pub fn check_bounds(e: &Estimate) -> Result<(), Divergence> {
+    for i in 0..3 {
+        if e.innovation[i].abs() > MAX_INNOVATION[i] {
+            return Err(Divergence {
+                reason: [
+                    "north innovation beyond 100 m",
+                    "east innovation beyond 100 m",
+                    "heading innovation beyond 1 rad",
+                ][i],
+                value: e.innovation[i],
+            });
+        }
+        if e.nu[i].abs() > MAX_SPEED[i] {
+            return Err(Divergence {
+                reason: [
+                    "surge speed estimate beyond 20 m/s",
+                    "sway speed estimate beyond 20 m/s",
+                    "yaw rate estimate beyond 1 rad/s",
+                ][i],
+                value: e.nu[i],
+            });
+        }
+    }
+    Ok(())
+}
+
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{} ({})", self.reason, self.value)
     }
 }
 
-/// Innovation beyond which the estimate is declared diverged (m or rad).
-const MAX_INNOVATION: [f64; 3] = [100.0, 100.0, 1.0];
+/// Innovation beyond which an estimate is declared diverged (m or rad).
+pub const MAX_INNOVATION: [f64; 3] = [100.0, 100.0, 1.0];
 /// Low-frequency speed beyond which the estimate is declared diverged (m/s, m/s, rad/s).
-const MAX_SPEED: [f64; 3] = [20.0, 20.0, 1.0];
+pub const MAX_SPEED: [f64; 3] = [20.0, 20.0, 1.0];
 
 /// The observer's matrices after resolving the gain file against its model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -334,29 +362,7 @@ impl Observer {
                 value: f64::NAN,
             });
         }
-        for i in 0..3 {
-            if e.innovation[i].abs() > MAX_INNOVATION[i] {
-                return Err(Divergence {
-                    reason: [
-                        "north innovation beyond 100 m",
-                        "east innovation beyond 100 m",
-                        "heading innovation beyond 1 rad",
-                    ][i],
-                    value: e.innovation[i],
-                });
-            }
-            if e.nu[i].abs() > MAX_SPEED[i] {
-                return Err(Divergence {
-                    reason: [
-                        "surge speed estimate beyond 20 m/s",
-                        "sway speed estimate beyond 20 m/s",
-                        "yaw rate estimate beyond 1 rad/s",
-                    ][i],
-                    value: e.nu[i],
-                });
-            }
-        }
-        Ok(())
+        check_bounds(e)
     }
 
     /// The linear part's state (ξ̂, η̂) for tests of its transfer function.

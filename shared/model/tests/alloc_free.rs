@@ -132,3 +132,65 @@ fn plant_step_does_not_allocate() {
     // The plant really ran loaded: the wire carries the 500 t.
     assert!(t > 4.0e6, "tension {t} N");
 }
+
+#[test]
+fn ekf_steps_do_not_allocate() {
+    use dp_model::Vec3;
+    use dp_model::ekf::{CraneEkf, EkfTuning, PlainEkf};
+    use dp_model::observer::CraneGeometry;
+    let w = warm();
+    let v = w.plant.vessel();
+    let c = w.plant.crane().expect("the warm loop has the crane");
+    let crane = CraneGeometry {
+        tip: c.tip_body,
+        l0: c.initial_length,
+    };
+    let g = w.observer.gains().clone();
+    let sigma = [0.02, 0.02, 1e-3];
+    let mut plain = PlainEkf::new(
+        &g,
+        v.dp_mass,
+        v.dp_damping,
+        Vec3::zeros(),
+        None,
+        &EkfTuning::new(sigma, false),
+    )
+    .unwrap();
+    let mut with_crane = CraneEkf::new(
+        &g,
+        v.dp_mass,
+        v.dp_damping,
+        Vec3::zeros(),
+        Some(crane),
+        &EkfTuning::new(sigma, true),
+    )
+    .unwrap();
+    let n = w.meas.len();
+    for k in 0..n {
+        plain.step(&w.meas[k], &w.tau_prev[k], w.control_dt).expect("bounded");
+        with_crane
+            .step(&w.meas[k], &w.tau_prev[k], w.control_dt)
+            .expect("bounded");
+    }
+    let a = allocations(|| {
+        for i in 0..STEPS {
+            let k = i % n;
+            black_box(plain.step(&w.meas[k], &w.tau_prev[k], w.control_dt).expect("bounded"));
+        }
+    });
+    assert_eq!(a, 0, "{a} allocations in {STEPS} EKF steps");
+    let a = allocations(|| {
+        for i in 0..STEPS {
+            let k = i % n;
+            black_box(
+                with_crane
+                    .step(&w.meas[k], &w.tau_prev[k], w.control_dt)
+                    .expect("bounded"),
+            );
+        }
+    });
+    assert_eq!(a, 0, "{a} allocations in {STEPS} crane-EKF steps");
+    // The crane term was active: 500 t on the wire.
+    let e = with_crane.step(&w.meas[0], &w.tau_prev[0], w.control_dt).unwrap();
+    assert!(e.k0 > 6.0e4, "{e:?}");
+}
