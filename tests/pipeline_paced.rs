@@ -8,8 +8,13 @@ mod pipeline_support;
 
 use pipeline_support::*;
 
-/// Overruns tolerated on a busy CI host at speed 10 (10 ms periods; 0 on an idle machine).
-const MAX_OVERRUNS_AT_10X: u64 = 3;
+/// Overruns tolerated at speed 10: 5 % of the 600 ticks of 10 ms. An idle machine gives 0; a
+/// 2-core CI host running other test binaries alongside has shown up to 7, because a tick is
+/// late whenever the scheduler holds one of the four processes off the CPU for more than the
+/// period's slack. What this test proves is that the absolute grid absorbs those late ticks
+/// (the run still ends at 6.0–7.0 s) and that every one is counted and reported; a pipeline
+/// that could not keep up at 10x would overrun on most ticks, far above this bound.
+const MAX_OVERRUNS_AT_10X: u64 = 30;
 
 #[test]
 fn paced_run_keeps_pace_and_gives_the_lockstep_values() {
