@@ -1,5 +1,6 @@
 //! `dp`: the crane-vessel DP simulator's command line.
 
+mod bench;
 mod estimators;
 mod observe;
 mod run;
@@ -43,6 +44,10 @@ enum Command {
     /// Monte Carlo: N seeded runs of a scenario in parallel (optionally varying scenario keys),
     /// with mean, standard deviation and worst case of every metric; sweep.md, sweep.json, plot.
     Sweep(sweep::Args),
+    /// Pipeline latency per hop (observer step, each channel, end to end) next to a raw
+    /// iceoryx2 ping-pong baseline in the same waiting mode; bench.md, bench.json, latency.png.
+    /// With --throughput also simulated seconds per wall-clock second of simulate and run.
+    Bench(bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +59,7 @@ fn main() -> ExitCode {
         Command::Tui(a) => tui::run(a),
         Command::Estimators(a) => estimators::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

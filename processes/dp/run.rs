@@ -91,6 +91,7 @@ pub fn run(a: Args) -> Result<()> {
         fail: a.fail_at_tick.as_deref().map(parse_fail).transpose()?,
         bin_dir: None,
         pin: a.pin == Pin::On,
+        recorder_nice: 0,
     };
     let pb = std::io::stderr().is_terminal().then(|| {
         let pb = ProgressBar::new(0);

@@ -44,6 +44,9 @@ pub enum Waiting {
     Block,
     /// Poll the input for a bounded time first, then block.
     SpinThenBlock,
+    /// Busy-poll the input (giving the CPU away with `sched_yield` between polls) and block
+    /// only when a status report is due or the run ends.
+    Spin,
 }
 
 impl Waiting {
@@ -51,6 +54,36 @@ impl Waiting {
         match self {
             Waiting::Block => "block",
             Waiting::SpinThenBlock => "spin-then-block",
+            Waiting::Spin => "spin",
+        }
+    }
+}
+
+/// How a process polls its input before it blocks ([`Attached::wait_for`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Poll {
+    /// Longest poll; then the process blocks (the wait's timeout also ends the poll).
+    pub budget: Duration,
+    /// Give the CPU away between polls (`sched_yield`) instead of a spin-loop hint: with more
+    /// pollers than CPUs, the process that has work then gets a CPU within microseconds
+    /// instead of at the next scheduler tick.
+    pub yield_cpu: bool,
+}
+
+impl Poll {
+    /// The poll of a waiting mode: spin-then-block polls `spin_us` with a spin-loop hint, spin
+    /// polls until the wait's timeout with `sched_yield`; block does not poll.
+    pub fn of(waiting: Waiting, spin_us: u64) -> Option<Poll> {
+        match waiting {
+            Waiting::Block => None,
+            Waiting::SpinThenBlock => (spin_us > 0).then(|| Poll {
+                budget: Duration::from_micros(spin_us),
+                yield_cpu: false,
+            }),
+            Waiting::Spin => Some(Poll {
+                budget: Duration::MAX,
+                yield_cpu: true,
+            }),
         }
     }
 }
@@ -93,9 +126,9 @@ pub struct ChildArgs {
 }
 
 impl ChildArgs {
-    /// The bounded poll before blocking, if spin-then-block is on.
-    pub fn spin(&self) -> Option<Duration> {
-        (self.waiting == Waiting::SpinThenBlock && self.spin_us > 0).then(|| Duration::from_micros(self.spin_us))
+    /// The poll before blocking, if the process polls (spin-then-block, spin).
+    pub fn spin(&self) -> Option<Poll> {
+        Poll::of(self.waiting, self.spin_us)
     }
 }
 
@@ -287,25 +320,28 @@ impl<'ws, 'l> Attached<'ws, 'l> {
 
 impl Attached<'_, '_> {
     /// Like [`Attached::wait`], but with `spin` first polls `ready` (e.g. "the input has a
-    /// sample") for that long and returns at once when it turns true, before blocking. The
-    /// notification that goes with such a sample is consumed by a later wait.
-    pub fn wait_for(
-        &self,
-        timeout: Option<Duration>,
-        spin: Option<Duration>,
-        ready: impl Fn() -> bool,
-    ) -> Result<Wake> {
+    /// sample") for its budget and returns at once when it turns true, before blocking for
+    /// what is left of `timeout`. The notification that goes with such a sample is consumed by
+    /// a later wait (until then the sender's `notify` is a no-op: no system call).
+    pub fn wait_for(&self, timeout: Option<Duration>, spin: Option<Poll>, ready: impl Fn() -> bool) -> Result<Wake> {
+        let mut timeout = timeout;
         if let Some(spin) = spin {
             let start = std::time::Instant::now();
-            let limit = timeout.map_or(spin, |t| t.min(spin));
+            let limit = timeout.map_or(spin.budget, |t| t.min(spin.budget));
             loop {
                 if ready() {
                     return Ok(Wake::Events);
                 }
-                if start.elapsed() >= limit {
+                let spent = start.elapsed();
+                if spent >= limit {
+                    timeout = timeout.map(|t| t.saturating_sub(spent));
                     break;
                 }
-                std::hint::spin_loop();
+                if spin.yield_cpu {
+                    std::thread::yield_now();
+                } else {
+                    std::hint::spin_loop();
+                }
             }
         }
         self.wait(timeout)
@@ -378,6 +414,32 @@ pub fn finish(c: &Common, mon: &mut Monitor, att: &Attached, message: &str, stop
             return Ok(());
         }
     }
+}
+
+/// Longest wait for an input that causality says is already on its way ([`await_queued`]).
+pub const QUEUED_WAIT: Duration = Duration::from_secs(1);
+
+/// Calls `fill` (which drains a queue and says whether the wanted sample is there now) until it
+/// returns true, yielding the CPU between tries, at most [`QUEUED_WAIT`]; false if it never did.
+///
+/// For the inputs a process reads without a wake-up (the observer's Ctl_{k−1} and Truth_k, the
+/// controller's Truth_k): they were *sent* before the sample that woke the process, but a
+/// publisher delivers a sample to its subscribers one after the other. Truth_k reaches
+/// dp-sensors first; on two CPUs (spin mode), or when the plant is preempted in the middle of its
+/// send, dp-sensors can publish Meas_k and dp-observer receive it before the plant has put
+/// Truth_k into the observer's queue. The sample is then a few µs away, not missing.
+pub fn await_queued(mut fill: impl FnMut() -> Result<bool>) -> Result<bool> {
+    if fill()? {
+        return Ok(true);
+    }
+    let start = std::time::Instant::now();
+    while start.elapsed() < QUEUED_WAIT {
+        std::thread::yield_now();
+        if fill()? {
+            return Ok(true);
+        }
+    }
+    Ok(false)
 }
 
 /// Checks that a lockstep input carries exactly the expected tick.

@@ -219,6 +219,11 @@ impl LatencyTotals {
         }
     }
 
+    /// The summed histogram of a source (None if no message of it arrived).
+    pub fn histogram(&self, s: LatencySource) -> Option<&Histogram<u64>> {
+        self.totals.get(&(s as u32)).map(|(_, h)| h)
+    }
+
     pub fn percentiles(&self) -> BTreeMap<&'static str, Percentiles> {
         self.totals
             .values()

@@ -61,6 +61,11 @@ pub struct LaunchOptions {
     /// chain is sequential, and a hand-over on the same CPU needs no inter-processor interrupt
     /// and no wake-up of an idle CPU, which in a VM costs tens of µs (see docs/benchmarks.md).
     pub pin: bool,
+    /// Added to the launcher's nice value while it supervises (0: unchanged; the processes are
+    /// spawned before and keep theirs). A benchmark knob: with the launcher below the
+    /// processes, the scheduler runs the process a hand-over woke before the launcher's
+    /// recording turn (docs/benchmarks.md, "Pipeline latency (dp bench)").
+    pub recorder_nice: i32,
 }
 
 /// How a run ended.
@@ -98,7 +103,7 @@ fn reap_all(procs: &mut [Proc]) {
     }
 }
 
-fn bin_dir(opt: Option<&Path>) -> Result<PathBuf> {
+pub(crate) fn bin_dir(opt: Option<&Path>) -> Result<PathBuf> {
     if let Some(d) = opt {
         return Ok(d.to_path_buf());
     }
@@ -406,13 +411,7 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             }
             Ok(())
         })();
-        if let Ok(v) = std::env::var("XP_LAUNCHER_CPU") {
-            let cpus: Vec<usize> = v.split(',').filter_map(|c| c.parse().ok()).collect();
-            let _ = crate::sys::pin_self(&cpus);
-        }
-        if let Ok(v) = std::env::var("XP_LAUNCHER_NICE") {
-            unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, v.parse().unwrap_or(0)) };
-        }
+        let nice = raise_nice(opts.recorder_nice);
         let r = match spawned {
             Ok(()) => supervise(
                 opts,
@@ -428,6 +427,11 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             ),
             Err(e) => Err(e),
         };
+        if let Some(old) = nice
+            && let Err(e) = crate::sys::set_nice(old)
+        {
+            eprintln!("note: the launcher's nice value stays raised ({e})");
+        }
         reap_all(&mut procs);
         trace("dp run", "children reaped");
         drop(ports);
@@ -485,6 +489,21 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
         leftovers,
         attached,
     })
+}
+
+/// Raises the launcher's nice value by `by` (if not 0); returns the old value to restore.
+fn raise_nice(by: i32) -> Option<i32> {
+    if by == 0 {
+        return None;
+    }
+    let old = crate::sys::nice();
+    match crate::sys::set_nice(old + by) {
+        Ok(()) => Some(old),
+        Err(e) => {
+            eprintln!("warning: cannot change the launcher's nice value by {by}: {e}");
+            None
+        }
+    }
 }
 
 /// What the supervision loop learns.

@@ -11,6 +11,7 @@
 //!
 //! `docs/architecture.md` describes the processes, channels and the tick protocol.
 
+pub mod bench;
 pub mod child;
 pub mod gains;
 pub mod isolation;
@@ -20,6 +21,6 @@ pub mod ports;
 pub mod roles;
 pub mod sys;
 
-pub use child::{Mode, Waiting};
+pub use child::{Mode, Poll, Waiting};
 pub use isolation::RunIpc;
 pub use launcher::{LaunchOptions, Outcome, launch};

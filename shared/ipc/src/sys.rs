@@ -111,6 +111,22 @@ pub fn pin_self(cpus: &[usize]) -> io::Result<()> {
     Ok(())
 }
 
+/// The calling thread's nice value (Linux keeps one per thread).
+pub fn nice() -> i32 {
+    // SAFETY: getpriority has no memory-safety preconditions.
+    unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) }
+}
+
+/// Sets the calling thread's nice value (raising it is always allowed; lowering it again needs
+/// CAP_SYS_NICE or a matching RLIMIT_NICE).
+pub fn set_nice(n: i32) -> io::Result<()> {
+    // SAFETY: setpriority has no memory-safety preconditions.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, n) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(())
+}
+
 /// Spawns `cmd` so that the child: is killed (SIGKILL) when this process dies
 /// (`PR_SET_PDEATHSIG`, checked against a parent that died before the call), runs in its own
 /// process group (a terminal's Ctrl-C reaches only the launcher, which stops the run in

@@ -60,6 +60,12 @@ pub(crate) fn ensure_font() -> Result<(), String> {
     DONE.get_or_init(load_font).clone()
 }
 
+/// Registers the plots' font (from `$DP_FONT` or [`FONT_PATHS`]) as plotters' `sans-serif`
+/// family, for other plotting code in the workspace (e.g. `dp bench`); once per process.
+pub fn register_font() -> Result<(), String> {
+    ensure_font()
+}
+
 fn load_font() -> Result<(), String> {
     let (path, bytes) = read_font(std::env::var_os(FONT_ENV), FONT_PATHS)?;
     // plotters keeps a `&'static` reference to the font data: leak it (once per process).

@@ -4,9 +4,9 @@
 //! It always uses both inputs, as the reference runner does: the estimate (feedback
 //! "estimate") or the truth (feedback "truth", or no observer), and the estimated crane load
 //! for the feed-forward in either case. It wakes on Est only: Truth_k was sent before Est_k
-//! causally, so it is already queued here.
+//! causally, so it is queued here or (the plant still delivering it) a few µs away.
 
-use crate::child::{Attached, Child, Wake, barrier, commands, expect_tick, fail_hook, finish, waitset};
+use crate::child::{Attached, Child, Wake, await_queued, barrier, commands, expect_tick, fail_hook, finish, waitset};
 use crate::ports::{In, Out};
 use anyhow::{Result, bail};
 use dp_msgs::{Channel, Ctl, Est, EstStatus, LatencySource, Role, Truth};
@@ -51,9 +51,13 @@ pub fn run(ch: &mut Child) -> Result<()> {
                     false,
                 );
             }
-            if truths.is_empty() {
-                truth_in.drain(|t| truths.push_back(*t))?;
-            }
+            // Sent before Est_k, but perhaps still being delivered (see `await_queued`).
+            await_queued(|| {
+                if truths.is_empty() {
+                    truth_in.drain(|t| truths.push_back(*t))?;
+                }
+                Ok(!truths.is_empty())
+            })?;
             let Some(truth) = truths.pop_front() else {
                 bail!("lockstep violated: Est of tick {k} arrived before Truth of tick {k}");
             };

@@ -4,9 +4,11 @@
 //!
 //! The observer wakes only on Meas (and gains, run control). Ctl_{k−1} and Truth_k are read
 //! without a wake-up: both were sent before Meas_k causally (Ctl_{k−1} → plant → Truth_k →
-//! sensors → Meas_k), so they are in this process's queues when Meas_k is.
+//! sensors → Meas_k), so they are in this process's queues when Meas_k is — or, when their
+//! publisher is still delivering them to its subscribers one by one, a few µs away
+//! ([`await_queued`](crate::child::await_queued)).
 
-use crate::child::{Attached, Child, Wake, barrier, commands, expect_tick, fail_hook, finish, waitset};
+use crate::child::{Attached, Child, Wake, await_queued, barrier, commands, expect_tick, fail_hook, finish, waitset};
 use crate::gains::check_update;
 use crate::ports::{In, Out};
 use anyhow::{Result, bail};
@@ -109,9 +111,13 @@ pub fn run(ch: &mut Child) -> Result<()> {
             let tau = if k == 0 {
                 Vec3::zeros()
             } else {
-                if taus.is_empty() {
-                    read_ctl(&mut taus)?;
-                }
+                // Sent before Meas_k, but perhaps still being delivered (see `await_queued`).
+                await_queued(|| {
+                    if taus.is_empty() {
+                        read_ctl(&mut taus)?;
+                    }
+                    Ok(!taus.is_empty())
+                })?;
                 match taus.pop_front() {
                     Some((tick, tau)) => {
                         expect_tick("Ctl", tick, k - 1)?;
@@ -123,9 +129,12 @@ pub fn run(ch: &mut Child) -> Result<()> {
                     ),
                 }
             };
-            if times.is_empty() {
-                read_truth(&mut times)?;
-            }
+            await_queued(|| {
+                if times.is_empty() {
+                    read_truth(&mut times)?;
+                }
+                Ok(!times.is_empty())
+            })?;
             let t = match times.pop_front() {
                 Some((tick, t)) => {
                     expect_tick("Truth", tick, k)?;
