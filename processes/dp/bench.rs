@@ -703,7 +703,7 @@ fn markdown(i: &MdInput) -> String {
          {:.1} µs in the four processes together\n\
          - Baseline: raw iceoryx2 ping-pong between two processes per payload, same QoS helper, \
          ports, waiting and pinning, own run prefix; {} round trips per payload (half before, half \
-         after the pipeline run); one-way = round trip / 2\n- Whole benchmark: {:.1} s\n\n",
+         after the pipeline run); one-way = round trip / 2\n- Latency part of the benchmark (ping-pongs and pipeline run): {:.1} s\n\n",
         i.date,
         i.m.cpu_model,
         i.m.mhz.map_or(String::new(), |f| format!(" ({f:.0} MHz)")),

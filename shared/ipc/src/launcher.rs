@@ -36,6 +36,10 @@ pub const READY_TIMEOUT: Duration = Duration::from_secs(60);
 pub const STOP_GRACE: Duration = Duration::from_millis(1500);
 /// Runs left behind by a killed launcher are swept when older than this.
 pub const ABANDONED_AGE: Duration = Duration::from_secs(60);
+/// How often the recorder drains the tick channels in a lockstep run: every 2 ms, about 20
+/// ticks at the pipeline's lockstep rate, well inside the recorder's buffer of
+/// [`Channel::recorder_buffer`] samples.
+pub const RECORD_PERIOD: Duration = Duration::from_millis(2);
 
 /// What `dp run` was asked to do.
 #[derive(Debug, Clone)]
@@ -57,9 +61,11 @@ pub struct LaunchOptions {
     pub fail: Option<(Role, u64)>,
     /// Where the process binaries are (default: `$DP_BIN_DIR`, else next to this executable).
     pub bin_dir: Option<PathBuf>,
-    /// Run the launcher and the four processes on one CPU (the last one allowed): the tick
-    /// chain is sequential, and a hand-over on the same CPU needs no inter-processor interrupt
-    /// and no wake-up of an idle CPU, which in a VM costs tens of µs (see docs/benchmarks.md).
+    /// Run the four processes on one CPU (the last one allowed) and the launcher, once it has
+    /// spawned them, on the others: the tick chain is sequential, and a hand-over on the same
+    /// CPU needs no inter-processor interrupt and no wake-up of an idle CPU, which in a VM
+    /// costs tens of µs; the recorder's batches run beside the chain instead of in its way
+    /// (see docs/benchmarks.md, "Pipeline latency").
     pub pin: bool,
     /// Added to the launcher's nice value while it supervises (0: unchanged; the processes are
     /// spawned before and keep theirs). A benchmark knob: with the launcher below the
@@ -233,11 +239,14 @@ struct LauncherPorts {
 impl LauncherPorts {
     fn open(n: &Node<Svc>) -> Result<Self> {
         Ok(Self {
-            truth: In::open(n, Channel::Truth, false)?,
-            meas: In::open(n, Channel::Meas, false)?,
-            est: In::open(n, Channel::Est, false)?,
-            // Ctl_k completes row k: one wake-up per tick.
-            ctl: In::open(n, Channel::Ctl, true)?,
+            // The recorder is off the control chain's path: no listener on the tick channels
+            // (a notification would wake it in the middle of a hand-over, and on a shared CPU
+            // it would run its row before the next process of the chain), a deep buffer, and
+            // batches drained every RECORD_PERIOD.
+            truth: In::open_recorder(n, Channel::Truth, false)?,
+            meas: In::open_recorder(n, Channel::Meas, false)?,
+            est: In::open_recorder(n, Channel::Est, false)?,
+            ctl: In::open_recorder(n, Channel::Ctl, false)?,
             // A divergence or failure arrives with a status.
             status: In::open(n, Channel::Status, true)?,
             latency: In::open(n, Channel::Latency, true)?,
@@ -358,7 +367,8 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     if opts.pin && !pin {
         eprintln!("note: --waiting spin-then-block runs without --pin (pollers on one CPU starve each other)");
     }
-    if pin && let Some(&cpu) = crate::sys::allowed_cpus().last() {
+    let allowed = crate::sys::allowed_cpus();
+    if pin && let Some(&cpu) = allowed.last() {
         match crate::sys::pin_self(&[cpu]) {
             Ok(()) => trace("dp run", &format!("the run is on CPU {cpu}")),
             Err(e) => eprintln!("warning: cannot pin the run to CPU {cpu}: {e}"),
@@ -412,6 +422,20 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             Ok(())
         })();
         let nice = raise_nice(opts.recorder_nice);
+        // The processes stay on the run's CPU; the recorder moves to the others (if any), so
+        // that its batches never hold the control chain off its CPU.
+        if pin && spawned.is_ok() {
+            let others: Vec<usize> = allowed
+                .iter()
+                .copied()
+                .filter(|&c| Some(&c) != allowed.last())
+                .collect();
+            if !others.is_empty()
+                && let Err(e) = crate::sys::pin_self(&others)
+            {
+                eprintln!("warning: cannot move the recorder to CPUs {others:?}: {e}");
+            }
+        }
         let r = match spawned {
             Ok(()) => supervise(
                 opts,
@@ -562,7 +586,6 @@ fn supervise(
         .attach_notification(sigfd)
         .map_err(|e| anyhow!("attaching the signalfd: {e:?}"))?;
     let listeners = [
-        ports.ctl.listener().expect("wakes"),
         ports.status.listener().expect("wakes"),
         ports.latency.listener().expect("wakes"),
         ports.ack.listener().expect("wakes"),
@@ -585,6 +608,14 @@ fn supervise(
     let mut rows = Rows::default();
     let mut speed = if opts.mode == Mode::Paced { opts.speed } else { 0.0 };
     let every = (control_hz.round() as u64).max(1);
+    // Lockstep: RECORD_PERIOD. Paced: one tick's wall-clock period (as often as rows come),
+    // at least RECORD_PERIOD and at most 100 ms (the TUI's telemetry stays fresh).
+    let record_period = match opts.mode {
+        Mode::Lockstep => RECORD_PERIOD,
+        Mode::Paced => {
+            Duration::from_secs_f64((1.0 / (control_hz * opts.speed)).clamp(RECORD_PERIOD.as_secs_f64(), 0.1))
+        }
+    };
     let mut plant_done = false;
     let send_control = |seq: &mut u64, command: RunCommand, value: f64| -> Result<()> {
         *seq += 1;
@@ -604,10 +635,11 @@ fn supervise(
         Ok(())
     };
     loop {
-        // One wait: a signal, a tick's Ctl, a status, a latency report, an ack, run control.
+        // One wait: a signal, a status, a latency report, an ack, run control, or the
+        // recording period (rows are drained in batches).
         let timeout = match phase {
             Phase::Starting => Duration::from_millis(200),
-            Phase::Running => Duration::from_millis(500),
+            Phase::Running => record_period,
             Phase::Stopping => Duration::from_millis(50),
         };
         let mut signals = Vec::new();

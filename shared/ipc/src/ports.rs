@@ -142,7 +142,15 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> In<T> {
         let ps = services::pubsub::<T>(node, channel)
             .open()
             .map_err(|e| anyhow!("opening the service {}: {e:?}", channel.name()))?;
-        Self::with(ps, node, channel, wake)
+        Self::with(ps, node, channel, wake, channel.buffer())
+    }
+
+    /// Like [`In::open`] with the recorder's receive buffer ([`Channel::recorder_buffer`]).
+    pub fn open_recorder(node: &Node<Svc>, channel: Channel, wake: bool) -> Result<Self> {
+        let ps = services::pubsub::<T>(node, channel)
+            .open()
+            .map_err(|e| anyhow!("opening the service {}: {e:?}", channel.name()))?;
+        Self::with(ps, node, channel, wake, channel.recorder_buffer())
     }
 
     fn with(
@@ -150,10 +158,11 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> In<T> {
         node: &Node<Svc>,
         channel: Channel,
         wake: bool,
+        buffer: usize,
     ) -> Result<Self> {
         let subscriber = ps
             .subscriber_builder()
-            .buffer_size(channel.buffer())
+            .buffer_size(buffer)
             .create()
             .map_err(|e| anyhow!("creating a subscriber on {}: {e:?}", channel.name()))?;
         let (listener, ev) = if wake {

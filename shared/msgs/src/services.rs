@@ -72,6 +72,16 @@ impl Channel {
         }
     }
 
+    /// Receive buffer of the run's recorder (the launcher), which drains the lossless channels
+    /// in batches on a timer instead of waking per tick: 256 ticks = 25 ms of lockstep at
+    /// 10 000 ticks/s before the pipeline has to wait for it (samples).
+    pub fn recorder_buffer(self) -> usize {
+        match self.kind() {
+            ChannelKind::Lossless => 256,
+            ChannelKind::Monitoring => self.buffer(),
+        }
+    }
+
     /// Receive buffer per subscriber (samples).
     pub fn buffer(self) -> usize {
         match self.kind() {
@@ -96,7 +106,7 @@ pub fn pubsub<T: Debug + ZeroCopySend>(
     node.service_builder(&channel.service_name())
         .publish_subscribe::<T>()
         .enable_safe_overflow(channel.kind() == ChannelKind::Monitoring)
-        .subscriber_max_buffer_size(channel.buffer())
+        .subscriber_max_buffer_size(channel.recorder_buffer())
         .history_size(0)
         .max_publishers(MAX_PORTS)
         .max_subscribers(MAX_PORTS)
