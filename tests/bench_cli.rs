@@ -22,15 +22,7 @@ const ROUND_TRIPS: u64 = 400;
 
 /// Files in /dev/shm of any prefix of the bench run `name` (dp_<name>. and dp_<name>-….).
 fn bench_leftovers(name: &str) -> Vec<String> {
-    let prefix = format!("dp_{name}");
-    std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|f| f.starts_with(&prefix))
-                .collect()
-        })
-        .unwrap_or_default()
+    shm_files(&format!("dp_{name}"))
 }
 
 fn bench(mode: &str, name: &str, out: &Path, extra: &[&str]) -> serde_json::Value {

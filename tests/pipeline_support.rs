@@ -167,12 +167,16 @@ pub fn wait_rows(dir: &Path, n: usize, timeout: Duration) {
 
 /// The run's files: `/dev/shm/dp_<name>.*` (shared memory and the iceoryx2 root).
 pub fn leftovers(name: &str) -> Vec<String> {
-    let prefix = format!("dp_{name}.");
+    shm_files(&format!("dp_{name}."))
+}
+
+/// Names of the files in /dev/shm that start with `prefix`.
+pub fn shm_files(prefix: &str) -> Vec<String> {
     std::fs::read_dir("/dev/shm")
         .map(|d| {
             d.filter_map(|e| e.ok())
                 .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|f| f.starts_with(&prefix))
+                .filter(|f| f.starts_with(prefix))
                 .collect()
         })
         .unwrap_or_default()

@@ -849,16 +849,7 @@ fn log_bins(h: &Histogram<u64>) -> Vec<(f64, f64)> {
 fn plot(path: &Path, lat: &dp_ipc::latency::LatencyTotals, pp: &[&PpAcc], mode: &str) -> Result<(), String> {
     use plotters::prelude::*;
     dp_sim::plots::register_font()?;
-    let colors = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(90, 90, 90),
-        RGBColor(23, 190, 207),
-        RGBColor(188, 189, 34),
-    ];
+    let colors = dp_sim::plots::SERIES_COLOURS;
     let mut top: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (s, _) in HOPS {
         if let Some(h) = lat.histogram(s) {

@@ -163,31 +163,7 @@ impl Probe for Ctl {
     }
 }
 
-/// Percentiles of a latency histogram (ns).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Stats {
-    pub count: u64,
-    pub p50_ns: u64,
-    pub p90_ns: u64,
-    pub p99_ns: u64,
-    pub p99_9_ns: u64,
-    pub max_ns: u64,
-    pub mean_ns: f64,
-}
-
-impl Stats {
-    pub fn of(h: &Histogram<u64>) -> Self {
-        Self {
-            count: h.len(),
-            p50_ns: h.value_at_quantile(0.5),
-            p90_ns: h.value_at_quantile(0.9),
-            p99_ns: h.value_at_quantile(0.99),
-            p99_9_ns: h.value_at_quantile(0.999),
-            max_ns: h.max(),
-            mean_ns: h.mean(),
-        }
-    }
-}
+pub use crate::latency::Stats;
 
 /// One ping-pong.
 #[derive(Debug, Clone)]

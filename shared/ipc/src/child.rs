@@ -416,11 +416,50 @@ pub fn finish(c: &Common, mon: &mut Monitor, att: &Attached, message: &str, stop
     }
 }
 
+/// What a downstream role (sensors, observer, controller) does after a batch of ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Between {
+    /// An input arrived (or a report is due): handle the next batch.
+    Next,
+    /// All `total` ticks are done: leave the loop and [`finish`].
+    Done,
+    /// The launcher sent Stop: [`finish`] with `stop_seen`.
+    Stop,
+}
+
+/// The part of a downstream role's loop between batches of ticks: the run-control commands
+/// (Stop ends the loop), the ~1 Hz status and latency report, and the wait for the next input
+/// (`ready` says whether the waking input has a sample; `spin` as in [`Attached::wait_for`]).
+/// A terminating signal is an error.
+pub fn between_ticks(
+    c: &Common,
+    mon: &mut Monitor,
+    att: &Attached,
+    k: u64,
+    total: u64,
+    spin: Option<Poll>,
+    ready: impl Fn() -> bool,
+) -> Result<Between> {
+    if commands(c)?.stop {
+        return Ok(Between::Stop);
+    }
+    mon.maybe_report(c)?;
+    if k == total {
+        return Ok(Between::Done);
+    }
+    if att.wait_for(Some(mon.due_in()), spin, ready)? == Wake::Terminate {
+        bail!("terminated by a signal");
+    }
+    Ok(Between::Next)
+}
+
 /// Longest wait for an input that causality says is already on its way ([`await_queued`]).
 pub const QUEUED_WAIT: Duration = Duration::from_secs(1);
 
 /// Calls `fill` (which drains a queue and says whether the wanted sample is there now) until it
-/// returns true, yielding the CPU between tries, at most [`QUEUED_WAIT`]; false if it never did.
+/// returns true, at most [`QUEUED_WAIT`]; false if it never did. Between tries it yields the
+/// CPU for the first 200 µs (the sample is normally a few µs away), then sleeps 100 µs per try,
+/// so a sample that never comes costs no busy CPU while the run notices why.
 ///
 /// For the inputs a process reads without a wake-up (the observer's Ctl_{k−1} and Truth_k, the
 /// controller's Truth_k): they were *sent* before the sample that woke the process, but a
@@ -434,7 +473,11 @@ pub fn await_queued(mut fill: impl FnMut() -> Result<bool>) -> Result<bool> {
     }
     let start = std::time::Instant::now();
     while start.elapsed() < QUEUED_WAIT {
-        std::thread::yield_now();
+        if start.elapsed() < Duration::from_micros(200) {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(Duration::from_micros(100));
+        }
         if fill()? {
             return Ok(true);
         }

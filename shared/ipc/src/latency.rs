@@ -152,20 +152,20 @@ pub fn decode(msg: &Latency) -> Result<Histogram<u64>> {
         .map_err(|e| anyhow!("a {} latency message does not decode: {e:?}", source_key(msg.source)))
 }
 
-/// Percentiles of one source, as `latency.json` stores them (ns).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Percentiles {
+/// The percentiles of a latency histogram (ns), as `latency.json` and `dp bench` report them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
     pub count: u64,
     pub p50_ns: u64,
     pub p90_ns: u64,
     pub p99_ns: u64,
     pub p99_9_ns: u64,
     pub max_ns: u64,
-    pub meaning: &'static str,
+    pub mean_ns: f64,
 }
 
-impl Percentiles {
-    pub fn of(h: &Histogram<u64>, s: LatencySource) -> Self {
+impl Stats {
+    pub fn of(h: &Histogram<u64>) -> Self {
         Self {
             count: h.len(),
             p50_ns: h.value_at_quantile(0.5),
@@ -173,6 +173,23 @@ impl Percentiles {
             p99_ns: h.value_at_quantile(0.99),
             p99_9_ns: h.value_at_quantile(0.999),
             max_ns: h.max(),
+            mean_ns: h.mean(),
+        }
+    }
+}
+
+/// Percentiles of one source, as `latency.json` stores them (ns), with what the source is.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Percentiles {
+    #[serde(flatten)]
+    pub stats: Stats,
+    pub meaning: &'static str,
+}
+
+impl Percentiles {
+    pub fn of(h: &Histogram<u64>, s: LatencySource) -> Self {
+        Self {
+            stats: Stats::of(h),
             meaning: source_meaning(s),
         }
     }
@@ -249,6 +266,7 @@ impl LatencyTotals {
     pub fn summary(&self) -> String {
         let mut s = String::from("latency (us)            count      p50      p99    p99.9      max\n");
         for (k, p) in self.percentiles() {
+            let p = p.stats;
             s.push_str(&format!(
                 "  {k:<18} {:>9} {:>8.1} {:>8.1} {:>8.1} {:>8.1}\n",
                 p.count,
@@ -280,6 +298,6 @@ mod tests {
         let mut t = LatencyTotals::new();
         t.add(&msg);
         t.add(&msg);
-        assert_eq!(t.percentiles()["plant_tick"].count, 10);
+        assert_eq!(t.percentiles()["plant_tick"].stats.count, 10);
     }
 }

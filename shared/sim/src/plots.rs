@@ -470,6 +470,19 @@ fn crane_figure(s: &Series, title: &str) -> Figure {
 /// heading: true, measured, estimated) and `crane_load.png/.svg` (horizontal crane load surge,
 /// sway, yaw: true and estimated; wire tension and length). Runs without an observer show the
 /// truth (and the measurement) only.
+/// Colours for many series in one chart (tab10's first eight, in its order), for plotting code
+/// elsewhere in the workspace (e.g. `dp bench`'s latency distributions).
+pub const SERIES_COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(90, 90, 90),
+    RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+];
+
 /// Colours of the runs in a comparison (tab10).
 const RUN_COLOURS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),

@@ -6,7 +6,9 @@
 //! for the feed-forward in either case. It wakes on Est only: Truth_k was sent before Est_k
 //! causally, so it is queued here or (the plant still delivering it) a few µs away.
 
-use crate::child::{Attached, Child, Wake, await_queued, barrier, commands, expect_tick, fail_hook, finish, waitset};
+use crate::child::{
+    Attached, Between, Child, await_queued, barrier, between_ticks, expect_tick, fail_hook, finish, waitset,
+};
 use crate::ports::{In, Out};
 use anyhow::{Result, bail};
 use dp_msgs::{Channel, Ctl, Est, EstStatus, LatencySource, Role, Truth};
@@ -75,15 +77,10 @@ pub fn run(ch: &mut Child) -> Result<()> {
                 break;
             }
         }
-        if commands(c)?.stop {
-            return finish(c, mon, &att, &format!("stopped at tick {k}"), true);
-        }
-        mon.maybe_report(c)?;
-        if k == total {
-            break;
-        }
-        if att.wait_for(Some(mon.due_in()), spin, || est_in.has_samples())? == Wake::Terminate {
-            bail!("terminated by a signal");
+        match between_ticks(c, mon, &att, k, total, spin, || est_in.has_samples())? {
+            Between::Next => {}
+            Between::Done => break,
+            Between::Stop => return finish(c, mon, &att, &format!("stopped at tick {k}"), true),
         }
     }
     finish(c, mon, &att, &format!("{total} ticks done"), false)

@@ -8,7 +8,9 @@
 //! publisher is still delivering them to its subscribers one by one, a few µs away
 //! ([`await_queued`](crate::child::await_queued)).
 
-use crate::child::{Attached, Child, Wake, await_queued, barrier, commands, expect_tick, fail_hook, finish, waitset};
+use crate::child::{
+    Attached, Between, Child, await_queued, barrier, between_ticks, expect_tick, fail_hook, finish, waitset,
+};
 use crate::gains::check_update;
 use crate::ports::{In, Out};
 use anyhow::{Result, bail};
@@ -169,15 +171,10 @@ pub fn run(ch: &mut Child) -> Result<()> {
                 break;
             }
         }
-        if commands(c)?.stop {
-            return finish(c, mon, &att, &format!("stopped at tick {k}"), true);
-        }
-        mon.maybe_report(c)?;
-        if k == total {
-            break;
-        }
-        if att.wait_for(Some(mon.due_in()), spin, || meas_in.has_samples())? == Wake::Terminate {
-            bail!("terminated by a signal");
+        match between_ticks(c, mon, &att, k, total, spin, || meas_in.has_samples())? {
+            Between::Next => {}
+            Between::Done => break,
+            Between::Stop => return finish(c, mon, &att, &format!("stopped at tick {k}"), true),
         }
     }
     finish(c, mon, &att, &format!("{total} ticks done"), false)

@@ -1,8 +1,8 @@
 //! dp-sensors: Truth_k → [`ClosedLoop::sense`] → Meas_k.
 
-use crate::child::{Attached, Child, Wake, barrier, commands, expect_tick, fail_hook, finish, waitset};
+use crate::child::{Attached, Between, Child, barrier, between_ticks, expect_tick, fail_hook, finish, waitset};
 use crate::ports::{In, Out};
-use anyhow::{Result, bail};
+use anyhow::Result;
 use dp_msgs::{Channel, LatencySource, Meas, Role, Truth};
 use dp_sim::ClosedLoop;
 use iceoryx2::prelude::SignalHandlingMode;
@@ -42,15 +42,10 @@ pub fn run(ch: &mut Child) -> Result<()> {
                 break;
             }
         }
-        if commands(c)?.stop {
-            return finish(c, mon, &att, &format!("stopped at tick {k}"), true);
-        }
-        mon.maybe_report(c)?;
-        if k == total {
-            break;
-        }
-        if att.wait_for(Some(mon.due_in()), spin, || truth_in.has_samples())? == Wake::Terminate {
-            bail!("terminated by a signal");
+        match between_ticks(c, mon, &att, k, total, spin, || truth_in.has_samples())? {
+            Between::Next => {}
+            Between::Done => break,
+            Between::Stop => return finish(c, mon, &att, &format!("stopped at tick {k}"), true),
         }
     }
     finish(c, mon, &att, &format!("{total} ticks done"), false)
