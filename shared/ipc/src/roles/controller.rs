@@ -37,7 +37,7 @@ pub fn run(ch: &mut Child) -> Result<()> {
     let mut truths: VecDeque<Truth> = VecDeque::new();
     let mut k = 0u64;
     while k < total {
-        truth_in.drain(|t| truths.push_back(*t))?;
+        // Est first: its delivery is timed at this receive; Truth after it.
         while let Some(est) = est_in.next()? {
             let now = dp_msgs::monotonic_ns();
             expect_tick("Est", est.tick, k)?;
@@ -77,6 +77,7 @@ pub fn run(ch: &mut Child) -> Result<()> {
                 break;
             }
         }
+        truth_in.drain(|t| truths.push_back(*t))?;
         match between_ticks(c, mon, &att, k, total, spin, || est_in.has_samples())? {
             Between::Next => {}
             Between::Done => break,

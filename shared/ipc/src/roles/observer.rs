@@ -99,14 +99,13 @@ pub fn run(ch: &mut Child) -> Result<()> {
     let read_ctl = |taus: &mut VecDeque<(u64, Vec3)>| ctl_in.drain(|m| taus.push_back((m.tick, Vec3::from(m.tau))));
     let read_truth = |times: &mut VecDeque<(u64, f64)>| truth_in.drain(|m| times.push_back((m.tick, m.t)));
     while k < total {
-        gains_in.drain(|u| pending.push(*u))?;
-        read_ctl(&mut taus)?;
-        read_truth(&mut times)?;
+        // Meas first: its delivery is timed at this receive, the other queues after it.
         while let Some(meas) = meas_in.next()? {
             let now = dp_msgs::monotonic_ns();
             expect_tick("Meas", meas.tick, k)?;
             mon.lat
                 .record(LatencySource::MeasChannel, now.saturating_sub(meas.stamp_ns));
+            gains_in.drain(|u| pending.push(*u))?;
             for u in pending.drain(..) {
                 ack_out.send(gains.apply(observer.as_deref_mut(), &u, k))?;
             }
@@ -171,6 +170,9 @@ pub fn run(ch: &mut Child) -> Result<()> {
                 break;
             }
         }
+        gains_in.drain(|u| pending.push(*u))?;
+        read_ctl(&mut taus)?;
+        read_truth(&mut times)?;
         match between_ticks(c, mon, &att, k, total, spin, || meas_in.has_samples())? {
             Between::Next => {}
             Between::Done => break,
