@@ -169,19 +169,6 @@ fn utc_now() -> String {
     )
 }
 
-/// Unblocks the signals `launch` routes to its signalfd (it leaves them blocked in this thread).
-fn unblock_launch_signals() {
-    // SAFETY: plain sigset manipulation and pthread_sigmask on the calling thread.
-    unsafe {
-        let mut set: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut set);
-        for s in [libc::SIGCHLD, libc::SIGINT, libc::SIGTERM] {
-            libc::sigaddset(&mut set, s);
-        }
-        libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
-    }
-}
-
 /// The pipeline's waiting mode for a bench mode.
 fn waiting(mode: BenchMode, spin_us: Option<u64>) -> (Waiting, u64) {
     match (mode, spin_us) {
@@ -221,7 +208,6 @@ fn run_pipeline(
     let t0 = Instant::now();
     let r = launch(&opts, &mut |_, _| {});
     let wall = t0.elapsed().as_secs_f64();
-    unblock_launch_signals();
     if !saved.is_empty() {
         let _ = dp_ipc::sys::pin_self(&saved);
     }
@@ -361,14 +347,8 @@ impl Throughput {
 pub fn run(a: Args) -> Result<()> {
     let scenario = dp_config::data::repo_path(&a.scenario);
     let bundle = ScenarioBundle::load(&scenario).map_err(|e| anyhow!("{e}"))?;
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        bail!("--duration must be a positive number of seconds (got {})", a.duration);
-    }
-    if let Some(d) = a.throughput_duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--throughput-duration must be a positive number of seconds (got {d})");
-    }
+    dp_sim::run::check_duration("--duration", Some(a.duration)).map_err(|e| anyhow!(e))?;
+    dp_sim::run::check_duration("--throughput-duration", a.throughput_duration).map_err(|e| anyhow!(e))?;
     if a.round_trips < 2 {
         bail!("--round-trips must be at least 2");
     }

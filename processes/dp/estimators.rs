@@ -26,11 +26,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if let Some(d) = a.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration must be a positive number of seconds (got {d})");
-    }
+    dp_sim::run::check_duration("--duration", a.duration).map_err(|e| anyhow!(e))?;
     let mut files: Vec<PathBuf> = std::fs::read_dir(&a.scenarios_dir)
         .with_context(|| format!("reading {}", a.scenarios_dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -71,11 +71,7 @@ fn progress_bar(name: &str) -> Option<ProgressBar> {
 
 fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo, dp_sim::Metrics)> {
     let (bundle, data) = load(scenario, args.gains.as_deref(), args.data_dir.as_deref())?;
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration must be a positive number of seconds (got {d})");
-    }
+    dp_sim::run::check_duration("--duration", args.duration).map_err(|e| anyhow!(e))?;
     let opts = RunOptions {
         out: out.to_path_buf(),
         seed: args.seed,

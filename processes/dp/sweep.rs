@@ -45,11 +45,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    if let Some(d) = a.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration must be a positive number of seconds (got {d})");
-    }
+    dp_sim::run::check_duration("--duration", a.duration).map_err(|e| anyhow!(e))?;
     let jobs = match a.jobs {
         Some(0) => bail!("--jobs must be at least 1"),
         Some(j) => j,

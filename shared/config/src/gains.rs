@@ -183,6 +183,38 @@ impl Gains {
 }
 
 impl ResolvedGains {
+    /// The gain set as a gain file with K1, K2 as matrices (the inverse of [`Gains::resolve`]),
+    /// so that it reads like `config/gains/*.toml`.
+    pub fn to_gain_file(&self, description: &str) -> Gains {
+        Gains {
+            description: description.to_string(),
+            wave_filter: WaveFilter {
+                omega_o_rad_s: self.omega_o,
+                lambda: self.lambda,
+            },
+            injection: Injection {
+                form: InjectionForm::Matrices,
+                k1: Some(self.k1),
+                k2: Some(self.k2),
+                zeta_n: None,
+                omega_c_rad_s: None,
+            },
+            bias: Bias {
+                time_constants_s: self.t_b,
+                k3: self.k3,
+                k4: self.k4,
+                scaling: self.scaling,
+            },
+            crane: CraneGains {
+                k5: self.k5,
+                k5_form: self.k5_form,
+                q: self.q,
+                tip_correction: self.tip_correction,
+                attitude_lowpass_s: self.attitude_lowpass_s,
+            },
+        }
+    }
+
     /// Passivity needs 1/T_b ≪ K3/K4 < ω_o < ω_c in each DOF (Fossen & Strand 1999); ω_c is read
     /// off K2's diagonal. "≪" is checked as a factor of 10.
     pub fn passivity_warnings(&self) -> Vec<String> {

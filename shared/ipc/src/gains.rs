@@ -1,44 +1,13 @@
 //! Live observer gains: checking a [`GainUpdate`] with the gain file's own validation, and the
 //! readable TOML form the run's `metrics.json` logs for every adopted change.
 
-use dp_config::gains::{Bias, CraneGains, Gains, Injection, InjectionForm, ResolvedGains, WaveFilter};
+use dp_config::gains::ResolvedGains;
 use dp_config::{Issues, Validate};
 use dp_msgs::GainUpdate;
 
-/// The gain set as a gain file (K1, K2 as matrices), so that it reads like `config/gains/*.toml`.
-pub fn as_gain_file(g: &ResolvedGains, description: &str) -> Gains {
-    Gains {
-        description: description.to_string(),
-        wave_filter: WaveFilter {
-            omega_o_rad_s: g.omega_o,
-            lambda: g.lambda,
-        },
-        injection: Injection {
-            form: InjectionForm::Matrices,
-            k1: Some(g.k1),
-            k2: Some(g.k2),
-            zeta_n: None,
-            omega_c_rad_s: None,
-        },
-        bias: Bias {
-            time_constants_s: g.t_b,
-            k3: g.k3,
-            k4: g.k4,
-            scaling: g.scaling,
-        },
-        crane: CraneGains {
-            k5: g.k5,
-            k5_form: g.k5_form,
-            q: g.q,
-            tip_correction: g.tip_correction,
-            attitude_lowpass_s: g.attitude_lowpass_s,
-        },
-    }
-}
-
 /// The gain set as TOML (a valid gain file).
 pub fn to_toml(g: &ResolvedGains, description: &str) -> String {
-    toml::to_string(&as_gain_file(g, description)).unwrap_or_else(|e| format!("# gains not serialisable: {e}\n"))
+    toml::to_string(&g.to_gain_file(description)).unwrap_or_else(|e| format!("# gains not serialisable: {e}\n"))
 }
 
 /// The gain set of an update, or why it is refused: unknown switch codes, non-finite values,
@@ -49,7 +18,7 @@ pub fn check_update(u: &GainUpdate) -> Result<ResolvedGains, String> {
         return Err(format!("gain set version {} holds a non-finite value ({v})", u.version));
     }
     let mut issues = Issues::default();
-    as_gain_file(&g, "").validate(&mut issues);
+    g.to_gain_file("").validate(&mut issues);
     if !issues.is_empty() {
         let list: Vec<String> = issues
             .list
@@ -91,7 +60,7 @@ mod tests {
     fn toml_form_reads_back_as_the_same_gains() {
         let g = gains();
         let text = to_toml(&g, "adopted at tick 10");
-        let back: Gains = toml::from_str(&text).unwrap();
+        let back: dp_config::gains::Gains = toml::from_str(&text).unwrap();
         assert_eq!(back.resolve(), g);
     }
 }

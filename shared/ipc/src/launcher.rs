@@ -294,11 +294,7 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     }
     let data_dir = DataDir::resolve(opts.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let data = VesselData::load(&data_dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
-    if let Some(d) = opts.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration must be a positive number of seconds (got {d})");
-    }
+    dp_sim::run::check_duration("--duration", opts.duration).map_err(|e| anyhow!(e))?;
     if opts.mode == Mode::Paced && !(opts.speed.is_finite() && opts.speed > 0.0 && opts.speed <= 10_000.0) {
         bail!("--speed must be a number in (0, 10000] (got {})", opts.speed);
     }

@@ -8,10 +8,24 @@ use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::process::{Child, Command, ExitStatus};
 
 /// A non-blocking `signalfd` for a set of signals, which this thread blocks so that they are
-/// delivered only through the descriptor. Attach it to a WaitSet like a listener.
-#[derive(Debug)]
+/// delivered only through the descriptor, until the `SignalFd` is dropped (then the thread's
+/// earlier signal mask is back). Attach it to a WaitSet like a listener.
 pub struct SignalFd {
     fd: FileDescriptor,
+    old_mask: libc::sigset_t,
+}
+
+impl std::fmt::Debug for SignalFd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SignalFd").field("fd", &self.fd).finish_non_exhaustive()
+    }
+}
+
+impl Drop for SignalFd {
+    fn drop(&mut self) {
+        // SAFETY: the mask saved by `new` on this thread.
+        unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &self.old_mask, std::ptr::null_mut()) };
+    }
 }
 
 fn sigset(signals: &[i32]) -> libc::sigset_t {
@@ -31,18 +45,25 @@ impl SignalFd {
     /// whole process blocks them) and opens a descriptor that becomes readable when one arrives.
     pub fn new(signals: &[i32]) -> io::Result<Self> {
         let set = sigset(signals);
-        // SAFETY: valid sigset; the old mask is not needed.
-        let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) };
+        let mut old_mask = sigset(&[]);
+        // SAFETY: valid sigsets; the old mask is kept for `drop`.
+        let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old_mask) };
         if rc != 0 {
             return Err(io::Error::from_raw_os_error(rc));
         }
+        let restore = |e: io::Error| {
+            // SAFETY: the mask just saved.
+            unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &old_mask, std::ptr::null_mut()) };
+            e
+        };
         // SAFETY: -1 creates a new descriptor for the blocked set.
         let raw = unsafe { libc::signalfd(-1, &set, libc::SFD_NONBLOCK | libc::SFD_CLOEXEC) };
         if raw < 0 {
-            return Err(io::Error::last_os_error());
+            return Err(restore(io::Error::last_os_error()));
         }
-        let fd = FileDescriptor::new(raw).ok_or_else(|| io::Error::other("signalfd returned an invalid descriptor"))?;
-        Ok(Self { fd })
+        let fd = FileDescriptor::new(raw)
+            .ok_or_else(|| restore(io::Error::other("signalfd returned an invalid descriptor")))?;
+        Ok(Self { fd, old_mask })
     }
 
     /// Every signal that arrived since the last call (signals of one kind coalesce).

@@ -471,51 +471,11 @@ impl<const N: usize> Ekf<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dp_config::gains::{K5Form, Scaling, TipCorrection, injection_from_design};
+    use crate::test_support::{meas, paper_crane as crane, paper_gains, s175_model as model};
+    use dp_config::gains::{K5Form, Scaling, TipCorrection};
 
     fn gains() -> ResolvedGains {
-        let (k1, k2) = injection_from_design([0.8; 3], [0.4; 3], [0.8; 3], [1.0; 3]);
-        let diag = |a: [f64; 3]| [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]];
-        ResolvedGains {
-            omega_o: [0.8; 3],
-            lambda: [0.4; 3],
-            k1,
-            k2,
-            t_b: [1000.0; 3],
-            k3: diag([0.1, 0.1, 0.01]),
-            k4: diag([1.0, 1.0, 0.1]),
-            scaling: Scaling::MassScaled,
-            k5: diag([10.0, 10.0, 1.0]),
-            k5_form: K5Form::Additive,
-            q: diag([1.0, 1.0, 0.0]),
-            tip_correction: TipCorrection::Rotation,
-            attitude_lowpass_s: 10.0,
-        }
-    }
-
-    fn model() -> (Mat3, Mat3) {
-        (
-            Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10),
-            Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9)),
-        )
-    }
-
-    fn crane() -> CraneGeometry {
-        CraneGeometry {
-            tip: Vec3::new(-115.0, 0.0, -79.282),
-            l0: 70.0,
-        }
-    }
-
-    fn meas(n: f64, e: f64, psi: f64, roll: f64, pitch: f64, tension: f64) -> Measurement {
-        Measurement {
-            north: n,
-            east: e,
-            heading: psi,
-            roll,
-            pitch,
-            tension,
-        }
+        paper_gains(Scaling::MassScaled, K5Form::Additive, TipCorrection::Rotation)
     }
 
     #[test]

@@ -15,6 +15,8 @@ pub mod plant;
 pub mod propulsion;
 pub mod rng;
 pub mod sensors;
+#[cfg(test)]
+mod test_support;
 pub mod vessel;
 pub mod waves;
 pub mod wind;

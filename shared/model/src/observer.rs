@@ -374,46 +374,16 @@ impl Observer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dp_config::gains::{K5Form, Scaling, TipCorrection, injection_from_design};
+    use crate::test_support::{paper_crane, paper_gains, s175_model as model};
+    use dp_config::gains::{K5Form, Scaling, TipCorrection};
 
     /// The paper's gains (eqs. 57–64) with the given K3/K4 scaling.
     fn paper(scaling: Scaling) -> ResolvedGains {
-        let (k1, k2) = injection_from_design([0.8; 3], [0.4; 3], [0.8; 3], [1.0; 3]);
-        let diag = |a: [f64; 3]| [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]];
-        ResolvedGains {
-            omega_o: [0.8; 3],
-            lambda: [0.4; 3],
-            k1,
-            k2,
-            t_b: [1000.0; 3],
-            k3: diag([0.1, 0.1, 0.01]),
-            k4: diag([1.0, 1.0, 0.1]),
-            scaling,
-            k5: diag([10.0, 10.0, 1.0]),
-            k5_form: K5Form::Additive,
-            q: diag([1.0, 1.0, 0.0]),
-            tip_correction: TipCorrection::Rotation,
-            attitude_lowpass_s: 10.0,
-        }
-    }
-
-    /// The S-175's low-frequency 3-DOF model (parameters.md §1).
-    fn model() -> (Mat3, Mat3) {
-        (
-            Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10),
-            Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9)),
-        )
+        paper_gains(scaling, K5Form::Additive, TipCorrection::Rotation)
     }
 
     fn meas(n: f64, e: f64, psi: f64, tension: f64) -> Measurement {
-        Measurement {
-            north: n,
-            east: e,
-            heading: psi,
-            roll: 0.0,
-            pitch: 0.0,
-            tension,
-        }
+        crate::test_support::meas(n, e, psi, 0.0, 0.0, tension)
     }
 
     /// Amplitude of the north estimate's response to a unit sine of the north measurement.
@@ -468,10 +438,7 @@ mod tests {
         let (m, d) = model();
         let mut g = paper(Scaling::MassScaled);
         g.tip_correction = TipCorrection::None;
-        let crane = CraneGeometry {
-            tip: Vec3::new(-115.0, 0.0, -79.282),
-            l0: 70.0,
-        };
+        let crane = paper_crane();
         let o = Observer::new(&g, m, d, Vec3::zeros(), Some(crane)).unwrap();
         let f = 4.905e6;
         let k0 = f / 70.0;
@@ -497,10 +464,7 @@ mod tests {
     #[test]
     fn tip_correction_by_rotation_gives_the_pitch_shift() {
         let (m, d) = model();
-        let crane = CraneGeometry {
-            tip: Vec3::new(-115.0, 0.0, -79.282),
-            l0: 70.0,
-        };
+        let crane = paper_crane();
         let o = Observer::new(&paper(Scaling::MassScaled), m, d, Vec3::zeros(), Some(crane)).unwrap();
         // 0.011 rad bow-up moves the aft, raised tip 0.87 m aft (parameters.md §3).
         let c = o.tip_shift(&crane, 0.0, 0.011);

@@ -7,7 +7,7 @@
 //!
 //! Not used by any runner.
 
-use crate::math::{Vec3, ssa};
+use crate::math::{self, Mat3, Vec3, ssa};
 use crate::observer::{CraneGeometry, Divergence, Estimate};
 use crate::sensors::Measurement;
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
@@ -17,30 +17,18 @@ fn dm(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) -> DMatrix<f64>
     DMatrix::from_fn(rows, cols, f)
 }
 
+/// R_z(ψ) ([`math::rot_z`]) as a heap-allocated matrix.
 fn rot_z(psi: f64) -> DMatrix<f64> {
-    let (s, c) = psi.sin_cos();
-    DMatrix::from_row_slice(3, 3, &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0])
+    heap(&math::rot_z(psi))
 }
 
+/// R_nb(φ, θ, ψ) ([`math::rot_nb`]) as a heap-allocated matrix.
 fn rot_nb(phi: f64, theta: f64, psi: f64) -> DMatrix<f64> {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
-    DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            cp * ct,
-            -sp * cf + cp * st * sf,
-            sp * sf + cp * cf * st,
-            sp * ct,
-            cp * cf + sf * st * sp,
-            -cp * sf + st * sp * cf,
-            -st,
-            ct * sf,
-            ct * cf,
-        ],
-    )
+    heap(&math::rot_nb(phi, theta, psi))
+}
+
+fn heap(m: &Mat3) -> DMatrix<f64> {
+    DMatrix::from_column_slice(3, 3, m.as_slice())
 }
 
 fn to_vec3(v: &DVector<f64>) -> Vec3 {
@@ -253,29 +241,13 @@ mod tests {
     use super::*;
     use crate::math::Mat3;
     use crate::observer::Observer;
-    use dp_config::gains::injection_from_design;
+    use crate::test_support::{paper_crane, paper_gains};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, StandardNormal};
 
     fn gains(k5_form: K5Form, tip_correction: TipCorrection) -> ResolvedGains {
-        let (k1, k2) = injection_from_design([0.8; 3], [0.4; 3], [0.8; 3], [1.0; 3]);
-        let diag = |a: [f64; 3]| [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]];
-        ResolvedGains {
-            omega_o: [0.8; 3],
-            lambda: [0.4; 3],
-            k1,
-            k2,
-            t_b: [1000.0; 3],
-            k3: diag([0.1, 0.1, 0.01]),
-            k4: diag([1.0, 1.0, 0.1]),
-            scaling: Scaling::MassScaled,
-            k5: diag([10.0, 10.0, 1.0]),
-            k5_form,
-            q: diag([1.0, 1.0, 0.0]),
-            tip_correction,
-            attitude_lowpass_s: 10.0,
-        }
+        paper_gains(Scaling::MassScaled, k5_form, tip_correction)
     }
 
     const M: [[f64; 3]; 3] = [
@@ -299,10 +271,7 @@ mod tests {
     /// Both implementations over 600 steps of a noisy, loaded, slightly offset vessel.
     fn compare(k5_form: K5Form, tip: TipCorrection) {
         let g = gains(k5_form, tip);
-        let crane = CraneGeometry {
-            tip: Vec3::new(-115.0, 0.0, -79.282),
-            l0: 70.0,
-        };
+        let crane = paper_crane();
         let eta_ref = [0.0, 0.0, 0.0];
         let mut fixed = Observer::new(&g, m3(&M), m3(&D), Vec3::from(eta_ref), Some(crane)).unwrap();
         let mut dynamic = BaselineObserver::new(&g, &M, &D, eta_ref, Some(crane)).unwrap();

@@ -5,13 +5,15 @@
 
 use crate::crane::{CraneModel, WINCH_STATES, WireState};
 use crate::env::{flow_velocity_body, relative_wave_heading, wave_travel_direction};
-use crate::math::{Vec3, Vec6, eta_dot, rot_nb};
+use crate::math::{Mat3, Vec3, Vec6, eta_dot, rot_nb};
+use crate::observer::CraneGeometry;
 use crate::propulsion::{Propulsion, UNIT_STATES, UnitOutput};
 use crate::rng::{Stream, stream};
 use crate::vessel::VesselModel;
 use crate::waves::{Jonswap, WaveComponents, WaveLoads};
 use crate::wind::{WindField, WindLoadModel, relative_wind};
 use dp_config::data::{DataDir, HydroData, RaoTable, WindCoefficients};
+use dp_config::scenario::ObserverSetup;
 use dp_config::{ConfigError, Scenario, Vessel};
 use rand_chacha::ChaCha8Rng;
 
@@ -224,6 +226,25 @@ impl Plant {
 
     pub fn crane(&self) -> Option<&CraneModel> {
         self.crane.as_ref()
+    }
+
+    /// The crane as the observer knows it: tip r_ct in body axes and the initial wire length
+    /// l0 (eq. 33), if the scenario has a crane.
+    pub fn crane_geometry(&self) -> Option<CraneGeometry> {
+        self.crane.as_ref().map(|c| CraneGeometry {
+            tip: c.tip_body,
+            l0: c.initial_length,
+        })
+    }
+
+    /// The low-frequency 3-DOF model (M, D) an estimator of this vessel uses: the vessel's
+    /// surge–sway–yaw mass (kg, kg m²) and damping (N s/m, N m s) scaled by the scenario's
+    /// observer set-up (the uncertainty case uses 0.5).
+    pub fn observer_model(&self, setup: &ObserverSetup) -> (Mat3, Mat3) {
+        (
+            self.vessel.dp_mass * setup.mass_scale,
+            self.vessel.dp_damping * setup.damping_scale,
+        )
     }
 
     pub fn propulsion(&self) -> &Propulsion {

@@ -137,14 +137,9 @@ fn plant_step_does_not_allocate() {
 fn ekf_steps_do_not_allocate() {
     use dp_model::Vec3;
     use dp_model::ekf::{CraneEkf, EkfTuning, PlainEkf};
-    use dp_model::observer::CraneGeometry;
     let w = warm();
     let v = w.plant.vessel();
-    let c = w.plant.crane().expect("the warm loop has the crane");
-    let crane = CraneGeometry {
-        tip: c.tip_body,
-        l0: c.initial_length,
-    };
+    let crane = w.plant.crane_geometry().expect("the warm loop has the crane");
     let g = w.observer.gains().clone();
     let sigma = [0.02, 0.02, 1e-3];
     let mut plain = PlainEkf::new(

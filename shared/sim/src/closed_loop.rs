@@ -14,7 +14,7 @@ use dp_config::ScenarioBundle;
 use dp_config::scenario::{Feedback, FeedforwardMode};
 pub use dp_model::control::Actuation;
 use dp_model::control::{Allocation, Pid};
-use dp_model::observer::{CraneGeometry, Divergence, Estimate, Observer};
+use dp_model::observer::{Divergence, Estimate, Observer};
 use dp_model::plant::{MAX_UNITS, Plant, PlantOutput, VesselData};
 use dp_model::sensors::{Measurement, Sensors};
 use dp_model::{Vec3, Vec6};
@@ -99,14 +99,15 @@ pub fn build_observer(bundle: &ScenarioBundle, plant: &Plant) -> Result<Option<O
     if !s.observer.enabled {
         return Ok(None);
     }
-    let v = plant.vessel();
-    let m = v.dp_mass * s.observer.mass_scale;
-    let d = v.dp_damping * s.observer.damping_scale;
-    let crane = plant.crane().map(|c| CraneGeometry {
-        tip: c.tip_body,
-        l0: c.initial_length,
-    });
-    Observer::new(&bundle.gains.resolve(), m, d, Vec3::from(s.controller.setpoint), crane).map(Some)
+    let (m, d) = plant.observer_model(&s.observer);
+    Observer::new(
+        &bundle.gains.resolve(),
+        m,
+        d,
+        Vec3::from(s.controller.setpoint),
+        plant.crane_geometry(),
+    )
+    .map(Some)
 }
 
 /// The surge, sway and yaw part of a 6-DOF vector.

@@ -24,7 +24,7 @@ use crate::series::Series;
 use dp_config::ScenarioBundle;
 use dp_model::Vec3;
 use dp_model::ekf::{CraneEkf, EkfTuning, PlainEkf};
-use dp_model::observer::{CraneGeometry, Divergence, Estimate, Observer};
+use dp_model::observer::{Divergence, Estimate, Observer};
 use dp_model::plant::{Plant, VesselData};
 use dp_model::sensors::Measurement;
 use serde::{Deserialize, Serialize};
@@ -182,14 +182,9 @@ struct Baselines {
 fn baselines(bundle: &ScenarioBundle, data: &VesselData, plant: &Plant, seed: u64) -> Result<Baselines, String> {
     let s = &bundle.scenario;
     let gains = bundle.gains.resolve();
-    let v = plant.vessel();
-    let m = v.dp_mass * s.observer.mass_scale;
-    let d = v.dp_damping * s.observer.damping_scale;
+    let (m, d) = plant.observer_model(&s.observer);
     let setpoint = Vec3::from(s.controller.setpoint);
-    let crane = plant.crane().map(|c| CraneGeometry {
-        tip: c.tip_body,
-        l0: c.initial_length,
-    });
+    let crane = plant.crane_geometry();
     let sigma = s.sensors.position_sigma;
     let mut plain = Observer::new(&gains, m, d, setpoint, None)?;
     let mut ekf = PlainEkf::new(&gains, m, d, setpoint, None, &EkfTuning::new(sigma, false))?;

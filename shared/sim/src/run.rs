@@ -207,6 +207,15 @@ pub struct RunEnd {
     pub wall_clock: WallClock,
 }
 
+/// Checks a run length given on the command line (`flag`, e.g. `--duration`): a positive,
+/// finite number of seconds, or none.
+pub fn check_duration(flag: &str, seconds: Option<f64>) -> Result<(), String> {
+    match seconds {
+        Some(d) if !(d.is_finite() && d > 0.0) => Err(format!("{flag} must be a positive number of seconds (got {d})")),
+        _ => Ok(()),
+    }
+}
+
 /// Writes a file through a temporary name and a rename, so readers never see half a file.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
     let tmp = path.with_extension("tmp");

@@ -3,25 +3,16 @@
 //! offline observer reproduces a run's estimates bit for bit.
 
 use dp_config::ScenarioBundle;
-use dp_config::data::DataDir;
 use dp_config::scenario::Feedback;
 use dp_model::plant::VesselData;
 use dp_sim::record::{RowFormat, TickRecord};
 use dp_sim::run::{RunOptions, simulate};
 use dp_sim::{ClosedLoop, Metrics};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+mod common;
 
-fn scenario(name: &str) -> ScenarioBundle {
-    ScenarioBundle::load(&workspace().join(format!("config/scenarios/{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn data(b: &ScenarioBundle) -> VesselData {
-    VesselData::load(&DataDir::resolve(None).unwrap(), &b.vessel).unwrap()
-}
+use common::{data, scenario};
 
 fn records(b: &ScenarioBundle, d: &VesselData, seconds: f64) -> Vec<TickRecord> {
     let mut lp = ClosedLoop::new(b, d, b.scenario.seed).unwrap();

@@ -2,25 +2,13 @@
 //! estimates the crane load, and the comparison runner's joint observer is the run's own
 //! observer (its numbers are the run's metrics.json).
 
-use dp_config::ScenarioBundle;
-use dp_config::data::DataDir;
-use dp_model::plant::VesselData;
 use dp_sim::estimators::{ESTIMATORS, EstimatorResult, ScenarioComparison, compare};
 use dp_sim::metrics::ErrorStats;
 use dp_sim::run::{RunOptions, simulate};
-use std::path::{Path, PathBuf};
 
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+mod common;
 
-fn scenario(name: &str) -> ScenarioBundle {
-    ScenarioBundle::load(&workspace().join(format!("config/scenarios/{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn data(b: &ScenarioBundle) -> VesselData {
-    VesselData::load(&DataDir::resolve(None).unwrap(), &b.vessel).unwrap()
-}
+use common::{data, scenario};
 
 fn run(name: &str, seconds: f64) -> ScenarioComparison {
     let b = scenario(name);

@@ -1,17 +1,12 @@
 //! Crane-force feedforward (issue 9, must-show 1; docs/feedforward.md).
 
-use dp_config::ScenarioBundle;
-use dp_config::data::DataDir;
-use dp_model::plant::VesselData;
 use dp_sim::run::{RunOptions, simulate};
-use std::path::Path;
+
+mod common;
 
 fn run(file: &str) -> dp_sim::Metrics {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../config/scenarios/feedforward")
-        .join(file);
-    let b = ScenarioBundle::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let d = VesselData::load(&DataDir::resolve(None).unwrap(), &b.vessel).unwrap();
+    let b = common::scenario(&format!("feedforward/{file}"));
+    let d = common::data(&b);
     let dir = tempfile::tempdir().unwrap();
     let opts = RunOptions {
         out: dir.path().to_path_buf(),
@@ -24,8 +19,8 @@ fn run(file: &str) -> dp_sim::Metrics {
 
 #[test]
 fn feedforward_halves_the_offset_during_loading() {
-    let off = run("b_no_feedforward.toml").evaluation.dp;
-    let on = run("c_feedforward.toml").evaluation.dp;
+    let off = run("b_no_feedforward").evaluation.dp;
+    let on = run("c_feedforward").evaluation.dp;
     let (x_off, x_on) = (off.max_offset_loading[0], on.max_offset_loading[0]);
     assert!(
         x_off >= 2.0 * x_on,
@@ -40,8 +35,8 @@ fn feedforward_halves_the_offset_during_loading() {
 #[test]
 fn full_feedforward_in_sway_and_yaw_destabilises_the_moored_vessel() {
     // Cancelling the wires' stiffness through a lagging filter is positive feedback.
-    let all = run("e_feedforward_full_all_dofs.toml").evaluation.dp;
-    let off = run("b_no_feedforward.toml").evaluation.dp;
+    let all = run("e_feedforward_full_all_dofs").evaluation.dp;
+    let off = run("b_no_feedforward").evaluation.dp;
     assert!(
         all.max_offset_loading[1] > 5.0 * off.max_offset_loading[1],
         "sway {:.3} m with full feedforward, {:.3} m without",

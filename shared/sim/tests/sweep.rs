@@ -2,20 +2,13 @@
 //! of jobs, its runs are `dp simulate`'s runs and its statistics are theirs; `--vary` draws
 //! deterministic values inside its range and rejects bad keys and ranges by name.
 
-use dp_config::ScenarioBundle;
-use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
 use dp_sim::run::{RunOptions, simulate};
 use dp_sim::sweep::{Prepared, SweepResult, Vary, aggregate, metric_values, sweep};
-use std::path::{Path, PathBuf};
 
-fn scenario_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../config/scenarios/{name}.toml"))
-}
+mod common;
 
-fn data(b: &ScenarioBundle) -> VesselData {
-    VesselData::load(&DataDir::resolve(None).unwrap(), &b.vessel).unwrap()
-}
+use common::{data, scenario_path};
 
 fn tiny(p: &Prepared, d: &VesselData, jobs: usize) -> SweepResult {
     sweep(p, d, &[1, 2, 3], Some(60.0), jobs, &|_, _| {}).unwrap()

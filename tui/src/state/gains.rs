@@ -5,8 +5,7 @@
 use dp_config::Issues;
 use dp_config::Validate;
 use dp_config::gains::{
-    Bias, CraneGains, Gains, Injection, InjectionForm, K5Form, Mat3, ResolvedGains, Scaling, TipCorrection, WaveFilter,
-    injection_from_design,
+    Gains, Injection, InjectionForm, K5Form, Mat3, ResolvedGains, Scaling, TipCorrection, injection_from_design,
 };
 
 /// The design parameters of K1, K2 (Fossen & Strand 1999 gain rule, per DOF).
@@ -390,44 +389,17 @@ impl GainSet {
 
     /// The gain file this set is written as (the form follows `design`).
     pub fn to_file(&self, description: &str) -> Gains {
-        let g = &self.gains;
-        let injection = match self.design {
-            Some(d) => Injection {
+        let mut file = self.gains.to_gain_file(description);
+        if let Some(d) = self.design {
+            file.injection = Injection {
                 form: InjectionForm::Design,
                 k1: None,
                 k2: None,
                 zeta_n: Some(d.zeta_n),
                 omega_c_rad_s: Some(d.omega_c),
-            },
-            None => Injection {
-                form: InjectionForm::Matrices,
-                k1: Some(g.k1),
-                k2: Some(g.k2),
-                zeta_n: None,
-                omega_c_rad_s: None,
-            },
-        };
-        Gains {
-            description: description.to_string(),
-            wave_filter: WaveFilter {
-                omega_o_rad_s: g.omega_o,
-                lambda: g.lambda,
-            },
-            injection,
-            bias: Bias {
-                time_constants_s: g.t_b,
-                k3: g.k3,
-                k4: g.k4,
-                scaling: g.scaling,
-            },
-            crane: CraneGains {
-                k5: g.k5,
-                k5_form: g.k5_form,
-                q: g.q,
-                tip_correction: g.tip_correction,
-                attitude_lowpass_s: g.attitude_lowpass_s,
-            },
+            };
         }
+        file
     }
 
     /// The gain file's validation (finite, in range, ζ_n > λ, …) plus the passivity ordering

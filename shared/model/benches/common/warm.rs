@@ -10,7 +10,7 @@ use dp_config::ScenarioBundle;
 use dp_config::data::DataDir;
 use dp_model::Vec3;
 use dp_model::control::{Allocation, Pid};
-use dp_model::observer::{CraneGeometry, Estimate, Observer};
+use dp_model::observer::{Estimate, Observer};
 use dp_model::observer_baseline::BaselineObserver;
 use dp_model::plant::{MAX_UNITS, Plant, VesselData};
 use dp_model::sensors::{Measurement, Sensors};
@@ -49,13 +49,8 @@ pub fn warm(warm_s: f64, ticks: usize) -> Warm {
     let s = &bundle.scenario;
     let mut plant = Plant::new(s, &bundle.vessel, &data).expect("plant");
     let mut sensors = Sensors::new(&s.sensors, s.seed);
-    let v = plant.vessel();
-    let m = v.dp_mass * s.observer.mass_scale;
-    let d = v.dp_damping * s.observer.damping_scale;
-    let crane = plant.crane().map(|c| CraneGeometry {
-        tip: c.tip_body,
-        l0: c.initial_length,
-    });
+    let (m, d) = plant.observer_model(&s.observer);
+    let crane = plant.crane_geometry();
     let gains = bundle.gains.resolve();
     let sp = s.controller.setpoint;
     let mut observer = Observer::new(&gains, m, d, Vec3::from(sp), crane).expect("observer");

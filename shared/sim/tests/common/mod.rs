@@ -1,0 +1,21 @@
+//! Scenario and data loading shared by the integration tests of dp-sim.
+#![allow(dead_code)] // each test binary uses a part
+
+use dp_config::ScenarioBundle;
+use dp_config::data::{DataDir, workspace_root};
+use dp_model::plant::VesselData;
+use std::path::PathBuf;
+
+/// `config/scenarios/<name>.toml` (name may hold a folder, e.g. `feedforward/c_feedforward`).
+pub fn scenario_path(name: &str) -> PathBuf {
+    workspace_root().join(format!("config/scenarios/{name}.toml"))
+}
+
+pub fn scenario(name: &str) -> ScenarioBundle {
+    ScenarioBundle::load(&scenario_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The vessel data of a scenario from the default data directory.
+pub fn data(b: &ScenarioBundle) -> VesselData {
+    VesselData::load(&DataDir::resolve(None).unwrap(), &b.vessel).unwrap()
+}
