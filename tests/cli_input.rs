@@ -179,7 +179,7 @@ fn vessel_and_gain_errors_name_their_file() {
 
 /// A data directory with the project's data files, optionally leaving one out or damaging it.
 fn data_copy(dir: &Path, skip: Option<&str>, damage: Option<(&str, &dyn Fn(String) -> String)>) -> PathBuf {
-    let src = repo("../shared/reference/data");
+    let src = repo("data/s175");
     let dst = dir.join("data");
     std::fs::create_dir_all(&dst).unwrap();
     for f in [
@@ -425,4 +425,20 @@ fn dp_observe_reproduces_the_run_and_reports_bad_rows() {
         "{}",
         stderr(&o)
     );
+}
+
+/// docs/protocol.md carries the layouts `dp protocol` reads off the Rust types (issue 14).
+#[test]
+fn the_protocol_page_shows_the_current_layouts() {
+    let o = dp().arg("protocol").output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let tables = String::from_utf8(o.stdout).unwrap();
+    let page = std::fs::read_to_string(repo("docs/protocol.md")).unwrap();
+    assert!(
+        page.contains(&tables),
+        "docs/protocol.md is out of date: paste the output of `dp protocol` into its last section"
+    );
+    let json = dp().args(["protocol", "--json"]).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(v["payloads"].as_array().unwrap().len(), 10);
 }

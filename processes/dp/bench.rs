@@ -52,7 +52,7 @@ pub enum Pin {
 #[derive(clap::Args)]
 pub struct Args {
     /// Scenario file (TOML); relative paths also resolve from the repository root.
-    #[arg(default_value = "config/scenarios/sea_state_2.toml")]
+    #[arg(default_value = "sea_state_2")]
     scenario: PathBuf,
     /// blocking: WaitSet wake-ups (pinned to one CPU with --pin on); spin: busy-polling (unpinned).
     #[arg(long, value_enum, default_value = "blocking")]
@@ -63,7 +63,7 @@ pub struct Args {
     /// Simulated seconds of the pipeline run (10 ticks per second in the shipped scenarios).
     #[arg(long, default_value_t = 900.0)]
     duration: f64,
-    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
     /// Measured ping-pong round trips per payload (half before, half after the pipeline run).
@@ -203,6 +203,7 @@ fn run_pipeline(
         bin_dir: None,
         pin: a.pin == Pin::On,
         recorder_nice: a.recorder_nice,
+        exec: Vec::new(),
     };
     let saved = dp_ipc::sys::allowed_cpus();
     let t0 = Instant::now();
@@ -345,7 +346,7 @@ impl Throughput {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let scenario = dp_config::data::repo_path(&a.scenario);
+    let scenario = dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?;
     let bundle = ScenarioBundle::load(&scenario).map_err(|e| anyhow!("{e}"))?;
     dp_sim::run::check_duration("--duration", Some(a.duration)).map_err(|e| anyhow!(e))?;
     dp_sim::run::check_duration("--throughput-duration", a.throughput_duration).map_err(|e| anyhow!(e))?;

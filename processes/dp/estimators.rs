@@ -8,8 +8,9 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Folder of the scenarios (every *.toml directly in it).
-    #[arg(long, default_value = "config/scenarios")]
+    /// Folder of the scenarios (every *.toml directly in it): a folder on disk, else a built-in
+    /// folder (scenarios, feedforward).
+    #[arg(long, default_value = "scenarios")]
     scenarios_dir: PathBuf,
     /// Output directory for estimators.md and estimators.json (created if missing).
     #[arg(long, default_value = "out/estimators")]
@@ -20,22 +21,14 @@ pub struct Args {
     /// Simulated run length in seconds (default: each scenario's).
     #[arg(long)]
     duration: Option<f64>,
-    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
     dp_sim::run::check_duration("--duration", a.duration).map_err(|e| anyhow!(e))?;
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&a.scenarios_dir)
-        .with_context(|| format!("reading {}", a.scenarios_dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        bail!("{} holds no scenario files (*.toml)", a.scenarios_dir.display());
-    }
+    let files = dp_config::embedded::resolve_scenarios_dir(&a.scenarios_dir).map_err(|e| anyhow!(e))?;
     let mut all: Vec<ScenarioComparison> = Vec::new();
     for f in &files {
         let (bundle, data) = load(f, None, a.data_dir.as_deref())?;

@@ -3,7 +3,9 @@
 mod bench;
 mod estimators;
 mod observe;
+mod protocol;
 mod run;
+mod scenarios;
 mod simulate;
 mod sweep;
 mod tui;
@@ -18,7 +20,11 @@ use std::process::ExitCode;
     about = "Heavy-lift crane vessel on DP: simulation and joint position / crane-force estimation",
     long_about = "Simulates the S-175 crane vessel moored to a platform by its crane wires, on dynamic \
 positioning, and estimates its low-frequency position and the horizontal crane force from position \
-and wire tension (Ye, Godjevac, Baldi, Hopman). Units: m, rad, m/s, rad/s, N, N m."
+and wire tension (Ye, Godjevac, Baldi, Hopman). Units: m, rad, m/s, rad/s, N, N m.\n\n\
+Everything the main job needs is built in: the S-175 data (MSS toolbox, MIT licence), the seven \
+scenarios, the vessel and the gain files. Vessel data: --data-dir DIR, else $DP_DATA_DIR, else the \
+built-in data. Scenarios and gain files: a path on disk, else a built-in name (`dp scenarios` lists \
+them; `dp scenarios --export DIR` writes them out to edit)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -48,6 +54,12 @@ enum Command {
     /// iceoryx2 ping-pong baseline in the same waiting mode; bench.md, bench.json, latency.png.
     /// With --throughput also simulated seconds per wall-clock second of simulate and run.
     Bench(bench::Args),
+    /// List the built-in scenarios, vessel and gain files; --export writes them out as TOML,
+    /// --export-data the S-175 data.
+    Scenarios(scenarios::Args),
+    /// The wire protocol for processes in other languages: services, type names, QoS and the
+    /// byte layout of every payload (--json for programs).
+    Protocol(protocol::Args),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +72,8 @@ fn main() -> ExitCode {
         Command::Estimators(a) => estimators::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Scenarios(a) => scenarios::run(a),
+        Command::Protocol(a) => protocol::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

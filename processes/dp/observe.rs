@@ -15,11 +15,12 @@ pub struct Args {
     /// (optionally meas_phi, meas_theta), e.g. a `dp simulate` timeseries.csv.
     #[arg(long)]
     input: PathBuf,
-    /// Observer gain file (TOML). Required unless --scenario names one.
+    /// Observer gain file (TOML) or a built-in name (default, paper, …). Required unless
+    /// --scenario names one.
     #[arg(long, required_unless_present = "scenario")]
     gains: Option<PathBuf>,
     /// Vessel file (TOML) for the observer's model and the crane geometry (default: the
-    /// scenario's, else config/vessels/s175.toml of the repository).
+    /// scenario's, else the built-in S-175 vessel).
     #[arg(long)]
     vessel: Option<PathBuf>,
     /// Take gains, vessel, set-point, model scaling and initial bias from a scenario, as
@@ -41,24 +42,30 @@ pub struct Args {
     /// Skip rows that are not usable (reported with their line numbers) instead of stopping.
     #[arg(long)]
     skip_bad_rows: bool,
-    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let bundle = match &a.scenario {
-        Some(s) => Some(ScenarioBundle::load(s).map_err(|e| anyhow!("{e}"))?),
+        Some(s) => {
+            let s = dp_config::embedded::resolve_scenario(Some(s)).map_err(|e| anyhow!(e))?;
+            Some(ScenarioBundle::load(&s).map_err(|e| anyhow!("{e}"))?)
+        }
         None => None,
     };
     let vessel_path = match (&a.vessel, &bundle) {
-        (Some(v), _) => v.clone(),
+        (Some(v), _) => dp_config::embedded::resolve_vessel(Some(v)).map_err(|e| anyhow!(e))?,
         (None, Some(b)) => b.vessel_path.clone(),
-        (None, None) => dp_config::data::repo_path(std::path::Path::new("config/vessels/s175.toml")),
+        (None, None) => dp_config::embedded::resolve_vessel(None).map_err(|e| anyhow!(e))?,
     };
     let vessel: Vessel = dp_config::load::load_validated(&vessel_path).map_err(|e| anyhow!("{e}"))?;
     let gains = match (&a.gains, &bundle) {
-        (Some(g), _) => ScenarioBundle::load_gains(g).map_err(|e| anyhow!("{e}"))?,
+        (Some(g), _) => {
+            let g = dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e))?;
+            ScenarioBundle::load_gains(&g).map_err(|e| anyhow!("{e}"))?
+        }
         (None, Some(b)) => b.gains.clone(),
         (None, None) => unreachable!("clap requires --gains without --scenario"),
     };

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scenario file (TOML), e.g. config/scenarios/sea_state_2.toml.
+    /// Scenario: a file (TOML) or a built-in name (`dp scenarios` lists them), e.g. high_load.
     scenario: PathBuf,
     /// Output directory (created if missing).
     #[arg(long)]
@@ -29,7 +29,7 @@ pub struct Args {
     /// Simulated run length in seconds (default: the scenario's).
     #[arg(long)]
     duration: Option<f64>,
-    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
     /// Run name: selects the run's iceoryx2 prefix dp_<NAME>_ (default: unique from pid and time).
@@ -50,6 +50,12 @@ pub struct Args {
     /// wake-up of another (idle) CPU, which makes lockstep runs faster and steadier.
     #[arg(long, value_enum, default_value = "on")]
     pin: Pin,
+    /// Let an outside program take a role, e.g. --exec observer='python3 my_observer.py'
+    /// (plant, sensors, observer, controller; repeatable). It gets the run's identity in its
+    /// environment (DP_RUN_NAME, DP_IPC_PREFIX, DP_IPC_ROOT, DP_ROLE, DP_STAGE_SETUP) and is
+    /// supervised like the run's own processes (docs/protocol.md).
+    #[arg(long = "exec", value_name = "ROLE=COMMAND")]
+    exec: Vec<String>,
     /// Test hook: make one process panic at a tick, e.g. observer:100.
     #[arg(long, hide = true)]
     fail_at_tick: Option<String>,
@@ -77,7 +83,7 @@ fn parse_fail(s: &str) -> Result<(Role, u64)> {
 
 pub fn run(a: Args) -> Result<()> {
     let opts = LaunchOptions {
-        scenario: a.scenario.clone(),
+        scenario: dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?,
         out: a.out.clone(),
         mode: a.mode,
         speed: a.speed,
@@ -92,6 +98,11 @@ pub fn run(a: Args) -> Result<()> {
         bin_dir: None,
         pin: a.pin == Pin::On,
         recorder_nice: 0,
+        exec: a
+            .exec
+            .iter()
+            .map(|e| dp_ipc::launcher::parse_exec(e))
+            .collect::<Result<_>>()?,
     };
     let pb = std::io::stderr().is_terminal().then(|| {
         let pb = ProgressBar::new(0);

@@ -1,6 +1,6 @@
 //! `dp simulate`: the in-process reference runner.
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow};
 use dp_config::ScenarioBundle;
 use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
@@ -11,19 +11,21 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scenario file (TOML), e.g. config/scenarios/sea_state_2.toml.
-    #[arg(required_unless_present = "all", conflicts_with = "all")]
+    /// Scenario: a file (TOML) or a built-in name (`dp scenarios` lists them), e.g. high_load
+    /// (default: the built-in sea_state_2). A file on disk wins over a built-in name.
+    #[arg(conflicts_with = "all")]
     scenario: Option<PathBuf>,
     /// Run every scenario in --scenarios-dir and write one combined report with Tables I and II.
     #[arg(long)]
     all: bool,
-    /// Folder of the scenarios for --all (relative paths also resolve from the repository root).
-    #[arg(long, default_value = "config/scenarios")]
+    /// Folder of the scenarios for --all: a folder on disk, else a built-in folder (scenarios,
+    /// the paper's seven; feedforward, the five of docs/feedforward.md).
+    #[arg(long, default_value = "scenarios")]
     scenarios_dir: PathBuf,
     /// Output directory (created if missing).
     #[arg(long)]
     out: PathBuf,
-    /// Observer gain file to use instead of each scenario's own.
+    /// Observer gain file (or a built-in name: default, paper, …) instead of each scenario's own.
     #[arg(long)]
     gains: Option<PathBuf>,
     /// Seed of the random streams (default: the scenario's).
@@ -32,7 +34,7 @@ pub struct Args {
     /// Simulated run length in seconds (default: the scenario's).
     #[arg(long)]
     duration: Option<f64>,
-    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
     /// Skip the PNG/SVG plots.
@@ -41,11 +43,14 @@ pub struct Args {
 }
 
 /// Loads a scenario bundle (optionally with another gain file) and its vessel data.
+/// `scenario` and `gains` are paths or built-in names.
 pub fn load(scenario: &Path, gains: Option<&Path>, data_dir: Option<&Path>) -> Result<(ScenarioBundle, VesselData)> {
-    let mut bundle = ScenarioBundle::load(scenario).map_err(|e| anyhow!("{e}"))?;
+    let scenario = dp_config::embedded::resolve_scenario(Some(scenario)).map_err(|e| anyhow!(e))?;
+    let mut bundle = ScenarioBundle::load(&scenario).map_err(|e| anyhow!("{e}"))?;
     if let Some(g) = gains {
-        bundle.gains = ScenarioBundle::load_gains(g).map_err(|e| anyhow!("{e}"))?;
-        bundle.gains_path = g.to_path_buf();
+        let g = dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e))?;
+        bundle.gains = ScenarioBundle::load_gains(&g).map_err(|e| anyhow!("{e}"))?;
+        bundle.gains_path = g;
     }
     for w in bundle.gains.passivity_warnings() {
         eprintln!("warning: {}: {w}", bundle.gains_path.display());
@@ -132,20 +137,11 @@ fn install_stop_handlers() {
 pub fn run(args: Args) -> Result<()> {
     install_stop_handlers();
     if !args.all {
-        let scenario = args.scenario.clone().expect("clap requires a scenario without --all");
+        let scenario = dp_config::embedded::resolve_scenario(args.scenario.as_deref()).map_err(|e| anyhow!(e))?;
         run_one(&scenario, &args.out, &args)?;
         return Ok(());
     }
-    let dir = dp_config::data::repo_path(&args.scenarios_dir);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        bail!("{} holds no scenario files (*.toml)", args.scenarios_dir.display());
-    }
+    let files = dp_config::embedded::resolve_scenarios_dir(&args.scenarios_dir).map_err(|e| anyhow!(e))?;
     let mut runs = Vec::new();
     for f in &files {
         let name = f

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scenario file(s) (TOML). With several, each sweep goes to <out>/<file stem>/ and
+    /// Scenario file(s) (TOML) or built-in names (`dp scenarios`). With several, each sweep goes to <out>/<file stem>/ and
     /// <out>/summary.md holds the combined tables.
     #[arg(required = true)]
     scenarios: Vec<PathBuf>,
@@ -33,7 +33,7 @@ pub struct Args {
     /// Simulated run length in seconds (default: the scenario's).
     #[arg(long)]
     duration: Option<f64>,
-    /// S-175 data directory (default: $DP_DATA_DIR, else ../shared/reference/data from the workspace root).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
     /// Skip the PNG/SVG spread plots.
@@ -58,8 +58,12 @@ pub fn run(a: Args) -> Result<()> {
         .collect::<Result<_, _>>()
         .map_err(|e| anyhow!(e))?;
     // Check every scenario and every --vary before the first run.
-    let prepared: Vec<Prepared> = a
+    let scenarios: Vec<PathBuf> = a
         .scenarios
+        .iter()
+        .map(|p| dp_config::embedded::resolve_scenario(Some(p)).map_err(|e| anyhow!(e)))
+        .collect::<Result<_>>()?;
+    let prepared: Vec<Prepared> = scenarios
         .iter()
         .map(|p| Prepared::new(p, vary.clone()).map_err(|e| anyhow!(e)))
         .collect::<Result<_>>()?;
@@ -67,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
     let several = prepared.len() > 1;
     let mut results: Vec<SweepResult> = Vec::new();
     let tty = std::io::stderr().is_terminal();
-    for (p, file) in prepared.iter().zip(&a.scenarios) {
+    for (p, file) in prepared.iter().zip(&scenarios) {
         for w in p.base.gains.passivity_warnings() {
             eprintln!("warning: {}: {w}", p.base.gains_path.display());
         }

@@ -10,9 +10,6 @@ use dp_tui::view::Theme;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-/// The scenario `dp tui` runs when none is given.
-const DEFAULT_SCENARIO: &str = "config/scenarios/sea_state_2.toml";
-
 #[derive(clap::Args)]
 #[command(
     after_help = "Keys: q quits, ? shows every key. Tab or 1/2/3 switch between the main screen, \
@@ -21,7 +18,7 @@ dp tui config/scenarios/sea_state_2.toml --speed 10\n  dp run config/scenarios/s
 dp tui --attach lab --gains config/gains/default.toml"
 )]
 pub struct Args {
-    /// Scenario to run in a paced pipeline (default: config/scenarios/sea_state_2.toml). With
+    /// Scenario to run in a paced pipeline: a file or a built-in name (default: sea_state_2). With
     /// --attach it only names the gain file the editor starts from.
     scenario: Option<PathBuf>,
     /// Attach to the running pipeline of this run name (`dp run --name RUN`) instead of
@@ -34,7 +31,7 @@ pub struct Args {
     /// Output directory of the pipeline it starts (default: out/<run name>).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// S-175 data directory, passed to `dp run` (default: $DP_DATA_DIR, else ../shared/reference/data).
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
     /// Simulated run length in seconds (default: the scenario's).
@@ -46,10 +43,11 @@ pub struct Args {
     /// Run name of the pipeline it starts (default: tui-<unique>); selects its iceoryx2 prefix.
     #[arg(long)]
     name: Option<String>,
-    /// Gain file the editor starts from (default: the scenario's gain file).
+    /// Gain file (or built-in name) the editor starts from (default: the scenario's gain file).
     #[arg(long)]
     gains: Option<PathBuf>,
-    /// Where `s` saves the gains (default: the gain file itself; comments are kept).
+    /// Where `s` saves the gains (default: the gain file itself, or ./NAME.toml for a built-in
+    /// one; comments are kept).
     #[arg(long)]
     save_gains: Option<PathBuf>,
     /// Redraws per second (the screen is redrawn at this fixed rate, not per message).
@@ -77,8 +75,8 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--latency-window must be at least 1 s (got {})", a.latency_window);
     }
     let scenario = match (&a.scenario, &a.attach) {
-        (Some(s), _) => Some(s.clone()),
-        (None, None) => Some(PathBuf::from(DEFAULT_SCENARIO)),
+        (Some(s), _) => Some(dp_config::embedded::resolve_scenario(Some(s)).map_err(|e| anyhow!(e))?),
+        (None, None) => Some(dp_config::embedded::resolve_scenario(None).map_err(|e| anyhow!(e))?),
         (None, Some(_)) => None,
     };
     let bundle = scenario
@@ -86,14 +84,21 @@ pub fn run(a: Args) -> Result<()> {
         .map(|s| ScenarioBundle::load(s).map_err(|e| anyhow!("{e}")))
         .transpose()?;
     let gains_file = match (&a.gains, &bundle) {
-        (Some(g), _) => g.clone(),
+        (Some(g), _) => dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e))?,
         (None, Some(b)) => b.gains_path.clone(),
         (None, None) => bail!("--attach needs the scenario or --gains to know which gain file the run uses"),
     };
     let gains = ScenarioBundle::load_gains(&gains_file).map_err(|e| anyhow!("{e}"))?;
     // Shown on the gains tab, and the default target of `s`: say exactly which file it is.
     let gains_file = std::fs::canonicalize(&gains_file).unwrap_or(gains_file);
-    let save_to = a.save_gains.clone().unwrap_or_else(|| gains_file.clone());
+    // A built-in gain file cannot be written: `s` saves a copy in the current folder instead.
+    let save_to = a.save_gains.clone().unwrap_or_else(|| {
+        if dp_config::embedded::is_builtin_config(&gains_file) {
+            PathBuf::from(gains_file.file_name().unwrap_or("gains.toml".as_ref()))
+        } else {
+            gains_file.clone()
+        }
+    });
 
     let (run_name, pipeline, out_dir) = match &a.attach {
         Some(name) => {

@@ -140,7 +140,7 @@ pub fn update_document(doc: &mut DocumentMut, g: &Gains) {
 
 /// The text of `file` with the gains `g` written into it.
 pub fn render(file: &Path, g: &Gains) -> Result<String, String> {
-    let src = std::fs::read_to_string(file).map_err(|e| format!("cannot read {}: {e}", file.display()))?;
+    let src = dp_config::load::read_text(file).map_err(|e| e.to_string())?;
     let mut doc: DocumentMut = src
         .parse()
         .map_err(|e| format!("{} is not valid TOML: {e}", file.display()))?;

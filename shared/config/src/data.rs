@@ -1,8 +1,8 @@
-//! The S-175 data directory: where it is, and reading its JSON files into checked tables.
+//! The S-175 vessel data: where it comes from, and reading its JSON files into checked tables.
 //!
-//! The directory is `--data-dir`, else `$DP_DATA_DIR`, else `../shared/reference/data`
-//! relative to the workspace root. The files come from the MIT-licensed MSS toolbox and are
-//! never copied into the repository.
+//! The data is `--data-dir`, else `$DP_DATA_DIR`, else the set compiled into the binary
+//! (`data/s175/` of the repository, see [`crate::embedded`]). The files come from the
+//! MIT-licensed MSS toolbox; their licence and provenance are in `data/s175/`.
 
 use crate::error::ConfigError;
 use serde::Deserialize;
@@ -13,38 +13,24 @@ use std::path::{Path, PathBuf};
 /// Environment variable that sets the data directory.
 pub const DATA_DIR_ENV: &str = "DP_DATA_DIR";
 
-/// The workspace root, fixed at build time.
-pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// A repository path given relative to the workspace root (e.g. `config/vessels/s175.toml`):
-/// as is when it exists from the current directory, else under the workspace root.
-pub fn repo_path(rel: &Path) -> PathBuf {
-    if rel.is_absolute() || rel.exists() {
-        rel.to_path_buf()
-    } else {
-        workspace_root().join(rel)
-    }
-}
-
-/// The default data directory: `<workspace>/../shared/reference/data`.
-pub fn default_data_dir() -> PathBuf {
-    workspace_root().join("../shared/reference/data")
-}
-
-/// A data directory that exists.
+/// Where the vessel data is read from.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct DataDir(PathBuf);
+pub enum DataDir {
+    /// The data compiled into the binary.
+    Embedded,
+    /// A folder on disk (`--data-dir` or `$DP_DATA_DIR`) that exists.
+    Dir(PathBuf),
+}
 
 impl DataDir {
-    /// Picks the directory from the flag, the environment or the default, and checks it exists.
+    /// Picks the data from the flag, else the environment, else the embedded set; a folder that
+    /// was named must exist.
     pub fn resolve(flag: Option<&Path>) -> Result<Self, ConfigError> {
         let (dir, how) = match flag {
             Some(p) => (p.to_path_buf(), "given by --data-dir"),
             None => match std::env::var_os(DATA_DIR_ENV) {
                 Some(v) if !v.is_empty() => (PathBuf::from(v), "given by $DP_DATA_DIR"),
-                _ => (default_data_dir(), "the default"),
+                _ => return Ok(Self::Embedded),
             },
         };
         if !dir.is_dir() {
@@ -52,31 +38,55 @@ impl DataDir {
                 &dir,
                 format!(
                     "the S-175 data directory ({how}) does not exist. Point --data-dir or \
-                     ${DATA_DIR_ENV} at the folder that holds s175_hydro.json (the project's \
-                     reference data, ../shared/reference/data from the workspace root)"
+                     ${DATA_DIR_ENV} at the folder that holds s175_hydro.json, or unset both to \
+                     use the data built into dp (`dp scenarios --export-data DIR` writes it out)"
                 ),
             ));
         }
-        Ok(Self(dir))
+        Ok(Self::Dir(dir))
     }
 
-    pub fn path(&self) -> &Path {
-        &self.0
+    /// The folder on disk, `None` for the embedded data.
+    pub fn dir(&self) -> Option<&Path> {
+        match self {
+            Self::Embedded => None,
+            Self::Dir(d) => Some(d),
+        }
     }
 
+    /// The path of a data file: in the folder, or the virtual `<built-in data>/NAME` that the
+    /// loaders below read from the binary.
     pub fn file(&self, name: &str) -> PathBuf {
-        self.0.join(name)
+        match self {
+            Self::Embedded => crate::embedded::data_path(name),
+            Self::Dir(d) => d.join(name),
+        }
+    }
+
+    /// Says where the data comes from, for reports and logs.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Embedded => "built-in S-175 data (MSS)".into(),
+            Self::Dir(d) => d.display().to_string(),
+        }
     }
 }
 
 fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        ConfigError::new(
-            path,
-            format!("cannot read the data file: {e} (is the data directory complete?)"),
-        )
-    })?;
-    let mut de = serde_json::Deserializer::from_str(&text);
+    let owned;
+    let text: &str = match crate::embedded::data_text(path) {
+        Some(t) => t.map_err(|e| ConfigError::new(path, e))?,
+        None => {
+            owned = std::fs::read_to_string(path).map_err(|e| {
+                ConfigError::new(
+                    path,
+                    format!("cannot read the data file: {e} (is the data directory complete?)"),
+                )
+            })?;
+            &owned
+        }
+    };
+    let mut de = serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let key = e.path().to_string();
         let inner = e.into_inner();
@@ -422,6 +432,21 @@ impl WindCoefficients {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn without_flag_or_environment_the_data_is_embedded() {
+        // The variable is read, so only assert when the test's environment does not set it.
+        if std::env::var_os(DATA_DIR_ENV).is_none() {
+            assert_eq!(DataDir::resolve(None).unwrap(), DataDir::Embedded);
+        }
+        let hydro = HydroData::load(&DataDir::Embedded.file("s175_hydro.json")).unwrap();
+        assert_eq!(hydro.mass, 24_609_620.0);
+        let e = HydroData::load(&DataDir::Embedded.file("other.json")).unwrap_err();
+        assert!(
+            e.to_string().contains("<built-in data>/other.json") && e.message.contains("--data-dir"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn missing_directory_says_how_to_fix_it() {

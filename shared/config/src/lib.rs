@@ -2,6 +2,7 @@
 //! TOML, their validation with located errors, and the loader of the S-175 data directory.
 
 pub mod data;
+pub mod embedded;
 pub mod error;
 pub mod gains;
 pub mod load;
@@ -32,7 +33,13 @@ fn relative_to(base: &Path, p: &Path) -> PathBuf {
     if p.is_absolute() {
         p.to_path_buf()
     } else {
-        base.parent().unwrap_or(Path::new(".")).join(p)
+        let joined = base.parent().unwrap_or(Path::new(".")).join(p);
+        // Inside the embedded tree `..` is resolved here, so messages name the real file.
+        if embedded::is_builtin_config(&joined) {
+            embedded::normalise(&joined)
+        } else {
+            joined
+        }
     }
 }
 

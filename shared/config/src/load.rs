@@ -99,8 +99,12 @@ pub trait Validate {
     fn validate(&self, issues: &mut Issues);
 }
 
-/// Reads a file to a string, naming the file when that fails.
+/// Reads a file to a string, naming the file when that fails. A path of the embedded
+/// configuration tree (`<built-in>/...`, see [`crate::embedded`]) reads the compiled-in text.
 pub fn read_text(path: &Path) -> Result<String, ConfigError> {
+    if let Some(text) = crate::embedded::config_text(path) {
+        return text.map(str::to_string).map_err(|e| ConfigError::new(path, e));
+    }
     std::fs::read_to_string(path).map_err(|e| ConfigError::new(path, format!("cannot read the file: {e}")))
 }
 

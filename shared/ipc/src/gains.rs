@@ -35,7 +35,7 @@ mod tests {
     use super::*;
 
     fn gains() -> ResolvedGains {
-        let path = dp_config::data::workspace_root().join("config/gains/default.toml");
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/gains/default.toml");
         dp_config::ScenarioBundle::load_gains(&path).unwrap().resolve()
     }
 

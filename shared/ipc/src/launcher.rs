@@ -72,6 +72,83 @@ pub struct LaunchOptions {
     /// processes, the scheduler runs the process a hand-over woke before the launcher's
     /// recording turn (docs/benchmarks.md, "Pipeline latency (dp bench)").
     pub recorder_nice: i32,
+    /// Roles taken by outside programs (`dp run --exec ROLE=COMMAND`): the command runs under
+    /// `sh -c` instead of the role's own process, with the run's identity in its environment
+    /// (docs/protocol.md), and is supervised like the others.
+    pub exec: Vec<(Role, String)>,
+}
+
+/// Parses `ROLE=COMMAND` (`observer=python3 my_observer.py`) for `--exec`.
+pub fn parse_exec(s: &str) -> Result<(Role, String)> {
+    let (who, cmd) = s
+        .split_once('=')
+        .ok_or_else(|| anyhow!("--exec wants ROLE=COMMAND, e.g. observer='python3 my_observer.py' (got {s:?})"))?;
+    let role = match who.trim() {
+        "plant" => Role::Plant,
+        "sensors" => Role::Sensors,
+        "observer" => Role::Observer,
+        "controller" => Role::Controller,
+        other => bail!("--exec: unknown role {other:?} (plant, sensors, observer, controller)"),
+    };
+    if cmd.trim().is_empty() {
+        bail!("--exec {who}=: the command is empty");
+    }
+    Ok((role, cmd.to_string()))
+}
+
+/// What an outside stage learns of its run (`$DP_STAGE_SETUP`, a JSON file): the run's
+/// identity, the tick grid and, for the observer role, the observer's resolved set-up.
+fn stage_setup(
+    role: Role,
+    run_name: &str,
+    ipc: &RunIpc,
+    opts: &LaunchOptions,
+    scenario: &Path,
+    seed: u64,
+    total: u64,
+    lp: &ClosedLoop,
+) -> serde_json::Value {
+    let mut v = serde_json::json!({
+        "protocol_version": dp_msgs::layout::PROTOCOL_VERSION,
+        "role": role_key(role),
+        "run_name": run_name,
+        "ipc_prefix": ipc.prefix(),
+        "ipc_root": ipc.root().display().to_string(),
+        "scenario": scenario.display().to_string(),
+        "seed": seed,
+        "ticks": total,
+        "control_dt_s": lp.control_dt(),
+        "mode": opts.mode.name(),
+        "speed": opts.speed,
+    });
+    if role == Role::Observer {
+        v["observer"] = lp.observer.as_ref().map_or(serde_json::Value::Null, |o| {
+            let s = o.spec();
+            serde_json::json!({
+                "m": s.m, "d": s.d, "omega_o": s.omega_o, "lambda": s.lambda,
+                "k1": s.k1, "k2": s.k2, "k3": s.k3, "k4": s.k4, "t_b": s.t_b,
+                "k5": s.k5, "k5_form": s.k5_form, "q": s.q, "tip_correction": s.tip_correction,
+                "attitude_lowpass_s": s.attitude_lowpass_s, "eta_ref": s.eta_ref,
+                "crane": s.crane.map(|(tip, l0)| serde_json::json!({"tip": tip, "l0": l0})),
+                "bias": s.bias,
+                "max_innovation": dp_model::observer::MAX_INNOVATION,
+                "max_speed": dp_model::observer::MAX_SPEED,
+            })
+        });
+    }
+    v
+}
+
+/// The `--exec` key of a role.
+pub fn role_key(role: Role) -> &'static str {
+    match role {
+        Role::Plant => "plant",
+        Role::Sensors => "sensors",
+        Role::Observer => "observer",
+        Role::Controller => "controller",
+        Role::Launcher => "launcher",
+        Role::Tui => "tui",
+    }
 }
 
 /// How a run ended.
@@ -91,6 +168,8 @@ pub struct Outcome {
 /// One pipeline process as the launcher sees it.
 struct Proc {
     role: Role,
+    /// The outside command that took the role (`--exec`), if any.
+    exec: Option<String>,
     child: Child,
     pid: u32,
     exit: Option<ExitStatus>,
@@ -303,15 +382,12 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     let info = RunInfo::new(&bundle, seed, duration);
     let total = info.ticks();
     // Checks the scenario before any process starts, and gives the thruster count.
-    let n_units = ClosedLoop::new(&bundle, &data, seed)
-        .map_err(|e| anyhow!("{}: {e}", opts.scenario.display()))?
-        .plant
-        .propulsion()
-        .len();
+    let reference = ClosedLoop::new(&bundle, &data, seed).map_err(|e| anyhow!("{}: {e}", opts.scenario.display()))?;
+    let n_units = reference.plant.propulsion().len();
     let bins = bin_dir(opts.bin_dir.as_deref())?;
     for r in Role::PIPELINE {
         let p = bins.join(r.name());
-        if !p.is_file() {
+        if !p.is_file() && !opts.exec.iter().any(|(e, _)| *e == r) {
             bail!(
                 "cannot find the pipeline program {} (looked in {}; build it with `cargo build --bins`, or set ${BIN_DIR_ENV})",
                 r.name(),
@@ -319,9 +395,16 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             );
         }
     }
-    let scenario_abs =
-        std::fs::canonicalize(&opts.scenario).with_context(|| format!("resolving {}", opts.scenario.display()))?;
-    let data_abs = std::fs::canonicalize(data_dir.path()).unwrap_or_else(|_| data_dir.path().to_path_buf());
+    // The children get absolute paths (their working folder does not matter); a built-in
+    // scenario keeps its virtual path, and built-in data is passed as no --data-dir at all.
+    let scenario_abs = if dp_config::embedded::is_builtin_config(&opts.scenario) {
+        opts.scenario.clone()
+    } else {
+        std::fs::canonicalize(&opts.scenario).with_context(|| format!("resolving {}", opts.scenario.display()))?
+    };
+    let data_abs = data_dir
+        .dir()
+        .map(|d| std::fs::canonicalize(d).unwrap_or_else(|_| d.to_path_buf()));
 
     let run_name = opts.name.clone().unwrap_or_else(RunIpc::unique_name);
     let ipc = RunIpc::for_run(&run_name)?;
@@ -378,6 +461,37 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
         trace("dp run", "services created");
         let spawned = (|| -> Result<()> {
             for role in Role::PIPELINE {
+                let exec = opts.exec.iter().rev().find(|(r, _)| *r == role).map(|(_, c)| c.clone());
+                if let Some(command) = &exec {
+                    let setup = stage_setup(role, &run_name, &ipc, opts, &scenario_abs, seed, total, &reference);
+                    let dir = opts.out.join("exec");
+                    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+                    let file = dir.join(format!("{}.json", role_key(role)));
+                    std::fs::write(&file, serde_json::to_string_pretty(&setup)? + "\n")
+                        .with_context(|| format!("writing {}", file.display()))?;
+                    let file = std::fs::canonicalize(&file).unwrap_or(file);
+                    let mut cmd = Command::new("sh");
+                    cmd.arg("-c")
+                        .arg(format!("exec {command}"))
+                        .env("DP_RUN_NAME", &run_name)
+                        .env("DP_IPC_PREFIX", ipc.prefix())
+                        .env("DP_IPC_ROOT", ipc.root())
+                        .env("DP_ROLE", role_key(role))
+                        .env("DP_STAGE_SETUP", &file)
+                        .stdin(Stdio::null());
+                    let child = spawn_bound_to_parent(&mut cmd)
+                        .with_context(|| format!("starting `{command}` for the {} role", role_key(role)))?;
+                    procs.push(Proc {
+                        role,
+                        exec,
+                        pid: child.id(),
+                        child,
+                        exit: None,
+                        ready: false,
+                        failed: None,
+                    });
+                    continue;
+                }
                 let mut cmd = Command::new(bins.join(role.name()));
                 cmd.arg("--scenario")
                     .arg(&scenario_abs)
@@ -397,9 +511,10 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
                     .arg(opts.waiting.name())
                     .arg("--spin-us")
                     .arg(opts.spin_us.to_string())
-                    .arg("--data-dir")
-                    .arg(&data_abs)
                     .stdin(Stdio::null());
+                if let Some(d) = &data_abs {
+                    cmd.arg("--data-dir").arg(d);
+                }
                 if let Some((r, t)) = opts.fail
                     && r == role
                 {
@@ -408,6 +523,7 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
                 let child = spawn_bound_to_parent(&mut cmd).with_context(|| format!("starting {}", role.name()))?;
                 procs.push(Proc {
                     role,
+                    exec: None,
                     pid: child.id(),
                     child,
                     exit: None,
@@ -557,7 +673,10 @@ impl RunState {
 }
 
 fn proc_name(p: &Proc) -> String {
-    format!("{} (pid {})", p.role.name(), p.pid)
+    match &p.exec {
+        None => format!("{} (pid {})", p.role.name(), p.pid),
+        Some(cmd) => format!("the {} role's `{cmd}` (pid {})", role_key(p.role), p.pid),
+    }
 }
 
 /// The supervision loop: barrier, recording, monitoring, stop. Returns Err only for launcher

@@ -118,6 +118,39 @@ pub const MAX_INNOVATION: [f64; 3] = [100.0, 100.0, 1.0];
 /// Low-frequency speed beyond which the estimate is declared diverged (m/s, m/s, rad/s).
 pub const MAX_SPEED: [f64; 3] = [20.0, 20.0, 1.0];
 
+/// The resolved set-up of an [`Observer`] ([`Observer::spec`]): SI units, 3-DOF order surge,
+/// sway, yaw; matrices row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObserverSpec {
+    /// Model inertia M (kg, kg m, kg m²) and damping D (N s/m, …), eq. 35.
+    pub m: [[f64; 3]; 3],
+    pub d: [[f64; 3]; 3],
+    /// Wave-filter ω_o (rad/s) and damping λ (-) per DOF, eq. 58.
+    pub omega_o: [f64; 3],
+    pub lambda: [f64; 3],
+    /// K1 (6×3), K2, K3, K4 as applied (K3, K4 after mass scaling), eqs. 37–39, 59–62.
+    pub k1: [[f64; 3]; 6],
+    pub k2: [[f64; 3]; 3],
+    pub k3: [[f64; 3]; 3],
+    pub k4: [[f64; 3]; 3],
+    /// Bias time constants T_b (s), eq. 39.
+    pub t_b: [f64; 3],
+    /// K5 and its form (`additive`, `relative`), eq. 42.
+    pub k5: [[f64; 3]; 3],
+    pub k5_form: &'static str,
+    /// q of eq. 40 and the reading of eq. 41 (`rotation`, `printed`, `none`).
+    pub q: [[f64; 3]; 3],
+    pub tip_correction: &'static str,
+    /// First-order low-pass of the measured roll and pitch (s; 0: none).
+    pub attitude_lowpass_s: f64,
+    /// Set-point η_ref (m, m, rad).
+    pub eta_ref: [f64; 3],
+    /// Crane tip r_ct in body axes (m) and l0 (m), eqs. 33–34; `None` without the crane term.
+    pub crane: Option<([f64; 3], f64)>,
+    /// Bias state b̂ now (earth frame, N, N, N m): the initial bias before the first step.
+    pub bias: [f64; 3],
+}
+
 /// The observer's matrices after resolving the gain file against its model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Matrices {
@@ -363,6 +396,40 @@ impl Observer {
             });
         }
         check_bounds(e)
+    }
+
+    /// Everything that defines the next steps, resolved: model, applied gains (K3, K4 after
+    /// scaling), set-point, crane and the state's bias (e.g. its initial value). For outside
+    /// implementations of the observer (`dp run --exec observer=...`, docs/protocol.md).
+    pub fn spec(&self) -> ObserverSpec {
+        let a3 = |m: &Mat3| -> [[f64; 3]; 3] { std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)])) };
+        let v3 = |v: &Vec3| -> [f64; 3] { [v[0], v[1], v[2]] };
+        ObserverSpec {
+            m: a3(&self.m),
+            d: a3(&self.d),
+            omega_o: self.gains.omega_o,
+            lambda: self.gains.lambda,
+            k1: std::array::from_fn(|i| std::array::from_fn(|j| self.mat.k1[(i, j)])),
+            k2: a3(&self.mat.k2),
+            k3: a3(&self.mat.k3),
+            k4: a3(&self.mat.k4),
+            t_b: self.gains.t_b,
+            k5: a3(&self.mat.k5),
+            k5_form: match self.mat.k5_form {
+                K5Form::Additive => "additive",
+                K5Form::Relative => "relative",
+            },
+            q: a3(&self.mat.q),
+            tip_correction: match self.mat.tip {
+                TipCorrection::Rotation => "rotation",
+                TipCorrection::Printed => "printed",
+                TipCorrection::None => "none",
+            },
+            attitude_lowpass_s: self.mat.attitude_tc,
+            eta_ref: v3(&self.eta_ref),
+            crane: self.crane.map(|c| (v3(&c.tip), c.l0)),
+            bias: v3(&self.bias),
+        }
     }
 
     /// The linear part's state (ξ̂, η̂) for tests of its transfer function.

@@ -7,6 +7,7 @@
 //! just before publishing (for latency measurement only: no wall-clock time enters the maths).
 
 pub mod convert;
+pub mod layout;
 pub mod payload;
 pub mod services;
 pub mod text;

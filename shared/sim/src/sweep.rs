@@ -214,8 +214,7 @@ fn is_integer(scenario: &dp_config::Scenario, key: &str) -> bool {
 impl Prepared {
     /// Reads the scenario and checks every `--vary` at both ends of its range.
     pub fn new(path: &Path, vary: Vec<Vary>) -> Result<Self, String> {
-        let src =
-            std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the file: {e}", path.display()))?;
+        let src = dp_config::load::read_text(path).map_err(|e| e.to_string())?;
         let base = ScenarioBundle::from_source(path, &src).map_err(|e| e.to_string())?;
         let mut seen = std::collections::BTreeSet::new();
         for v in &vary {

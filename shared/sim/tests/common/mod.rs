@@ -2,13 +2,15 @@
 #![allow(dead_code)] // each test binary uses a part
 
 use dp_config::ScenarioBundle;
-use dp_config::data::{DataDir, workspace_root};
+use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
 use std::path::PathBuf;
 
 /// `config/scenarios/<name>.toml` (name may hold a folder, e.g. `feedforward/c_feedforward`).
 pub fn scenario_path(name: &str) -> PathBuf {
-    workspace_root().join(format!("config/scenarios/{name}.toml"))
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(format!("config/scenarios/{name}.toml"))
 }
 
 pub fn scenario(name: &str) -> ScenarioBundle {

@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""The paper's passive observer with the crane term, in numpy, taking the observer role of a
+run (Ye et al., eqs. 33-42; the Rust reference is shared/model/src/observer.rs):
+
+    dp run sea_state_2 --out out/py --exec observer='python3 clients/python/examples/observer.py'
+
+Its set-up (model M, D, the applied gains, set-point, crane, initial bias) comes from the run
+($DP_STAGE_SETUP, written by `dp run`), so it observes the same vessel as the Rust observer.
+Forward Euler at the control step, as the Rust observer; numpy evaluates the sums in another
+order, so its estimate agrees with the Rust one to rounding, not bit for bit, and is
+deterministic run to run.
+"""
+
+import math
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from dp_client import payloads as p  # noqa: E402
+from dp_client.stage import Stage  # noqa: E402
+
+TAU = 2.0 * math.pi
+
+
+def ssa(a):
+    """Wraps an angle to [-pi, pi) (math::ssa)."""
+    x = a + math.pi
+    if 0.0 <= x < TAU:
+        return x - math.pi
+    return math.fmod(math.fmod(x, TAU) + TAU, TAU) - math.pi
+
+
+def rot_z(psi):
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_yx(phi, theta):
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    return np.array([[ct, st * sf, cf * st], [0.0, cf, -sf], [-st, ct * sf, ct * cf]])
+
+
+class PassiveObserver:
+    """Eqs. 35-42: wave filter xi, low-frequency pose eta, bias b, velocity nu."""
+
+    def __init__(self, spec):
+        a = lambda k: np.array(spec[k], dtype=float)  # noqa: E731
+        self.m_inv = np.linalg.inv(a("m"))
+        self.d = a("d")
+        w, lam = a("omega_o"), a("lambda")
+        self.aw_stiffness = -w * w
+        self.aw_damping = -2.0 * lam * w
+        self.k1, self.k2, self.k3, self.k4, self.k5, self.q = (a(k) for k in ("k1", "k2", "k3", "k4", "k5", "q"))
+        self.tb_inv = 1.0 / a("t_b")
+        self.k5_form = spec["k5_form"]
+        self.tip_correction = spec["tip_correction"]
+        self.attitude_tc = float(spec["attitude_lowpass_s"])
+        self.eta_ref = a("eta_ref")
+        crane = spec.get("crane")
+        self.tip = None if crane is None else np.array(crane["tip"], dtype=float)
+        self.l0 = None if crane is None else float(crane["l0"])
+        self.max_innovation = a("max_innovation")
+        self.max_speed = a("max_speed")
+        self.xi = np.zeros(6)
+        self.eta = np.zeros(3)
+        self.bias = a("bias")
+        self.nu = np.zeros(3)
+        self.attitude = np.zeros(2)
+        self.started = False
+
+    def tip_shift(self, phi, theta):
+        """c of eq. 41: the tip's shift by roll and pitch (body axes)."""
+        r = self.tip
+        if self.tip_correction == "none":
+            return np.zeros(3)
+        if self.tip_correction == "rotation":
+            d = rot_yx(phi, theta) @ r - r
+            return np.array([d[0], d[1], d[1] / r[0] if abs(r[0]) > 1.0 else 0.0])
+        x, z = abs(r[0]), abs(r[2])
+        lateral = z * math.sin(phi)
+        return np.array([math.hypot(x, z) * math.cos(math.atan(z / x) - theta) - x, lateral, -math.asin(lateral / x)])
+
+    def crane_term(self, rt, tension, innovation):
+        if self.tip is None:
+            return np.zeros(3), np.zeros(3), 0.0
+        k0 = tension / self.l0
+        rc = math.hypot(self.tip[0], self.tip[1])
+        kp = np.array([[k0, 0.0, 0.0], [0.0, k0, -rc * k0], [0.0, -rc * k0, rc * rc * k0]])
+        corr = np.diag(self.k5 @ innovation)
+        k_hat = kp + corr if self.k5_form == "additive" else kp @ (np.eye(3) + corr)
+        off = self.eta - self.eta_ref
+        off[2] = ssa(off[2])
+        at_setpoint = -(k_hat @ (self.q @ self.tip_shift(*self.attitude)))
+        return -(k_hat @ (rt @ off)) + at_setpoint, at_setpoint, k0
+
+    def step(self, y, tau, dt):
+        """y = [north, east, heading, roll, pitch, tension]; tau = the command over the step."""
+        y3 = np.array(y[:3])
+        if not self.started:
+            self.eta = y3.copy()
+            self.attitude = np.array(y[3:5])
+            self.started = True
+        innovation = y3 - (self.eta + self.xi[3:6])
+        innovation[2] = ssa(innovation[2])
+        r = rot_z(y[2])
+        rt = r.T
+        if self.attitude_tc > 0.0:
+            a = dt / (self.attitude_tc + dt)
+            self.attitude = self.attitude + a * (np.array(y[3:5]) - self.attitude)
+        else:
+            self.attitude = np.array(y[3:5])
+        crane, at_setpoint, k0 = self.crane_term(rt, y[5], innovation)
+        xi1, xi2 = self.xi[:3], self.xi[3:]
+        xi_dot = np.concatenate([xi2, self.aw_stiffness * xi1 + self.aw_damping * xi2]) + self.k1 @ innovation
+        eta_dot = r @ self.nu + self.k2 @ innovation
+        bias_dot = -self.bias * self.tb_inv + self.k3 @ innovation
+        nu_dot = self.m_inv @ (-self.d @ self.nu + rt @ self.bias + tau + rt @ (self.k4 @ innovation) + crane)
+        self.xi = self.xi + xi_dot * dt
+        self.eta = self.eta + eta_dot * dt
+        self.bias = self.bias + bias_dot * dt
+        self.nu = self.nu + nu_dot * dt
+        state = np.concatenate([self.xi, self.eta, self.bias, self.nu])
+        if not np.all(np.isfinite(state)):
+            raise FloatingPointError("non-finite observer state")
+        if np.any(np.abs(innovation) > self.max_innovation) or np.any(np.abs(self.nu) > self.max_speed):
+            raise FloatingPointError(f"estimate beyond its bounds (innovation {innovation}, speed {self.nu})")
+        return np.concatenate([self.eta, self.nu, self.bias, crane, [k0], innovation, at_setpoint])
+
+
+def main():
+    stage = Stage("observer")
+    spec = stage.setup.get("observer")
+    if spec is None:
+        raise SystemExit("this run has no observer to replace (scenario observer.enabled = false)")
+    obs = PassiveObserver(spec)
+    dt = stage.dt
+
+    def step(k, inputs):
+        meas = inputs["measurement"]
+        ctl = inputs["command"]
+        tau = np.zeros(3) if ctl is None else np.array(ctl.tau[:])
+        values = obs.step(list(meas.values), tau, dt)
+        est = p.Est()
+        est.status = p.EstStatus.VALID
+        for i, v in enumerate(values):
+            est.values[i] = float(v)
+        return est
+
+    stage.run(step)
+
+
+if __name__ == "__main__":
+    main()

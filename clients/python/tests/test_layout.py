@@ -1,0 +1,62 @@
+"""The ctypes mirrors have exactly the layout `dp protocol --json` reads off the Rust types:
+size, alignment, every field's offset and size, and the type names of the services."""
+
+import ctypes
+import json
+import subprocess
+
+from dp_client import payloads as p
+from dp_client.run import CHANNELS, buffer, service_buffer
+
+
+def protocol(dp):
+    out = subprocess.run([dp, "protocol", "--json"], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout)
+
+
+def check_struct(mirror, layout):
+    name = layout["type_name"]
+    assert ctypes.sizeof(mirror) == layout["size"], f"{name}: size"
+    assert ctypes.alignment(mirror) == layout["align"], f"{name}: alignment"
+    fields = {f[0] for f in mirror._fields_}
+    assert fields == {f["name"] for f in layout["fields"]}, f"{name}: field names"
+    for f in layout["fields"]:
+        desc = getattr(mirror, f["name"])
+        assert desc.offset == f["offset"], f"{name}.{f['name']}: offset {desc.offset} != {f['offset']}"
+        assert desc.size == f["size"], f"{name}.{f['name']}: size {desc.size} != {f['size']}"
+
+
+def test_every_payload_mirror_matches_the_rust_layout(dp):
+    doc = protocol(dp)
+    assert doc["protocol_version"] == 1
+    names = {pl["type_name"] for pl in doc["payloads"]}
+    assert names == set(p.PAYLOADS), "a mirror for every payload and no other"
+    for layout in doc["payloads"]:
+        mirror = p.PAYLOADS[layout["type_name"]]
+        assert mirror.type_name() == layout["type_name"]
+        check_struct(mirror, layout)
+    for layout in doc["texts"]:
+        check_struct(p.TEXTS[layout["type_name"]], layout)
+
+
+def test_enum_values_and_constants_match(dp):
+    doc = protocol(dp)
+    enums = {e["name"]: {v["name"]: v["value"] for v in e["values"]} for e in doc["enums"]}
+    assert enums["EstStatus"] == {"Valid": p.EstStatus.VALID, "Absent": p.EstStatus.ABSENT, "Diverged": p.EstStatus.DIVERGED}
+    assert enums["RunCommand"]["Stop"] == p.RunCommand.STOP and enums["RunCommand"]["Start"] == p.RunCommand.START
+    assert enums["ProcessState"]["Ready"] == p.ProcessState.READY
+    assert enums["ProcessState"]["Finished"] == p.ProcessState.FINISHED
+    assert enums["Role"]["Observer"] == p.Role.OBSERVER
+    assert all(e["size"] == 4 for e in doc["enums"])
+
+
+def test_services_match(dp):
+    doc = protocol(dp)
+    by_name = {s["name"]: s for s in doc["services"]}
+    assert set(by_name) == {c[0] for c in CHANNELS.values()}
+    for service, mirror, lossless in CHANNELS.values():
+        s = by_name[service]
+        assert s["type_name"] == mirror.type_name(), service
+        assert s["kind"] == ("lossless" if lossless else "monitoring"), service
+        assert s["buffer"] == buffer(lossless) and s["max_buffer"] == service_buffer(lossless), service
+    assert doc["max_ports_per_service"] == 8

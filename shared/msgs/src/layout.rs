@@ -1,0 +1,408 @@
+//! The byte layout of every payload, for processes written in other languages
+//! (`dp protocol --json`, docs/protocol.md, the Python client's layout test).
+//!
+//! Each entry is derived from the Rust types themselves (`size_of`, `align_of`, `offset_of!`),
+//! so it cannot drift from them; a test checks that the listed fields tile each struct (every
+//! byte is a field or padding, no field overlaps another, none is missing).
+
+use crate::payload::*;
+use crate::services::{Channel, ChannelKind};
+use crate::text::FixedText;
+use iceoryx2::prelude::ZeroCopySend;
+use std::mem::{align_of, offset_of, size_of};
+
+/// Version of the wire protocol: the `v1` of every type name.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// One field of a payload.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldLayout {
+    pub name: &'static str,
+    /// Byte offset from the start of the payload.
+    pub offset: usize,
+    /// Size in bytes.
+    pub size: usize,
+    /// Element type: `u8`, `u32`, `u64`, `f64`, `enum u32 <Name>` (a C enum, 4 bytes) or a
+    /// nested struct by its type name (`dp.v1.GainUpdate`, `text` for a [`FixedText`]).
+    pub elem: String,
+    /// Array shape (empty for a scalar), e.g. `[7, 6]` for `[[f64; 6]; 7]`.
+    pub shape: Vec<usize>,
+}
+
+/// One payload type.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PayloadLayout {
+    /// The iceoryx2 type name (`dp.v1.Truth`); services refuse a mismatching name.
+    pub type_name: String,
+    /// The Rust type (`dp_msgs::Truth`).
+    pub rust_name: &'static str,
+    pub size: usize,
+    pub align: usize,
+    pub fields: Vec<FieldLayout>,
+}
+
+/// A C enum used in payloads: its values.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EnumLayout {
+    pub name: &'static str,
+    pub size: usize,
+    pub values: Vec<(&'static str, u32)>,
+}
+
+/// One service of a run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceLayout {
+    pub name: &'static str,
+    pub type_name: String,
+    pub lossless: bool,
+    /// Receive buffer of a subscriber that is not the recorder (samples).
+    pub buffer: usize,
+    /// The buffer the service is created with (the recorder's): the largest a subscriber may ask.
+    pub max_buffer: usize,
+}
+
+fn type_name<T: ZeroCopySend>() -> String {
+    // SAFETY: `type_name` only returns the name given by the derive's #[type_name] attribute.
+    unsafe { <T as ZeroCopySend>::type_name() }.to_string()
+}
+
+/// `field!(Struct, field, elem, [shape...])`: a field's layout from the type itself.
+macro_rules! field {
+    ($t:ty, $f:ident, $elem:expr) => {
+        field!($t, $f, $elem, [])
+    };
+    ($t:ty, $f:ident, $elem:expr, [$($n:expr),*]) => {{
+        let shape: Vec<usize> = vec![$($n),*];
+        let elem: String = $elem.to_string();
+        let count: usize = shape.iter().product();
+        FieldLayout {
+            name: stringify!($f),
+            offset: offset_of!($t, $f),
+            size: elem_size(&elem) * count,
+            elem,
+            shape,
+        }
+    }};
+}
+
+fn elem_size(elem: &str) -> usize {
+    match elem {
+        "u8" => 1,
+        "u32" => 4,
+        "u64" | "f64" => 8,
+        "text256" => size_of::<FixedText<256>>(),
+        "text512" => size_of::<FixedText<512>>(),
+        "dp.v1.GainUpdate" => size_of::<GainUpdate>(),
+        e if e.starts_with("enum u32") => 4,
+        e => panic!("unknown element type {e}"),
+    }
+}
+
+fn payload<T: ZeroCopySend>(rust_name: &'static str, fields: Vec<FieldLayout>) -> PayloadLayout {
+    PayloadLayout {
+        type_name: type_name::<T>(),
+        rust_name,
+        size: size_of::<T>(),
+        align: align_of::<T>(),
+        fields,
+    }
+}
+
+/// Every payload that travels on a run's services, in the order of [`Channel::ALL`].
+pub fn payloads() -> Vec<PayloadLayout> {
+    use dp_model::plant::MAX_UNITS as U;
+    vec![
+        payload::<Truth>(
+            "Truth",
+            vec![
+                field!(Truth, tick, "u64"),
+                field!(Truth, stamp_ns, "u64"),
+                field!(Truth, t, "f64"),
+                field!(Truth, eta, "f64", [6]),
+                field!(Truth, nu, "f64", [6]),
+                field!(Truth, loads, "f64", [7, 6]),
+                field!(Truth, crane_horizontal, "f64", [3]),
+                field!(Truth, tension, "f64"),
+                field!(Truth, wire_length, "f64"),
+                field!(Truth, wire_unstretched, "f64"),
+                field!(Truth, tension_demand, "f64"),
+                field!(Truth, unit_demand, "f64", [U]),
+                field!(Truth, units, "f64", [U, 4]),
+                field!(Truth, n_units, "u64"),
+                field!(Truth, step_ns, "u64"),
+            ],
+        ),
+        payload::<Meas>(
+            "Meas",
+            vec![
+                field!(Meas, tick, "u64"),
+                field!(Meas, stamp_ns, "u64"),
+                field!(Meas, values, "f64", [6]),
+            ],
+        ),
+        payload::<Est>(
+            "Est",
+            vec![
+                field!(Est, tick, "u64"),
+                field!(Est, stamp_ns, "u64"),
+                field!(Est, status, "enum u32 EstStatus"),
+                field!(Est, values, "f64", [19]),
+                field!(Est, gains_version, "u64"),
+                field!(Est, step_ns, "u64"),
+                field!(Est, fault, "text512"),
+            ],
+        ),
+        payload::<Ctl>(
+            "Ctl",
+            vec![
+                field!(Ctl, tick, "u64"),
+                field!(Ctl, stamp_ns, "u64"),
+                field!(Ctl, tau, "f64", [3]),
+                field!(Ctl, feedforward, "f64", [3]),
+                field!(Ctl, integral, "f64", [3]),
+                field!(Ctl, demands, "f64", [U]),
+            ],
+        ),
+        payload::<GainUpdate>(
+            "GainUpdate",
+            vec![
+                field!(GainUpdate, version, "u64"),
+                field!(GainUpdate, values, "f64", [GAIN_VALUES]),
+                field!(GainUpdate, scaling, "u32"),
+                field!(GainUpdate, k5_form, "u32"),
+                field!(GainUpdate, tip_correction, "u32"),
+            ],
+        ),
+        payload::<GainAck>(
+            "GainAck",
+            vec![
+                field!(GainAck, version, "u64"),
+                field!(GainAck, tick, "u64"),
+                field!(GainAck, accepted, "u32"),
+                field!(GainAck, message, "text256"),
+                field!(GainAck, gains, "dp.v1.GainUpdate"),
+            ],
+        ),
+        payload::<Latency>(
+            "Latency",
+            vec![
+                field!(Latency, source, "enum u32 LatencySource"),
+                field!(Latency, tick, "u64"),
+                field!(Latency, len, "u32"),
+                field!(Latency, bytes, "u8", [HISTOGRAM_BYTES]),
+            ],
+        ),
+        payload::<Status>(
+            "Status",
+            vec![
+                field!(Status, role, "enum u32 Role"),
+                field!(Status, pid, "u32"),
+                field!(Status, state, "enum u32 ProcessState"),
+                field!(Status, tick, "u64"),
+                field!(Status, overruns, "u64"),
+                field!(Status, message, "text256"),
+            ],
+        ),
+        payload::<RunControl>(
+            "RunControl",
+            vec![
+                field!(RunControl, seq, "u64"),
+                field!(RunControl, command, "enum u32 RunCommand"),
+                field!(RunControl, value, "f64"),
+            ],
+        ),
+        payload::<Telemetry>(
+            "Telemetry",
+            vec![
+                field!(Telemetry, tick, "u64"),
+                field!(Telemetry, t, "f64"),
+                field!(Telemetry, truth, "f64", [3]),
+                field!(Telemetry, meas, "f64", [3]),
+                field!(Telemetry, est, "f64", [3]),
+                field!(Telemetry, crane, "f64", [3]),
+                field!(Telemetry, est_crane, "f64", [3]),
+                field!(Telemetry, tension, "f64"),
+                field!(Telemetry, wire_length, "f64"),
+                field!(Telemetry, speed, "f64"),
+                field!(Telemetry, overruns, "u64"),
+                field!(Telemetry, gains_version, "u64"),
+                field!(Telemetry, has_estimate, "u32"),
+            ],
+        ),
+    ]
+}
+
+/// The text field (`FixedText<N>`): `len: u32` then `N` bytes of UTF-8.
+pub fn text_layouts() -> Vec<PayloadLayout> {
+    fn text<const N: usize>(name: &'static str) -> PayloadLayout {
+        PayloadLayout {
+            type_name: name.into(),
+            rust_name: name,
+            size: size_of::<FixedText<N>>(),
+            align: align_of::<FixedText<N>>(),
+            fields: vec![
+                FieldLayout {
+                    name: "len",
+                    offset: 0,
+                    size: 4,
+                    elem: "u32".into(),
+                    shape: vec![],
+                },
+                FieldLayout {
+                    name: "bytes",
+                    offset: 4,
+                    size: N,
+                    elem: "u8".into(),
+                    shape: vec![N],
+                },
+            ],
+        }
+    }
+    vec![text::<256>("text256"), text::<512>("text512")]
+}
+
+/// The C enums of the payloads and their values.
+pub fn enums() -> Vec<EnumLayout> {
+    vec![
+        EnumLayout {
+            name: "EstStatus",
+            size: size_of::<EstStatus>(),
+            values: vec![
+                ("Valid", EstStatus::Valid as u32),
+                ("Absent", EstStatus::Absent as u32),
+                ("Diverged", EstStatus::Diverged as u32),
+            ],
+        },
+        EnumLayout {
+            name: "LatencySource",
+            size: size_of::<LatencySource>(),
+            values: vec![
+                ("ObserverStep", LatencySource::ObserverStep as u32),
+                ("PlantTick", LatencySource::PlantTick as u32),
+                ("TruthChannel", LatencySource::TruthChannel as u32),
+                ("MeasChannel", LatencySource::MeasChannel as u32),
+                ("EstChannel", LatencySource::EstChannel as u32),
+                ("CtlChannel", LatencySource::CtlChannel as u32),
+                ("EndToEnd", LatencySource::EndToEnd as u32),
+            ],
+        },
+        EnumLayout {
+            name: "Role",
+            size: size_of::<Role>(),
+            values: vec![
+                ("Plant", Role::Plant as u32),
+                ("Sensors", Role::Sensors as u32),
+                ("Observer", Role::Observer as u32),
+                ("Controller", Role::Controller as u32),
+                ("Launcher", Role::Launcher as u32),
+                ("Tui", Role::Tui as u32),
+            ],
+        },
+        EnumLayout {
+            name: "ProcessState",
+            size: size_of::<ProcessState>(),
+            values: vec![
+                ("Starting", ProcessState::Starting as u32),
+                ("Ready", ProcessState::Ready as u32),
+                ("Running", ProcessState::Running as u32),
+                ("Finished", ProcessState::Finished as u32),
+                ("Failed", ProcessState::Failed as u32),
+            ],
+        },
+        EnumLayout {
+            name: "RunCommand",
+            size: size_of::<RunCommand>(),
+            values: vec![
+                ("Start", RunCommand::Start as u32),
+                ("Stop", RunCommand::Stop as u32),
+                ("SetSpeed", RunCommand::SetSpeed as u32),
+                ("Pause", RunCommand::Pause as u32),
+                ("Resume", RunCommand::Resume as u32),
+            ],
+        },
+    ]
+}
+
+/// The payload type of each channel.
+pub fn channel_type(c: Channel) -> String {
+    match c {
+        Channel::Truth => type_name::<Truth>(),
+        Channel::Meas => type_name::<Meas>(),
+        Channel::Est => type_name::<Est>(),
+        Channel::Ctl => type_name::<Ctl>(),
+        Channel::Gains => type_name::<GainUpdate>(),
+        Channel::GainAck => type_name::<GainAck>(),
+        Channel::Latency => type_name::<Latency>(),
+        Channel::Status => type_name::<Status>(),
+        Channel::Control => type_name::<RunControl>(),
+        Channel::Telemetry => type_name::<Telemetry>(),
+    }
+}
+
+/// Every service of a run with its payload type and QoS.
+pub fn services() -> Vec<ServiceLayout> {
+    Channel::ALL
+        .iter()
+        .map(|&c| ServiceLayout {
+            name: c.name(),
+            type_name: channel_type(c),
+            lossless: c.kind() == ChannelKind::Lossless,
+            buffer: c.buffer(),
+            max_buffer: c.recorder_buffer(),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The listed fields tile each payload: in offset order, no overlap, every gap is padding
+    /// smaller than the next field's alignment (at most 7 bytes), and the tail ends at the size.
+    #[test]
+    fn fields_tile_every_payload() {
+        for p in payloads().iter().chain(text_layouts().iter()) {
+            let mut end = 0;
+            for f in &p.fields {
+                assert!(
+                    f.offset >= end,
+                    "{}.{} overlaps the field before it",
+                    p.type_name,
+                    f.name
+                );
+                assert!(
+                    f.offset - end < 8,
+                    "{}: {} bytes unlisted before {}",
+                    p.type_name,
+                    f.offset - end,
+                    f.name
+                );
+                end = f.offset + f.size;
+            }
+            assert!(
+                end <= p.size && p.size - end < p.align,
+                "{}: fields end at {end} of {}",
+                p.type_name,
+                p.size
+            );
+        }
+    }
+
+    #[test]
+    fn every_service_has_a_versioned_type() {
+        let s = services();
+        assert_eq!(s.len(), Channel::ALL.len());
+        for svc in &s {
+            assert!(
+                svc.type_name.starts_with(&format!("dp.v{PROTOCOL_VERSION}.")),
+                "{svc:?}"
+            );
+            assert!(payloads().iter().any(|p| p.type_name == svc.type_name), "{svc:?}");
+        }
+        // The sizes documented in docs/architecture.md.
+        let size = |n: &str| payloads().into_iter().find(|p| p.type_name == n).unwrap().size;
+        assert_eq!(size("dp.v1.Truth"), 848);
+        assert_eq!(size("dp.v1.Measurement"), 64);
+        assert_eq!(size("dp.v1.Telemetry"), 184);
+    }
+}
