@@ -166,3 +166,45 @@ fn a_killed_python_stage_is_noticed_and_named_within_a_second() {
     }
     assert_clean(&name);
 }
+
+/// `dp bench --exec`: the hop the outside observer sends on (Est, received and timed by the
+/// Rust controller) beside the ping-pong baseline of the same payload; the hop it receives on is
+/// reported as not measured.
+#[test]
+fn dp_bench_reports_the_outside_stages_hop() {
+    let Some(py) = python() else { return };
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bench");
+    let name = format!("bpy{}", std::process::id() % 100_000);
+    let exec = exec_observer(&py);
+    let (o, _) = dp_cmd(&[
+        "bench",
+        "--duration",
+        "5",
+        "--round-trips",
+        "400",
+        "--name",
+        &name,
+        "--out",
+        out.to_str().unwrap(),
+        "--no-plots",
+        "--exec",
+        &exec,
+    ]);
+    assert_success(&o, "dp bench --exec");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("bench.json")).unwrap()).unwrap();
+    let hops = v["hops"].as_array().unwrap();
+    let est = hops.iter().find(|h| h["source"] == "est_channel").expect("the Est hop");
+    assert!(
+        est["pipeline_p50_ns"].as_u64().unwrap() > 0 && est["baseline_p50_ns"].as_u64().unwrap() > 0,
+        "{est}"
+    );
+    assert_eq!(v["unmeasured_hops"], serde_json::json!(["meas_channel"]));
+    assert!(
+        shm_files(&format!("dp_{name}")).is_empty(),
+        "dp bench left files in /dev/shm"
+    );
+    let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
+    assert!(md.contains("not measured here: meas_channel"), "{md}");
+}

@@ -94,6 +94,12 @@ pub struct Args {
     /// Skip latency.png.
     #[arg(long)]
     no_plots: bool,
+    /// Let an outside program take a role of the pipeline run, as `dp run --exec` (e.g.
+    /// observer='python3 clients/python/examples/observer.py'). The hops it receives on are
+    /// not measured unless it publishes latency histograms; the hop it sends on is, by the
+    /// Rust stage that receives it.
+    #[arg(long = "exec", value_name = "ROLE=COMMAND")]
+    exec: Vec<String>,
 }
 
 /// The four hops: pipeline source and the payload that travels on it.
@@ -203,7 +209,11 @@ fn run_pipeline(
         bin_dir: None,
         pin: a.pin == Pin::On,
         recorder_nice: a.recorder_nice,
-        exec: Vec::new(),
+        exec: a
+            .exec
+            .iter()
+            .map(|e| dp_ipc::launcher::parse_exec(e))
+            .collect::<Result<_>>()?,
     };
     let saved = dp_ipc::sys::allowed_cpus();
     let t0 = Instant::now();
@@ -353,6 +363,9 @@ pub fn run(a: Args) -> Result<()> {
     if a.round_trips < 2 {
         bail!("--round-trips must be at least 2");
     }
+    if a.throughput && !a.exec.is_empty() {
+        bail!("--throughput compares dp run with dp simulate byte for byte: it cannot go with --exec");
+    }
     let name = match &a.name {
         Some(n) => {
             if n.len() > MAX_NAME {
@@ -462,8 +475,16 @@ pub fn run(a: Args) -> Result<()> {
     let lat = &outcome.latency;
     let pipe_stats = |s: LatencySource| lat.histogram(s).map(Stats::of);
     let mut hops = Vec::new();
+    let mut unmeasured = Vec::new();
     for (s, p) in HOPS {
-        let pipe = pipe_stats(s).ok_or_else(|| anyhow!("the pipeline reported no {} latency", source_key(s)))?;
+        let Some(pipe) = pipe_stats(s) else {
+            if a.exec.is_empty() {
+                bail!("the pipeline reported no {} latency", source_key(s));
+            }
+            // Its receiver is an outside stage that publishes no latency histograms.
+            unmeasured.push(source_key(s));
+            continue;
+        };
         let acc = pp.iter().find(|x| x.payload == p).expect("every payload");
         hops.push(Hop {
             source: s,
@@ -515,6 +536,8 @@ pub fn run(a: Args) -> Result<()> {
         throughput: &throughput,
         plot: !a.no_plots,
         bench_s,
+        exec: &a.exec,
+        unmeasured: &unmeasured,
     });
     let sources: serde_json::Map<String, serde_json::Value> = ALL_SOURCES
         .iter()
@@ -594,6 +617,8 @@ pub fn run(a: Args) -> Result<()> {
             "within_target_p99": h.r99() <= TARGET_RATIO,
         })).collect::<Vec<_>>(),
         "target_ratio": TARGET_RATIO,
+        "exec": a.exec,
+        "unmeasured_hops": unmeasured,
         "throughput": throughput.iter().map(|t| json!({
             "runner": t.runner,
             "simulated_s": t.simulated_s,
@@ -658,6 +683,9 @@ struct MdInput<'a> {
     throughput: &'a [Throughput],
     plot: bool,
     bench_s: f64,
+    /// `--exec` roles, and the hops nobody measured (received by an outside stage).
+    exec: &'a [String],
+    unmeasured: &'a [&'static str],
 }
 
 fn row(name: &str, s: &Stats) -> String {
@@ -726,6 +754,18 @@ fn markdown(i: &MdInput) -> String {
             h.r99(),
             ok(h.r50()),
             ok(h.r99()),
+        ));
+    }
+    if !i.exec.is_empty() {
+        s.push_str(&format!(
+            "\nOutside stages (`--exec`): {}. Hops they receive on are timed only if they publish \
+             latency histograms; not measured here: {}.\n",
+            i.exec.iter().map(|e| format!("`{e}`")).collect::<Vec<_>>().join(", "),
+            if i.unmeasured.is_empty() {
+                "none".to_string()
+            } else {
+                i.unmeasured.join(", ")
+            }
         ));
     }
     let base_sum: u64 = i.hops.iter().map(|h| h.base.p50_ns).sum();

@@ -106,8 +106,9 @@ pub fn run(a: Args) -> Result<()> {
             (name.clone(), None, a.out.clone())
         }
         None => {
-            if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 10_000.0) {
-                bail!("--speed must be a number in (0, 10000] (got {})", a.speed);
+            let max = dp_ipc::roles::plant::MAX_SPEED;
+            if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= max) {
+                bail!("--speed must be a number in (0, {max}] (got {})", a.speed);
             }
             let name = a
                 .name

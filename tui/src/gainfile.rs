@@ -2,7 +2,7 @@
 //! file's comments, key order and array layout stay as they were. The written text is read back
 //! with the project's loader before it replaces anything, so a saved file always loads.
 
-use dp_config::gains::{Gains, InjectionForm, K5Form, Scaling, TipCorrection};
+use dp_config::gains::{Gains, InjectionForm};
 use std::path::Path;
 use toml_edit::{Array, DocumentMut, Item, Table, TableLike, Value};
 
@@ -103,36 +103,14 @@ pub fn update_document(doc: &mut DocumentMut, g: &Gains) {
     set_floats(bias, "time_constants_s", &g.bias.time_constants_s);
     set_matrix(bias, "k3", &g.bias.k3);
     set_matrix(bias, "k4", &g.bias.k4);
-    set_str(
-        bias,
-        "scaling",
-        match g.bias.scaling {
-            Scaling::Literal => "literal",
-            Scaling::MassScaled => "mass_scaled",
-        },
-    );
+    set_str(bias, "scaling", g.bias.scaling.as_str());
 
     let crane = table(doc, "crane");
     let c = &g.crane;
     set_matrix(crane, "k5", &c.k5);
-    set_str(
-        crane,
-        "k5_form",
-        match c.k5_form {
-            K5Form::Additive => "additive",
-            K5Form::Relative => "relative",
-        },
-    );
+    set_str(crane, "k5_form", c.k5_form.as_str());
     set_matrix(crane, "q", &c.q);
-    set_str(
-        crane,
-        "tip_correction",
-        match c.tip_correction {
-            TipCorrection::Rotation => "rotation",
-            TipCorrection::Printed => "printed",
-            TipCorrection::None => "none",
-        },
-    );
+    set_str(crane, "tip_correction", c.tip_correction.as_str());
     if crane.get("attitude_lowpass_s").and_then(Item::as_float) != Some(c.attitude_lowpass_s) {
         set_value(crane, "attitude_lowpass_s", Value::from(c.attitude_lowpass_s));
     }

@@ -63,6 +63,25 @@ pub enum Scaling {
     MassScaled,
 }
 
+/// The TOML spelling of each switch value (the serde names), the one mapping every writer and
+/// display of a gain file uses.
+macro_rules! switch_names {
+    ($t:ty: $($v:ident => $s:literal),*) => {
+        impl $t {
+            /// The value as written in a gain file.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $(Self::$v => $s),*
+                }
+            }
+        }
+    };
+}
+switch_names!(InjectionForm: Matrices => "matrices", Design => "design");
+switch_names!(Scaling: Literal => "literal", MassScaled => "mass_scaled");
+switch_names!(K5Form: Additive => "additive", Relative => "relative");
+switch_names!(TipCorrection: Rotation => "rotation", Printed => "printed", None => "none");
+
 /// Bias model (eq. 39) and its injection gains K3 (eq. 61), K4 (eq. 62).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -182,6 +201,15 @@ impl Gains {
     }
 }
 
+/// What [`ResolvedGains::passivity`] found.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Passivity {
+    /// Broken links of 1/T_b < K3/K4 < ω_o < ω_c (a live update with one is refused).
+    pub violations: Vec<String>,
+    /// 1/T_b not ≪ K3/K4 (a factor of 10).
+    pub warnings: Vec<String>,
+}
+
 impl ResolvedGains {
     /// The gain set as a gain file with K1, K2 as matrices (the inverse of [`Gains::resolve`]),
     /// so that it reads like `config/gains/*.toml`.
@@ -215,31 +243,47 @@ impl ResolvedGains {
         }
     }
 
-    /// Passivity needs 1/T_b ≪ K3/K4 < ω_o < ω_c in each DOF (Fossen & Strand 1999); ω_c is read
-    /// off K2's diagonal. "≪" is checked as a factor of 10.
-    pub fn passivity_warnings(&self) -> Vec<String> {
-        let dof = ["surge", "sway", "yaw"];
-        let mut w = Vec::new();
+    /// The passivity rule, the one place it is written (Fossen & Strand 1999): in each DOF
+    /// 1/T_b < K3/K4 < ω_o < ω_c, ω_c read off K2's diagonal — a broken link of that chain is a
+    /// violation; and 1/T_b ≪ K3/K4, checked as a factor of 10 — a warning.
+    ///
+    /// What follows from it is the caller's: a gain file (`dp simulate`, `dp run`, …) is
+    /// loaded with both as warnings, so non-passive sets can be studied offline; a set sent to
+    /// a running observer (the TUI, and the observer process itself on every update) is
+    /// refused on a violation.
+    pub fn passivity(&self) -> Passivity {
+        const DOF: [&str; 3] = ["surge", "sway", "yaw"];
+        const NAMES: [&str; 4] = ["1/T_b", "K3/K4", "ω_o", "ω_c"];
+        let mut p = Passivity::default();
         for i in 0..3 {
-            let inv_t = 1.0 / self.t_b[i];
+            let inv_tb = 1.0 / self.t_b[i];
             let ratio = self.k3[i][i] / self.k4[i][i];
-            let wo = self.omega_o[i];
-            let wc = self.k2[i][i];
-            // Written so that a NaN also warns.
-            if (10.0 * inv_t).partial_cmp(&ratio) != Some(std::cmp::Ordering::Less) {
-                w.push(format!(
-                    "{}: 1/T_b = {inv_t:.3e} is not much smaller than K3/K4 = {ratio:.3e} (passivity wants 1/T_b << K3/K4)",
-                    dof[i]
+            let chain = [inv_tb, ratio, self.omega_o[i], self.k2[i][i]];
+            // Written so that NaN fails too.
+            let broken = (0..3).find(|&k| chain[k].partial_cmp(&chain[k + 1]) != Some(std::cmp::Ordering::Less));
+            if let Some(k) = broken {
+                p.violations.push(format!(
+                    "{}: passivity needs 1/T_b < K3/K4 < ω_o < ω_c, but {} = {} is not below {} = {}",
+                    DOF[i],
+                    NAMES[k],
+                    chain[k],
+                    NAMES[k + 1],
+                    chain[k + 1]
+                ));
+            } else if 10.0 * inv_tb >= ratio {
+                p.warnings.push(format!(
+                    "{}: 1/T_b = {inv_tb} is not much smaller than K3/K4 = {ratio} (passivity wants 1/T_b << K3/K4)",
+                    DOF[i]
                 ));
             }
-            if ratio.partial_cmp(&wo) != Some(std::cmp::Ordering::Less) {
-                w.push(format!("{}: K3/K4 = {ratio:.3e} is not below omega_o = {wo}", dof[i]));
-            }
-            if wo.partial_cmp(&wc) != Some(std::cmp::Ordering::Less) {
-                w.push(format!("{}: omega_o = {wo} is not below omega_c = K2 = {wc}", dof[i]));
-            }
         }
-        w
+        p
+    }
+
+    /// Every finding of [`Self::passivity`] as a warning (how gain files are loaded).
+    pub fn passivity_warnings(&self) -> Vec<String> {
+        let p = self.passivity();
+        p.violations.into_iter().chain(p.warnings).collect()
     }
 
     pub fn all_values(&self) -> impl Iterator<Item = f64> + '_ {
@@ -398,6 +442,19 @@ mod tests {
         let w = g.passivity_warnings();
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].starts_with("surge"), "{w:?}");
+        assert!(
+            g.resolve().passivity().violations.is_empty(),
+            "1/T_b not << K3/K4 is a warning only"
+        );
+        // ω_o above ω_c breaks the chain: a violation.
+        let mut g = gain_file("paper.toml").resolve();
+        g.k2[2][2] = 0.5 * g.omega_o[2];
+        let p = g.passivity();
+        assert_eq!(p.violations.len(), 1, "{p:?}");
+        assert!(
+            p.violations[0].starts_with("yaw: passivity needs") && p.violations[0].contains("is not below ω_c"),
+            "{p:?}"
+        );
     }
 
     #[test]

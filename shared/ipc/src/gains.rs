@@ -11,7 +11,8 @@ pub fn to_toml(g: &ResolvedGains, description: &str) -> String {
 }
 
 /// The gain set of an update, or why it is refused: unknown switch codes, non-finite values,
-/// T_b <= 0 and everything else the gain-file validation checks.
+/// T_b <= 0 and everything else the gain-file validation checks, and a violation of the
+/// passivity ordering ([`ResolvedGains::passivity`]: the same rule the TUI applies).
 pub fn check_update(u: &GainUpdate) -> Result<ResolvedGains, String> {
     let g = u.to_gains()?;
     if let Some(v) = u.values.iter().find(|v| !v.is_finite()) {
@@ -26,6 +27,10 @@ pub fn check_update(u: &GainUpdate) -> Result<ResolvedGains, String> {
             .map(|i| format!("{}: {}", i.key, i.message))
             .collect();
         return Err(list.join("; "));
+    }
+    let p = g.passivity();
+    if !p.violations.is_empty() {
+        return Err(p.violations.join("; "));
     }
     Ok(g)
 }
@@ -54,6 +59,11 @@ mod tests {
         let mut code = GainUpdate::from_gains(5, &g);
         code.k5_form = 9;
         assert!(check_update(&code).is_err());
+        // The observer process refuses what the TUI refuses: a broken passivity ordering.
+        let mut fast = g.clone();
+        fast.k2[0][0] = 0.5 * g.omega_o[0];
+        let e = check_update(&GainUpdate::from_gains(6, &fast)).unwrap_err();
+        assert!(e.starts_with("surge: passivity needs"), "{e}");
     }
 
     #[test]

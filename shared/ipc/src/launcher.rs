@@ -374,8 +374,14 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     let data_dir = DataDir::resolve(opts.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let data = VesselData::load(&data_dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
     dp_sim::run::check_duration("--duration", opts.duration).map_err(|e| anyhow!(e))?;
-    if opts.mode == Mode::Paced && !(opts.speed.is_finite() && opts.speed > 0.0 && opts.speed <= 10_000.0) {
-        bail!("--speed must be a number in (0, 10000] (got {})", opts.speed);
+    if opts.mode == Mode::Paced
+        && !(opts.speed.is_finite() && opts.speed > 0.0 && opts.speed <= crate::roles::plant::MAX_SPEED)
+    {
+        bail!(
+            "--speed must be a number in (0, {}] (got {})",
+            crate::roles::plant::MAX_SPEED,
+            opts.speed
+        );
     }
     let seed = opts.seed.unwrap_or(bundle.scenario.seed);
     let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);

@@ -415,16 +415,9 @@ impl Observer {
             k4: a3(&self.mat.k4),
             t_b: self.gains.t_b,
             k5: a3(&self.mat.k5),
-            k5_form: match self.mat.k5_form {
-                K5Form::Additive => "additive",
-                K5Form::Relative => "relative",
-            },
+            k5_form: self.mat.k5_form.as_str(),
             q: a3(&self.mat.q),
-            tip_correction: match self.mat.tip {
-                TipCorrection::Rotation => "rotation",
-                TipCorrection::Printed => "printed",
-                TipCorrection::None => "none",
-            },
+            tip_correction: self.mat.tip.as_str(),
             attitude_lowpass_s: self.mat.attitude_tc,
             eta_ref: v3(&self.eta_ref),
             crane: self.crane.map(|c| (v3(&c.tip), c.l0)),

@@ -161,8 +161,6 @@ impl Check {
     }
 }
 
-const DOF: [&str; 3] = ["surge", "sway", "yaw"];
-
 impl GainSet {
     /// The gain set a (validated) gain file describes, in the file's form.
     pub fn from_file(g: &Gains) -> Self {
@@ -250,21 +248,11 @@ impl GainSet {
             Field::Tb => n(g.t_b[col]),
             Field::K3(r) => n(g.k3[r][col]),
             Field::K4(r) => n(g.k4[r][col]),
-            Field::Scaling => CellValue::Switch(match g.scaling {
-                Scaling::Literal => "literal",
-                Scaling::MassScaled => "mass_scaled",
-            }),
+            Field::Scaling => CellValue::Switch(g.scaling.as_str()),
             Field::K5(r) => n(g.k5[r][col]),
-            Field::K5Form => CellValue::Switch(match g.k5_form {
-                K5Form::Additive => "additive",
-                K5Form::Relative => "relative",
-            }),
+            Field::K5Form => CellValue::Switch(g.k5_form.as_str()),
             Field::Q(r) => n(g.q[r][col]),
-            Field::Tip => CellValue::Switch(match g.tip_correction {
-                TipCorrection::Rotation => "rotation",
-                TipCorrection::Printed => "printed",
-                TipCorrection::None => "none",
-            }),
+            Field::Tip => CellValue::Switch(g.tip_correction.as_str()),
             Field::AttitudeLowpass => n(g.attitude_lowpass_s),
         }
     }
@@ -411,33 +399,10 @@ impl GainSet {
         self.to_file("").validate(&mut issues);
         c.errors
             .extend(issues.list.into_iter().map(|i| format!("{}: {}", i.key, i.message)));
-        let g = &self.gains;
-        for i in 0..3 {
-            let inv_tb = 1.0 / g.t_b[i];
-            let ratio = g.k3[i][i] / g.k4[i][i];
-            let (wo, wc) = (g.omega_o[i], g.k2[i][i]);
-            let chain = [inv_tb, ratio, wo, wc];
-            let names = ["1/T_b", "K3/K4", "ω_o", "ω_c"];
-            // Written so that NaN fails too.
-            let broken = (0..3).find(|&k| chain[k].partial_cmp(&chain[k + 1]) != Some(std::cmp::Ordering::Less));
-            if let Some(k) = broken {
-                c.errors.push(format!(
-                    "{}: passivity needs 1/T_b < K3/K4 < ω_o < ω_c, but {} = {} is not below {} = {}",
-                    DOF[i],
-                    names[k],
-                    crate::format::num(chain[k]),
-                    names[k + 1],
-                    crate::format::num(chain[k + 1])
-                ));
-            } else if 10.0 * inv_tb >= ratio {
-                c.warnings.push(format!(
-                    "{}: 1/T_b = {} is not much smaller than K3/K4 = {}",
-                    DOF[i],
-                    crate::format::num(inv_tb),
-                    crate::format::num(ratio)
-                ));
-            }
-        }
+        // The one passivity rule (dp-config); a running observer refuses a violation.
+        let p = self.gains.passivity();
+        c.errors.extend(p.violations);
+        c.warnings.extend(p.warnings);
         c
     }
 }

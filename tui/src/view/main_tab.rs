@@ -6,7 +6,6 @@ use crate::format::{self, num};
 use crate::state::charts::{CHARTS, ChartSpec, Charts, LineKind};
 use crate::state::gains::GainSet;
 use crate::state::{App, Liveness, SHOWN_ROLES};
-use dp_config::gains::{K5Form, Scaling};
 use dp_msgs::{LatencySource, Role};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -280,14 +279,7 @@ pub(super) fn gain_lines(set: &GainSet) -> Vec<(String, String)> {
             v.push(("K2 diag".into(), diag(&g.k2)));
         }
     }
-    let scaling = match g.scaling {
-        Scaling::Literal => "literal",
-        Scaling::MassScaled => "mass-scaled",
-    };
-    let k5_form = match g.k5_form {
-        K5Form::Additive => "additive",
-        K5Form::Relative => "relative",
-    };
+    let (scaling, k5_form) = (g.scaling.as_str(), g.k5_form.as_str());
     v.push(("T_b".into(), vec3(&g.t_b)));
     v.push(("K3 diag".into(), format!("{} ({scaling})", diag(&g.k3))));
     v.push(("K4 diag".into(), diag(&g.k4)));
