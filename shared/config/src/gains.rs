@@ -438,7 +438,8 @@ mod tests {
     fn paper_gains_satisfy_the_passivity_ordering() {
         assert!(gain_file("paper.toml").passivity_warnings().is_empty());
         let mut g = gain_file("paper.toml");
-        g.bias.time_constants_s = [5.0, 1000.0, 1000.0];
+        // K3/K4 = 0.1 in surge: 1/T_b = 0.02 is below it but not 10 times below: a warning.
+        g.bias.time_constants_s = [50.0, 1000.0, 1000.0];
         let w = g.passivity_warnings();
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].starts_with("surge"), "{w:?}");
@@ -446,6 +447,9 @@ mod tests {
             g.resolve().passivity().violations.is_empty(),
             "1/T_b not << K3/K4 is a warning only"
         );
+        // 1/T_b = 0.2 above K3/K4 = 0.1 breaks the chain.
+        g.bias.time_constants_s = [5.0, 1000.0, 1000.0];
+        assert_eq!(g.resolve().passivity().violations.len(), 1);
         // ω_o above ω_c breaks the chain: a violation.
         let mut g = gain_file("paper.toml").resolve();
         g.k2[2][2] = 0.5 * g.omega_o[2];
