@@ -98,3 +98,47 @@ fn lockstep_run_is_byte_identical_to_simulate_and_to_a_second_run() {
     let err = stderr(&o1);
     assert!(err.contains("end_to_end") && err.contains("1200 ticks"), "{err}");
 }
+
+/// `--gains` replaces the scenario's gain file in every process as in `dp simulate` (here a
+/// built-in name), and the paper's gains give another run than the default ones.
+#[test]
+fn run_with_other_gains_equals_simulate_with_them() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = |n: &str| tmp.path().join(n);
+    let common = ["--duration", "30", "--no-plots", "--gains", "paper"];
+    let (o, _) = dp_cmd(
+        &[
+            &["simulate", "sea_state_2", "--out", out("sim").to_str().unwrap()][..],
+            &common,
+        ]
+        .concat(),
+    );
+    assert_success(&o, "dp simulate --gains paper");
+    let (o, _) = dp_cmd(
+        &[
+            &["run", "sea_state_2", "--out", out("run").to_str().unwrap()][..],
+            &common,
+        ]
+        .concat(),
+    );
+    assert_success(&o, "dp run --gains paper");
+    assert!(
+        csv_bytes(&out("sim")) == csv_bytes(&out("run")),
+        "dp run --gains differs from dp simulate --gains"
+    );
+    let (o, _) = dp_cmd(&[
+        "run",
+        "sea_state_2",
+        "--out",
+        out("default").to_str().unwrap(),
+        "--duration",
+        "30",
+        "--no-plots",
+    ]);
+    assert_success(&o, "dp run");
+    assert!(
+        csv_bytes(&out("default")) != csv_bytes(&out("run")),
+        "the paper's gains changed nothing"
+    );
+}

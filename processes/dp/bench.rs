@@ -195,6 +195,7 @@ fn run_pipeline(
     let (w, spin_us) = waiting(a.mode, a.spin_us);
     let opts = LaunchOptions {
         scenario: scenario.to_path_buf(),
+        gains: None,
         out: out.to_path_buf(),
         mode: Mode::Lockstep,
         speed: 1.0,

@@ -15,25 +15,18 @@ pub struct Args {
     /// Output directory for estimators.md and estimators.json (created if missing).
     #[arg(long, default_value = "out/estimators")]
     out: PathBuf,
-    /// Seed of the random streams (default: each scenario's).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Simulated run length in seconds (default: each scenario's).
-    #[arg(long)]
-    duration: Option<f64>,
-    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
-    #[arg(long)]
-    data_dir: Option<PathBuf>,
+    #[command(flatten)]
+    run: crate::common::RunArgs,
 }
 
 pub fn run(a: Args) -> Result<()> {
-    dp_sim::run::check_duration("--duration", a.duration).map_err(|e| anyhow!(e))?;
+    dp_sim::run::check_duration("--duration", a.run.duration).map_err(|e| anyhow!(e))?;
     let files = dp_config::embedded::resolve_scenarios_dir(&a.scenarios_dir).map_err(|e| anyhow!(e))?;
     let mut all: Vec<ScenarioComparison> = Vec::new();
     for f in &files {
-        let (bundle, data) = load(f, None, a.data_dir.as_deref())?;
-        let seed = a.seed.unwrap_or(bundle.scenario.seed);
-        let duration = a.duration.unwrap_or(bundle.scenario.duration_s);
+        let (bundle, data) = load(f, None, a.run.data_dir.as_deref())?;
+        let seed = a.run.seed.unwrap_or(bundle.scenario.seed);
+        let duration = a.run.duration.unwrap_or(bundle.scenario.duration_s);
         let c = compare(&bundle, &data, seed, duration).map_err(|e| anyhow!("{}: {e}", f.display()))?;
         eprintln!(
             "{}: {}",
@@ -53,8 +46,8 @@ pub fn run(a: Args) -> Result<()> {
         "Scenarios of `{}`; each run's own seed and length unless overridden. Command: `dp estimators --scenarios-dir {}{}{}`.\n\n",
         a.scenarios_dir.display(),
         a.scenarios_dir.display(),
-        a.seed.map_or(String::new(), |s| format!(" --seed {s}")),
-        a.duration.map_or(String::new(), |d| format!(" --duration {d}")),
+        a.run.seed.map_or(String::new(), |s| format!(" --seed {s}")),
+        a.run.duration.map_or(String::new(), |d| format!(" --duration {d}")),
     ));
     md.push_str(&markdown(&all));
     dp_sim::run::write_atomic(&a.out.join("estimators.md"), &md).map_err(|e| anyhow!(e))?;

@@ -1,6 +1,7 @@
 //! `dp`: the crane-vessel DP simulator's command line.
 
 mod bench;
+mod common;
 mod estimators;
 mod observe;
 mod protocol;

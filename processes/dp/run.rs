@@ -23,15 +23,11 @@ pub struct Args {
     /// Paced mode: simulated seconds per wall-clock second (1 = real time).
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
-    /// Seed of the random streams (default: the scenario's).
+    #[command(flatten)]
+    run: crate::common::RunArgs,
+    /// Observer gain file (or a built-in name: default, paper, …) instead of the scenario's own.
     #[arg(long)]
-    seed: Option<u64>,
-    /// Simulated run length in seconds (default: the scenario's).
-    #[arg(long)]
-    duration: Option<f64>,
-    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
-    #[arg(long)]
-    data_dir: Option<PathBuf>,
+    gains: Option<PathBuf>,
     /// Run name: selects the run's iceoryx2 prefix dp_<NAME>_ (default: unique from pid and time).
     /// A TUI attaches to a running pipeline by this name.
     #[arg(long)]
@@ -84,12 +80,17 @@ fn parse_fail(s: &str) -> Result<(Role, u64)> {
 pub fn run(a: Args) -> Result<()> {
     let opts = LaunchOptions {
         scenario: dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?,
+        gains: a
+            .gains
+            .as_deref()
+            .map(|g| dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e)))
+            .transpose()?,
         out: a.out.clone(),
         mode: a.mode,
         speed: a.speed,
-        seed: a.seed,
-        duration: a.duration,
-        data_dir: a.data_dir.clone(),
+        seed: a.run.seed,
+        duration: a.run.duration,
+        data_dir: a.run.data_dir.clone(),
         name: a.name.clone(),
         plots: !a.no_plots,
         waiting: a.waiting,

@@ -28,15 +28,8 @@ pub struct Args {
     /// Observer gain file (or a built-in name: default, paper, …) instead of each scenario's own.
     #[arg(long)]
     gains: Option<PathBuf>,
-    /// Seed of the random streams (default: the scenario's).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Simulated run length in seconds (default: the scenario's).
-    #[arg(long)]
-    duration: Option<f64>,
-    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
-    #[arg(long)]
-    data_dir: Option<PathBuf>,
+    #[command(flatten)]
+    run: crate::common::RunArgs,
     /// Skip the PNG/SVG plots.
     #[arg(long)]
     no_plots: bool,
@@ -46,12 +39,10 @@ pub struct Args {
 /// `scenario` and `gains` are paths or built-in names.
 pub fn load(scenario: &Path, gains: Option<&Path>, data_dir: Option<&Path>) -> Result<(ScenarioBundle, VesselData)> {
     let scenario = dp_config::embedded::resolve_scenario(Some(scenario)).map_err(|e| anyhow!(e))?;
-    let mut bundle = ScenarioBundle::load(&scenario).map_err(|e| anyhow!("{e}"))?;
-    if let Some(g) = gains {
-        let g = dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e))?;
-        bundle.gains = ScenarioBundle::load_gains(&g).map_err(|e| anyhow!("{e}"))?;
-        bundle.gains_path = g;
-    }
+    let gains = gains
+        .map(|g| dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e)))
+        .transpose()?;
+    let bundle = ScenarioBundle::load_with_gains(&scenario, gains.as_deref()).map_err(|e| anyhow!("{e}"))?;
     for w in bundle.gains.passivity_warnings() {
         eprintln!("warning: {}: {w}", bundle.gains_path.display());
     }
@@ -75,12 +66,12 @@ fn progress_bar(name: &str) -> Option<ProgressBar> {
 }
 
 fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo, dp_sim::Metrics)> {
-    let (bundle, data) = load(scenario, args.gains.as_deref(), args.data_dir.as_deref())?;
-    dp_sim::run::check_duration("--duration", args.duration).map_err(|e| anyhow!(e))?;
+    let (bundle, data) = load(scenario, args.gains.as_deref(), args.run.data_dir.as_deref())?;
+    dp_sim::run::check_duration("--duration", args.run.duration).map_err(|e| anyhow!(e))?;
     let opts = RunOptions {
         out: out.to_path_buf(),
-        seed: args.seed,
-        duration: args.duration,
+        seed: args.run.seed,
+        duration: args.run.duration,
         plots: !args.no_plots,
     };
     let pb = progress_bar(&bundle.scenario.name);

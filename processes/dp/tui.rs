@@ -125,6 +125,8 @@ pub fn run(a: Args) -> Result<()> {
                 duration: a.duration,
                 seed: a.seed,
                 data_dir: a.data_dir.clone(),
+                // The observer starts from the gains the editor starts from.
+                gains: a.gains.is_some().then(|| gains_file.clone()),
             };
             (name, Some(Pipeline::spawn(&launch)?), Some(out))
         }

@@ -21,6 +21,8 @@ pub struct Launch {
     pub duration: Option<f64>,
     pub seed: Option<u64>,
     pub data_dir: Option<PathBuf>,
+    /// The observer's gain file (`dp tui --gains`), passed on as `dp run --gains`.
+    pub gains: Option<PathBuf>,
 }
 
 impl Launch {
@@ -48,6 +50,10 @@ impl Launch {
         if let Some(d) = &self.data_dir {
             a.push("--data-dir".into());
             a.push(d.clone().into());
+        }
+        if let Some(g) = &self.gains {
+            a.push("--gains".into());
+            a.push(g.clone().into());
         }
         a
     }
@@ -187,6 +193,7 @@ mod tests {
             duration: Some(60.0),
             seed: None,
             data_dir: Some("/data".into()),
+            gains: Some("g.toml".into()),
         };
         let a: Vec<String> = l.args().iter().map(|s| s.to_string_lossy().into_owned()).collect();
         assert_eq!(
@@ -205,7 +212,9 @@ mod tests {
                 "--duration",
                 "60",
                 "--data-dir",
-                "/data"
+                "/data",
+                "--gains",
+                "g.toml"
             ]
         );
     }
@@ -224,6 +233,7 @@ mod tests {
             duration: None,
             seed: None,
             data_dir: None,
+            gains: None,
         }
     }
 

@@ -85,6 +85,17 @@ impl ScenarioBundle {
         })
     }
 
+    /// [`Self::load`] with the scenario's gain file replaced by `gains` when given (`--gains`
+    /// of `dp simulate`, `dp run` and the pipeline processes).
+    pub fn load_with_gains(scenario_path: &Path, gains: Option<&Path>) -> Result<Self, ConfigErrors> {
+        let mut b = Self::load(scenario_path)?;
+        if let Some(g) = gains {
+            b.gains = Self::load_gains(g)?;
+            b.gains_path = g.to_path_buf();
+        }
+        Ok(b)
+    }
+
     /// Loads and validates a gain file on its own (e.g. `dp observe --gains`).
     pub fn load_gains(path: &Path) -> Result<Gains, ConfigErrors> {
         load::load_validated(path)

@@ -120,6 +120,9 @@ pub struct ChildArgs {
     /// S-175 data directory.
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
+    /// Observer gain file instead of the scenario's.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
     /// Test hook: panic when tick N is handled.
     #[arg(long, hide = true)]
     pub fail_at_tick: Option<u64>,
@@ -218,7 +221,8 @@ impl Child {
     /// bias and integrator match), creates the node and the common ports.
     pub fn start(role: Role, args: ChildArgs, sources: &[LatencySource]) -> Result<Self> {
         crate::sys::trace(role.name(), "start");
-        let bundle = ScenarioBundle::load(&args.scenario).map_err(|e| anyhow!("{e}"))?;
+        let bundle =
+            ScenarioBundle::load_with_gains(&args.scenario, args.gains.as_deref()).map_err(|e| anyhow!("{e}"))?;
         let dir = DataDir::resolve(args.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
         let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
         let lp = ClosedLoop::new(&bundle, &data, args.seed).map_err(|e| anyhow!("{e}"))?;

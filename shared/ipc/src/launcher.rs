@@ -45,6 +45,8 @@ pub const RECORD_PERIOD: Duration = Duration::from_millis(2);
 #[derive(Debug, Clone)]
 pub struct LaunchOptions {
     pub scenario: PathBuf,
+    /// Observer gain file instead of the scenario's own (resolved path or built-in path).
+    pub gains: Option<PathBuf>,
     pub out: PathBuf,
     pub mode: Mode,
     /// Paced mode: simulated seconds per wall-clock second.
@@ -367,7 +369,7 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     let sigfd = SignalFd::new(&[libc::SIGCHLD, libc::SIGINT, libc::SIGTERM]).context("creating a signalfd")?;
 
     trace("dp run", "start");
-    let bundle = ScenarioBundle::load(&opts.scenario).map_err(|e| anyhow!("{e}"))?;
+    let bundle = ScenarioBundle::load_with_gains(&opts.scenario, opts.gains.as_deref()).map_err(|e| anyhow!("{e}"))?;
     for w in bundle.gains.passivity_warnings() {
         eprintln!("warning: {}: {w}", bundle.gains_path.display());
     }
@@ -407,6 +409,12 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
         opts.scenario.clone()
     } else {
         std::fs::canonicalize(&opts.scenario).with_context(|| format!("resolving {}", opts.scenario.display()))?
+    };
+    let gains_abs = match &opts.gains {
+        Some(g) if !dp_config::embedded::is_builtin_config(g) => {
+            Some(std::fs::canonicalize(g).with_context(|| format!("resolving {}", g.display()))?)
+        }
+        g => g.clone(),
     };
     let data_abs = data_dir
         .dir()
@@ -520,6 +528,9 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
                     .stdin(Stdio::null());
                 if let Some(d) = &data_abs {
                     cmd.arg("--data-dir").arg(d);
+                }
+                if let Some(g) = &gains_abs {
+                    cmd.arg("--gains").arg(g);
                 }
                 if let Some((r, t)) = opts.fail
                     && r == role

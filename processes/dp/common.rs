@@ -1,0 +1,18 @@
+//! Options every scenario-running command shares (`simulate`, `run`, `estimators`), written
+//! once and flattened into each command's arguments.
+
+use std::path::PathBuf;
+
+/// Seed, length and vessel data of a run.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct RunArgs {
+    /// Seed of the random streams (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Simulated run length in seconds (default: the scenario's).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+}
