@@ -4,7 +4,7 @@ use anyhow::{Result, anyhow, bail};
 use dp_config::data::DataDir;
 use dp_config::{ScenarioBundle, Vessel};
 use dp_model::Vec3;
-use dp_model::observer::{CraneGeometry, Observer};
+use dp_model::observer::Observer;
 use dp_model::vessel::VesselModel;
 use dp_sim::observe::{infer_dt, read_input, run as run_observer};
 use std::path::PathBuf;
@@ -66,25 +66,18 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("warning: gains: {w}");
     }
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
-    let hydro = dp_config::data::HydroData::load(&dir.file(&vessel.data.hydro)).map_err(|e| anyhow!("{e}"))?;
-    let model = VesselModel::new(&hydro, vessel.hydrodynamics)
-        .map_err(|e| anyhow!(e))?
-        .with_observer_model(vessel.observer_model.as_ref());
+    let (mass, damping, crane) = VesselModel::observer_from_files(&vessel, &dir).map_err(|e| anyhow!(e))?;
     let obs_setup = bundle.as_ref().map(|b| b.scenario.observer.clone()).unwrap_or_default();
     let setpoint = match (&a.setpoint, &bundle) {
         (Some(v), _) => Vec3::new(v[0], v[1], v[2]),
         (None, Some(b)) => Vec3::from(b.scenario.controller.setpoint),
         (None, None) => Vec3::zeros(),
     };
-    let crane = CraneGeometry {
-        tip: Vec3::from(vessel.crane_tip_m()),
-        l0: vessel.crane.wire_length_m,
-    };
     let with_crane = bundle.as_ref().is_none_or(|b| b.scenario.crane.enabled);
     let mut observer = Observer::new(
         &gains.resolve(),
-        model.dp_mass * obs_setup.mass_scale,
-        model.dp_damping * obs_setup.damping_scale,
+        mass * obs_setup.mass_scale,
+        damping * obs_setup.damping_scale,
         setpoint,
         with_crane.then_some(crane),
     )

@@ -305,8 +305,8 @@ impl Validate for Vessel {
 }
 
 /// A 3×3 model matrix: finite; the mass symmetric positive definite, the damping's symmetric
-/// part positive semi-definite.
-fn check_model_matrix(is: &mut Issues, key: &str, m: &[[f64; 3]; 3], mass: bool) {
+/// part positive semi-definite. `key` names the matrix in the messages.
+pub fn check_model_matrix(is: &mut Issues, key: &str, m: &[[f64; 3]; 3], mass: bool) {
     let before = is.list.len();
     is.matrix_finite(key, m);
     if is.list.len() > before {

@@ -214,6 +214,23 @@ impl VesselModel {
         self
     }
 
+    /// The observer's 3-DOF model as `dp observe` and `dp fmu` build it from a vessel file and
+    /// the data directory: M (kg, kg m, kg m²) and D (N s/m, N s, N m s) in surge-sway-yaw, the
+    /// vessel file's `observer_model` if it has one, and the crane as the observer knows it (tip
+    /// r_ct in body axes, wire length l0, eq. 33).
+    pub fn observer_from_files(
+        vessel: &dp_config::Vessel,
+        dir: &dp_config::data::DataDir,
+    ) -> Result<(Mat3, Mat3, crate::observer::CraneGeometry), String> {
+        let hydro = HydroData::load(&dir.file(&vessel.data.hydro)).map_err(|e| e.to_string())?;
+        let model = VesselModel::new(&hydro, vessel.hydrodynamics)?.with_observer_model(vessel.observer_model.as_ref());
+        let crane = crate::observer::CraneGeometry {
+            tip: crate::math::Vec3::from(vessel.crane_tip_m()),
+            l0: vessel.crane.wire_length_m,
+        };
+        Ok((model.dp_mass, model.dp_damping, crane))
+    }
+
     /// Number of fluid-memory states.
     pub fn memory_states(&self) -> usize {
         self.memory.as_ref().map_or(0, FluidMemory::len)

@@ -1,0 +1,55 @@
+//! The joint position / crane-force observer (`dp_model::observer`, the code `dp observe` runs)
+//! as an FMI 2.0 co-simulation FMU.
+//!
+//! - [`vars`]: the variable table (value references, names, units), the start-value file and
+//!   `modelDescription.xml`;
+//! - [`instance`]: one instance's state machine in safe Rust;
+//! - [`ffi`]: the exported `fmi2*` C functions.
+//!
+//! `dp fmu` packs the shared library built from this crate with the model description; see
+//! docs/fmu.md.
+
+pub mod ffi;
+pub mod instance;
+pub mod vars;
+
+pub use vars::{MODEL_IDENTIFIER, Setup};
+
+use dp_config::data::DataDir;
+use dp_config::gains::ResolvedGains;
+use dp_model::Vec3;
+use dp_model::vessel::VesselModel;
+
+impl Setup {
+    /// The set-up `dp observe --gains … --vessel …` runs with (no scenario): the observer model
+    /// and crane from the vessel file and the data directory, η_ref = 0, b̂(0) = 0, the crane
+    /// term on, and the observer step `step` (s).
+    pub fn from_files(
+        gains: &ResolvedGains,
+        vessel: &dp_config::Vessel,
+        dir: &DataDir,
+        step: f64,
+    ) -> Result<Setup, String> {
+        let (m, d, crane) = VesselModel::observer_from_files(vessel, dir)?;
+        Ok(Setup {
+            gains: gains.clone(),
+            m,
+            d,
+            crane,
+            crane_enabled: true,
+            eta_ref: Vec3::zeros(),
+            bias0: Vec3::zeros(),
+            step,
+        })
+    }
+}
+
+/// The default set-up (config/vessels/s175.toml, config/gains/default.toml, 10 Hz) for tests.
+#[doc(hidden)]
+pub fn test_setup() -> Setup {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let gains: dp_config::Gains = dp_config::load::load_validated(&root.join("config/gains/default.toml")).unwrap();
+    let vessel: dp_config::Vessel = dp_config::load::load_validated(&root.join("config/vessels/s175.toml")).unwrap();
+    let dir = DataDir::resolve(None).unwrap();
+    Setup::from_files(&gains.resolve(), &vessel, &dir, 1.0 / 10.0).unwrap()
+}
