@@ -123,8 +123,9 @@ impl Core {
                 Type::Enumeration(_) => "Enumeration (fmi2GetInteger/fmi2SetInteger)",
                 Type::Boolean => "Boolean (fmi2GetBoolean/fmi2SetBoolean)",
             };
+            let a = if want.starts_with('I') { "an" } else { "a" };
             return refuse(format!(
-                "value reference {vr} (`{}`) is not a {want} variable: it is {is}",
+                "value reference {vr} (`{}`) is not {a} {want} variable: it is {is}",
                 v.name
             ));
         }
