@@ -2,6 +2,7 @@
 
 mod bench;
 mod estimators;
+mod fmu;
 mod observe;
 mod run;
 mod simulate;
@@ -48,6 +49,9 @@ enum Command {
     /// iceoryx2 ping-pong baseline in the same waiting mode; bench.md, bench.json, latency.png.
     /// With --throughput also simulated seconds per wall-clock second of simulate and run.
     Bench(bench::Args),
+    /// Pack the observer as an FMI 2.0 co-simulation FMU (shared library, modelDescription.xml,
+    /// the gain file's values and the vessel's observer model as parameter defaults).
+    Fmu(fmu::Args),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +64,7 @@ fn main() -> ExitCode {
         Command::Estimators(a) => estimators::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Fmu(a) => fmu::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
