@@ -113,10 +113,10 @@ impl Core {
                 N_VARS - 1
             ));
         };
-        let ok = match (want, v.ty) {
-            ("Real", Type::Real) | ("Integer", Type::Enumeration(_)) | ("Boolean", Type::Boolean) => true,
-            _ => false,
-        };
+        let ok = matches!(
+            (want, v.ty),
+            ("Real", Type::Real) | ("Integer", Type::Enumeration(_)) | ("Boolean", Type::Boolean)
+        );
         if !ok {
             let is = match v.ty {
                 Type::Real => "Real (fmi2GetReal/fmi2SetReal)",

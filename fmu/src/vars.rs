@@ -603,7 +603,7 @@ pub fn start_values_text(values: &[f64], header: &str) -> String {
 /// (`name:line: …`). Every parameter and constant must appear exactly once.
 pub fn parse_start_values(text: &str, name: &str) -> Result<Vec<f64>, String> {
     let mut v = vec![0.0; N_VARS];
-    let mut seen = vec![false; N_VARS];
+    let mut seen = [false; N_VARS];
     // Names and types do not depend on the constants: any table reads the file.
     let table = build(Scaling::Literal, K5Form::Additive);
     for (n, raw) in text.lines().enumerate() {
