@@ -116,9 +116,13 @@ fn with_instance(c: Fmi2Component, f: impl FnOnce(&mut Instance) -> Result<(), R
         Err(e) => {
             let _ = catch_unwind(AssertUnwindSafe(|| {
                 let inst = unsafe { &mut *p };
+                inst.core.fail();
                 inst.log(
                     Status::Fatal,
-                    &format!("internal error (caught panic): {}", panic_text(&*e)),
+                    &format!(
+                        "internal error (caught panic): {}; the instance is in the error state",
+                        panic_text(&*e)
+                    ),
                 );
             }));
             Status::Fatal as c_int

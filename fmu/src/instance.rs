@@ -384,6 +384,11 @@ impl Core {
         Ok(())
     }
 
+    /// Puts the instance in the error state (after an internal failure).
+    pub fn fail(&mut self) {
+        self.state = State::Error;
+    }
+
     /// Back to the instantiated state with the packed start values.
     pub fn reset(&mut self) {
         *self = Core::new(self.start.clone());
@@ -403,10 +408,24 @@ fn fmi_name(key: &str) -> String {
         ("crane.k5", "gains.K5"),
         ("crane.q", "gains.q"),
         ("crane.attitude_lowpass_s", "gains.attitude_lowpass"),
+        ("model.M", "model.M"),
+        ("model.D", "model.D"),
     ];
     for (from, to) in map {
         if let Some(rest) = key.strip_prefix(from) {
-            return format!("`{to}`{rest} (0-based)");
+            // `[i][j]` (0-based, the file's) → `[i+1,j+1]` (the FMU's names).
+            let idx: Option<Vec<usize>> = rest
+                .split(['[', ']'])
+                .filter(|p| !p.is_empty())
+                .map(|p| p.parse::<usize>().ok().map(|i| i + 1))
+                .collect();
+            return match idx {
+                Some(i) if !i.is_empty() => {
+                    let i: Vec<String> = i.iter().map(usize::to_string).collect();
+                    format!("`{to}[{}]`", i.join(","))
+                }
+                _ => format!("`{to}`{rest}"),
+            };
         }
     }
     format!("`{key}`")
@@ -430,7 +449,7 @@ mod tests {
         c.enter_initialization().unwrap();
         c.set_real(&[V_TB as u32], &[-5.0]).unwrap();
         let e = c.exit_initialization().unwrap_err();
-        assert!(e.message.contains("`gains.T_b`[0]"), "{}", e.message);
+        assert!(e.message.contains("`gains.T_b[1]`: -5 must be > 0"), "{}", e.message);
         assert_eq!(c.state(), State::Initialization);
         c.set_real(&[V_TB as u32], &[1000.0]).unwrap();
         c.exit_initialization().unwrap();
