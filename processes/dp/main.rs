@@ -3,6 +3,7 @@
 mod bench;
 mod common;
 mod estimators;
+mod fmu;
 mod observe;
 mod protocol;
 mod run;
@@ -61,6 +62,9 @@ enum Command {
     /// The wire protocol for processes in other languages: services, type names, QoS and the
     /// byte layout of every payload (--json for programs).
     Protocol(protocol::Args),
+    /// Pack the observer as an FMI 2.0 co-simulation FMU (shared library, modelDescription.xml,
+    /// the gain file's values and the vessel's observer model as parameter defaults).
+    Fmu(fmu::Args),
 }
 
 fn main() -> ExitCode {
@@ -75,6 +79,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench::run(a),
         Command::Scenarios(a) => scenarios::run(a),
         Command::Protocol(a) => protocol::run(a),
+        Command::Fmu(a) => fmu::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
