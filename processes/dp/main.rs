@@ -43,6 +43,7 @@ enum Command {
     Estimators(estimators::Args),
     /// Monte Carlo: N seeded runs of a scenario in parallel (optionally varying scenario keys),
     /// with mean, standard deviation and worst case of every metric; sweep.md, sweep.json, plot.
+    /// `--shard I/N` runs one part of it; `dp sweep merge` joins the parts.
     Sweep(sweep::Args),
     /// Pipeline latency per hop (observer step, each channel, end to end) next to a raw
     /// iceoryx2 ping-pong baseline in the same waiting mode; bench.md, bench.json, latency.png.

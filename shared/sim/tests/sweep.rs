@@ -424,7 +424,7 @@ fn bad_shards_and_bad_merges_are_refused_by_name() {
     );
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let e = merge_err(&[empty.clone()]);
+    let e = merge_err(std::slice::from_ref(&empty));
     assert!(
         e.contains(&empty.display().to_string()) && e.contains("no shard-I-of-N.json"),
         "{e}"

@@ -350,7 +350,7 @@ pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
                 .map(usize::to_string)
                 .collect();
             return Err(format!(
-                "{f}: shard {} of a grid of {grid} must hold runs {} (k mod {n} = {}) once each, in order; \
+                "{f}: shard {} of a grid of {grid} must hold its {} runs (k mod {n} = {}) once each, in order; \
                  missing: [{}]; not its own: [{}]{}",
                 p.shard,
                 expect.len(),
