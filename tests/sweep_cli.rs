@@ -82,7 +82,7 @@ fn two_shards_merged_are_the_whole_sweep_and_bad_ones_are_refused() {
         files_under(&shards),
         [PathBuf::from("shard-1-of-2.json"), PathBuf::from("shard-2-of-2.json")]
     );
-    let e = ok(&dp(&["merge", shards.to_str().unwrap()], &merged));
+    let e = ok(&dp(&["merge", shards.to_str().unwrap(), "--no-plots"], &merged));
     assert!(e.contains("merged 2 shard(s), 6 runs"), "{e}");
     let files = files_under(&whole);
     assert_eq!(files, files_under(&merged));

@@ -1,5 +1,10 @@
-//! `--vary key=lo..hi`: a scenario key drawn per run from the run's seed, written into the
-//! scenario's own text and validated again (docs/sweep.md).
+//! `--vary key=lo..hi` (docs/sweep.md) sets a scenario key (dotted TOML path, `[i]` for an
+//! array element) to a value drawn uniformly from [lo, hi] for each run, from the run's seed and
+//! the key's position in the list (SplitMix64; deterministic and independent of the number of
+//! jobs and of the sharding). The value is written into the scenario's own text (toml_edit keeps
+//! every other line as it was) and the text is parsed and validated again with `dp_config`, so
+//! a bad key or value is the same located error as in a scenario file, prefixed with the
+//! `--vary` it came from. Both ends of every range are checked before any run starts.
 
 use dp_config::ScenarioBundle;
 use serde::{Deserialize, Serialize};
