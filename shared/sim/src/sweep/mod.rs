@@ -15,6 +15,7 @@
 //! - [`markdown`], [`plots`], [`files`]: `sweep.md`/`summary.md`, the spread figures, and
 //!   writing every file.
 
+pub mod exact_json;
 mod files;
 mod grid;
 mod markdown;

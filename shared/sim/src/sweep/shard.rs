@@ -4,8 +4,8 @@
 //! [`Identity::cell`]), so the N shards are disjoint, their union is the grid, and the costly
 //! and cheap scenarios spread evenly over the shards. Each writes a partial file
 //! `shard-I-of-N.json`: the sweep's [`Identity`], the shard, every run's metrics at full
-//! precision (serde_json's shortest round-trip form, parsed back exactly with the
-//! `float_roundtrip` feature; checked when the file is written) and the shard's wall clock.
+//! precision (serde_json's shortest round-trip form, read back to the bit by
+//! [`super::exact_json`]; checked when the file is written) and the shard's wall clock.
 //!
 //! [`merge`] checks that the partials are shards 1..N of one sweep, each once, each holding
 //! exactly its cells, and rebuilds the per-scenario results from the runs in grid order with the
@@ -155,7 +155,7 @@ pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let path = dir.join(p.shard.file_name());
     let text = serde_json::to_string_pretty(p).map_err(|e| format!("{}: {e}", path.display()))? + "\n";
-    let back: Partial = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let back = from_text(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     if back != *p {
         let bad = p
             .runs
@@ -170,6 +170,16 @@ pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, String> {
     }
     crate::run::write_atomic(&path, &text)?;
     Ok(path)
+}
+
+/// A partial from its text, every number to the bit ([`super::exact_json`]); a file that is not
+/// one is reported with serde_json's line and column.
+fn from_text(text: &str) -> Result<Partial, String> {
+    let exact = super::exact_json::parse(text).and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()));
+    exact.map_err(|e| match serde_json::from_str::<Partial>(text) {
+        Err(located) => located.to_string(),
+        Ok(_) => e,
+    })
 }
 
 /// Is this a partial's file name (`shard-I-of-N.json`)?
@@ -227,7 +237,7 @@ pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>, Strin
                     ));
                 }
             }
-            let p: Partial = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", f.display()))?;
+            let p = from_text(&text).map_err(|e| format!("{}: {e}", f.display()))?;
             Ok((f, p))
         })
         .collect()
