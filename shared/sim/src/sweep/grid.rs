@@ -1,7 +1,7 @@
 //! The grid of a sweep: its identity (what makes two partials parts of one sweep), the plan
 //! that runs it, and the runs of its cells on a pool of threads.
 
-use super::{RunClock, RunMetrics, SweepRun, Vary, shard};
+use super::{Prepared, RunClock, RunMetrics, SweepRun, Vary, shard};
 use crate::closed_loop::ClosedLoop;
 use crate::metrics::evaluate;
 use crate::run::{Metrics, RunInfo, WallClock};
@@ -11,8 +11,6 @@ use dp_model::plant::VesselData;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
-
-use super::Prepared;
 
 /// Runs one seed in process (no files) and evaluates it as `dp simulate` does.
 pub fn run_seed(
