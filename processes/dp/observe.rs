@@ -88,7 +88,8 @@ pub fn run(a: Args) -> Result<()> {
         setpoint,
         with_crane.then_some(crane),
     )
-    .map_err(|e| anyhow!(e))?;
+    .map_err(|e| anyhow!(e))?
+    .with_gain_mass(model.dp_mass);
     if let Some(b) = &a.initial_bias {
         observer.set_bias(Vec3::new(b[0], b[1], b[2]));
     } else if let Some(b) = &bundle

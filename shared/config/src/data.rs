@@ -177,6 +177,9 @@ struct RawMain {
     draught: f64,
     rho: f64,
     m: f64,
+    /// Wetted surface of the hull (m²).
+    #[serde(rename = "S")]
+    wetted_surface: f64,
 }
 
 #[derive(Deserialize)]
@@ -243,6 +246,8 @@ pub struct HydroData {
     pub beam: f64,
     pub draught: f64,
     pub mass: f64,
+    /// Wetted surface of the hull S (m²), for the ITTC-57 friction resistance.
+    pub wetted_surface: f64,
     pub freqs: Vec<f64>,
     pub mrb: [[f64; 6]; 6],
     /// Added mass A(ω_k), one matrix per frequency.
@@ -269,9 +274,12 @@ impl HydroData {
         ck.increasing("freqs_rad_s", &raw.freqs_rad_s)?;
         let nf = raw.freqs_rad_s.len();
         let m = &raw.main;
-        ck.finite("main", [m.g, m.lpp, m.beam, m.draught, m.rho, m.m])?;
+        ck.finite("main", [m.g, m.lpp, m.beam, m.draught, m.rho, m.m, m.wetted_surface])?;
         if m.m <= 0.0 || m.rho <= 0.0 || m.g <= 0.0 {
             return Err(ck.err("main", "mass, rho and g must be positive".into()));
+        }
+        if m.lpp <= 0.0 || m.beam <= 0.0 || m.draught <= 0.0 || m.wetted_surface <= 0.0 {
+            return Err(ck.err("main", "Lpp, B, T and S must be positive".into()));
         }
         ck.len("vesselABC.r_g", &raw.abc.r_g, 3)?;
         ck.finite("vesselABC.r_g", raw.abc.r_g.iter().copied())?;
@@ -312,6 +320,7 @@ impl HydroData {
             beam: m.beam,
             draught: m.draught,
             mass: m.m,
+            wetted_surface: m.wetted_surface,
             mrb: ck.mat6("MRB", &raw.mrb)?,
             a: ck.mat6_per_freq("A_U0", &raw.a, nf)?,
             b: ck.mat6_per_freq("B_U0", &raw.b, nf)?,

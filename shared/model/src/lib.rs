@@ -7,6 +7,7 @@ pub mod control;
 pub mod crane;
 pub mod ekf;
 pub mod env;
+pub mod hull_drag;
 pub mod math;
 pub mod observer;
 pub mod observer_baseline;

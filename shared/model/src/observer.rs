@@ -141,6 +141,8 @@ pub struct Observer {
     mat: Matrices,
     gains: ResolvedGains,
     m: Mat3,
+    /// The design (nominal) inertia that `mass_scaled` K3, K4 are scaled with (kg, kg m²).
+    gain_mass: Mat3,
     m_inv: Mat3,
     d: Mat3,
     eta_ref: Vec3,
@@ -183,7 +185,8 @@ impl Matrices {
 impl Observer {
     /// An observer with model inertia `m` and damping `d` (3-DOF, surge-sway-yaw), the gains,
     /// the set-point η_ref (the nominal position where the wires hang vertically) and the crane
-    /// (`None`: the plain passive observer without the crane term).
+    /// (`None`: the plain passive observer without the crane term). Mass-scaled K3, K4 are
+    /// scaled with `m` unless [`Observer::with_gain_mass`] names the design inertia.
     pub fn new(
         gains: &ResolvedGains,
         m: Mat3,
@@ -196,6 +199,7 @@ impl Observer {
             mat: Matrices::new(gains, &m),
             gains: gains.clone(),
             m,
+            gain_mass: m,
             m_inv,
             d,
             eta_ref,
@@ -213,6 +217,17 @@ impl Observer {
         &self.gains
     }
 
+    /// Scales mass-scaled K3, K4 (K' = diag(M) K, eqs. 61–62) with the design inertia
+    /// `nominal` (kg, kg m²) instead of the observer's own model M. The gains are a design
+    /// choice made on the nominal vessel; when the model M is perturbed (the uncertainty case,
+    /// M at 50 %), scaling with the perturbed M would halve K3/K4 along with it and cancel the
+    /// model error in K⁻¹-weighted terms.
+    pub fn with_gain_mass(mut self, nominal: Mat3) -> Self {
+        self.gain_mass = nominal;
+        self.mat = Matrices::new(&self.gains, &nominal);
+        self
+    }
+
     /// The gains' matrices as the observer applies them (K3, K4 after scaling).
     pub fn applied_k3_k4(&self) -> (Mat3, Mat3) {
         (self.mat.k3, self.mat.k4)
@@ -220,7 +235,7 @@ impl Observer {
 
     /// Adopts a new gain set from the next step on; the state is kept.
     pub fn set_gains(&mut self, gains: &ResolvedGains) {
-        self.mat = Matrices::new(gains, &self.m);
+        self.mat = Matrices::new(gains, &self.gain_mass);
         self.gains = gains.clone();
     }
 

@@ -247,6 +247,12 @@ impl Plant {
         )
     }
 
+    /// The design (nominal, unscaled) 3-DOF inertia of the vessel (kg, kg m²): what
+    /// mass-scaled observer gains are scaled with, whatever the observer's model error.
+    pub fn nominal_observer_mass(&self) -> Mat3 {
+        self.vessel.dp_mass
+    }
+
     pub fn propulsion(&self) -> &Propulsion {
         &self.propulsion
     }
@@ -371,15 +377,17 @@ impl Plant {
             }
         };
         let n = self.propulsion.len();
+        // Propeller and tunnel inflow from the velocity through the water (ν_r).
         loads.thrust = self.propulsion.derivative(
-            &nu,
+            &nu_r,
             &self.demand[..n],
             &x[ly.prop..ly.len],
             &mut dx[ly.prop..ly.len],
             units,
         );
         // Eq. 1: M ν̇ = τ_hydro + τ_wind + τ_wave + τ_crane + τ_thr; the current acts through
-        // ν_r inside τ_hydro (its share is reported as `loads.current`).
+        // ν_r inside τ_hydro, by the quadratic hull drag and the Munk term (its share is
+        // reported as `loads.current`).
         let tau = self.vessel.hydro_force(&eta, &nu, &nu_r, &mu)
             + loads.wind
             + loads.wave1

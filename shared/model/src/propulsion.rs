@@ -183,7 +183,8 @@ impl Propulsion {
         m.clamp(-limit, limit)
     }
 
-    /// Inflow speed (m/s) along unit `i`'s thrust axis for body velocity ν.
+    /// Inflow speed (m/s) along unit `i`'s thrust axis for the body's velocity through the water
+    /// ν_r = ν − ν_c (the advance speed V_A of J = V_A / (|n| D), wake fraction applied after).
     fn inflow(&self, i: usize, nu: &Vec6) -> f64 {
         let p = &self.units[i].position;
         match self.units[i].kind {
@@ -193,8 +194,8 @@ impl Propulsion {
     }
 
     /// Derivative of every unit's states `x` (n, governor integral per unit) for delayed
-    /// demands `demand` (N); returns the total thrust load (body axes, N and N m) and writes
-    /// each unit's output.
+    /// demands `demand` (N) at velocity through the water `nu` (ν_r, body axes); returns the total
+    /// thrust load (body axes, N and N m) and writes each unit's output.
     pub fn derivative(&self, nu: &Vec6, demand: &[f64], x: &[f64], dx: &mut [f64], out: &mut [UnitOutput]) -> Vec6 {
         let mut tau = Vec6::zeros();
         for i in 0..self.len() {

@@ -1,13 +1,16 @@
 //! Vessel hydrodynamics (eq. 1 and the Cummins form, Fossen 2021 ch. 5–6): inertia, damping,
 //! restoring and fluid memory of the S-175 data set, and the 6-DOF acceleration
 //!
-//! (M_RB + M_A) ν̇ + C_RB(ν) ν + C_A(ν_r) ν_r + D_p ν + D_v ν_r + μ + G η = τ
+//! (M_RB + M_A) ν̇ + C_RB(ν) ν + C_A(ν_r) ν_r + D_p ν + D_v ν + μ + G η = τ + τ_drag(ν_r)
 //!
-//! where D_p is potential (radiation) damping and μ the fluid memory, both driven by the body's
-//! own motion ν, and D_v the viscous damping driven by the velocity relative to the current
-//! ν_r = ν − ν_c (a uniform steady current radiates no waves). Which added mass and damping each
-//! radiation model uses is listed in `docs/model.md`.
+//! where D_p is potential (radiation) damping, D_v the data set's linear viscous damping and μ
+//! the fluid memory, all driven by the body's own motion ν (linear low-frequency damping about a
+//! mean position), and τ_drag the quadratic hull drag on the velocity relative to the water
+//! ν_r = ν − ν_c (ITTC-57 friction in surge, Hoerner cross-flow drag in sway and yaw;
+//! [`crate::hull_drag`]), which carries the steady current load. Which added mass and damping
+//! each radiation model uses is listed in `docs/model.md`.
 
+use crate::hull_drag::HullDrag;
 use crate::math::{Mat3, Mat6, Vec6, bracket, dp_block, mat6};
 use dp_config::data::HydroData;
 use dp_config::vessel::Hydrodynamics;
@@ -116,8 +119,10 @@ pub struct VesselModel {
     pub m_inv: Mat6,
     /// Potential damping acting on ν: B(∞) (fluid memory) or B(ω_i) (fixed).
     pub d_potential: Mat6,
-    /// Viscous damping acting on ν_r: B_v at the lowest frequency.
+    /// Linear viscous damping acting on ν: B_v at the lowest frequency.
     pub d_viscous: Mat6,
+    /// Quadratic hull drag acting on ν_r (N, N m).
+    pub drag: HullDrag,
     /// Hydrostatic restoring G (N/m, N m/rad).
     pub g_restoring: Mat6,
     /// Fluid memory (fluid-memory model only).
@@ -197,6 +202,7 @@ impl VesselModel {
             m_inv,
             d_potential,
             d_viscous,
+            drag: HullDrag::new(data.rho, data.lpp, data.beam, data.draught, data.wetted_surface),
             g_restoring,
             memory,
             fixed_frequencies,
@@ -234,22 +240,24 @@ impl VesselModel {
     }
 
     /// Hydrodynamic and hydrostatic force on the vessel (body axes, N and N m), the right-hand
-    /// side of eq. 1 without external loads: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν_r − μ + g,
-    /// with g the restoring force of [`VesselModel::restoring_force`]. `mu` is the fluid-memory
-    /// output (zero for the fixed model).
+    /// side of eq. 1 without external loads: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν − μ
+    /// + τ_drag(ν_r) + g, with g the restoring force of [`VesselModel::restoring_force`] and
+    /// τ_drag the quadratic hull drag. `mu` is the fluid-memory output (zero for the fixed model).
     pub fn hydro_force(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6) -> Vec6 {
         -crate::math::coriolis_force(&self.mrb, nu)
             - crate::math::coriolis_force(&self.ma, nu_r)
             - self.d_potential * nu
-            - self.d_viscous * nu_r
+            - self.d_viscous * nu
             - mu
+            + self.drag.force(nu_r)
             + self.restoring_force(eta)
     }
 
     /// The part of the hydrodynamic force that is due to the current (N, N m): the difference
-    /// between the force at ν_r and the force the same motion would meet in still water.
+    /// between the force at ν_r and the force the same motion would meet in still water — the
+    /// quadratic drag τ_drag(ν_r) − τ_drag(ν) and the Munk term C_A(ν)ν − C_A(ν_r)ν_r.
     pub fn current_force(&self, nu: &Vec6, nu_r: &Vec6) -> Vec6 {
-        crate::math::coriolis_force(&self.ma, nu) - crate::math::coriolis_force(&self.ma, nu_r)
-            + self.d_viscous * (nu - nu_r)
+        crate::math::coriolis_force(&self.ma, nu) - crate::math::coriolis_force(&self.ma, nu_r) + self.drag.force(nu_r)
+            - self.drag.force(nu)
     }
 }

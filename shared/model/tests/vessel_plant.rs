@@ -220,11 +220,100 @@ fn current_pushes_the_vessel_downstream() {
     let mut b = quiet_bundle();
     b.scenario.environment.current = Some(current(0.5, 0.0));
     let mut p = Plant::new(&b.scenario, &b.vessel, data()).unwrap();
+    // At rest in a 0.5 m/s current from north (u_r = +0.5 m/s): the ITTC-57 friction load
+    // X = −½ρS(1 + k)C_f u_r² with Rn = 8.75e7, C_f = 0.075/(log10 Rn − 2)² = 2.124e-3:
+    // −1.48 kN, towards south.
+    let rn: f64 = 175.0 * 0.5 / 1e-6;
+    let cf = 0.075 / (rn.log10() - 2.0).powi(2);
+    let x = -0.5 * 1025.0 * 4927.6 * 1.1 * cf * 0.25;
+    let o = p.output();
+    assert!(
+        (o.loads.current[0] / x - 1.0).abs() < 1e-3,
+        "{} vs {x}",
+        o.loads.current[0]
+    );
     for _ in 0..3000 {
         p.step(&[0.0; 5]);
     }
     let o = p.output();
-    // A current from north flows south: the free vessel drifts south, with the current load.
-    assert!(o.eta[0] < -0.5 && o.nu[0] < 0.0, "{:?}", o.eta);
+    // A current from north flows south: the free vessel is pushed south.
+    assert!(o.eta[0] < 0.0 && o.nu[0] < 0.0, "{:?}", o.eta);
     assert!(o.loads.current[0] < 0.0);
+}
+
+/// Hand figures of the quadratic current load (ITTC-57 friction line in surge, Hoerner's
+/// cross-flow drag in sway and yaw) for the S-175 at rest, heading 0: L 175 m, B 25.4 m,
+/// T 9.5 m, S 4927.6 m², ρ 1025 kg/m³, B/2T = 1.337 → C_d2D = 0.754.
+fn hand_current_load(speed: f64, from_deg: f64) -> (f64, f64) {
+    let (u_c, v_c) = (
+        -speed * from_deg.to_radians().cos(),
+        -speed * from_deg.to_radians().sin(),
+    );
+    let (u_r, v_r) = (-u_c, -v_c);
+    let rn = 175.0 * u_r.abs() / 1e-6;
+    let cf = 0.075 / (f64::log10(rn) - 2.0).powi(2);
+    let x = -0.5 * 1025.0 * 4927.6 * 1.1 * cf * u_r.abs() * u_r;
+    let cd = 0.759941 + (0.691442 - 0.759941) * (25.4 / 19.0 - 1.30807) / (1.63918 - 1.30807);
+    let y = -0.5 * 1025.0 * 9.5 * cd * 175.0 * v_r.abs() * v_r;
+    (x, y)
+}
+
+#[test]
+fn current_load_at_two_directions_matches_the_quadratic_formulas() {
+    for (speed, from, x_hand, y_hand) in [
+        // The current scenario: 0.6 m/s from 210°, u_c = 0.520, v_c = 0.300 m/s:
+        // ≈ +1.6 kN surge, ≈ +58 kN sway (the hand figures of the load notes).
+        (0.6, 210.0, 1.6e3, 58e3),
+        // From the east (090°): a pure beam current towards port, −½ρTC_d L v² = −231 kN.
+        (0.6, 90.0, 0.0, -231e3),
+    ] {
+        let mut b = quiet_bundle();
+        b.scenario.environment.current = Some(current(speed, from));
+        let mut p = Plant::new(&b.scenario, &b.vessel, data()).unwrap();
+        let l = p.output().loads.current;
+        let (x, y) = hand_current_load(speed, from);
+        // The formulas evaluated by hand to 3 %, and exactly (1e-6) by the same expressions;
+        // the surge friction of a beam current is zero (u_r = 0).
+        assert!(
+            (x - x_hand).abs() <= 0.03 * x_hand.abs() + 1.0,
+            "from {from}: X hand {x}"
+        );
+        assert!((y / y_hand - 1.0).abs() < 0.03, "from {from}: Y hand {y}");
+        assert!(
+            (l[0] - x).abs() <= 1e-6 * x.abs() + 1e-6,
+            "from {from}: X {} vs {x}",
+            l[0]
+        );
+        assert!((l[1] / y - 1.0).abs() < 1e-6, "from {from}: Y {} vs {y}", l[1]);
+        // The mean environment load (bias and integrator start) is the same current load.
+        let env = p.mean_environment_load();
+        assert!((env[1] / y - 1.0).abs() < 1e-6, "from {from}: mean Y {}", env[1]);
+    }
+}
+
+#[test]
+fn advance_speed_through_the_water_changes_thrust() {
+    // Same propeller speeds, vessel at rest: a current from astern (flowing forward, u_r < 0)
+    // lowers J to its clamp 0 — bollard; a current from ahead (u_r > 0) raises J and lowers
+    // K_T = 0.4555 − 0.369 J, so the propellers give less thrust.
+    let thrust = |cur: Option<(f64, f64)>| {
+        let mut b = quiet_bundle();
+        b.scenario.environment.current = cur.map(|(s, f)| current(s, f));
+        let mut p = Plant::new(&b.scenario, &b.vessel, data()).unwrap();
+        p.set_unit_speeds(&[1.5, 1.5, 0.0, 0.0, 0.0]);
+        p.output().loads.thrust[0]
+    };
+    let still = thrust(None);
+    let head = thrust(Some((1.0, 0.0)));
+    // J = V_A / (n D) = 1.0 / (1.5 · 3) = 0.222: T/T_0 = 1 − 0.369 · 0.222 / 0.4555 = 0.82.
+    assert!(still > 0.0, "{still}");
+    assert!(
+        (head / still - 0.820).abs() < 0.005,
+        "head current {head} vs still {still}"
+    );
+    assert_eq!(
+        thrust(Some((1.0, 180.0))),
+        still,
+        "a following current is clamped at J = 0"
+    );
 }

@@ -93,7 +93,8 @@ impl std::fmt::Display for LoopError {
 
 impl std::error::Error for LoopError {}
 
-/// Builds the observer of a scenario (its model M, D scaled for the uncertainty case).
+/// Builds the observer of a scenario (its model M, D scaled for the uncertainty case; its
+/// mass-scaled gains scaled with the nominal M).
 pub fn build_observer(bundle: &ScenarioBundle, plant: &Plant) -> Result<Option<Observer>, String> {
     let s = &bundle.scenario;
     if !s.observer.enabled {
@@ -107,7 +108,7 @@ pub fn build_observer(bundle: &ScenarioBundle, plant: &Plant) -> Result<Option<O
         Vec3::from(s.controller.setpoint),
         plant.crane_geometry(),
     )
-    .map(Some)
+    .map(|o| Some(o.with_gain_mass(plant.nominal_observer_mass())))
 }
 
 /// The surge, sway and yaw part of a 6-DOF vector.

@@ -186,7 +186,7 @@ fn baselines(bundle: &ScenarioBundle, data: &VesselData, plant: &Plant, seed: u6
     let setpoint = Vec3::from(s.controller.setpoint);
     let crane = plant.crane_geometry();
     let sigma = s.sensors.position_sigma;
-    let mut plain = Observer::new(&gains, m, d, setpoint, None)?;
+    let mut plain = Observer::new(&gains, m, d, setpoint, None)?.with_gain_mass(plant.nominal_observer_mass());
     let mut ekf = PlainEkf::new(&gains, m, d, setpoint, None, &EkfTuning::new(sigma, false))?;
     let mut ekf_crane = match crane {
         Some(c) => Some(CraneEkf::new(
