@@ -37,6 +37,23 @@ pub struct Scenario {
     pub controller: Controller,
     #[serde(default)]
     pub observer: ObserverSetup,
+    #[serde(default)]
+    pub ballast: BallastSwitch,
+}
+
+/// Whether the vessel's ballast levelling system runs in this scenario (it needs a `[ballast]`
+/// section in the vessel file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BallastSwitch {
+    #[serde(default = "yes")]
+    pub enabled: bool,
+}
+
+impl Default for BallastSwitch {
+    fn default() -> Self {
+        Self { enabled: true }
+    }
 }
 
 fn default_vessel() -> PathBuf {

@@ -18,6 +18,36 @@ pub struct Vessel {
     /// The observer's own 3-DOF model, instead of the one derived from the data set.
     #[serde(default)]
     pub observer_model: Option<ObserverModel>,
+    /// The ballast levelling system (none without this section).
+    #[serde(default)]
+    pub ballast: Option<Ballast>,
+}
+
+/// Ballast levelling: water pumped between a fore and an aft tank (trim) and between a port and
+/// a starboard tank (heel), commanded by feed-forward from the hook load plus feedback on the
+/// measured trim and heel.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ballast {
+    /// Longitudinal distance between the centres of the fore and the aft trim tank (m).
+    pub trim_lever_m: f64,
+    /// Transverse distance between the centres of the port and the starboard heel tank (m).
+    pub heel_lever_m: f64,
+    /// Largest mass that can be moved forward or aft of the starting distribution (t): the
+    /// tank limits of the trim pair.
+    pub trim_limit_t: f64,
+    /// The same for the heel pair (t).
+    pub heel_limit_t: f64,
+    /// Pump capacity between the trim tanks (t/h).
+    pub trim_pump_t_per_h: f64,
+    /// Pump capacity between the heel tanks (t/h).
+    pub heel_pump_t_per_h: f64,
+    /// Time constant of the pump and valve response to the commanded transfer (s).
+    pub pump_time_constant_s: f64,
+    /// Time constant of the inclinometer's low-pass that the feedback acts on (s).
+    pub inclinometer_time_constant_s: f64,
+    /// Time constant with which the feedback removes a measured trim or heel (s).
+    pub feedback_time_constant_s: f64,
 }
 
 /// A surge-sway-yaw inertia and damping for the observer (eq. 35), e.g. from sea trials.
@@ -297,6 +327,35 @@ impl Validate for Vessel {
             );
         }
         is.matrix_finite("propulsion.allocation", &p.allocation);
+        if let Some(b) = &self.ballast {
+            is.positive("ballast.trim_lever_m", b.trim_lever_m, "> 0 m");
+            is.positive("ballast.heel_lever_m", b.heel_lever_m, "> 0 m");
+            is.non_negative("ballast.trim_limit_t", b.trim_limit_t, ">= 0 t");
+            is.non_negative("ballast.heel_limit_t", b.heel_limit_t, ">= 0 t");
+            is.non_negative("ballast.trim_pump_t_per_h", b.trim_pump_t_per_h, ">= 0 t/h");
+            is.non_negative("ballast.heel_pump_t_per_h", b.heel_pump_t_per_h, ">= 0 t/h");
+            is.range(
+                "ballast.pump_time_constant_s",
+                b.pump_time_constant_s,
+                0.1,
+                3600.0,
+                "0.1 to 3600 s",
+            );
+            is.range(
+                "ballast.inclinometer_time_constant_s",
+                b.inclinometer_time_constant_s,
+                0.1,
+                3600.0,
+                "0.1 to 3600 s",
+            );
+            is.range(
+                "ballast.feedback_time_constant_s",
+                b.feedback_time_constant_s,
+                1.0,
+                1.0e5,
+                "1 to 1e5 s",
+            );
+        }
         if let Some(m) = &self.observer_model {
             check_model_matrix(is, "observer_model.mass", &m.mass, true);
             check_model_matrix(is, "observer_model.damping", &m.damping, false);

@@ -127,7 +127,7 @@ impl Probe for Truth {
             t: 0.0,
             eta: [0.0; 6],
             nu: [0.0; 6],
-            loads: [[0.0; 6]; 7],
+            loads: [[0.0; 6]; 8],
             crane_horizontal: [0.0; 3],
             tension: 0.0,
             wire_length: 0.0,
@@ -136,6 +136,7 @@ impl Probe for Truth {
             unit_demand: [0.0; MAX_UNITS],
             units: [[0.0; 4]; MAX_UNITS],
             n_units: 0,
+            ballast: [0.0; 6],
             step_ns: 0,
         }
     }

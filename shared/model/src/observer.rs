@@ -140,7 +140,6 @@ struct Matrices {
 pub struct Observer {
     mat: Matrices,
     gains: ResolvedGains,
-    m: Mat3,
     /// The design (nominal) inertia that `mass_scaled` K3, K4 are scaled with (kg, kg m²).
     gain_mass: Mat3,
     m_inv: Mat3,
@@ -198,7 +197,6 @@ impl Observer {
         Ok(Self {
             mat: Matrices::new(gains, &m),
             gains: gains.clone(),
-            m,
             gain_mass: m,
             m_inv,
             d,

@@ -3,6 +3,7 @@
 //! propulsion; exogenous inputs (wave phasors, wind speed and direction, the delayed thrust
 //! demand, the wave heading) are fixed at the start of each step. Deterministic for a seed.
 
+use crate::ballast::{BALLAST_STATES, BallastModel, BallastOutput};
 use crate::crane::{CraneModel, WINCH_STATES, WireState};
 use crate::env::{flow_velocity_body, relative_wave_heading, wave_travel_direction};
 use crate::math::{Mat3, Vec3, Vec6, eta_dot, rot_nb};
@@ -57,6 +58,8 @@ pub struct Loads {
     pub crane_horizontal: Vec3,
     pub thrust: Vec6,
     pub external: Vec6,
+    /// Weight couple of the ballast water moved by the levelling system (roll, pitch, N m).
+    pub ballast: Vec6,
 }
 
 /// A constant extra load for analyses and tests: a body-axes load plus a force of fixed
@@ -88,6 +91,8 @@ pub struct PlantOutput {
     pub unit_demand: [f64; MAX_UNITS],
     pub units: [UnitOutput; MAX_UNITS],
     pub n_units: usize,
+    /// The ballast levelling system (zeros without one).
+    pub ballast: BallastOutput,
 }
 
 /// Offsets of the parts of the state vector.
@@ -96,6 +101,7 @@ struct Layout {
     memory: usize,
     winch: usize,
     prop: usize,
+    ballast: usize,
     len: usize,
 }
 
@@ -114,6 +120,7 @@ pub struct Plant {
     step_wind: (f64, f64),
     current: Option<(f64, f64)>,
     crane: Option<CraneModel>,
+    ballast: Option<BallastModel>,
     propulsion: Propulsion,
     demand: [f64; MAX_UNITS],
     external: ExternalLoad,
@@ -174,12 +181,24 @@ impl Plant {
                 propulsion.len()
             ));
         }
+        let ballast = match (&vessel.ballast, scenario.ballast.enabled) {
+            (Some(b), true) => Some(BallastModel::new(
+                b,
+                Vec3::from(vessel.crane_tip_m()),
+                model.g,
+                model.g_restoring[(3, 3)],
+                model.g_restoring[(4, 4)],
+            )),
+            _ => None,
+        };
         let n_mem = model.memory_states();
+        let prop = 12 + n_mem + WINCH_STATES;
         let layout = Layout {
             memory: 12,
             winch: 12 + n_mem,
-            prop: 12 + n_mem + WINCH_STATES,
-            len: 12 + n_mem + WINCH_STATES + UNIT_STATES * propulsion.len(),
+            prop,
+            ballast: prop + UNIT_STATES * propulsion.len(),
+            len: prop + UNIT_STATES * propulsion.len() + BALLAST_STATES,
         };
         let mut x = vec![0.0; layout.len];
         x[0] = sp[0];
@@ -204,6 +223,7 @@ impl Plant {
             step_wind: (0.0, 0.0),
             current,
             crane,
+            ballast,
             propulsion,
             demand: [0.0; MAX_UNITS],
             external: ExternalLoad::default(),
@@ -327,7 +347,7 @@ impl Plant {
         x: &[f64],
         dx: &mut [f64],
         units: &mut [UnitOutput],
-    ) -> (Loads, Option<WireState>) {
+    ) -> (Loads, Option<WireState>, BallastOutput) {
         let eta = Vec6::from_column_slice(&x[0..6]);
         let nu = Vec6::from_column_slice(&x[6..12]);
         dx[0..6].copy_from_slice(eta_dot(&eta, &nu).as_slice());
@@ -381,10 +401,23 @@ impl Plant {
         loads.thrust = self.propulsion.derivative(
             &nu_r,
             &self.demand[..n],
-            &x[ly.prop..ly.len],
-            &mut dx[ly.prop..ly.len],
+            &x[ly.prop..ly.ballast],
+            &mut dx[ly.prop..ly.ballast],
             units,
         );
+        // Ballast levelling on the winch's measured tension (its load cell) and the trim.
+        let ballast = match &self.ballast {
+            Some(b) => {
+                let tension = wire.map_or(0.0, |w| w.tension);
+                let (m, out) = b.derivative(&eta, tension, &x[ly.ballast..ly.len], &mut dx[ly.ballast..ly.len]);
+                loads.ballast = m;
+                out
+            }
+            None => {
+                dx[ly.ballast..ly.len].fill(0.0);
+                BallastOutput::default()
+            }
+        };
         // Eq. 1: M ν̇ = τ_hydro + τ_wind + τ_wave + τ_crane + τ_thr; the current acts through
         // ν_r inside τ_hydro, by the quadratic hull drag and the Munk term (its share is
         // reported as `loads.current`).
@@ -394,9 +427,10 @@ impl Plant {
             + loads.wave2
             + loads.crane
             + loads.thrust
-            + loads.external;
+            + loads.external
+            + loads.ballast;
         dx[6..12].copy_from_slice((self.vessel.m_inv * tau).as_slice());
-        (loads, wire)
+        (loads, wire, ballast)
     }
 
     /// One RK4 step of `dt` with the thrust demands (N) issued for this step (before the delay).
@@ -445,7 +479,7 @@ impl Plant {
         self.demand = pending;
         let mut units = [UnitOutput::default(); MAX_UNITS];
         let mut dx = std::mem::take(&mut self.tmp);
-        let (loads, wire) = self.derivative(0, t, &self.x, &mut dx, &mut units);
+        let (loads, wire, ballast) = self.derivative(0, t, &self.x, &mut dx, &mut units);
         self.tmp = dx;
         self.demand = saved;
         let ly = self.layout;
@@ -461,6 +495,7 @@ impl Plant {
             unit_demand: pending,
             units,
             n_units: n,
+            ballast,
         }
     }
 

@@ -4,6 +4,7 @@
 use crate::payload::*;
 use crate::text::FixedText;
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use dp_model::ballast::BallastOutput;
 use dp_model::control::{Actuation, Command};
 use dp_model::observer::Estimate;
 use dp_model::plant::{Loads, MAX_UNITS, PlantOutput};
@@ -40,6 +41,7 @@ impl Truth {
                 a6(&l.crane),
                 a6(&l.thrust),
                 a6(&l.external),
+                a6(&l.ballast),
             ],
             crane_horizontal: a3(&l.crane_horizontal),
             tension: o.tension,
@@ -49,6 +51,14 @@ impl Truth {
             unit_demand: o.unit_demand,
             units,
             n_units: o.n_units as u64,
+            ballast: [
+                o.ballast.trim_t,
+                o.ballast.heel_t,
+                o.ballast.trim_rate_t_per_h,
+                o.ballast.heel_rate_t_per_h,
+                o.ballast.trim_target_t,
+                o.ballast.heel_target_t,
+            ],
             step_ns,
         }
     }
@@ -77,6 +87,7 @@ impl Truth {
                 crane_horizontal: Vec3::from(self.crane_horizontal),
                 thrust: v6(&self.loads[5]),
                 external: v6(&self.loads[6]),
+                ballast: v6(&self.loads[7]),
             },
             tension: self.tension,
             wire_length: self.wire_length,
@@ -85,6 +96,14 @@ impl Truth {
             unit_demand: self.unit_demand,
             units,
             n_units: self.n_units as usize,
+            ballast: BallastOutput {
+                trim_t: self.ballast[0],
+                heel_t: self.ballast[1],
+                trim_rate_t_per_h: self.ballast[2],
+                heel_rate_t_per_h: self.ballast[3],
+                trim_target_t: self.ballast[4],
+                heel_target_t: self.ballast[5],
+            },
         }
     }
 }
@@ -323,7 +342,16 @@ mod tests {
             unit_demand: [0.0; MAX_UNITS],
             units: [UnitOutput::default(); MAX_UNITS],
             n_units: 5,
+            ballast: BallastOutput {
+                trim_t: odd(60),
+                heel_t: odd(61),
+                trim_rate_t_per_h: odd(62),
+                heel_rate_t_per_h: odd(63),
+                trim_target_t: odd(64),
+                heel_target_t: odd(65),
+            },
         };
+        o.loads.ballast = Vec6::from_fn(|i, _| odd(i + 70));
         o.loads.crane = Vec6::from_fn(|i, _| odd(i + 20));
         o.loads.crane_horizontal = Vec3::new(odd(30), odd(31), odd(32));
         o.units[2].thrust = odd(50);

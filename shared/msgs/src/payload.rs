@@ -15,8 +15,8 @@ pub struct Truth {
     pub t: f64,
     pub eta: [f64; 6],
     pub nu: [f64; 6],
-    /// Loads in body axes: wind, wave1, wave2, current, crane, thrust, external.
-    pub loads: [[f64; 6]; 7],
+    /// Loads in body axes: wind, wave1, wave2, current, crane, thrust, external, ballast.
+    pub loads: [[f64; 6]; 8],
     /// Horizontal crane load in the level frame (N, N, N m).
     pub crane_horizontal: [f64; 3],
     pub tension: f64,
@@ -27,6 +27,8 @@ pub struct Truth {
     /// Per unit: speed (rev/s), thrust (N), engine torque (N m), fuel index (-).
     pub units: [[f64; 4]; MAX_UNITS],
     pub n_units: u64,
+    /// Ballast levelling: trim and heel transfer (t), pump flows (t/h), targets (t).
+    pub ballast: [f64; 6],
     /// Wall-clock time the plant needed for this tick's sub-steps (ns), for the latency panes.
     pub step_ns: u64,
 }
