@@ -150,9 +150,9 @@ mod tests {
         // From empty tanks, the wanted flow (479 t in 10 s) is cut to the 3000 t/h pump.
         let (_, out) = b.derivative(&Vec6::zeros(), f, &[0.0; 6], &mut dx);
         assert!((out.trim_rate_t_per_h - 3000.0).abs() < 1e-9, "{out:?}");
-        // A full tank stops the flow that way.
+        // A full tank stops the flow that way (1500 t on the hook asks 1438 t > 1200 t).
         let x = [1200e3, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let (_, out) = b.derivative(&Vec6::zeros(), 2.0 * f * 1.2, &x, &mut dx);
+        let (_, out) = b.derivative(&Vec6::zeros(), 3.0 * f, &x, &mut dx);
         assert_eq!(out.trim_rate_t_per_h, 0.0);
         assert_eq!(out.trim_target_t, 1200.0);
     }

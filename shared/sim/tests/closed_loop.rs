@@ -23,8 +23,10 @@ fn records(b: &ScenarioBundle, d: &VesselData, seconds: f64) -> Vec<TickRecord> 
 #[test]
 fn calm_water_dp_on_the_truth_holds_the_vessel_reproducibly() {
     // Issue 3, test 6: calm water, the 500 t profile, DP on the true position.
+    // The unlevelled case (ballast off): docs/model.md §10.
     let mut b = scenario("sea_state_0");
     b.scenario.controller.feedback = Feedback::Truth;
+    b.scenario.ballast.enabled = false;
     let d = data(&b);
     let rows = records(&b, &d, b.scenario.duration_s);
     let peak = |f: fn(&TickRecord) -> f64| rows.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
