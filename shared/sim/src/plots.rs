@@ -466,10 +466,53 @@ fn crane_figure(s: &Series, title: &str) -> Figure {
     }
 }
 
+/// The environmental loads (the paper's Figs. 4–6): wind, first- and second-order waves and
+/// current, surge and sway force (kN) with the yaw moment (kN m) on the right axis, and the
+/// levelling system's ballast transfer (t) with the pitch (mrad).
+fn environment_figure(s: &Series, title: &str) -> Figure {
+    let t = &s.t;
+    let panel = |name: &str, fx: &[f64], fy: &[f64], mz: &[f64]| Panel {
+        ylabel: format!("{name} X, Y (kN)"),
+        lines: [
+            line("surge X", t, fx, 1e-3, TENSION_C, 1),
+            line("sway Y", t, fy, 1e-3, EST_C, 1),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+        secondary: Some((
+            format!("{name} N (kN m)"),
+            line("yaw N", t, mz, 1e-3, LENGTH_C, 1).into_iter().collect(),
+        )),
+    };
+    let ballast = Panel {
+        ylabel: "Ballast moved forward (t)".into(),
+        lines: line("ballast", t, &s.ballast_trim_t, 1.0, TENSION_C, 2)
+            .into_iter()
+            .collect(),
+        secondary: Some((
+            "Pitch (mrad)".into(),
+            line("pitch", t, &s.theta, 1e3, EST_C, 1).into_iter().collect(),
+        )),
+    };
+    Figure {
+        title: format!("{title}: environmental loads (body axes) and ballast levelling"),
+        t: t_range(t),
+        panels: vec![
+            panel("Wind", &s.wind_fx, &s.wind_fy, &s.wind_mz),
+            panel("1st-order waves", &s.wave1_fx, &s.wave1_fy, &s.wave1_mz),
+            panel("2nd-order waves", &s.wave2_fx, &s.wave2_fy, &s.wave2_mz),
+            panel("Current", &s.current_fx, &s.current_fy, &s.current_mz),
+            ballast,
+        ],
+    }
+}
+
 /// Writes the run's plots into `dir` and returns their paths: `position.png/.svg` (north, east,
 /// heading: true, measured, estimated) and `crane_load.png/.svg` (horizontal crane load surge,
-/// sway, yaw: true and estimated; wire tension and length). Runs without an observer show the
-/// truth (and the measurement) only.
+/// sway, yaw: true and estimated; wire tension and length), `environment.png/.svg` (wind,
+/// wave and current loads, ballast and pitch). Runs without an observer show the truth (and
+/// the measurement) only.
 /// Colours for many series in one chart (tab10's first eight, in its order), for plotting code
 /// elsewhere in the workspace (e.g. `dp bench`'s latency distributions).
 pub const SERIES_COLOURS: [RGBColor; 8] = [
@@ -534,6 +577,7 @@ pub fn write_run_plots(s: &Series, title: &str, dir: &Path) -> Result<Vec<PathBu
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut files = write_figure(&position_figure(s, title), dir, "position")?;
     files.extend(write_figure(&crane_figure(s, title), dir, "crane_load")?);
+    files.extend(write_figure(&environment_figure(s, title), dir, "environment")?);
     Ok(files)
 }
 

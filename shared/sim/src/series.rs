@@ -44,6 +44,22 @@ pub struct Series {
     pub thr_fx: Vec<f64>,
     pub thr_fy: Vec<f64>,
     pub thr_mz: Vec<f64>,
+    /// Environmental loads in body axes, surge/sway force (N) and yaw moment (N m): wind,
+    /// first- and second-order waves, current.
+    pub wind_fx: Vec<f64>,
+    pub wind_fy: Vec<f64>,
+    pub wind_mz: Vec<f64>,
+    pub wave1_fx: Vec<f64>,
+    pub wave1_fy: Vec<f64>,
+    pub wave1_mz: Vec<f64>,
+    pub wave2_fx: Vec<f64>,
+    pub wave2_fy: Vec<f64>,
+    pub wave2_mz: Vec<f64>,
+    pub current_fx: Vec<f64>,
+    pub current_fy: Vec<f64>,
+    pub current_mz: Vec<f64>,
+    /// Ballast water moved forward by the levelling system (t).
+    pub ballast_trim_t: Vec<f64>,
     /// Set-point (north, east, heading) and the load profile's times: ramp-up start and end,
     /// ramp-down start and end (s). Filled in by the recorder from the run's info.
     pub setpoint: [f64; 3],
@@ -83,6 +99,24 @@ impl Series {
         self.thr_fx.push(tr.loads.thrust[0]);
         self.thr_fy.push(tr.loads.thrust[1]);
         self.thr_mz.push(tr.loads.thrust[5]);
+        let l = &tr.loads;
+        for (v, load) in [
+            (&mut self.wind_fx, l.wind[0]),
+            (&mut self.wind_fy, l.wind[1]),
+            (&mut self.wind_mz, l.wind[5]),
+            (&mut self.wave1_fx, l.wave1[0]),
+            (&mut self.wave1_fy, l.wave1[1]),
+            (&mut self.wave1_mz, l.wave1[5]),
+            (&mut self.wave2_fx, l.wave2[0]),
+            (&mut self.wave2_fy, l.wave2[1]),
+            (&mut self.wave2_mz, l.wave2[5]),
+            (&mut self.current_fx, l.current[0]),
+            (&mut self.current_fy, l.current[1]),
+            (&mut self.current_mz, l.current[5]),
+            (&mut self.ballast_trim_t, tr.ballast.trim_t),
+        ] {
+            v.push(load);
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -142,6 +176,19 @@ impl Series {
             ("thr_fx", |s| &mut s.thr_fx),
             ("thr_fy", |s| &mut s.thr_fy),
             ("thr_mz", |s| &mut s.thr_mz),
+            ("wind_fx", |s| &mut s.wind_fx),
+            ("wind_fy", |s| &mut s.wind_fy),
+            ("wind_mz", |s| &mut s.wind_mz),
+            ("wave1_fx", |s| &mut s.wave1_fx),
+            ("wave1_fy", |s| &mut s.wave1_fy),
+            ("wave1_mz", |s| &mut s.wave1_mz),
+            ("wave2_fx", |s| &mut s.wave2_fx),
+            ("wave2_fy", |s| &mut s.wave2_fy),
+            ("wave2_mz", |s| &mut s.wave2_mz),
+            ("current_fx", |s| &mut s.current_fx),
+            ("current_fy", |s| &mut s.current_fy),
+            ("current_mz", |s| &mut s.current_mz),
+            ("ballast_trim_t", |s| &mut s.ballast_trim_t),
         ];
         let found: Vec<(usize, Column)> = cols.iter().filter_map(|(n, f)| idx(n).map(|i| (i, *f))).collect();
         for (line, rec) in rd.records().enumerate() {

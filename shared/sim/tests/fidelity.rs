@@ -93,8 +93,8 @@ fn levelled_sea_state_2_holds_settles_and_returns_to_the_set_point() {
 
 #[test]
 fn the_pump_limit_shows_as_residual_trim_at_high_load() {
-    // 1000 t at double rate: the feed-forward asks 958 t over 375 s = 9200 t/h against the
-    // 3000 t/h pumps: the pump runs at its limit and the trim is not removed in the hold.
+    // 1000 t at double rate: the feed-forward asks 958 t over the 750 s ramp ≈ 4600 t/h
+    // against the 3000 t/h pumps: the pump runs at its limit and the trim lags.
     let rows = records(&scenario("high_load"));
     let saturated = rows
         .iter()
