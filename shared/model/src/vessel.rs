@@ -240,8 +240,8 @@ impl VesselModel {
     }
 
     /// Hydrodynamic and hydrostatic force on the vessel (body axes, N and N m), the right-hand
-    /// side of eq. 1 without external loads: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν − μ
-    /// + τ_drag(ν_r) + g, with g the restoring force of [`VesselModel::restoring_force`] and
+    /// side of eq. 1 without external loads: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν − μ +
+    /// τ_drag(ν_r) + g, with g the restoring force of [`VesselModel::restoring_force`] and
     /// τ_drag the quadratic hull drag. `mu` is the fluid-memory output (zero for the fixed model).
     pub fn hydro_force(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6) -> Vec6 {
         -crate::math::coriolis_force(&self.mrb, nu)
