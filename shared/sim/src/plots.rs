@@ -622,8 +622,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join(name).join("plots");
         let files = write_run_plots(s, name, &out).unwrap();
-        assert_eq!(files.len(), 4);
-        for f in ["position.png", "position.svg", "crane_load.png", "crane_load.svg"] {
+        assert_eq!(files.len(), 6);
+        for f in [
+            "position.png",
+            "position.svg",
+            "crane_load.png",
+            "crane_load.svg",
+            "environment.png",
+            "environment.svg",
+        ] {
             let p = out.join(f);
             assert!(files.contains(&p), "{f} not returned");
             let len = std::fs::metadata(&p).unwrap().len();

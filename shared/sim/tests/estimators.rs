@@ -51,9 +51,13 @@ fn the_ekfs_converge_on_300_s_of_sea_state_2() {
 
 #[test]
 fn the_crane_ekf_estimates_the_crane_load_like_the_joint_observer() {
-    // Calm water, 400 s: the load reaches 227 t; the crane load is low-frequency only, mostly
-    // surge (the pitch-shifted tip; sway and yaw stay below 0.1 kN and 10 kN m).
-    let c = run("sea_state_0", 400.0);
+    // Calm water, 400 s, the unlevelled vessel (ballast off): the load reaches 227 t; the crane
+    // load is low-frequency only, mostly surge (the pitch-shifted tip; sway and yaw stay below
+    // 0.1 kN and 10 kN m). With the levelling on, the surge load stays at tens of newtons and
+    // there is nothing to compare.
+    let mut b = scenario("sea_state_0");
+    b.scenario.ballast.enabled = false;
+    let c = compare(&b, &data(&b), b.scenario.seed, 400.0).unwrap();
     let joint = by_name(&c, ESTIMATORS[0]).crane.unwrap();
     let ekf = by_name(&c, "EKF + crane").crane.unwrap();
     let peak = c.run.peaks.crane_fx_n;

@@ -26,11 +26,13 @@ pub fn data() -> &'static VesselData {
     })
 }
 
-/// A scenario bundle without crane load, controller or environment.
+/// A scenario bundle without crane load, controller, ballast levelling or environment: the bare
+/// hull.
 pub fn quiet_bundle() -> ScenarioBundle {
     let mut b = bundle();
     b.scenario.environment = Environment::default();
     b.scenario.crane.enabled = false;
+    b.scenario.ballast.enabled = false;
     b.scenario.controller.enabled = false;
     b.scenario.observer.enabled = false;
     b
