@@ -617,6 +617,62 @@ fn paper_table(r: &mut String, title: &str, cols: [&str; 3], keys: [&str; 3], ro
     r.push('\n');
 }
 
+/// Issue 13's agreement of one cell with the paper: the first seed's value has the paper's sign
+/// and lies within 3× of it, or the paper's value lies within the seeds' mean ± 2 standard
+/// deviations.
+pub fn agrees_with_paper(first: f64, a: &Aggregate, paper: f64) -> bool {
+    let close = first * paper > 0.0 && first.abs() <= 3.0 * paper.abs() && first.abs() >= paper.abs() / 3.0;
+    close || (paper - a.mean).abs() <= 2.0 * a.std
+}
+
+/// Tables I and II as ratio (first seed / paper) and agreement per cell, with the count.
+fn agreement_table(r: &mut String, all: &[&SweepResult]) {
+    let _ = writeln!(
+        r,
+        "### Agreement with the paper
+
+         Each cell: the first seed's ē divided by the paper's, ✓ if it agrees (the first seed's value has the          paper's sign and lies within 3× of it, or the paper's value lies within the seeds' mean ± 2 std).
+"
+    );
+    let _ = writeln!(r, "| Case | ē_x | ē_y | ē_ψ | ē_fx | ē_fy | ē_fψ |");
+    let _ = writeln!(r, "|---|---:|---:|---:|---:|---:|---:|");
+    let (mut agree, mut cells) = (0, 0);
+    for s in all {
+        let (Some(p1), Some(p2)) = (
+            paper_row(&PAPER_TABLE_I, &s.scenario),
+            paper_row(&PAPER_TABLE_II, &s.scenario),
+        ) else {
+            continue;
+        };
+        let Some(run) = s.runs.iter().find(|r| r.metrics.complete) else {
+            continue;
+        };
+        let mut first = BTreeMap::new();
+        if let Ok(v) = serde_json::to_value(&run.metrics) {
+            flatten(&v, "", &mut first);
+        }
+        let _ = write!(r, "| {} (seed {}) |", p1.case, run.seed);
+        for (keys, paper) in [(POSITION_KEYS, p1.si()), (CRANE_KEYS, p2.si())] {
+            for (k, key) in keys.iter().enumerate() {
+                let name = format!("{key}.signed_mean");
+                match (first.get(&name), s.stats.get(&name)) {
+                    (Some(&v), Some(a)) => {
+                        let ok = agrees_with_paper(v, a, paper[k]);
+                        cells += 1;
+                        agree += usize::from(ok);
+                        let _ = write!(r, " {:.3}× {} |", v / paper[k], if ok { "✓" } else { "✗" });
+                    }
+                    _ => {
+                        let _ = write!(r, " {MISSING} |");
+                    }
+                }
+            }
+        }
+        r.push('\n');
+    }
+    let _ = writeln!(r, "\n**{agree} of {cells} cells agree.**\n");
+}
+
 fn mean_std(a: Option<&Aggregate>) -> String {
     a.map_or(MISSING.to_string(), |a| format!("{} ± {}", sci(a.mean), sci(a.std)))
 }
@@ -829,6 +885,7 @@ pub fn summary_markdown(all: &[&SweepResult], plot: Option<&str>) -> String {
         &PAPER_TABLE_II,
         all,
     );
+    agreement_table(&mut r, all);
     rmse_table(&mut r, all);
     if let Some(p) = plot {
         let _ = writeln!(r, "![spread over the seeds]({p})\n");

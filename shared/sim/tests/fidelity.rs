@@ -124,3 +124,25 @@ fn uncertainty_differs_from_sea_state_2_beyond_the_seed_spread() {
         assert!(lag(a) - lag(b) > 3.0 * 0.03, "north lag {} vs {}", lag(b), lag(a));
     }
 }
+
+#[test]
+fn the_agreement_criterion_of_issue_13() {
+    use dp_sim::sweep::{Aggregate, agrees_with_paper};
+    let a = |mean: f64, std: f64| Aggregate {
+        n: 20,
+        mean,
+        std,
+        worst: mean,
+        worst_seed: 1,
+        min: mean - std,
+        max: mean + std,
+    };
+    // Same sign within 3×: agrees, whatever the spread.
+    assert!(agrees_with_paper(2.9e-3, &a(5.0, 0.0), 1e-3));
+    assert!(agrees_with_paper(0.34e-3, &a(5.0, 0.0), 1e-3));
+    // Outside 3× or of the other sign, and the paper outside mean ± 2 std: off.
+    assert!(!agrees_with_paper(3.1e-3, &a(5.0, 0.0), 1e-3));
+    assert!(!agrees_with_paper(-1e-3, &a(-1e-3, 0.5e-3), 1e-3));
+    // The paper's value inside our 20-seed mean ± 2 std: agrees.
+    assert!(agrees_with_paper(-1e-3, &a(-1e-3, 1.0e-3), 1e-3));
+}
