@@ -24,6 +24,9 @@ pub struct Args {
     /// path, e.g. crane.max_load_t=250..1000 or environment.waves.hs_m=0.2..0.5 (repeatable).
     #[arg(long = "vary", value_name = "KEY=LO..HI")]
     vary: Vec<String>,
+    /// Observer gain file to use instead of each scenario's own (e.g. config/gains/paper.toml).
+    #[arg(long)]
+    gains: Option<PathBuf>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
@@ -61,7 +64,13 @@ pub fn run(a: Args) -> Result<()> {
     let prepared: Vec<Prepared> = a
         .scenarios
         .iter()
-        .map(|p| Prepared::new(p, vary.clone()).map_err(|e| anyhow!(e)))
+        .map(|p| {
+            let prepared = Prepared::new(p, vary.clone()).map_err(|e| anyhow!(e))?;
+            match &a.gains {
+                Some(g) => prepared.with_gains(g).map_err(|e| anyhow!(e)),
+                None => Ok(prepared),
+            }
+        })
         .collect::<Result<_>>()?;
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let several = prepared.len() > 1;
@@ -123,7 +132,7 @@ pub fn run(a: Args) -> Result<()> {
         };
         let mut md = summary_markdown(&refs, plot);
         md.push_str(&format!(
-            "Command: `dp sweep {} --seeds {}{}{}{}`\n",
+            "Command: `dp sweep {} --seeds {}{}{}{}{}`\n",
             a.scenarios
                 .iter()
                 .map(|p| p.display().to_string())
@@ -133,6 +142,9 @@ pub fn run(a: Args) -> Result<()> {
             a.first_seed.map_or(String::new(), |s| format!(" --first-seed {s}")),
             a.vary.iter().map(|v| format!(" --vary {v}")).collect::<String>(),
             a.duration.map_or(String::new(), |d| format!(" --duration {d}")),
+            a.gains
+                .as_ref()
+                .map_or(String::new(), |g| format!(" --gains {}", g.display())),
         ));
         std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
         dp_sim::run::write_atomic(&a.out.join("summary.md"), &md).map_err(|e| anyhow!(e))?;

@@ -186,6 +186,8 @@ pub struct Prepared {
     pub vary: Vec<Vary>,
     /// Which varied keys are integers in the scenario's types (drawn as whole numbers).
     pub integer: Vec<bool>,
+    /// A gain file that replaces the scenario's own in every run (`dp sweep --gains`).
+    pub gains: Option<(PathBuf, dp_config::gains::Gains)>,
 }
 
 /// Is `key` an integer in the scenario's types (defaults included)?
@@ -230,6 +232,7 @@ impl Prepared {
             base,
             vary,
             integer,
+            gains: None,
         };
         let ends: Vec<[f64; 2]> = p
             .vary
@@ -253,8 +256,26 @@ impl Prepared {
         Ok(p)
     }
 
+    /// Every run uses the gain file at `path` instead of the scenario's own.
+    pub fn with_gains(mut self, path: &Path) -> Result<Self, String> {
+        let g = ScenarioBundle::load_gains(path).map_err(|e| e.to_string())?;
+        self.base.gains = g.clone();
+        self.base.gains_path = path.to_path_buf();
+        self.gains = Some((path.to_path_buf(), g));
+        Ok(self)
+    }
+
     /// The bundle with the varied keys set to `values` (in `--vary` order).
     pub fn bundle_with(&self, values: &[f64]) -> Result<ScenarioBundle, String> {
+        let mut b = self.bundle_varied(values)?;
+        if let Some((path, g)) = &self.gains {
+            b.gains = g.clone();
+            b.gains_path = path.clone();
+        }
+        Ok(b)
+    }
+
+    fn bundle_varied(&self, values: &[f64]) -> Result<ScenarioBundle, String> {
         if self.vary.is_empty() {
             return Ok(self.base.clone());
         }
