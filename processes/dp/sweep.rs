@@ -35,6 +35,10 @@ pub struct Args {
     /// write <out>/shard-I-of-N.json; join the parts with `dp sweep merge`.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
+    /// Observer gain file (or a built-in name: default, paper, …) to use instead of each
+    /// scenario's own, in every run.
+    #[arg(long)]
+    gains: Option<PathBuf>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
@@ -113,6 +117,11 @@ pub fn run(a: Args) -> Result<()> {
         .map(|v| Vary::parse(v))
         .collect::<Result<_, _>>()
         .map_err(|e| anyhow!(e))?;
+    let gains = a
+        .gains
+        .as_deref()
+        .map(|g| dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e)))
+        .transpose()?;
     // Check every scenario and every --vary before the first run.
     let scenarios: Vec<PathBuf> = a
         .scenarios
@@ -121,7 +130,13 @@ pub fn run(a: Args) -> Result<()> {
         .collect::<Result<_>>()?;
     let prepared: Vec<Prepared> = scenarios
         .iter()
-        .map(|p| Prepared::new(p, vary.clone()).map_err(|e| anyhow!(e)))
+        .map(|p| {
+            let prepared = Prepared::new(p, vary.clone()).map_err(|e| anyhow!(e))?;
+            match &gains {
+                Some(g) => prepared.with_gains(g).map_err(|e| anyhow!(e)),
+                None => Ok(prepared),
+            }
+        })
         .collect::<Result<_>>()?;
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let mut data = Vec::new();
@@ -142,7 +157,7 @@ pub fn run(a: Args) -> Result<()> {
         seeds.push(s);
     }
     let files: Vec<String> = a.scenarios.iter().map(|p| p.display().to_string()).collect();
-    let command = command_line(&files, n_seeds, a.first_seed, &vary, a.duration);
+    let command = command_line(&files, n_seeds, a.first_seed, &vary, a.duration, a.gains.as_deref());
     let plan = Plan::new(&prepared, &data, seeds, a.duration, command).map_err(|e| anyhow!(e))?;
     let part = shard.unwrap_or(Shard::WHOLE);
     let cells = part.cells(plan.len()).len();

@@ -95,7 +95,7 @@ class Truth(_Payload):
         ("t", f64),
         ("eta", f64 * 6),
         ("nu", f64 * 6),
-        ("loads", _arr(f64, 7, 6)),
+        ("loads", _arr(f64, 8, 6)),
         ("crane_horizontal", f64 * 3),
         ("tension", f64),
         ("wire_length", f64),
@@ -104,6 +104,7 @@ class Truth(_Payload):
         ("unit_demand", f64 * MAX_UNITS),
         ("units", _arr(f64, MAX_UNITS, 4)),
         ("n_units", u64),
+        ("ballast", f64 * 6),
         ("step_ns", u64),
     ]
 

@@ -120,7 +120,7 @@ pub fn payloads() -> Vec<PayloadLayout> {
                 field!(Truth, t, "f64"),
                 field!(Truth, eta, "f64", [6]),
                 field!(Truth, nu, "f64", [6]),
-                field!(Truth, loads, "f64", [7, 6]),
+                field!(Truth, loads, "f64", [8, 6]),
                 field!(Truth, crane_horizontal, "f64", [3]),
                 field!(Truth, tension, "f64"),
                 field!(Truth, wire_length, "f64"),
@@ -129,6 +129,7 @@ pub fn payloads() -> Vec<PayloadLayout> {
                 field!(Truth, unit_demand, "f64", [U]),
                 field!(Truth, units, "f64", [U, 4]),
                 field!(Truth, n_units, "u64"),
+                field!(Truth, ballast, "f64", [6]),
                 field!(Truth, step_ns, "u64"),
             ],
         ),
@@ -401,7 +402,7 @@ mod tests {
         }
         // The sizes documented in docs/architecture.md.
         let size = |n: &str| payloads().into_iter().find(|p| p.type_name == n).unwrap().size;
-        assert_eq!(size("dp.v1.Truth"), 848);
+        assert_eq!(size("dp.v1.Truth"), 944);
         assert_eq!(size("dp.v1.Measurement"), 64);
         assert_eq!(size("dp.v1.Telemetry"), 184);
     }

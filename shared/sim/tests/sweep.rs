@@ -185,7 +185,7 @@ impl Grid {
 
     fn plan(&self) -> Plan<'_> {
         let files: Vec<String> = self.prepared.iter().map(|p| p.path.display().to_string()).collect();
-        let command = command_line(&files, 4, Some(1), &self.vary, Some(20.0));
+        let command = command_line(&files, 4, Some(1), &self.vary, Some(20.0), None);
         Plan::new(
             &self.prepared,
             &self.data,
@@ -375,7 +375,7 @@ fn bad_shards_and_bad_merges_are_refused_by_name() {
         &g.data,
         vec![vec![1, 2, 3, 4, 5]; 2],
         Some(20.0),
-        command_line(&files, 5, Some(1), &g.vary, Some(20.0)),
+        command_line(&files, 5, Some(1), &g.vary, Some(20.0), None),
     )
     .unwrap();
     let f2 = shard(&five, 2, 3, "five");

@@ -118,13 +118,15 @@ pub fn command_line(
     first_seed: Option<u64>,
     vary: &[Vary],
     duration: Option<f64>,
+    gains: Option<&std::path::Path>,
 ) -> String {
     format!(
-        "dp sweep {} --seeds {seeds}{}{}{}",
+        "dp sweep {} --seeds {seeds}{}{}{}{}",
         files.join(" "),
         first_seed.map_or(String::new(), |s| format!(" --first-seed {s}")),
         vary.iter().map(|v| format!(" --vary {}", v.spec())).collect::<String>(),
         duration.map_or(String::new(), |d| format!(" --duration {d}")),
+        gains.map_or(String::new(), |g| format!(" --gains {}", g.display())),
     )
 }
 
