@@ -262,65 +262,33 @@ pub fn text_layouts() -> Vec<PayloadLayout> {
     vec![text::<256>("text256"), text::<512>("text512")]
 }
 
+/// `enum_layout!(Type: Variant, …)`: an enum's name, size and values from the type itself.
+macro_rules! enum_layout {
+    ($t:ident: $($v:ident),* $(,)?) => {
+        EnumLayout {
+            name: stringify!($t),
+            size: size_of::<$t>(),
+            values: vec![$((stringify!($v), $t::$v as u32)),*],
+        }
+    };
+}
+
 /// The C enums of the payloads and their values.
 pub fn enums() -> Vec<EnumLayout> {
     vec![
-        EnumLayout {
-            name: "EstStatus",
-            size: size_of::<EstStatus>(),
-            values: vec![
-                ("Valid", EstStatus::Valid as u32),
-                ("Absent", EstStatus::Absent as u32),
-                ("Diverged", EstStatus::Diverged as u32),
-            ],
-        },
-        EnumLayout {
-            name: "LatencySource",
-            size: size_of::<LatencySource>(),
-            values: vec![
-                ("ObserverStep", LatencySource::ObserverStep as u32),
-                ("PlantTick", LatencySource::PlantTick as u32),
-                ("TruthChannel", LatencySource::TruthChannel as u32),
-                ("MeasChannel", LatencySource::MeasChannel as u32),
-                ("EstChannel", LatencySource::EstChannel as u32),
-                ("CtlChannel", LatencySource::CtlChannel as u32),
-                ("EndToEnd", LatencySource::EndToEnd as u32),
-            ],
-        },
-        EnumLayout {
-            name: "Role",
-            size: size_of::<Role>(),
-            values: vec![
-                ("Plant", Role::Plant as u32),
-                ("Sensors", Role::Sensors as u32),
-                ("Observer", Role::Observer as u32),
-                ("Controller", Role::Controller as u32),
-                ("Launcher", Role::Launcher as u32),
-                ("Tui", Role::Tui as u32),
-            ],
-        },
-        EnumLayout {
-            name: "ProcessState",
-            size: size_of::<ProcessState>(),
-            values: vec![
-                ("Starting", ProcessState::Starting as u32),
-                ("Ready", ProcessState::Ready as u32),
-                ("Running", ProcessState::Running as u32),
-                ("Finished", ProcessState::Finished as u32),
-                ("Failed", ProcessState::Failed as u32),
-            ],
-        },
-        EnumLayout {
-            name: "RunCommand",
-            size: size_of::<RunCommand>(),
-            values: vec![
-                ("Start", RunCommand::Start as u32),
-                ("Stop", RunCommand::Stop as u32),
-                ("SetSpeed", RunCommand::SetSpeed as u32),
-                ("Pause", RunCommand::Pause as u32),
-                ("Resume", RunCommand::Resume as u32),
-            ],
-        },
+        enum_layout!(EstStatus: Valid, Absent, Diverged),
+        enum_layout!(
+            LatencySource: ObserverStep,
+            PlantTick,
+            TruthChannel,
+            MeasChannel,
+            EstChannel,
+            CtlChannel,
+            EndToEnd
+        ),
+        enum_layout!(Role: Plant, Sensors, Observer, Controller, Launcher, Tui),
+        enum_layout!(ProcessState: Starting, Ready, Running, Finished, Failed),
+        enum_layout!(RunCommand: Start, Stop, SetSpeed, Pause, Resume),
     ]
 }
 
