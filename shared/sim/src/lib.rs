@@ -5,6 +5,7 @@ pub mod closed_loop;
 pub mod estimators;
 pub mod metrics;
 pub mod observe;
+pub mod outcome;
 pub mod plots;
 pub mod record;
 pub mod report;

@@ -6,7 +6,7 @@
 //! positions. Row k holds the state at t_k, the measurement of t_k, the estimate after the
 //! observer step of tick k (which used the command of row k−1), and the command of tick k.
 
-use crate::closed_loop::Actuation;
+use dp_model::control::Actuation;
 use dp_model::observer::Estimate;
 use dp_model::plant::PlantOutput;
 use dp_model::sensors::Measurement;

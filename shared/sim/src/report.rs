@@ -2,7 +2,7 @@
 //! set of runs with the paper's Tables I and II (integrated error, eq. 67) beside our values.
 
 use crate::metrics::{CraneStats, ErrorStats, PositionStats};
-use crate::run::{Metrics, RunInfo};
+use crate::outcome::{Metrics, RunInfo};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -472,7 +472,7 @@ pub fn combined_report(runs: &[(RunInfo, Metrics)]) -> String {
 mod tests {
     use super::*;
     use crate::metrics::{Evaluation, Peaks, Tracking};
-    use crate::run::WallClock;
+    use crate::outcome::WallClock;
 
     fn es(signed_mean: f64, rmse: f64, max_abs: f64, lag_s: f64) -> ErrorStats {
         ErrorStats {

@@ -1,0 +1,94 @@
+//! What a run is and what it gave, as its outputs store them: [`RunInfo`] (report.md,
+//! metrics.json), [`Metrics`] with its [`GainChange`]s and [`WallClock`]. Used by the runner
+//! (`run`) and the reports (`report`), which depend on it and not on each other.
+
+use crate::metrics::Evaluation;
+use dp_config::ScenarioBundle;
+use serde::{Deserialize, Serialize};
+
+/// What identifies a run in its outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    pub scenario: String,
+    pub description: String,
+    pub seed: u64,
+    /// Requested run length (s).
+    pub duration_s: f64,
+    pub vessel_file: String,
+    pub gains_file: String,
+    pub control_hz: f64,
+    pub plant_hz: f64,
+    /// DP set-point (m, m, rad) and the load profile [up start, up end, down start, down end] (s).
+    pub setpoint: [f64; 3],
+    pub profile: [f64; 4],
+}
+
+impl RunInfo {
+    pub fn new(bundle: &ScenarioBundle, seed: u64, duration_s: f64) -> Self {
+        let s = &bundle.scenario;
+        Self {
+            scenario: s.name.clone(),
+            description: s.description.clone(),
+            seed,
+            duration_s,
+            vessel_file: bundle.vessel_path.display().to_string(),
+            gains_file: bundle.gains_path.display().to_string(),
+            control_hz: s.rates.control_hz,
+            plant_hz: s.rates.plant_hz,
+            setpoint: s.controller.setpoint,
+            profile: [
+                s.crane.ramp_up_s[0],
+                s.crane.ramp_up_s[1],
+                s.crane.ramp_down_s[0],
+                s.crane.ramp_down_s[1],
+            ],
+        }
+    }
+
+    /// Control ticks of the run.
+    pub fn ticks(&self) -> u64 {
+        (self.duration_s * self.control_hz).round() as u64
+    }
+}
+
+/// A gain set adopted by the observer during a run (from the tuning TUI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GainChange {
+    /// First tick the new gains acted on.
+    pub tick: u64,
+    pub version: u64,
+    /// The gain set as TOML.
+    pub gains_toml: String,
+}
+
+/// The result of a run as `metrics.json` stores it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    pub scenario: String,
+    pub seed: u64,
+    /// Simulated time of the last row (s).
+    pub t_end: f64,
+    /// Control ticks (rows) written.
+    pub steps: u64,
+    /// Did the run reach its requested length?
+    pub complete: bool,
+    /// Last tick written, if any.
+    pub last_tick: Option<u64>,
+    /// Why the run stopped early.
+    pub error: Option<String>,
+    #[serde(flatten)]
+    pub evaluation: Evaluation,
+    pub gain_changes: Vec<GainChange>,
+    /// Runner-specific and wall-clock fields: excluded when two runs are compared.
+    pub wall_clock: WallClock,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WallClock {
+    pub runner: String,
+    pub seconds: f64,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+    /// Paced mode: tick releases that came late (0 in lockstep).
+    pub overruns: u64,
+}

@@ -1,0 +1,145 @@
+//! No import circle between the modules of any library crate (issue 14): the graph of
+//! `crate::<module>` references between the top-level modules of each crate, comments and test
+//! modules left out, has no cycle.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+const CRATES: [&str; 7] = [
+    "shared/config",
+    "shared/model",
+    "shared/sim",
+    "shared/msgs",
+    "shared/ipc",
+    "tui",
+    "fmu",
+];
+
+fn rs_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()) {
+        let p = e.path();
+        if p.is_dir() {
+            rs_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// `crate::name` references in code (not comments), before the first `#[cfg(test)]`.
+fn references(text: &str) -> BTreeSet<String> {
+    let code = text.split("#[cfg(test)]").next().unwrap_or("");
+    let mut refs = BTreeSet::new();
+    for line in code.lines() {
+        let line = line.split("//").next().unwrap_or("");
+        let mut rest = line;
+        while let Some(i) = rest.find("crate::") {
+            rest = &rest[i + "crate::".len()..];
+            let name: String = rest
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect();
+            if !name.is_empty() {
+                refs.insert(name);
+            }
+        }
+    }
+    refs
+}
+
+fn graph(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
+    let mut files = Vec::new();
+    rs_files(src, &mut files);
+    let module = |f: &Path| -> String {
+        let rel = f.strip_prefix(src).unwrap();
+        let first = rel
+            .components()
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_string_lossy()
+            .to_string();
+        first.trim_end_matches(".rs").to_string()
+    };
+    // Modules that exist only in tests: `#[cfg(test)] mod x;` in lib.rs, and `tests.rs` files.
+    let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap_or_default();
+    let test_only: BTreeSet<String> = lib
+        .split("#[cfg(test)]")
+        .skip(1)
+        .filter_map(|rest| {
+            let decl = rest.trim_start().strip_prefix("mod ")?;
+            Some(decl.split(';').next()?.trim().to_string())
+        })
+        .collect();
+    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for f in &files {
+        let m = module(f);
+        if m == "lib" || m == "main" || test_only.contains(&m) || f.file_name().is_some_and(|n| n == "tests.rs") {
+            continue;
+        }
+        let refs = references(&std::fs::read_to_string(f).unwrap());
+        g.entry(m.clone())
+            .or_default()
+            .extend(refs.into_iter().filter(|r| *r != m));
+    }
+    let names: BTreeSet<String> = g.keys().cloned().collect();
+    for deps in g.values_mut() {
+        deps.retain(|d| names.contains(d));
+    }
+    g
+}
+
+fn cycle(g: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        n: &str,
+        g: &BTreeMap<String, BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| p == n) {
+            let mut c = path[i..].to_vec();
+            c.push(n.to_string());
+            return Some(c);
+        }
+        if done.contains(n) {
+            return None;
+        }
+        path.push(n.to_string());
+        for d in g.get(n).into_iter().flatten() {
+            if let Some(c) = visit(d, g, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.insert(n.to_string());
+        None
+    }
+    let mut done = BTreeSet::new();
+    g.keys().find_map(|n| visit(n, g, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn no_crate_has_an_import_circle_between_its_modules() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for c in CRATES {
+        let g = graph(&root.join(c).join("src"));
+        assert!(g.len() > 1, "{c}: no modules found");
+        if let Some(cy) = cycle(&g) {
+            panic!("{c}: import circle {}", cy.join(" -> "));
+        }
+    }
+}
+
+#[test]
+fn the_check_finds_a_circle() {
+    let g: BTreeMap<String, BTreeSet<String>> = [
+        ("a".to_string(), BTreeSet::from(["b".to_string()])),
+        ("b".to_string(), BTreeSet::from(["a".to_string()])),
+    ]
+    .into();
+    assert_eq!(cycle(&g), Some(vec!["a".into(), "b".into(), "a".into()]));
+    assert_eq!(
+        references("use crate::x::Y; // crate::z\nlet a = crate::w::f();"),
+        BTreeSet::from(["x".into(), "w".into()])
+    );
+}
