@@ -98,8 +98,11 @@ pub fn run(a: Args) -> Result<()> {
         // The same initial bias as the closed loop: the mean environment at the start.
         let data = dp_model::plant::VesselData::load(&dir, &b.vessel).map_err(|e| anyhow!("{e}"))?;
         let mut plant = dp_model::Plant::new(&b.scenario, &b.vessel, &data).map_err(|e| anyhow!(e))?;
-        let env = dp_sim::closed_loop::dp3(&plant.mean_environment_load());
-        observer.set_bias(dp_model::math::rot_z(b.scenario.controller.setpoint[2]) * env);
+        let tau_env = plant.mean_environment_load();
+        observer.set_bias(dp_model::math::initial_bias(
+            &tau_env,
+            b.scenario.controller.setpoint[2],
+        ));
     }
     let input = read_input(&a.input, a.skip_bad_rows).map_err(|e| anyhow!(e))?;
     for b in &input.bad {

@@ -280,6 +280,15 @@ impl ResolvedGains {
         p
     }
 
+    /// The non-zero lower blocks of A_w = [[0, I], [−Ω², −2ΛΩ]] (eq. 58), per DOF:
+    /// (−ω_o², −2λω_o) in (rad/s)² and rad/s. Every estimator's wave filter uses these.
+    pub fn wave_filter_rates(&self) -> ([f64; 3], [f64; 3]) {
+        (
+            std::array::from_fn(|i| -self.omega_o[i] * self.omega_o[i]),
+            std::array::from_fn(|i| -2.0 * self.lambda[i] * self.omega_o[i]),
+        )
+    }
+
     /// Every finding of [`Self::passivity`] as a warning (how gain files are loaded).
     pub fn passivity_warnings(&self) -> Vec<String> {
         let p = self.passivity();

@@ -100,7 +100,7 @@ impl Pid {
         let pid = -(r.transpose() * (self.kp * e + integral + self.kd * e_dot));
         let feedforward = if self.ff_enabled {
             if self.ff_tc > 0.0 {
-                let a = dt / (self.ff_tc + dt);
+                let a = crate::math::lowpass_weight(dt, self.ff_tc);
                 self.ff_state += (crane_estimate - self.ff_state) * a;
             } else {
                 self.ff_state = *crane_estimate;

@@ -261,8 +261,8 @@ impl<const N: usize> Ekf<N> {
             qc,
             r,
             p0,
-            aw_stiffness: Vec3::from_fn(|i, _| -gains.omega_o[i].powi(2)),
-            aw_damping: Vec3::from_fn(|i, _| -2.0 * gains.lambda[i] * gains.omega_o[i]),
+            aw_stiffness: Vec3::from(gains.wave_filter_rates().0),
+            aw_damping: Vec3::from(gains.wave_filter_rates().1),
             tb_inv: Vec3::from_fn(|i, _| 1.0 / t_b[i]),
             scale_inv_tc: 1.0 / t.scale_time_constant_s,
             m_inv,
@@ -426,7 +426,7 @@ impl<const N: usize> Ekf<N> {
             self.predict(tau_ctl, dt);
         }
         if self.attitude_tc > 0.0 {
-            let a = dt / (self.attitude_tc + dt);
+            let a = crate::math::lowpass_weight(dt, self.attitude_tc);
             self.attitude[0] += a * (y.roll - self.attitude[0]);
             self.attitude[1] += a * (y.pitch - self.attitude[1]);
         } else {

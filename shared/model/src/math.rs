@@ -123,6 +123,25 @@ pub fn dp_block(m: &Mat6) -> Mat3 {
     Mat3::from_fn(|i, j| m[(I[i], I[j])])
 }
 
+/// Weight a of the first-order low-pass x += a (u − x) with time constant `tc` (s) at step `dt`
+/// (s): a = dt / (tc + dt), the backward-Euler discretisation of ẋ = (u − x)/tc. Used by the
+/// observers' attitude filter and the controller's feed-forward filter.
+pub fn lowpass_weight(dt: f64, tc: f64) -> f64 {
+    dt / (tc + dt)
+}
+
+/// The observers' initial bias estimate (earth frame, N, N, N m) from the mean environmental
+/// load `tau_env` (body axes, 6-DOF, e.g. `Plant::mean_environment_load`) at heading `psi`
+/// (rad): b = R(ψ) τ_env in surge, sway and yaw (the bias of eq. 39 is earth-fixed).
+pub fn initial_bias(tau_env: &Vec6, psi: f64) -> Vec3 {
+    rot_z(psi) * dp3(tau_env)
+}
+
+/// The horizontal (surge, sway, yaw) part of a 6-DOF vector.
+pub fn dp3(v: &Vec6) -> Vec3 {
+    Vec3::new(v[0], v[1], v[5])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -199,9 +199,10 @@ impl Matrices {
             Scaling::Literal => Mat3::identity(),
             Scaling::MassScaled => Mat3::from_diagonal(&m.diagonal()),
         };
+        let (stiffness, damping) = g.wave_filter_rates();
         Self {
-            aw_stiffness: Vec3::from_fn(|i, _| -g.omega_o[i] * g.omega_o[i]),
-            aw_damping: Vec3::from_fn(|i, _| -2.0 * g.lambda[i] * g.omega_o[i]),
+            aw_stiffness: Vec3::from(stiffness),
+            aw_damping: Vec3::from(damping),
             k1: Mat63::from_fn(|i, j| g.k1[i][j]),
             k2: m3(&g.k2),
             k3: scale * m3(&g.k3),
@@ -363,7 +364,7 @@ impl Observer {
         let r = rot_z(y.heading);
         let rt = r.transpose();
         if self.mat.attitude_tc > 0.0 {
-            let a = dt / (self.mat.attitude_tc + dt);
+            let a = crate::math::lowpass_weight(dt, self.mat.attitude_tc);
             self.attitude[0] += a * (y.roll - self.attitude[0]);
             self.attitude[1] += a * (y.pitch - self.attitude[1]);
         } else {

@@ -76,10 +76,11 @@ impl BaselineObserver {
             .try_inverse()
             .ok_or("the observer's mass matrix is singular")?;
         let mut aw = DMatrix::zeros(6, 6);
+        let (stiffness, damping) = g.wave_filter_rates();
         for i in 0..3 {
             aw[(i, i + 3)] = 1.0;
-            aw[(i + 3, i)] = -g.omega_o[i] * g.omega_o[i];
-            aw[(i + 3, i + 3)] = -2.0 * g.lambda[i] * g.omega_o[i];
+            aw[(i + 3, i)] = stiffness[i];
+            aw[(i + 3, i + 3)] = damping[i];
         }
         let scale = match g.scaling {
             Scaling::Literal => DMatrix::identity(3, 3),
@@ -172,7 +173,7 @@ impl BaselineObserver {
         let rt = r.transpose();
         let meas_att = DVector::from_row_slice(&[y.roll, y.pitch]);
         if self.attitude_tc > 0.0 {
-            let a = dt / (self.attitude_tc + dt);
+            let a = math::lowpass_weight(dt, self.attitude_tc);
             self.attitude = &self.attitude + (meas_att - &self.attitude) * a;
         } else {
             self.attitude = meas_att;

@@ -12,12 +12,12 @@
 use crate::record::TickRecord;
 use dp_config::ScenarioBundle;
 use dp_config::scenario::{Feedback, FeedforwardMode};
+use dp_model::Vec3;
 pub use dp_model::control::Actuation;
 use dp_model::control::{Allocation, Pid};
 use dp_model::observer::{Divergence, Estimate, Observer};
 use dp_model::plant::{MAX_UNITS, Plant, PlantOutput, VesselData};
 use dp_model::sensors::{Measurement, Sensors};
-use dp_model::{Vec3, Vec6};
 
 /// Everything one run needs, built from a scenario bundle and the vessel data.
 pub struct ClosedLoop {
@@ -111,10 +111,7 @@ pub fn build_observer(bundle: &ScenarioBundle, plant: &Plant) -> Result<Option<O
     .map(|o| Some(o.with_gain_mass(plant.nominal_observer_mass())))
 }
 
-/// The surge, sway and yaw part of a 6-DOF vector.
-pub fn dp3(v: &Vec6) -> Vec3 {
-    Vec3::new(v[0], v[1], v[5])
-}
+pub use dp_model::math::dp3;
 
 impl ClosedLoop {
     pub fn new(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, String> {
@@ -123,13 +120,13 @@ impl ClosedLoop {
         scenario.seed = seed;
         let mut plant = Plant::new(&scenario, &bundle.vessel, data)?;
         let mut observer = build_observer(bundle, &plant)?;
-        let env = dp3(&plant.mean_environment_load());
+        let tau_env = plant.mean_environment_load();
+        let env = dp3(&tau_env);
         let psi0 = s.controller.setpoint[2];
         if let Some(o) = observer.as_mut()
             && s.observer.initialise_bias
         {
-            // The bias is earth-fixed: b = R(ψ) τ_env.
-            o.set_bias(dp_model::math::rot_z(psi0) * env);
+            o.set_bias(dp_model::math::initial_bias(&tau_env, psi0));
         }
         let controller = s.controller.enabled.then(|| {
             let mut pid = Pid::new(&s.controller);

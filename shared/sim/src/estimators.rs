@@ -17,7 +17,7 @@
 //! The plain observer and the plain EKF estimate no crane load (their bias carries it, together
 //! with wind, drift and current): their crane columns are empty.
 
-use crate::closed_loop::{ClosedLoop, dp3};
+use crate::closed_loop::ClosedLoop;
 use crate::metrics::{CraneStats, Evaluation, PositionStats, evaluate, stats};
 use crate::report::{MISSING, PAPER_TABLE_I, sci};
 use crate::series::Series;
@@ -204,7 +204,7 @@ fn baselines(bundle: &ScenarioBundle, data: &VesselData, plant: &Plant, seed: u6
         let mut scenario = s.clone();
         scenario.seed = seed;
         let mut fresh = Plant::new(&scenario, &bundle.vessel, data)?;
-        let b = dp_model::math::rot_z(s.controller.setpoint[2]) * dp3(&fresh.mean_environment_load());
+        let b = dp_model::math::initial_bias(&fresh.mean_environment_load(), s.controller.setpoint[2]);
         plain.set_bias(b);
         ekf.set_bias(b);
         if let Some(e) = ekf_crane.as_mut() {

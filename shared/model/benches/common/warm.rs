@@ -55,9 +55,9 @@ pub fn warm(warm_s: f64, ticks: usize) -> Warm {
     let sp = s.controller.setpoint;
     let mut observer = Observer::new(&gains, m, d, Vec3::from(sp), crane).expect("observer");
     let mut baseline = BaselineObserver::new(&gains, &row_major(&m), &row_major(&d), sp, crane).expect("baseline");
-    let env = plant.mean_environment_load();
-    let env = Vec3::new(env[0], env[1], env[5]);
-    let bias = dp_model::math::rot_z(sp[2]) * env;
+    let tau_env = plant.mean_environment_load();
+    let env = dp_model::math::dp3(&tau_env);
+    let bias = dp_model::math::initial_bias(&tau_env, sp[2]);
     observer.set_bias(bias);
     baseline.set_bias([bias[0], bias[1], bias[2]]);
     let mut pid = Pid::new(&s.controller);
