@@ -3,6 +3,7 @@
 //! platform, diesel-driven propulsion, the DP PID with thrust allocation, sensors, and the joint
 //! position / crane-force observer. No IPC: every part is a struct with an allocation-free step.
 
+pub mod analysis;
 pub mod ballast;
 pub mod control;
 pub mod crane;
