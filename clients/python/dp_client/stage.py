@@ -174,7 +174,8 @@ class Stage:
             raise
 
     def _gains(self, k, on_gains):
-        for u in self.extra.get("gains", None).drain() if "gains" in self.extra else []:
+        updates = self.extra["gains"].drain() if "gains" in self.extra else []
+        for u in updates:
             accepted, message = (False, "this Python stage does not take live gains") if on_gains is None else on_gains(u)
             a = p.GainAck()
             a.version = u.version

@@ -1,20 +1,9 @@
 //! Crane-force feedforward (issue 9, must-show 1; docs/feedforward.md).
 
-use dp_sim::run::{RunOptions, simulate};
-
 mod common;
 
 fn run(file: &str) -> dp_sim::Metrics {
-    let b = common::scenario(&format!("feedforward/{file}"));
-    let d = common::data(&b);
-    let dir = tempfile::tempdir().unwrap();
-    let opts = RunOptions {
-        out: dir.path().to_path_buf(),
-        seed: None,
-        duration: None,
-        plots: false,
-    };
-    simulate(&b, &d, &opts, &mut |_, _| {}).unwrap_or_else(|e| panic!("{file}: {e}"))
+    common::run_metrics(&common::scenario(&format!("feedforward/{file}")), None)
 }
 
 #[test]

@@ -3,7 +3,6 @@
 
 use dp_config::ScenarioBundle;
 use dp_sim::record::TickRecord;
-use dp_sim::run::{RunOptions, simulate};
 use dp_sim::{ClosedLoop, Metrics};
 
 mod common;
@@ -63,14 +62,7 @@ fn ballast_levels_the_vessel_under_500_t() {
 }
 
 fn metrics(b: &ScenarioBundle, seed: u64) -> Metrics {
-    let dir = tempfile::tempdir().unwrap();
-    let opts = RunOptions {
-        out: dir.path().to_path_buf(),
-        seed: Some(seed),
-        duration: None,
-        plots: false,
-    };
-    simulate(b, &data(b), &opts, &mut |_, _| {}).unwrap()
+    common::run_metrics(b, Some(seed))
 }
 
 #[test]

@@ -4,7 +4,6 @@
 
 use dp_config::ScenarioBundle;
 use dp_sim::record::TickRecord;
-use dp_sim::run::{RunOptions, simulate};
 use dp_sim::{ClosedLoop, Metrics};
 
 mod common;
@@ -13,22 +12,12 @@ use common::{data, scenario};
 
 /// A scenario with the paper's literal gain file (eqs. 57–64).
 fn with_paper_gains(name: &str) -> ScenarioBundle {
-    let mut b = scenario(name);
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/gains/paper.toml");
-    b.gains = ScenarioBundle::load_gains(&path).unwrap_or_else(|e| panic!("{e}"));
-    b.gains_path = path;
-    b
+    ScenarioBundle::load_with_gains(&common::scenario_path(name), Some(&path)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn metrics(b: &ScenarioBundle) -> Metrics {
-    let dir = tempfile::tempdir().unwrap();
-    let opts = RunOptions {
-        out: dir.path().to_path_buf(),
-        seed: None,
-        duration: None,
-        plots: false,
-    };
-    simulate(b, &data(b), &opts, &mut |_, _| {}).unwrap()
+    common::run_metrics(b, None)
 }
 
 #[test]

@@ -21,3 +21,16 @@ pub fn scenario(name: &str) -> ScenarioBundle {
 pub fn data(b: &ScenarioBundle) -> VesselData {
     VesselData::load(&DataDir::resolve(None).unwrap(), &b.vessel).unwrap()
 }
+
+/// The metrics of a whole `dp simulate` run of `b` (seed: the scenario's, or `seed`), its files
+/// written into a temporary folder without plots.
+pub fn run_metrics(b: &ScenarioBundle, seed: Option<u64>) -> dp_sim::Metrics {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = dp_sim::run::RunOptions {
+        out: dir.path().to_path_buf(),
+        seed,
+        duration: None,
+        plots: false,
+    };
+    dp_sim::run::simulate(b, &data(b), &opts, &mut |_, _| {}).unwrap_or_else(|e| panic!("{}: {e}", b.scenario.name))
+}
