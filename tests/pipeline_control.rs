@@ -6,9 +6,9 @@
 mod pipeline_support;
 
 use dp_config::ScenarioBundle;
-use dp_ipc::RunIpc;
-use dp_ipc::ports::{In, Out, node};
 use dp_msgs::{Channel, GainAck, GainUpdate, RunCommand, RunControl, Telemetry};
+use dp_transport::RunIpc;
+use dp_transport::ports::{In, Out, node};
 use iceoryx2::prelude::SignalHandlingMode;
 use pipeline_support::*;
 use std::path::Path;

@@ -3,7 +3,7 @@
 //! metrics.json and timeseries.csv) must show the change from the tick the TUI reported, and
 //! nothing of the run (processes, shared memory) may be left after `q`.
 
-use dp_ipc::RunIpc;
+use dp_transport::RunIpc;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};

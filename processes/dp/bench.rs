@@ -4,8 +4,8 @@
 //! 1. The ping-pong baseline, first half: for each hop's payload (Truth, Meas, Est, Ctl) a
 //!    ping-pong between this process and `dp-pingpong` with the pipeline's QoS helper, ports,
 //!    waiting mode and pinning, in its own run prefix (`dp_<NAME>-pp-<payload>.`, removed
-//!    afterwards); one-way = round trip / 2 ([`dp_ipc::bench`]).
-//! 2. The pipeline in lockstep on the scenario (`dp_ipc::launch`, run `<NAME>`), whose
+//!    afterwards); one-way = round trip / 2 ([`dp_pipeline::bench`]).
+//! 2. The pipeline in lockstep on the scenario (`dp_pipeline::launch`, run `<NAME>`), whose
 //!    processes publish their latency histograms (latency.json).
 //! 3. The second half of the ping-pong round trips (the two halves are merged, so a change of
 //!    the machine's load during the pipeline run affects both sides alike).
@@ -17,12 +17,12 @@
 use anyhow::{Context, Result, anyhow, bail};
 use dp_config::ScenarioBundle;
 use dp_config::data::DataDir;
-use dp_ipc::bench::{Extra, Payload, PingPongOptions, Stats, ping_pong};
-use dp_ipc::latency::{ALL_SOURCES, histogram, source_key, source_meaning};
-use dp_ipc::launcher::{LaunchOptions, launch};
-use dp_ipc::{Mode, Waiting};
 use dp_model::plant::VesselData;
 use dp_msgs::LatencySource;
+use dp_pipeline::bench::{Extra, Payload, PingPongOptions, Stats, ping_pong};
+use dp_pipeline::launcher::{LaunchOptions, launch};
+use dp_pipeline::{Mode, Waiting};
+use dp_transport::latency::{ALL_SOURCES, histogram, source_key, source_meaning};
 use hdrhistogram::Histogram;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -134,7 +134,7 @@ fn machine() -> Machine {
     Machine {
         cpu_model: field("model name").unwrap_or_else(|| "unknown".into()),
         cores: info.lines().filter(|l| l.starts_with("processor")).count(),
-        allowed_cpus: dp_ipc::sys::allowed_cpus(),
+        allowed_cpus: dp_transport::sys::allowed_cpus(),
         mhz: field("cpu MHz").and_then(|v| v.parse().ok()),
         kernel: std::fs::read_to_string("/proc/sys/kernel/osrelease")
             .map(|s| s.trim().to_string())
@@ -191,7 +191,7 @@ fn run_pipeline(
     duration: Option<f64>,
     a: &Args,
     name: &str,
-) -> Result<(dp_ipc::Outcome, f64)> {
+) -> Result<(dp_pipeline::Outcome, f64)> {
     let (w, spin_us) = waiting(a.mode, a.spin_us);
     let opts = LaunchOptions {
         scenario: scenario.to_path_buf(),
@@ -213,15 +213,15 @@ fn run_pipeline(
         exec: a
             .exec
             .iter()
-            .map(|e| dp_ipc::launcher::parse_exec(e))
+            .map(|e| dp_pipeline::launcher::parse_exec(e))
             .collect::<Result<_>>()?,
     };
-    let saved = dp_ipc::sys::allowed_cpus();
+    let saved = dp_transport::sys::allowed_cpus();
     let t0 = Instant::now();
     let r = launch(&opts, &mut |_, _| {});
     let wall = t0.elapsed().as_secs_f64();
     if !saved.is_empty() {
-        let _ = dp_ipc::sys::pin_self(&saved);
+        let _ = dp_transport::sys::pin_self(&saved);
     }
     let o = r?;
     if let Some(e) = &o.error {
@@ -245,7 +245,7 @@ fn ping_all(a: &Args, name: &str, round_trips: u64, acc: &mut [PpAcc]) -> Result
     let (w, spin_us) = waiting(a.mode, a.spin_us);
     // Pinned like the pipeline: `dp run` pins only when its processes block.
     let cpu = (a.pin == Pin::On && w == Waiting::Block)
-        .then(|| dp_ipc::sys::allowed_cpus().last().copied())
+        .then(|| dp_transport::sys::allowed_cpus().last().copied())
         .flatten();
     for acc in acc.iter_mut() {
         let o = PingPongOptions {
@@ -372,7 +372,7 @@ pub fn run(a: Args) -> Result<()> {
             if n.len() > MAX_NAME {
                 bail!("--name may have at most {MAX_NAME} characters");
             }
-            dp_ipc::RunIpc::for_run(n)?;
+            dp_transport::RunIpc::for_run(n)?;
             n.clone()
         }
         None => format!("bench{}", std::process::id()),
@@ -676,7 +676,7 @@ struct MdInput<'a> {
     loop_s: f64,
     round_trips: u64,
     hops: &'a [Hop],
-    lat: &'a dp_ipc::latency::LatencyTotals,
+    lat: &'a dp_transport::latency::LatencyTotals,
     pp: &'a [PpAcc],
     dx: &'a [PpAcc],
     /// CPU per tick (ns): the launcher, the four processes.
@@ -868,7 +868,7 @@ fn log_bins(h: &Histogram<u64>) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn plot(path: &Path, lat: &dp_ipc::latency::LatencyTotals, pp: &[&PpAcc], mode: &str) -> Result<(), String> {
+fn plot(path: &Path, lat: &dp_transport::latency::LatencyTotals, pp: &[&PpAcc], mode: &str) -> Result<(), String> {
     use plotters::prelude::*;
     dp_sim::plots::register_font()?;
     let colors = dp_sim::plots::SERIES_COLOURS;

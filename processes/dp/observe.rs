@@ -97,12 +97,8 @@ pub fn run(a: Args) -> Result<()> {
     {
         // The same initial bias as the closed loop: the mean environment at the start.
         let data = dp_model::plant::VesselData::load(&dir, &b.vessel).map_err(|e| anyhow!("{e}"))?;
-        let mut plant = dp_model::Plant::new(&b.scenario, &b.vessel, &data).map_err(|e| anyhow!(e))?;
-        let tau_env = plant.mean_environment_load();
-        observer.set_bias(dp_model::math::initial_bias(
-            &tau_env,
-            b.scenario.controller.setpoint[2],
-        ));
+        let design = dp_model::stages::Design::new(b, &data, b.scenario.seed).map_err(|e| anyhow!(e))?;
+        observer.set_bias(design.initial_bias());
     }
     let input = read_input(&a.input, a.skip_bad_rows).map_err(|e| anyhow!(e))?;
     for b in &input.bad {

@@ -2,9 +2,9 @@
 //! dp-observer, dp-controller), writing the same files as `dp simulate` plus `latency.json`.
 
 use anyhow::{Result, anyhow, bail};
-use dp_ipc::launcher::{LaunchOptions, launch};
-use dp_ipc::{Mode, Waiting};
 use dp_msgs::Role;
+use dp_pipeline::launcher::{LaunchOptions, launch};
+use dp_pipeline::{Mode, Waiting};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -102,7 +102,7 @@ pub fn run(a: Args) -> Result<()> {
         exec: a
             .exec
             .iter()
-            .map(|e| dp_ipc::launcher::parse_exec(e))
+            .map(|e| dp_pipeline::launcher::parse_exec(e))
             .collect::<Result<_>>()?,
     };
     let pb = std::io::stderr().is_terminal().then(|| {

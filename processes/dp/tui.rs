@@ -102,19 +102,19 @@ pub fn run(a: Args) -> Result<()> {
 
     let (run_name, pipeline, out_dir) = match &a.attach {
         Some(name) => {
-            dp_ipc::RunIpc::for_run(name)?;
+            dp_transport::RunIpc::for_run(name)?;
             (name.clone(), None, a.out.clone())
         }
         None => {
-            let max = dp_ipc::roles::plant::MAX_SPEED;
+            let max = dp_transport::pacer::MAX_SPEED;
             if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= max) {
                 bail!("--speed must be a number in (0, {max}] (got {})", a.speed);
             }
             let name = a
                 .name
                 .clone()
-                .unwrap_or_else(|| format!("tui-{}", dp_ipc::RunIpc::unique_name()));
-            dp_ipc::RunIpc::for_run(&name)?;
+                .unwrap_or_else(|| format!("tui-{}", dp_transport::RunIpc::unique_name()));
+            dp_transport::RunIpc::for_run(&name)?;
             let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&name));
             let launch = Launch {
                 exe: std::env::current_exe().context("finding the dp executable")?,

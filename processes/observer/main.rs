@@ -1,5 +1,5 @@
 //! dp-observer: a process of the `dp run` pipeline (started by it; see docs/architecture.md).
 
 fn main() -> std::process::ExitCode {
-    dp_ipc::roles::main(dp_msgs::Role::Observer)
+    dp_pipeline::roles::main(dp_msgs::Role::Observer)
 }

@@ -1,5 +1,5 @@
 //! dp-pingpong: the echo side of `dp bench`'s raw iceoryx2 ping-pong (started by `dp bench`).
 
 fn main() -> std::process::ExitCode {
-    dp_ipc::bench::peer_main()
+    dp_pipeline::bench::peer_main()
 }

@@ -9,11 +9,11 @@
 
 use crate::update::Action;
 use anyhow::{Result, anyhow};
-use dp_ipc::RunIpc;
-use dp_ipc::ports::{In, Out, node};
 use dp_msgs::{
     Channel, GainAck, GainUpdate, HISTOGRAM_BYTES, Latency, Role, RunCommand, RunControl, Status, Telemetry,
 };
+use dp_transport::RunIpc;
+use dp_transport::ports::{In, Out, node};
 use iceoryx2::prelude::SignalHandlingMode;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
@@ -45,7 +45,7 @@ struct Ports {
 }
 
 impl Ports {
-    fn open(n: &iceoryx2::prelude::Node<dp_ipc::ports::Svc>) -> Result<Self> {
+    fn open(n: &iceoryx2::prelude::Node<dp_transport::ports::Svc>) -> Result<Self> {
         Ok(Self {
             telemetry: In::open(n, Channel::Telemetry, false)?,
             status: In::open(n, Channel::Status, false)?,

@@ -12,14 +12,15 @@ pub mod env;
 pub mod hull_drag;
 pub mod math;
 pub mod observer;
-pub mod observer_baseline;
 pub mod oscillators;
 pub mod plant;
 pub mod propulsion;
 pub mod rng;
 pub mod sensors;
-#[cfg(test)]
-mod test_support;
+pub mod stages;
+/// Paper gains and crane geometry for the tests of this crate and its test targets.
+#[doc(hidden)]
+pub mod test_support;
 pub mod vessel;
 pub mod waves;
 pub mod wind;

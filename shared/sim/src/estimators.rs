@@ -25,8 +25,9 @@ use dp_config::ScenarioBundle;
 use dp_model::Vec3;
 use dp_model::ekf::{CraneEkf, EkfTuning, PlainEkf};
 use dp_model::observer::{Divergence, Estimate, Observer};
-use dp_model::plant::{Plant, VesselData};
+use dp_model::plant::VesselData;
 use dp_model::sensors::Measurement;
+use dp_model::stages::Design;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -179,16 +180,14 @@ struct Baselines {
     ekf_crane: Option<CraneEkf>,
 }
 
-fn baselines(bundle: &ScenarioBundle, data: &VesselData, plant: &Plant, seed: u64) -> Result<Baselines, String> {
+fn baselines(bundle: &ScenarioBundle, design: &Design) -> Result<Baselines, String> {
     let s = &bundle.scenario;
     let gains = bundle.gains.resolve();
-    let (m, d) = plant.observer_model(&s.observer);
-    let setpoint = Vec3::from(s.controller.setpoint);
-    let crane = plant.crane_geometry();
+    let (m, d, setpoint) = (design.m, design.d, design.setpoint);
     let sigma = s.sensors.position_sigma;
-    let mut plain = Observer::new(&gains, m, d, setpoint, None)?.with_gain_mass(plant.nominal_observer_mass());
+    let mut plain = Observer::new(&gains, m, d, setpoint, None)?.with_gain_mass(design.nominal_m);
     let mut ekf = PlainEkf::new(&gains, m, d, setpoint, None, &EkfTuning::new(sigma, false))?;
-    let mut ekf_crane = match crane {
+    let mut ekf_crane = match design.crane {
         Some(c) => Some(CraneEkf::new(
             &gains,
             m,
@@ -201,10 +200,7 @@ fn baselines(bundle: &ScenarioBundle, data: &VesselData, plant: &Plant, seed: u6
     };
     if s.observer.initialise_bias {
         // The same initial bias as the loop's observer: the mean environment at the start.
-        let mut scenario = s.clone();
-        scenario.seed = seed;
-        let mut fresh = Plant::new(&scenario, &bundle.vessel, data)?;
-        let b = dp_model::math::initial_bias(&fresh.mean_environment_load(), s.controller.setpoint[2]);
+        let b = design.initial_bias();
         plain.set_bias(b);
         ekf.set_bias(b);
         if let Some(e) = ekf_crane.as_mut() {
@@ -230,8 +226,12 @@ pub fn compare(
         ));
     }
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
-    let joint = lp.observer.clone().ok_or("the scenario has no observer")?;
-    let base = baselines(bundle, data, &lp.plant, seed)?;
+    let joint = lp
+        .observer
+        .as_ref()
+        .map(|o| o.observer.clone())
+        .ok_or("the scenario has no observer")?;
+    let base = baselines(bundle, &lp.design)?;
     let info = crate::run::RunInfo::new(bundle, seed, duration);
     let ticks = info.ticks() as usize;
     let mut rec = Recorded {

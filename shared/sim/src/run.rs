@@ -148,7 +148,7 @@ pub fn simulate(
     let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);
     let info = RunInfo::new(bundle, seed, duration);
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
-    let n_units = lp.plant.propulsion().len();
+    let n_units = lp.plant.units();
     let mut rec = Recorder::create(&opts.out, n_units)
         .map_err(|e| format!("cannot create the output directory {}: {e}", opts.out.display()))?;
     let total = info.ticks();

@@ -181,7 +181,7 @@ fn offline_observer_reproduces_the_run_exactly() {
     let csv = dir.path().join("timeseries.csv");
     let input = dp_sim::observe::read_input(&csv, false).unwrap();
     let lp = ClosedLoop::new(&b, &d, b.scenario.seed).unwrap();
-    let mut obs = dp_sim::closed_loop::build_observer(&b, &lp.plant).unwrap().unwrap();
+    let mut obs = lp.observer.expect("the scenario has an observer").observer;
     let dt = dp_sim::observe::infer_dt(&input.rows).unwrap();
     let out = dir.path().join("est.csv");
     dp_sim::observe::run(&mut obs, &input, dt, &out).unwrap();

@@ -1,7 +1,7 @@
 //! A warm closed loop for the step benchmarks (benches/steps.rs) and the allocation test
 //! (tests/alloc_free.rs, which includes this file by path): the sea-state-2 scenario with its
-//! vessel and the vessel data, run in the order of the reference runner (plant output, sensors,
-//! observer with the previous command, PID + allocation, plant sub-steps) up to a warm time.
+//! vessel and the vessel data, run with the roles' own steps (`dp_model::stages`, in the order of the
+//! reference runner) up to a warm time.
 //! From there it keeps the parts' states and records the inputs each part sees over the next
 //! ticks, so a benchmark replays exactly what the running loop would have fed it.
 #![allow(dead_code)]
@@ -11,9 +11,12 @@ use dp_config::data::DataDir;
 use dp_model::Vec3;
 use dp_model::control::{Allocation, Pid};
 use dp_model::observer::{Estimate, Observer};
-use dp_model::observer_baseline::BaselineObserver;
+use dp_model::stages::{ControllerStage, Design, ObserverStage, PlantStage, SensorStage};
+#[path = "observer_baseline.rs"]
+mod observer_baseline;
 use dp_model::plant::{MAX_UNITS, Plant, VesselData};
-use dp_model::sensors::{Measurement, Sensors};
+use dp_model::sensors::Measurement;
+use observer_baseline::BaselineObserver;
 use std::path::Path;
 
 /// The default scenario.
@@ -46,26 +49,27 @@ pub fn warm(warm_s: f64, ticks: usize) -> Warm {
     let bundle = ScenarioBundle::load(&root.join(SCENARIO)).expect("default scenario loads");
     let data =
         VesselData::load(&DataDir::resolve(None).expect("data directory"), &bundle.vessel).expect("vessel data loads");
-    let s = &bundle.scenario;
-    let mut plant = Plant::new(s, &bundle.vessel, &data).expect("plant");
-    let mut sensors = Sensors::new(&s.sensors, s.seed);
-    let (m, d) = plant.observer_model(&s.observer);
-    let crane = plant.crane_geometry();
+    let seed = bundle.scenario.seed;
+    // The roles exactly as the runners build and step them (dp_model::stages).
+    let mut plant = PlantStage::build(&bundle, &data, seed).expect("plant");
+    let design = Design::of(&bundle, &mut plant.plant);
+    let mut sensors = SensorStage::build(&bundle, seed);
+    let mut observer = ObserverStage::build(&bundle, &design)
+        .expect("observer")
+        .expect("the scenario has an observer");
+    let mut controller = ControllerStage::build(&bundle, &design).expect("the scenario has a controller");
     let gains = bundle.gains.resolve();
-    let sp = s.controller.setpoint;
-    let mut observer = Observer::new(&gains, m, d, Vec3::from(sp), crane).expect("observer");
-    let mut baseline = BaselineObserver::new(&gains, &row_major(&m), &row_major(&d), sp, crane).expect("baseline");
-    let tau_env = plant.mean_environment_load();
-    let env = dp_model::math::dp3(&tau_env);
-    let bias = dp_model::math::initial_bias(&tau_env, sp[2]);
-    observer.set_bias(bias);
+    let mut baseline = BaselineObserver::new(
+        &gains,
+        &row_major(&design.m),
+        &row_major(&design.d),
+        design.setpoint.into(),
+        design.crane,
+    )
+    .expect("baseline");
+    let bias = design.initial_bias();
     baseline.set_bias([bias[0], bias[1], bias[2]]);
-    let mut pid = Pid::new(&s.controller);
-    pid.initialise_integral(&env, sp[2]);
-    let allocation = Allocation::new(&bundle.vessel.propulsion.allocation);
-    let n = allocation.len();
-    let dt = s.rates.control_dt();
-    let substeps = s.rates.substeps();
+    let dt = design.control_dt;
     let warm_ticks = (warm_s / dt).round() as usize;
 
     let mut tau_prev = Vec3::zeros();
@@ -73,36 +77,38 @@ pub fn warm(warm_s: f64, ticks: usize) -> Warm {
     let (mut rec_meas, mut rec_tau, mut rec_est, mut rec_dem) = (vec![], vec![], vec![], vec![]);
     for k in 0..warm_ticks + ticks {
         if k == warm_ticks {
-            snapshot = Some((plant.clone(), observer.clone(), baseline.clone(), pid.clone()));
+            snapshot = Some((
+                plant.plant.clone(),
+                observer.observer.clone(),
+                baseline.clone(),
+                controller.pid.clone(),
+            ));
         }
         let truth = plant.output();
-        let e = &truth.eta;
-        let meas = sensors.sample(e[0], e[1], e[5], e[3], e[4], truth.tension);
-        let est = observer.step(&meas, &tau_prev, dt).expect("observer stays bounded");
+        let meas = sensors.step(&truth);
+        let est = observer
+            .step(&meas, &tau_prev, k as u64, truth.t)
+            .expect("observer stays bounded");
         baseline.step(&meas, &tau_prev, dt).expect("baseline stays bounded");
-        let cmd = pid.step(&est.eta, &est.nu, &est.crane, dt);
-        let mut demands = [0.0; MAX_UNITS];
-        allocation.allocate(&cmd.tau, &mut demands[..n]);
+        let act = controller.step(&truth, Some(&est));
         if k >= warm_ticks {
             rec_meas.push(meas);
             rec_tau.push(tau_prev);
             rec_est.push(est);
-            rec_dem.push(demands);
+            rec_dem.push(act.demands);
         }
-        for _ in 0..substeps {
-            plant.step(&demands);
-        }
-        tau_prev = cmd.tau;
+        plant.advance(&act.demands);
+        tau_prev = act.command.tau;
     }
-    let (plant, observer, baseline, pid) = snapshot.expect("at least one recorded tick");
+    let (plant_state, observer, baseline, pid) = snapshot.expect("at least one recorded tick");
     Warm {
-        plant,
+        plant: plant_state,
         observer,
         baseline,
         pid,
-        allocation,
+        allocation: controller.allocation,
         control_dt: dt,
-        substeps,
+        substeps: plant.substeps(),
         meas: rec_meas,
         tau_prev: rec_tau,
         est: rec_est,

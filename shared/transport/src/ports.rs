@@ -31,6 +31,8 @@ pub fn node(ipc: &RunIpc, name: &str, signals: SignalHandlingMode) -> Result<Nod
 
 /// Payloads with the tick they belong to and a send stamp.
 pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
+    /// The payload's short name in messages ("Truth", "Meas", "Est", "Ctl").
+    const WHAT: &'static str;
     fn tick(&self) -> u64;
     fn stamp_ns(&self) -> u64;
     fn set_stamp(&mut self, ns: u64);
@@ -39,6 +41,7 @@ pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
 macro_rules! stamped {
     ($($t:ty),*) => {$(
         impl Stamped for $t {
+            const WHAT: &'static str = stringify!($t);
             fn tick(&self) -> u64 {
                 self.tick
             }

@@ -14,16 +14,17 @@
 //! A variant adds idle pollers ([`Extra`]): processes that busy-poll an input that stays empty,
 //! as the pipeline's four polling processes do while one of them has work, on two CPUs.
 
-use crate::child::{Attached, Poll, Waiting, Wake, waitset};
-use crate::isolation::RunIpc;
-use crate::latency::histogram;
-use crate::ports::{In, Out, Stamped, node};
-use crate::sys::{allowed_cpus, pin_self, spawn_bound_to_parent};
 use anyhow::{Context, Result, anyhow, bail};
+use dp_model::control::Actuation;
 use dp_model::plant::MAX_UNITS;
 use dp_msgs::services::{self, Channel};
 use dp_msgs::{Ctl, Est, Meas, Truth};
-use dp_sim::closed_loop::Actuation;
+use dp_transport::RunIpc;
+use dp_transport::latency::histogram;
+use dp_transport::ports::{In, Out, Stamped, node};
+use dp_transport::stage::Waiting;
+use dp_transport::sys::{allowed_cpus, pin_self, spawn_bound_to_parent};
+use dp_transport::wait::{Attached, Poll, Wake, waitset};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
 use serde::Serialize;
@@ -164,7 +165,7 @@ impl Probe for Ctl {
     }
 }
 
-pub use crate::latency::Stats;
+pub use dp_transport::latency::Stats;
 
 /// One ping-pong.
 #[derive(Debug, Clone)]
@@ -286,7 +287,7 @@ fn run_ping<T: Probe>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) -> Result<
             while !ready() {
                 for c in children.iter_mut() {
                     if let Some(st) = c.try_wait()? {
-                        bail!("{PEER} {} before it was ready", crate::sys::describe_exit(&st));
+                        bail!("{PEER} {} before it was ready", dp_transport::sys::describe_exit(&st));
                     }
                 }
                 if t0.elapsed() > PEER_READY_TIMEOUT {
@@ -339,7 +340,7 @@ fn run_ping<T: Probe>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) -> Result<
                     waited += slice;
                     for c in children.iter_mut() {
                         if let Some(st) = c.try_wait()? {
-                            bail!("{PEER} {} after {i} round trips", crate::sys::describe_exit(&st));
+                            bail!("{PEER} {} after {i} round trips", dp_transport::sys::describe_exit(&st));
                         }
                     }
                     if waited >= REPLY_TIMEOUT {
@@ -361,7 +362,7 @@ fn run_ping<T: Probe>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) -> Result<
             loop {
                 if let Some(st) = c.try_wait()? {
                     if !st.success() {
-                        bail!("{PEER} {}", crate::sys::describe_exit(&st));
+                        bail!("{PEER} {}", dp_transport::sys::describe_exit(&st));
                     }
                     break;
                 }
@@ -381,7 +382,7 @@ fn run_ping<T: Probe>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) -> Result<
     })();
     for c in children.iter_mut() {
         if r.is_err() {
-            crate::sys::send_signal(c.id(), libc::SIGKILL);
+            dp_transport::sys::send_signal(c.id(), libc::SIGKILL);
         }
         let _ = c.wait();
     }

@@ -1,0 +1,274 @@
+//! The four roles of the DP loop as steps, each with its set-up from the scenario bundle: what the
+//! in-process runner (`dp simulate`) and one pipeline process (`dp run`) build for their part of
+//! the loop, and nothing else.
+//!
+//! Per control tick k (docs/architecture.md, "Tick protocol"):
+//!
+//! 1. [`PlantStage::output`]: the truth at t_k;
+//! 2. [`SensorStage::step`]: the measurement of it (eqs. 25–26);
+//! 3. [`ObserverStage::step`]: the estimate from meas_k and τ_ctl,k−1 (eqs. 35–42);
+//! 4. [`ControllerStage::step`]: τ_ctl,k from est_k (or the truth) and its allocation (eqs. 43–47);
+//! 5. [`PlantStage::advance`]: the plant from t_k to t_{k+1} under the demands of tick k.
+//!
+//! The observer and the controller start in the steady state of the job: the observer's bias and
+//! the PID's integral hold the mean environmental load at the set-point ([`Design`]).
+
+use crate::Vec3;
+use crate::control::{Actuation, Allocation, Pid};
+use crate::math::{dp3, initial_bias};
+use crate::observer::{CraneGeometry, Divergence, Estimate, Observer};
+use crate::plant::{MAX_UNITS, Plant, PlantOutput, VesselData};
+use crate::sensors::{Measurement, Sensors};
+use crate::{Mat3, Vec6};
+use dp_config::ScenarioBundle;
+use dp_config::scenario::{Feedback, FeedforwardMode};
+
+/// What the DP system's designer knows of the vessel and the job before the first tick: the
+/// low-frequency 3-DOF model the estimators use, the crane geometry, and the mean environmental
+/// load at the set-point. Computed from the same constructors as the plant (the wave drift
+/// depends on the seeded wave realisation), so the estimators and the DP start in the plant's
+/// steady state whichever process builds them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// Observer model: surge–sway–yaw inertia (kg, kg m²) and damping (N s/m, N m s), scaled
+    /// by the scenario's observer set-up (the uncertainty case uses 0.5).
+    pub m: Mat3,
+    pub d: Mat3,
+    /// Nominal (unscaled) inertia: what mass-scaled gains (K3, K4) are scaled with.
+    pub nominal_m: Mat3,
+    /// Crane tip in body axes (m) and the initial wire length (m), when the crane is on.
+    pub crane: Option<CraneGeometry>,
+    /// Mean wind, wave-drift and current load at the set-point, vessel at rest (body axes:
+    /// N, N, N, N m, N m, N m).
+    pub mean_environment: Vec6,
+    /// Set-point [N (m), E (m), ψ (rad)].
+    pub setpoint: Vec3,
+    /// Control step (s).
+    pub control_dt: f64,
+}
+
+impl Design {
+    /// The design figures of a scenario with its vessel data and seed.
+    pub fn new(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, String> {
+        let mut scenario = bundle.scenario.clone();
+        scenario.seed = seed;
+        let mut plant = Plant::new(&scenario, &bundle.vessel, data)?;
+        Ok(Self::of(bundle, &mut plant))
+    }
+
+    /// The design figures of a plant just built (at rest at the set-point).
+    pub fn of(bundle: &ScenarioBundle, plant: &mut Plant) -> Self {
+        let s = &bundle.scenario;
+        let (m, d) = plant.observer_model(&s.observer);
+        Self {
+            m,
+            d,
+            nominal_m: plant.nominal_observer_mass(),
+            crane: plant.crane_geometry(),
+            mean_environment: plant.mean_environment_load(),
+            setpoint: Vec3::from(s.controller.setpoint),
+            control_dt: s.rates.control_dt(),
+        }
+    }
+
+    /// The bias that balances the mean environment, in the earth frame at the set-point heading
+    /// (N, N, N m): the observer's b̂(0) when the scenario initialises it.
+    pub fn initial_bias(&self) -> Vec3 {
+        initial_bias(&self.mean_environment, self.setpoint[2])
+    }
+}
+
+/// The plant process's part: the 6-DOF vessel with its environment, crane and propulsion, and
+/// the plant sub-steps per control tick.
+#[derive(Debug, Clone)]
+pub struct PlantStage {
+    pub plant: Plant,
+    substeps: usize,
+}
+
+impl PlantStage {
+    pub fn build(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, String> {
+        let mut scenario = bundle.scenario.clone();
+        scenario.seed = seed;
+        Ok(Self {
+            plant: Plant::new(&scenario, &bundle.vessel, data)?,
+            substeps: scenario.rates.substeps(),
+        })
+    }
+
+    /// The truth at the current tick's time (advances nothing).
+    pub fn output(&mut self) -> PlantOutput {
+        self.plant.output()
+    }
+
+    /// One control tick: the plant's RK4 sub-steps from t_k to t_{k+1} with the thrust demands
+    /// (N) of tick k.
+    pub fn advance(&mut self, demands: &[f64; MAX_UNITS]) {
+        for _ in 0..self.substeps {
+            self.plant.step(demands);
+        }
+    }
+
+    /// Plant sub-steps per control tick.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// Thrusters of the vessel.
+    pub fn units(&self) -> usize {
+        self.plant.propulsion().len()
+    }
+}
+
+/// The sensors process's part: position fix, attitude and wire tension with their noise.
+#[derive(Debug, Clone)]
+pub struct SensorStage {
+    pub sensors: Sensors,
+}
+
+impl SensorStage {
+    pub fn build(bundle: &ScenarioBundle, seed: u64) -> Self {
+        Self {
+            sensors: Sensors::new(&bundle.scenario.sensors, seed),
+        }
+    }
+
+    /// The measurement of a truth (eqs. 25–26).
+    pub fn step(&mut self, truth: &PlantOutput) -> Measurement {
+        let e = &truth.eta;
+        self.sensors.sample(e[0], e[1], e[5], e[3], e[4], truth.tension)
+    }
+}
+
+/// A run that cannot continue.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoopError {
+    Diverged {
+        tick: u64,
+        t: f64,
+        why: Divergence,
+        estimate: Box<[f64; 12]>,
+    },
+}
+
+impl std::fmt::Display for LoopError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LoopError::Diverged { tick, t, why, estimate } => write!(
+                f,
+                "the observer diverged at tick {tick} (t = {t:.1} s): {why}; last state η̂ = [{:.3}, {:.3}, {:.4}], ν̂ = [{:.3}, {:.3}, {:.4}], b̂ = [{:.3e}, {:.3e}, {:.3e}]",
+                estimate[0],
+                estimate[1],
+                estimate[2],
+                estimate[3],
+                estimate[4],
+                estimate[5],
+                estimate[6],
+                estimate[7],
+                estimate[8]
+            ),
+        }
+    }
+}
+
+impl std::error::Error for LoopError {}
+
+/// The observer process's part: the joint position / crane-force observer of the scenario.
+#[derive(Debug, Clone)]
+pub struct ObserverStage {
+    pub observer: Observer,
+    dt: f64,
+}
+
+impl ObserverStage {
+    /// The scenario's observer (None when it is disabled): its model M, D from the design, its
+    /// mass-scaled gains scaled with the nominal M, its bias initialised when asked.
+    pub fn build(bundle: &ScenarioBundle, design: &Design) -> Result<Option<Self>, String> {
+        let s = &bundle.scenario;
+        if !s.observer.enabled {
+            return Ok(None);
+        }
+        let mut observer = Observer::new(
+            &bundle.gains.resolve(),
+            design.m,
+            design.d,
+            design.setpoint,
+            design.crane,
+        )?
+        .with_gain_mass(design.nominal_m);
+        if s.observer.initialise_bias {
+            observer.set_bias(design.initial_bias());
+        }
+        Ok(Some(Self {
+            observer,
+            dt: design.control_dt,
+        }))
+    }
+
+    /// One observer step (eqs. 35–42) with meas_k and the command of tick k − 1 (zeros at
+    /// k = 0); a divergence becomes the error that ends the run, with the last state.
+    pub fn step(&mut self, meas: &Measurement, tau_prev: &Vec3, tick: u64, t: f64) -> Result<Estimate, LoopError> {
+        self.observer.step(meas, tau_prev, self.dt).map_err(|why| {
+            let (_, eta) = self.observer.wave_state();
+            let mut s = [0.0; 12];
+            s[..3].copy_from_slice(eta.as_slice());
+            LoopError::Diverged {
+                tick,
+                t,
+                why,
+                estimate: Box::new(s),
+            }
+        })
+    }
+}
+
+/// The controller process's part: PID (with the crane feed-forward), allocation and which
+/// feedback it uses.
+#[derive(Debug, Clone)]
+pub struct ControllerStage {
+    pub pid: Pid,
+    pub allocation: Allocation,
+    pub feedback: Feedback,
+    dt: f64,
+}
+
+impl ControllerStage {
+    /// The scenario's controller (None when it is disabled), its integral initialised to the
+    /// mean environment when asked.
+    pub fn build(bundle: &ScenarioBundle, design: &Design) -> Option<Self> {
+        let s = &bundle.scenario;
+        s.controller.enabled.then(|| {
+            let mut pid = Pid::new(&s.controller);
+            if s.controller.initialise_integrator {
+                pid.initialise_integral(&dp3(&design.mean_environment), design.setpoint[2]);
+            }
+            Self {
+                pid,
+                allocation: Allocation::new(&bundle.vessel.propulsion.allocation),
+                feedback: s.controller.feedback,
+                dt: design.control_dt,
+            }
+        })
+    }
+
+    /// One controller tick on the estimate (or the truth, by configuration): τ_ctl (eqs. 43–46)
+    /// and its allocation to the thrusters (eq. 47).
+    pub fn step(&mut self, truth: &PlantOutput, est: Option<&Estimate>) -> Actuation {
+        let crane = est.map_or(Vec3::zeros(), |e| match self.pid.feedforward_mode() {
+            FeedforwardMode::Full => e.crane,
+            FeedforwardMode::Setpoint => e.crane_at_setpoint,
+        });
+        let (eta, nu) = match (self.feedback, est) {
+            (Feedback::Estimate, Some(e)) => (e.eta, e.nu),
+            _ => (
+                Vec3::new(truth.eta[0], truth.eta[1], truth.eta[5]),
+                Vec3::new(truth.nu[0], truth.nu[1], truth.nu[5]),
+            ),
+        };
+        let command = self.pid.step(&eta, &nu, &crane, self.dt);
+        let mut demands = [0.0; MAX_UNITS];
+        self.allocation
+            .allocate(&command.tau, &mut demands[..self.allocation.len()]);
+        Actuation { command, demands }
+    }
+}

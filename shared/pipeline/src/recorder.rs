@@ -1,0 +1,179 @@
+//! The recorder of `dp run`: rows assembled in tick order from the four tick channels (which it
+//! drains in batches, off the control chain's path), written with the reference runner's
+//! [`Recorder`] (the same CSV bytes as `dp simulate`), and published as telemetry for a TUI.
+
+use anyhow::{Result, anyhow, bail};
+use dp_msgs::{Channel, Ctl, Est, EstStatus, Meas, Telemetry, Truth};
+use dp_sim::record::TickRecord;
+use dp_sim::run::Recorder;
+use dp_transport::ports::{In, Out, Stamped, Svc};
+use iceoryx2::prelude::*;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+
+/// The four data queues; rows are assembled from them in tick order.
+#[derive(Default)]
+struct Rows {
+    truth: VecDeque<Truth>,
+    meas: VecDeque<Meas>,
+    est: VecDeque<Est>,
+    ctl: VecDeque<Ctl>,
+    /// Next expected tick per channel.
+    next: [u64; 4],
+    /// Rows written.
+    done: u64,
+}
+
+enum Next {
+    Row(Box<TickRecord>, u64),
+    Diverged(String),
+}
+
+impl Rows {
+    fn pull(&mut self, truth: &In<Truth>, meas: &In<Meas>, est: &In<Est>, ctl: &In<Ctl>) -> Result<()> {
+        fn take<T: Stamped>(i: &In<T>, q: &mut VecDeque<T>, next: &mut u64, what: &str) -> Result<()> {
+            let mut bad = None;
+            i.drain(|m| {
+                if m.tick() != *next && bad.is_none() {
+                    bad = Some((m.tick(), *next));
+                }
+                *next = m.tick() + 1;
+                q.push_back(*m);
+            })?;
+            if let Some((got, want)) = bad {
+                bail!("dp run: lockstep violated: expected {what} of tick {want}, received tick {got}");
+            }
+            Ok(())
+        }
+        take(truth, &mut self.truth, &mut self.next[0], "Truth")?;
+        take(meas, &mut self.meas, &mut self.next[1], "Meas")?;
+        take(est, &mut self.est, &mut self.next[2], "Est")?;
+        take(ctl, &mut self.ctl, &mut self.next[3], "Ctl")?;
+        Ok(())
+    }
+
+    /// The next complete row, or the divergence that ends the run.
+    fn pop(&mut self) -> Option<Next> {
+        let k = self.done;
+        let (t, m, e) = (self.truth.front()?, self.meas.front()?, self.est.front()?);
+        if t.tick != k || m.tick != k || e.tick != k {
+            return None;
+        }
+        if e.status == EstStatus::Diverged {
+            return Some(Next::Diverged(e.fault.as_str().to_string()));
+        }
+        let c = self.ctl.front()?;
+        if c.tick != k {
+            return None;
+        }
+        let r = TickRecord {
+            tick: k,
+            truth: t.to_output(),
+            meas: m.to_measurement(),
+            est: e.to_estimate(),
+            act: c.to_actuation(),
+        };
+        let gains_version = e.gains_version;
+        self.truth.pop_front();
+        self.meas.pop_front();
+        self.est.pop_front();
+        self.ctl.pop_front();
+        self.done += 1;
+        Some(Next::Row(Box::new(r), gains_version))
+    }
+}
+
+fn telemetry(r: &TickRecord, gains_version: u64, speed: f64, overruns: u64) -> Telemetry {
+    let tr = &r.truth;
+    let (est, est_crane) = r.est.map_or(([0.0; 3], [0.0; 3]), |e| {
+        ([e.eta[0], e.eta[1], e.eta[2]], [e.crane[0], e.crane[1], e.crane[2]])
+    });
+    Telemetry {
+        tick: r.tick,
+        t: tr.t,
+        truth: [tr.eta[0], tr.eta[1], tr.eta[5]],
+        meas: [r.meas.north, r.meas.east, r.meas.heading],
+        est,
+        crane: [
+            tr.loads.crane_horizontal[0],
+            tr.loads.crane_horizontal[1],
+            tr.loads.crane_horizontal[2],
+        ],
+        est_crane,
+        tension: tr.tension,
+        wire_length: tr.wire_length,
+        speed,
+        overruns,
+        gains_version,
+        has_estimate: r.est.is_some() as u32,
+    }
+}
+
+/// The recorder's subscriptions, its queues, the CSV writer and the telemetry publisher.
+pub struct LiveRecorder<'r> {
+    truth: In<Truth>,
+    meas: In<Meas>,
+    est: In<Est>,
+    ctl: In<Ctl>,
+    telemetry: Out<Telemetry>,
+    rows: Rows,
+    rec: &'r mut Recorder,
+    csv: PathBuf,
+}
+
+/// What one batch of recording ended with.
+pub enum Batch {
+    /// Every complete row so far is written.
+    Written,
+    /// The observer reported a divergence at this row: the run stops.
+    Diverged(String),
+}
+
+impl<'r> LiveRecorder<'r> {
+    /// Subscribes to the tick channels (no listener: a notification would wake the recorder
+    /// in the middle of a hand-over, and on a shared CPU it would run its row before the next
+    /// process of the chain; a deep buffer, batches instead) and opens the telemetry.
+    pub fn open(n: &Node<Svc>, rec: &'r mut Recorder, csv: PathBuf) -> Result<Self> {
+        Ok(Self {
+            truth: In::open_recorder(n, Channel::Truth, false)?,
+            meas: In::open_recorder(n, Channel::Meas, false)?,
+            est: In::open_recorder(n, Channel::Est, false)?,
+            ctl: In::open_recorder(n, Channel::Ctl, false)?,
+            telemetry: Out::open(n, Channel::Telemetry)?,
+            rows: Rows::default(),
+            rec,
+            csv,
+        })
+    }
+
+    /// Rows written.
+    pub fn rows(&self) -> u64 {
+        self.rows.done
+    }
+
+    /// Drains the tick channels and writes every complete row; `each(tick)` after each row.
+    pub fn batch(&mut self, speed: f64, overruns: u64, each: &mut dyn FnMut(u64)) -> Result<Batch> {
+        self.rows.pull(&self.truth, &self.meas, &self.est, &self.ctl)?;
+        while let Some(next) = self.rows.pop() {
+            match next {
+                Next::Row(r, gv) => {
+                    self.rec.push(&r).map_err(|e| anyhow!("{}: {e}", self.csv.display()))?;
+                    self.telemetry.send(telemetry(&r, gv, speed, overruns))?;
+                    each(r.tick);
+                }
+                Next::Diverged(why) => return Ok(Batch::Diverged(why)),
+            }
+        }
+        Ok(Batch::Written)
+    }
+
+    /// The rows still queued at the end (a stop in the middle of a tick leaves at most that
+    /// tick out); no telemetry.
+    pub fn flush(&mut self) -> Result<()> {
+        self.rows.pull(&self.truth, &self.meas, &self.est, &self.ctl)?;
+        while let Some(Next::Row(r, _)) = self.rows.pop() {
+            self.rec.push(&r).map_err(|e| anyhow!("{}: {e}", self.csv.display()))?;
+        }
+        Ok(())
+    }
+}

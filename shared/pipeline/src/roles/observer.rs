@@ -1,0 +1,153 @@
+//! dp-observer: Meas_k and τ of Ctl_{k−1} (zeros at k = 0) → [`ObserverStage::step`] → Est_k.
+//! Gain updates are adopted at the next tick boundary and acknowledged; a divergence is
+//! published as an `Est` with status `Diverged`, and the process stops stepping.
+//!
+//! The observer wakes only on Meas (and gains, run control). Ctl_{k−1} and Truth_k are read
+//! without a wake-up ([`Side`]): both were sent before Meas_k causally (Ctl_{k−1} → plant →
+//! Truth_k → sensors → Meas_k), so they are in this process's queues when Meas_k is — or, when
+//! their publisher is still delivering them to its subscribers one by one, a few µs away.
+
+use crate::child::{ChildArgs, Process};
+use crate::gains::check_update;
+use anyhow::Result;
+use dp_model::Vec3;
+use dp_model::observer::Observer;
+use dp_model::stages::ObserverStage;
+use dp_msgs::{Channel, Ctl, Est, FixedText, GainAck, GainUpdate, LatencySource, Meas, Role, Truth};
+use dp_transport::ports::{In, Out};
+use dp_transport::stage::{Common, Monitor, Side, StageArgs};
+use dp_transport::{Flow, Stage, StepCx, drive};
+
+pub struct ObserverRole {
+    stage: Option<ObserverStage>,
+}
+
+/// Gains in force and their version (0: the scenario's gain file).
+struct GainState {
+    version: u64,
+}
+
+impl GainState {
+    /// Adopts or refuses one update at the boundary before tick `k`; returns the ack.
+    fn apply(&mut self, observer: Option<&mut Observer>, u: &GainUpdate, k: u64) -> GainAck {
+        let (accepted, message, running) = match observer {
+            None => (false, "this run has no observer; gains unchanged".to_string(), None),
+            Some(o) => {
+                let verdict = if u.version <= self.version {
+                    Err(format!(
+                        "version {} is not newer than the running version {}",
+                        u.version, self.version
+                    ))
+                } else {
+                    check_update(u)
+                };
+                match verdict {
+                    Ok(g) => {
+                        o.set_gains(&g);
+                        self.version = u.version;
+                        (true, format!("version {} adopted from tick {k}", u.version), Some(g))
+                    }
+                    Err(why) => (
+                        false,
+                        format!("version {} refused, gains unchanged: {why}", u.version),
+                        Some(o.gains().clone()),
+                    ),
+                }
+            }
+        };
+        GainAck {
+            version: u.version,
+            tick: k,
+            accepted: accepted as u32,
+            message: FixedText::new(&message),
+            // The gains in force after this update (the refused set is not echoed).
+            gains: running.map_or(*u, |g| GainUpdate::from_gains(self.version, &g)),
+        }
+    }
+}
+
+struct Running<'g> {
+    stage: Option<ObserverStage>,
+    ctl: Side<Ctl>,
+    truth: Side<Truth>,
+    gains_in: &'g In<GainUpdate>,
+    ack_out: Out<GainAck>,
+    gains: GainState,
+    pending: Vec<GainUpdate>,
+}
+
+impl Process for ObserverRole {
+    const ROLE: Role = Role::Observer;
+    const SOURCES: &'static [LatencySource] = &[LatencySource::ObserverStep, LatencySource::MeasChannel];
+
+    fn build(args: &ChildArgs) -> Result<Self> {
+        let bundle = args.bundle()?;
+        let design = args.design(&bundle)?;
+        Ok(Self {
+            stage: ObserverStage::build(&bundle, &design).map_err(anyhow::Error::msg)?,
+        })
+    }
+
+    fn run(self, c: &Common, mon: &mut Monitor, args: &StageArgs) -> Result<()> {
+        let gains_in = In::<GainUpdate>::open(&c.node, Channel::Gains, true)?;
+        let mut r = Running {
+            stage: self.stage,
+            ctl: Side::open(&c.node, Channel::Ctl)?,
+            truth: Side::open(&c.node, Channel::Truth)?,
+            gains_in: &gains_in,
+            ack_out: Out::open(&c.node, Channel::GainAck)?,
+            gains: GainState { version: 0 },
+            pending: Vec::new(),
+        };
+        drive(&mut r, c, mon, args, &[gains_in.listener().expect("wakes")])
+    }
+}
+
+impl Stage for Running<'_> {
+    type In = Meas;
+    type Out = Est;
+    const INPUT: Channel = Channel::Meas;
+    const OUTPUT: Channel = Channel::Est;
+    const HOP: LatencySource = LatencySource::MeasChannel;
+
+    fn step(&mut self, k: u64, meas: &Meas, cx: &mut StepCx) -> Result<Flow<Est>> {
+        // Gain updates take effect at the boundary before this tick.
+        let pending = &mut self.pending;
+        self.gains_in.drain(|u| pending.push(*u))?;
+        for u in self.pending.drain(..) {
+            let observer = self.stage.as_mut().map(|s| &mut s.observer);
+            self.ack_out.send(self.gains.apply(observer, &u, k))?;
+        }
+        let tau = if k == 0 {
+            Vec3::zeros()
+        } else {
+            Vec3::from(self.ctl.take(k - 1, "Meas", k)?.tau)
+        };
+        let t = self.truth.take(k, "Meas", k)?.t;
+        let Some(stage) = self.stage.as_mut() else {
+            return Ok(Flow::Publish(Est::absent(k)));
+        };
+        let t0 = dp_msgs::monotonic_ns();
+        let r = stage.step(&meas.to_measurement(), &tau, k, t);
+        let step_ns = dp_msgs::monotonic_ns().saturating_sub(t0);
+        cx.lat.record(LatencySource::ObserverStep, step_ns);
+        Ok(match r {
+            Ok(e) => Flow::Publish(Est::from_estimate(k, &e, self.gains.version, step_ns)),
+            Err(e) => {
+                let why = e.to_string();
+                Flow::End {
+                    output: Some(Est::diverged(k, &why)),
+                    failed: Some(why),
+                    message: format!("observer diverged at tick {k}"),
+                }
+            }
+        })
+    }
+
+    fn between(&mut self) -> Result<()> {
+        let pending = &mut self.pending;
+        self.gains_in.drain(|u| pending.push(*u))?;
+        self.ctl.drain()?;
+        self.truth.drain()
+    }
+}

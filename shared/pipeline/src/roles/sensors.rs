@@ -1,0 +1,40 @@
+//! dp-sensors: Truth_k → [`SensorStage::step`] → Meas_k.
+
+use crate::child::{ChildArgs, Process};
+use anyhow::Result;
+use dp_model::stages::SensorStage;
+use dp_msgs::{Channel, LatencySource, Meas, Role, Truth};
+use dp_transport::stage::{Common, Monitor, StageArgs};
+use dp_transport::{Flow, Stage, StepCx, drive};
+
+pub struct SensorsRole {
+    stage: SensorStage,
+}
+
+impl Process for SensorsRole {
+    const ROLE: Role = Role::Sensors;
+    const SOURCES: &'static [LatencySource] = &[LatencySource::TruthChannel];
+
+    fn build(args: &ChildArgs) -> Result<Self> {
+        Ok(Self {
+            stage: SensorStage::build(&args.bundle()?, args.seed),
+        })
+    }
+
+    fn run(mut self, c: &Common, mon: &mut Monitor, args: &StageArgs) -> Result<()> {
+        drive(&mut self, c, mon, args, &[])
+    }
+}
+
+impl Stage for SensorsRole {
+    type In = Truth;
+    type Out = Meas;
+    const INPUT: Channel = Channel::Truth;
+    const OUTPUT: Channel = Channel::Meas;
+    const HOP: LatencySource = LatencySource::TruthChannel;
+
+    fn step(&mut self, k: u64, truth: &Truth, _: &mut StepCx) -> Result<Flow<Meas>> {
+        let m = self.stage.step(&truth.to_output());
+        Ok(Flow::Publish(Meas::from_measurement(k, &m)))
+    }
+}

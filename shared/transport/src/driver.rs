@@ -1,0 +1,275 @@
+//! The one tick loop of every stage: wait for input k, check it is k, record its hop latency,
+//! step, publish output k, and between ticks the run-control commands, the ~1 Hz reports and the
+//! wait. A role plugs one [`Stage`] into [`drive`]; the loop is written once.
+//!
+//! Two kinds of stage:
+//! - a **follower** (sensors, observer, controller) answers input k with output k and ends when
+//!   it has handled `ticks` inputs;
+//! - the **leader** (the plant) publishes output 0 before any input ([`Stage::lead`]) and answers
+//!   input k with output k + 1. Its releases are gated: in lockstep as soon as input k is
+//!   handled, in paced mode on the [`Pacer`]'s grid (SetSpeed, Pause and Resume act on it). It
+//!   records the round trip from its release of tick k to input k ([`Stage::ROUND_TRIP`]).
+
+use crate::latency::LatencySet;
+use crate::pacer::{MAX_SPEED, Pacer, Release};
+use crate::ports::{In, Out, Stamped, Svc};
+use crate::stage::{Common, Mode, Monitor, StageArgs, barrier, commands, expect_tick, finish};
+use crate::wait::{Attached, Wake, waitset};
+use anyhow::{Result, bail};
+use dp_msgs::{Channel, LatencySource, ProcessState, RunCommand, RunControl};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::SignalHandlingMode;
+
+/// One role's step.
+pub trait Stage {
+    /// The input that wakes the stage, one sample per tick.
+    type In: Stamped;
+    /// What it publishes, one sample per tick.
+    type Out: Stamped;
+    const INPUT: Channel;
+    const OUTPUT: Channel;
+    /// The latency source of the input's hop (receive time minus the send stamp).
+    const HOP: LatencySource;
+    /// The leader's round trip (release of tick k to the receipt of input k).
+    const ROUND_TRIP: Option<LatencySource> = None;
+
+    /// The leader's output of tick 0, published before any input, and the tick period; None
+    /// for a follower.
+    fn lead(&mut self) -> Option<Lead<Self::Out>> {
+        None
+    }
+
+    /// Handles input `k`: the follower's output k, the leader's output k + 1.
+    fn step(&mut self, k: u64, input: &Self::In, cx: &mut StepCx) -> Result<Flow<Self::Out>>;
+
+    /// Between batches of inputs: drain the queues read without a wake-up (no publisher ever
+    /// waits) and take what arrived on the stage's own wake-up channels.
+    fn between(&mut self) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// The leader's first output and the run's tick period.
+pub struct Lead<O> {
+    pub first: O,
+    /// Simulated seconds per tick (the paced grid's period at speed 1).
+    pub period_s: f64,
+}
+
+/// What a step has to hand while it runs.
+pub struct StepCx<'a> {
+    /// The process's histograms (a step records its own timings, e.g. the observer step).
+    pub lat: &'a mut LatencySet,
+}
+
+/// What a step decided.
+pub enum Flow<O> {
+    /// Publish this output (the leader: release it when the grid says).
+    Publish(O),
+    /// End the stage at this tick: publish `output` if any, report `failed` as a Failed status
+    /// if any, and finish with `message`.
+    End {
+        output: Option<O>,
+        failed: Option<String>,
+        message: String,
+    },
+}
+
+/// How the stage's outputs are released.
+enum Gate {
+    /// A follower publishes output k as soon as it has it.
+    Follow,
+    /// The leader in lockstep: tick k + 1 as soon as input k is handled.
+    Lockstep,
+    Paced(Pacer),
+}
+
+impl Gate {
+    /// SetSpeed / Pause / Resume before the release of tick `next`.
+    fn control(&mut self, c: &Common, mon: &mut Monitor, cmd: &RunControl, next: u64) -> Result<()> {
+        let now = dp_msgs::monotonic_ns();
+        let pacer = match self {
+            Gate::Follow => return Ok(()),
+            Gate::Lockstep => {
+                return mon.status(
+                    c,
+                    ProcessState::Running,
+                    &format!("{:?} ignored: the run is lockstep", cmd.command),
+                );
+            }
+            Gate::Paced(p) => p,
+        };
+        match cmd.command {
+            RunCommand::SetSpeed => {
+                let s = cmd.value;
+                if s.is_finite() && s > 0.0 && s <= MAX_SPEED {
+                    pacer.set_speed(s, next, now);
+                    mon.status(c, ProcessState::Running, &format!("speed {s}x from tick {next}"))
+                } else {
+                    mon.status(
+                        c,
+                        ProcessState::Running,
+                        &format!("SetSpeed {s} refused: the speed must be in (0, {MAX_SPEED}]"),
+                    )
+                }
+            }
+            RunCommand::Pause => {
+                pacer.paused = true;
+                mon.status(c, ProcessState::Running, &format!("paused before tick {next}"))
+            }
+            RunCommand::Resume => {
+                if pacer.paused {
+                    pacer.resume(next, now);
+                }
+                mon.status(c, ProcessState::Running, &format!("resumed at tick {next}"))
+            }
+            RunCommand::Start | RunCommand::Stop => Ok(()),
+        }
+    }
+}
+
+/// Runs `stage` for the run's ticks: opens its input and output, attaches the input, run control
+/// and `wakers` (the stage's own wake-up channels, e.g. the observer's gain updates) to one
+/// WaitSet, passes the start-up barrier, then loops until the last tick, a Stop, or the stage
+/// ends. Returns after [`finish`]; an error names what went wrong (the caller reports it).
+pub fn drive<S: Stage>(
+    stage: &mut S,
+    c: &Common,
+    mon: &mut Monitor,
+    args: &StageArgs,
+    wakers: &[&Listener<Svc>],
+) -> Result<()> {
+    let input = In::<S::In>::open(&c.node, S::INPUT, true)?;
+    let output = Out::<S::Out>::open(&c.node, S::OUTPUT)?;
+    let ws = waitset(SignalHandlingMode::HandleTerminationRequests)?;
+    let mut listeners = vec![input.listener().expect("wakes"), c.control.listener().expect("wakes")];
+    listeners.extend_from_slice(wakers);
+    let att = Attached::new(&ws, &listeners)?;
+    let lead = stage.lead();
+    let leads = lead.is_some();
+    let tick_ns = lead.as_ref().map_or(0.0, |l| l.period_s * 1e9);
+    let mut pending = lead.map(|l| l.first);
+    let paced = args.mode == Mode::Paced;
+    if leads && paced {
+        crate::pacer::check_speed("--speed", args.speed).map_err(anyhow::Error::msg)?;
+    }
+    if !barrier(c, mon, &att)? {
+        return finish(c, mon, &att, "stopped before the start", true);
+    }
+    let total = args.ticks;
+    let spin = args.spin();
+    let who = c.role.name();
+    let mut gate = match (leads, paced) {
+        (false, _) => Gate::Follow,
+        (true, false) => Gate::Lockstep,
+        (true, true) => Gate::Paced(Pacer::new(args.speed, tick_ns, dp_msgs::monotonic_ns())),
+    };
+    // Next input expected; the leader's send stamp of the output it awaits the answer to.
+    let mut k = 0u64;
+    let mut released: Option<u64> = None;
+    loop {
+        // Inputs: a follower takes every queued one, the leader the answer to its release.
+        while (!leads || released.is_some()) && k < total {
+            let Some(x) = input.next()? else { break };
+            let now = dp_msgs::monotonic_ns();
+            expect_tick(S::In::WHAT, x.tick(), k)?;
+            mon.lat.record(S::HOP, now.saturating_sub(x.stamp_ns()));
+            let sent = if leads { released.take() } else { None };
+            if let (Some(src), Some(sent)) = (S::ROUND_TRIP, sent) {
+                match &gate {
+                    Gate::Paced(p) => mon
+                        .lat
+                        .record_correct(src, now - sent.min(now), p.wall_period_ns() as u64),
+                    _ => mon.lat.record(src, now.saturating_sub(sent)),
+                }
+            }
+            if !leads {
+                args.fail_hook(c.role, k);
+            }
+            let flow = stage.step(k, &x, &mut StepCx { lat: &mut mon.lat })?;
+            match flow {
+                Flow::Publish(o) if leads => pending = (k + 1 < total).then_some(o),
+                Flow::Publish(o) => {
+                    output.send_stamped(o)?;
+                    mon.tick = k;
+                }
+                Flow::End {
+                    output: o,
+                    failed,
+                    message,
+                } => {
+                    mon.tick = k;
+                    if let Some(o) = o {
+                        output.send_stamped(o)?;
+                    }
+                    if let Some(why) = failed {
+                        mon.status(c, ProcessState::Failed, &why)?;
+                    }
+                    return finish(c, mon, &att, &message, false);
+                }
+            }
+            k += 1;
+        }
+        stage.between()?;
+        let cmds = commands(c)?;
+        if cmds.stop {
+            let at = if leads {
+                format!("stopped after tick {}", k.saturating_sub(1))
+            } else {
+                format!("stopped at tick {k}")
+            };
+            return finish(c, mon, &att, &at, true);
+        }
+        let next = if released.is_some() { k + 1 } else { k };
+        for cmd in &cmds.other {
+            gate.control(c, mon, cmd, next)?;
+        }
+        let now = dp_msgs::monotonic_ns();
+        let mut timeout = mon.due_in();
+        if released.is_none() {
+            if k == total {
+                // Done; a paced leader ends on the grid, when tick N would be due.
+                match &gate {
+                    Gate::Paced(p) if now < p.due(total) => {
+                        timeout = timeout.min(std::time::Duration::from_nanos(p.due(total) - now));
+                    }
+                    _ => break,
+                }
+            } else if let Some(o) = pending {
+                let go = match &mut gate {
+                    Gate::Paced(p) => {
+                        let r = p.release(k, now, who);
+                        mon.overruns = p.overruns;
+                        r
+                    }
+                    _ => Release::Now,
+                };
+                match go {
+                    Release::Now => {
+                        args.fail_hook(c.role, k);
+                        mon.tick = k;
+                        released = Some(output.send_stamped(o)?);
+                        pending = None;
+                    }
+                    Release::In(d) => timeout = timeout.min(d),
+                    Release::Held => {}
+                }
+            }
+        }
+        mon.maybe_report(c)?;
+        let expecting = (!leads || released.is_some()) && k < total;
+        let wake = if expecting {
+            att.wait_for(Some(timeout), spin, || input.has_samples())?
+        } else {
+            att.wait(Some(timeout))?
+        };
+        if wake == Wake::Terminate {
+            bail!("terminated by a signal");
+        }
+    }
+    let msg = match &gate {
+        Gate::Paced(p) => format!("{total} ticks done, {} overruns", p.overruns),
+        _ => format!("{total} ticks done"),
+    };
+    finish(c, mon, &att, &msg, false)
+}
