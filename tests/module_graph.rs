@@ -1,16 +1,19 @@
-//! No import circle between the modules of any library crate (issue 14): the graph of
-//! `crate::<module>` references between the top-level modules of each crate, comments and test
-//! modules left out, has no cycle.
+//! The shape of the code (issue 14): no import circle between the modules of any library crate
+//! (the graph of `crate::<module>` references between the top-level modules of each crate,
+//! comments and test modules left out, has no cycle); the TUI's dependency tree has no plotting,
+//! CSV or runner crate; the four roles share one tick loop (the stage driver) instead of each
+//! writing its own.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-const CRATES: [&str; 7] = [
+const CRATES: [&str; 8] = [
     "shared/config",
     "shared/model",
     "shared/sim",
     "shared/msgs",
-    "shared/ipc",
+    "shared/transport",
+    "shared/pipeline",
     "tui",
     "fmu",
 ];
@@ -142,4 +145,96 @@ fn the_check_finds_a_circle() {
         references("use crate::x::Y; // crate::z\nlet a = crate::w::f();"),
         BTreeSet::from(["x".into(), "w".into()])
     );
+}
+
+/// The normal (non-dev, non-build) dependencies of `package`, transitively, from `cargo metadata`.
+fn dependency_tree(package: &str) -> BTreeSet<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = std::process::Command::new(cargo)
+        .args(["metadata", "--format-version", "1"])
+        .current_dir(&root)
+        .output()
+        .expect("cargo metadata runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).expect("metadata is JSON");
+    let name_of: BTreeMap<String, String> = meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["id"].as_str().unwrap().to_string(),
+                p["name"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let nodes = meta["resolve"]["nodes"].as_array().unwrap();
+    let deps_of = |id: &str| -> Vec<String> {
+        let node = nodes.iter().find(|n| n["id"] == id).expect("node of the package");
+        node["deps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|d| d["dep_kinds"].as_array().unwrap().iter().any(|k| k["kind"].is_null()))
+            .map(|d| d["pkg"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let start = name_of
+        .iter()
+        .find(|(_, n)| *n == package)
+        .map(|(id, _)| id.clone())
+        .expect("the package is in the workspace");
+    let (mut seen, mut todo) = (BTreeSet::new(), vec![start]);
+    while let Some(id) = todo.pop() {
+        for d in deps_of(&id) {
+            if seen.insert(d.clone()) {
+                todo.push(d);
+            }
+        }
+    }
+    seen.into_iter().map(|id| name_of[&id].clone()).collect()
+}
+
+#[test]
+fn the_tui_depends_on_transport_and_messages_not_on_the_runner_or_plotting() {
+    let tree = dependency_tree("dp-tui");
+    for wanted in ["dp-transport", "dp-msgs", "ratatui", "iceoryx2"] {
+        assert!(tree.contains(wanted), "dp-tui should depend on {wanted}: {tree:?}");
+    }
+    for banned in ["plotters", "csv", "dp-sim", "dp-pipeline"] {
+        assert!(!tree.contains(banned), "dp-tui depends on {banned} (through its tree)");
+    }
+    // The check can fail: the runner crate does have both.
+    let sim = dependency_tree("dp-sim");
+    assert!(sim.contains("plotters") && sim.contains("csv"));
+}
+
+#[test]
+fn the_roles_share_one_tick_loop() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/pipeline/src/roles");
+    // What only a hand-written tick loop needs: the wait, the barrier, the tick check, the end.
+    let skeleton = [
+        "wait_for(",
+        "Attached::new",
+        "barrier(",
+        "expect_tick(",
+        "finish(",
+        "await_queued(",
+    ];
+    for role in ["plant", "sensors", "observer", "controller"] {
+        let text = std::fs::read_to_string(root.join(format!("{role}.rs"))).unwrap();
+        assert_eq!(
+            text.matches("drive(").count(),
+            1,
+            "{role}.rs should run on the stage driver once"
+        );
+        for s in skeleton {
+            assert!(!text.contains(s), "{role}.rs writes its own tick loop ({s})");
+        }
+    }
+    let driver = std::fs::read_to_string(root.join("../../../transport/src/driver.rs")).unwrap();
+    for s in ["wait_for(", "barrier(", "expect_tick(", "finish("] {
+        assert!(driver.contains(s), "the stage driver has the loop ({s})");
+    }
 }

@@ -14,19 +14,27 @@
 //! Writes bench.md, bench.json and latency.png into `--out` (the pipeline's own files go to
 //! `<out>/pipeline/`, the throughput runs' to `<out>/throughput/`).
 
+mod machine;
+mod markdown;
+mod pingpong;
+mod plot;
+
 use anyhow::{Context, Result, anyhow, bail};
 use dp_config::ScenarioBundle;
 use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
 use dp_msgs::LatencySource;
-use dp_pipeline::bench::{Extra, Payload, PingPongOptions, Stats, ping_pong};
+use dp_pipeline::bench::{Extra, Payload, Stats};
 use dp_pipeline::launcher::{LaunchOptions, launch};
 use dp_pipeline::{Mode, Waiting};
-use dp_transport::latency::{ALL_SOURCES, histogram, source_key, source_meaning};
-use hdrhistogram::Histogram;
+use dp_transport::latency::{ALL_SOURCES, source_key, source_meaning};
+use machine::{cpu_ns, loadavg, machine, utc_now};
+use markdown::{MdInput, markdown, summary};
+use pingpong::{PpAcc, ping_all};
+use plot::plot;
 use serde_json::json;
 use std::path::{Path, PathBuf};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 /// The target: every hop within this factor of the ping-pong baseline (p50 and p99).
 pub const TARGET_RATIO: f64 = 1.5;
@@ -53,130 +61,69 @@ pub enum Pin {
 pub struct Args {
     /// Scenario file (TOML); relative paths also resolve from the repository root.
     #[arg(default_value = "sea_state_2")]
-    scenario: PathBuf,
+    pub(super) scenario: PathBuf,
     /// blocking: WaitSet wake-ups (pinned to one CPU with --pin on); spin: busy-polling (unpinned).
     #[arg(long, value_enum, default_value = "blocking")]
-    mode: BenchMode,
+    pub(super) mode: BenchMode,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/bench")]
-    out: PathBuf,
+    pub(super) out: PathBuf,
     /// Simulated seconds of the pipeline run (10 ticks per second in the shipped scenarios).
     #[arg(long, default_value_t = 900.0)]
-    duration: f64,
+    pub(super) duration: f64,
     /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
-    data_dir: Option<PathBuf>,
+    pub(super) data_dir: Option<PathBuf>,
     /// Measured ping-pong round trips per payload (half before, half after the pipeline run).
     #[arg(long, default_value_t = 20_000)]
-    round_trips: u64,
+    pub(super) round_trips: u64,
     /// Blocking mode: put the pipeline and the ping-pong on one CPU (as `dp run --pin on`).
     #[arg(long, value_enum, default_value = "on")]
-    pin: Pin,
+    pub(super) pin: Pin,
     /// Spin mode: poll for this many µs and then block (spin-then-block) instead of polling
     /// without a budget (--waiting spin).
     #[arg(long)]
-    spin_us: Option<u64>,
+    pub(super) spin_us: Option<u64>,
     /// Also run the whole scenario in `dp simulate` and `dp run` (lockstep, this mode) and
     /// report simulated seconds per wall-clock second.
     #[arg(long)]
-    throughput: bool,
+    pub(super) throughput: bool,
     /// Simulated seconds of the throughput runs (default: the scenario's).
     #[arg(long)]
-    throughput_duration: Option<f64>,
+    pub(super) throughput_duration: Option<f64>,
     /// Run name: iceoryx2 prefixes dp_<NAME>. (pipeline), dp_<NAME>-pp-<payload>. (ping-pong),
     /// dp_<NAME>-tp. (throughput run); at most 15 characters. Default: bench<PID>.
     #[arg(long)]
-    name: Option<String>,
+    pub(super) name: Option<String>,
     /// Experiment: run the launcher (the recorder) at this much higher nice value than the
     /// processes while it supervises (0: as `dp run`).
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
-    recorder_nice: i32,
+    pub(super) recorder_nice: i32,
     /// Skip latency.png.
     #[arg(long)]
-    no_plots: bool,
+    pub(super) no_plots: bool,
     /// Let an outside program take a role of the pipeline run, as `dp run --exec` (e.g.
     /// observer='python3 clients/python/examples/observer.py'). The hops it receives on are
     /// not measured unless it publishes latency histograms; the hop it sends on is, by the
     /// Rust stage that receives it.
     #[arg(long = "exec", value_name = "ROLE=COMMAND")]
-    exec: Vec<String>,
+    pub(super) exec: Vec<String>,
 }
 
 /// The four hops: pipeline source and the payload that travels on it.
-const HOPS: [(LatencySource, Payload); 4] = [
+pub(super) const HOPS: [(LatencySource, Payload); 4] = [
     (LatencySource::TruthChannel, Payload::Truth),
     (LatencySource::MeasChannel, Payload::Meas),
     (LatencySource::EstChannel, Payload::Est),
     (LatencySource::CtlChannel, Payload::Ctl),
 ];
 
-fn us(ns: u64) -> f64 {
+pub(super) fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
 }
 
-/// The machine, for the record.
-struct Machine {
-    cpu_model: String,
-    cores: usize,
-    allowed_cpus: Vec<usize>,
-    mhz: Option<f64>,
-    kernel: String,
-}
-
-fn machine() -> Machine {
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let field = |name: &str| {
-        info.lines()
-            .find(|l| l.starts_with(name))
-            .and_then(|l| l.split_once(':'))
-            .map(|(_, v)| v.trim().to_string())
-    };
-    Machine {
-        cpu_model: field("model name").unwrap_or_else(|| "unknown".into()),
-        cores: info.lines().filter(|l| l.starts_with("processor")).count(),
-        allowed_cpus: dp_transport::sys::allowed_cpus(),
-        mhz: field("cpu MHz").and_then(|v| v.parse().ok()),
-        kernel: std::fs::read_to_string("/proc/sys/kernel/osrelease")
-            .map(|s| s.trim().to_string())
-            .unwrap_or_default(),
-    }
-}
-
-/// The 1-, 5- and 15-minute load averages.
-fn loadavg() -> [f64; 3] {
-    let s = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    let mut v = s.split_whitespace().map(|x| x.parse().unwrap_or(f64::NAN));
-    [
-        v.next().unwrap_or(f64::NAN),
-        v.next().unwrap_or(f64::NAN),
-        v.next().unwrap_or(f64::NAN),
-    ]
-}
-
-/// UTC date and time now, "YYYY-MM-DD HH:MM:SS UTC".
-fn utc_now() -> String {
-    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
 /// The pipeline's waiting mode for a bench mode.
-fn waiting(mode: BenchMode, spin_us: Option<u64>) -> (Waiting, u64) {
+pub(super) fn waiting(mode: BenchMode, spin_us: Option<u64>) -> (Waiting, u64) {
     match (mode, spin_us) {
         (BenchMode::Blocking, _) => (Waiting::Block, 0),
         (BenchMode::Spin, None) => (Waiting::Spin, 0),
@@ -240,118 +187,32 @@ fn run_pipeline(
     Ok((o, wall))
 }
 
-/// The ping-pong of every entry of `acc`, `round_trips` each; adds to the entries.
-fn ping_all(a: &Args, name: &str, round_trips: u64, acc: &mut [PpAcc]) -> Result<()> {
-    let (w, spin_us) = waiting(a.mode, a.spin_us);
-    // Pinned like the pipeline: `dp run` pins only when its processes block.
-    let cpu = (a.pin == Pin::On && w == Waiting::Block)
-        .then(|| dp_transport::sys::allowed_cpus().last().copied())
-        .flatten();
-    for acc in acc.iter_mut() {
-        let o = PingPongOptions {
-            payload: acc.payload,
-            round_trips,
-            warmup: (round_trips / 10).clamp(1, 1000),
-            waiting: w,
-            spin_us,
-            cpu,
-            name: format!("{name}-{}-{}", acc.tag(), acc.payload.name()),
-            bin_dir: None,
-            extra: acc.extra,
-        };
-        let r = ping_pong(&o).with_context(|| format!("the {} ping-pong", acc.label()))?;
-        if !r.leftovers.is_empty() {
-            bail!(
-                "the {} ping-pong left iceoryx2 files: {:?}",
-                acc.payload.name(),
-                r.leftovers
-            );
-        }
-        acc.one_way.add(&r.one_way).map_err(|e| anyhow!("{e:?}"))?;
-        acc.delivery.add(&r.delivery).map_err(|e| anyhow!("{e:?}"))?;
-        acc.forward.add(&r.forward).map_err(|e| anyhow!("{e:?}"))?;
-        acc.seconds += r.seconds;
-        acc.cpu = cpu;
-    }
-    Ok(())
-}
-
-/// A payload's ping-pong (over both halves for the baseline).
-struct PpAcc {
-    payload: Payload,
-    extra: Extra,
-    one_way: Histogram<u64>,
-    delivery: Histogram<u64>,
-    forward: Histogram<u64>,
-    seconds: f64,
-    cpu: Option<usize>,
-}
-
-impl PpAcc {
-    fn new(payload: Payload, extra: Extra) -> Self {
-        Self {
-            payload,
-            extra,
-            one_way: histogram(),
-            delivery: histogram(),
-            forward: histogram(),
-            seconds: 0.0,
-            cpu: None,
-        }
-    }
-
-    /// Run-name part: `pp` for the baseline, `dx` for a diagnostic variant.
-    fn tag(&self) -> &'static str {
-        if self.extra == Extra::None { "pp" } else { "dx" }
-    }
-
-    fn label(&self) -> String {
-        let p = format!("{} ({} B)", self.payload.name(), self.payload.bytes());
-        match self.extra {
-            Extra::None => format!("baseline {p}"),
-            Extra::IdlePollers { n } => format!("{p} + {n} idle pollers"),
-        }
-    }
-}
-
-/// CPU time (user + system, ns) of this process and of its reaped children so far.
-fn cpu_ns() -> (u64, u64) {
-    let get = |who| {
-        // SAFETY: getrusage fills the struct.
-        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-        unsafe { libc::getrusage(who, &mut u) };
-        let t = |tv: libc::timeval| tv.tv_sec as u64 * 1_000_000_000 + tv.tv_usec as u64 * 1000;
-        t(u.ru_utime) + t(u.ru_stime)
-    };
-    (get(libc::RUSAGE_SELF), get(libc::RUSAGE_CHILDREN))
-}
-
 /// One hop against its baseline.
-struct Hop {
-    source: LatencySource,
-    payload: Payload,
-    pipe: Stats,
-    base: Stats,
+pub(super) struct Hop {
+    pub(super) source: LatencySource,
+    pub(super) payload: Payload,
+    pub(super) pipe: Stats,
+    pub(super) base: Stats,
 }
 
 impl Hop {
-    fn r50(&self) -> f64 {
+    pub(super) fn r50(&self) -> f64 {
         self.pipe.p50_ns as f64 / self.base.p50_ns.max(1) as f64
     }
-    fn r99(&self) -> f64 {
+    pub(super) fn r99(&self) -> f64 {
         self.pipe.p99_ns as f64 / self.base.p99_ns.max(1) as f64
     }
 }
 
-struct Throughput {
-    runner: &'static str,
-    simulated_s: f64,
-    wall_s: f64,
-    loop_s: f64,
+pub(super) struct Throughput {
+    pub(super) runner: &'static str,
+    pub(super) simulated_s: f64,
+    pub(super) wall_s: f64,
+    pub(super) loop_s: f64,
 }
 
 impl Throughput {
-    fn factor(&self) -> f64 {
+    pub(super) fn factor(&self) -> f64 {
         self.simulated_s / self.wall_s
     }
 }
@@ -638,314 +499,5 @@ pub fn run(a: Args) -> Result<()> {
     dp_sim::run::write_atomic(&a.out.join("bench.md"), &md).map_err(|e| anyhow!(e))?;
     eprint!("{}", summary(&hops));
     eprintln!("dp bench: {:.1} s -> {}", bench_s, a.out.join("bench.md").display());
-    Ok(())
-}
-
-fn summary(hops: &[Hop]) -> String {
-    let mut s = String::from("hop (us)          pipeline p50/p99   baseline p50/p99   ratio p50/p99\n");
-    for h in hops {
-        s.push_str(&format!(
-            "  {:<15} {:>8.1} {:>8.1}  {:>8.1} {:>8.1}    {:>5.2} {:>5.2}{}\n",
-            source_key(h.source),
-            us(h.pipe.p50_ns),
-            us(h.pipe.p99_ns),
-            us(h.base.p50_ns),
-            us(h.base.p99_ns),
-            h.r50(),
-            h.r99(),
-            if h.r50() <= TARGET_RATIO && h.r99() <= TARGET_RATIO {
-                ""
-            } else {
-                "  (over 1.5x)"
-            }
-        ));
-    }
-    s
-}
-
-struct MdInput<'a> {
-    date: &'a str,
-    m: &'a Machine,
-    loads: [[f64; 3]; 3],
-    command: &'a str,
-    mode_text: &'a str,
-    scenario: &'a Path,
-    duration: f64,
-    ticks: u64,
-    pipe_wall: f64,
-    loop_s: f64,
-    round_trips: u64,
-    hops: &'a [Hop],
-    lat: &'a dp_transport::latency::LatencyTotals,
-    pp: &'a [PpAcc],
-    dx: &'a [PpAcc],
-    /// CPU per tick (ns): the launcher, the four processes.
-    cpu_tick: (u64, u64),
-    throughput: &'a [Throughput],
-    plot: bool,
-    bench_s: f64,
-    /// `--exec` roles, and the hops nobody measured (received by an outside stage).
-    exec: &'a [String],
-    unmeasured: &'a [&'static str],
-}
-
-fn row(name: &str, s: &Stats) -> String {
-    format!(
-        "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
-        s.count,
-        us(s.p50_ns),
-        us(s.p90_ns),
-        us(s.p99_ns),
-        us(s.p99_9_ns),
-        us(s.max_ns)
-    )
-}
-
-fn markdown(i: &MdInput) -> String {
-    let l = |x: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", x[0], x[1], x[2]);
-    let mut s = String::from("# Pipeline latency (dp bench)\n\n");
-    s.push_str(&format!(
-        "- Date: {}\n- Machine: `{}`{}, {} cores (allowed CPUs {:?}), Linux {}\n\
-         - Load average (1/5/15 min): {} before, {} before the pipeline run, {} after\n\
-         - Command: `{}`\n- Waiting: {}\n\
-         - Pipeline: lockstep, {} ({} s simulated, {} ticks) in {:.2} s ({:.2} s barrier to last row); \
-         CPU per tick {:.1} µs in the launcher (with its set-up and the evaluation at the end), \
-         {:.1} µs in the four processes together\n\
-         - Baseline: raw iceoryx2 ping-pong between two processes per payload, same QoS helper, \
-         ports, waiting and pinning, own run prefix; {} round trips per payload (half before, half \
-         after the pipeline run); one-way = round trip / 2\n- Latency part of the benchmark (ping-pongs and pipeline run): {:.1} s\n\n",
-        i.date,
-        i.m.cpu_model,
-        i.m.mhz.map_or(String::new(), |f| format!(" ({f:.0} MHz)")),
-        i.m.cores,
-        i.m.allowed_cpus,
-        i.m.kernel,
-        l(&i.loads[0]),
-        l(&i.loads[1]),
-        l(&i.loads[2]),
-        i.command,
-        i.mode_text,
-        i.scenario.display(),
-        i.duration,
-        i.ticks,
-        i.pipe_wall,
-        i.loop_s,
-        us(i.cpu_tick.0),
-        us(i.cpu_tick.1),
-        i.round_trips,
-        i.bench_s,
-    ));
-    s.push_str(&format!(
-        "## Each hop against the ping-pong baseline (µs; target: within {TARGET_RATIO}×)\n\n\
-         | hop | payload | pipeline p50 | baseline p50 | ratio p50 | pipeline p99 | baseline p99 | ratio p99 | within {TARGET_RATIO}× |\n\
-         |---|---|---|---|---|---|---|---|---|\n"
-    ));
-    for h in i.hops {
-        let ok = |r: f64| if r <= TARGET_RATIO { "yes" } else { "no" };
-        s.push_str(&format!(
-            "| {} | {} ({} B) | {:.1} | {:.1} | {:.2} | {:.1} | {:.1} | {:.2} | p50 {}, p99 {} |\n",
-            source_key(h.source),
-            h.payload.name(),
-            h.payload.bytes(),
-            us(h.pipe.p50_ns),
-            us(h.base.p50_ns),
-            h.r50(),
-            us(h.pipe.p99_ns),
-            us(h.base.p99_ns),
-            h.r99(),
-            ok(h.r50()),
-            ok(h.r99()),
-        ));
-    }
-    if !i.exec.is_empty() {
-        s.push_str(&format!(
-            "\nOutside stages (`--exec`): {}. Hops they receive on are timed only if they publish \
-             latency histograms; not measured here: {}.\n",
-            i.exec.iter().map(|e| format!("`{e}`")).collect::<Vec<_>>().join(", "),
-            if i.unmeasured.is_empty() {
-                "none".to_string()
-            } else {
-                i.unmeasured.join(", ")
-            }
-        ));
-    }
-    let base_sum: u64 = i.hops.iter().map(|h| h.base.p50_ns).sum();
-    if let Some(e2e) = i.lat.histogram(LatencySource::EndToEnd) {
-        s.push_str(&format!(
-            "\nEnd-to-end (Truth_k published → Ctl_k received by the plant) p50 {:.1} µs: four hand-overs \
-             (the four baseline p50s add up to {:.1} µs) plus the sensors, observer and controller steps.\n",
-            us(e2e.value_at_quantile(0.5)),
-            us(base_sum)
-        ));
-    }
-    if !i.dx.is_empty() {
-        s.push_str(
-            "\n## Diagnostic ping-pongs (µs): the baseline plus what a pipeline hop also has\n\n\
-             | variant | forward p50 | forward p99 | RTT/2 p50 | plain baseline: forward p50, RTT/2 p50 | pipeline hop p50 |\n|---|---|---|---|---|---|\n",
-        );
-        for x in i.dx {
-            let fw = Stats::of(&x.forward);
-            let base = i.hops.iter().find(|h| h.payload == x.payload);
-            let plain = i.pp.iter().find(|p| p.payload == x.payload);
-            s.push_str(&format!(
-                "| {} | {:.1} | {:.1} | {:.1} | {} | {} |\n",
-                x.label(),
-                us(fw.p50_ns),
-                us(fw.p99_ns),
-                us(x.one_way.value_at_quantile(0.5)),
-                plain.map_or("-".into(), |p| format!(
-                    "{:.1}, {:.1}",
-                    us(p.forward.value_at_quantile(0.5)),
-                    us(p.one_way.value_at_quantile(0.5))
-                )),
-                base.map_or("-".into(), |h| format!(
-                    "{:.1} ({})",
-                    us(h.pipe.p50_ns),
-                    source_key(h.source)
-                )),
-            ));
-        }
-    }
-    s.push_str("\n## Every distribution (µs)\n\n| source | count | p50 | p90 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n");
-    for src in ALL_SOURCES {
-        if let Some(h) = i.lat.histogram(src) {
-            s.push_str(&row(
-                &format!("{} — {}", source_key(src), source_meaning(src)),
-                &Stats::of(h),
-            ));
-        }
-    }
-    for x in i.pp.iter().chain(i.dx) {
-        s.push_str(&row(&format!("{} — round trip / 2", x.label()), &Stats::of(&x.one_way)));
-        s.push_str(&row(
-            &format!("{} — forward, send stamp to the echo's send stamp", x.label()),
-            &Stats::of(&x.forward),
-        ));
-        s.push_str(&row(
-            &format!("{} — echo delivery, stamp to receive", x.label()),
-            &Stats::of(&x.delivery),
-        ));
-    }
-    if !i.throughput.is_empty() {
-        s.push_str(
-            "\n## Whole-scenario throughput\n\n| runner | simulated | wall (whole call) | loop | simulated s per wall-clock s |\n|---|---|---|---|---|\n",
-        );
-        for t in i.throughput {
-            s.push_str(&format!(
-                "| {} | {:.0} s | {:.2} s | {:.2} s | {:.0} |\n",
-                t.runner,
-                t.simulated_s,
-                t.wall_s,
-                t.loop_s,
-                t.factor()
-            ));
-        }
-        s.push_str("\nBoth runs wrote the same timeseries.csv (compared byte for byte).\n");
-    }
-    if i.plot {
-        s.push_str("\n![latency distributions](latency.png)\n");
-    }
-    s
-}
-
-/// Share of samples per logarithmic bin (20 per decade) against the bin's centre (µs).
-fn log_bins(h: &Histogram<u64>) -> Vec<(f64, f64)> {
-    const PER_DECADE: f64 = 20.0;
-    let n = h.len().max(1) as f64;
-    let mut bins: std::collections::BTreeMap<i64, u64> = std::collections::BTreeMap::new();
-    for v in h.iter_recorded() {
-        let x = (v.value_iterated_to() as f64 / 1e3).max(1e-3);
-        *bins.entry((x.log10() * PER_DECADE).floor() as i64).or_default() += v.count_at_value();
-    }
-    let (Some(&lo), Some(&hi)) = (bins.keys().next(), bins.keys().next_back()) else {
-        return Vec::new();
-    };
-    (lo - 1..=hi + 1)
-        .map(|b| {
-            let c = bins.get(&b).copied().unwrap_or(0);
-            (10f64.powf((b as f64 + 0.5) / PER_DECADE), 100.0 * c as f64 / n)
-        })
-        .collect()
-}
-
-fn plot(path: &Path, lat: &dp_transport::latency::LatencyTotals, pp: &[&PpAcc], mode: &str) -> Result<(), String> {
-    use plotters::prelude::*;
-    dp_sim::plots::register_font()?;
-    let colors = dp_sim::plots::SERIES_COLOURS;
-    let mut top: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for (s, _) in HOPS {
-        if let Some(h) = lat.histogram(s) {
-            top.push((format!("{} (pipeline)", source_key(s)), log_bins(h)));
-        }
-    }
-    for s in [LatencySource::EndToEnd, LatencySource::ObserverStep] {
-        if let Some(h) = lat.histogram(s) {
-            top.push((source_key(s).to_string(), log_bins(h)));
-        }
-    }
-    let bottom: Vec<(String, Vec<(f64, f64)>)> = pp
-        .iter()
-        .map(|x| (format!("{} (RTT/2)", x.label()), log_bins(&x.one_way)))
-        .collect();
-    let all = top.iter().chain(&bottom).flat_map(|(_, p)| p.iter());
-    let (mut xmin, mut xmax, mut ymax) = (f64::MAX, f64::MIN, 0.0f64);
-    for &(x, y) in all {
-        if y > 0.0 {
-            xmin = xmin.min(x);
-            xmax = xmax.max(x);
-        }
-        ymax = ymax.max(y);
-    }
-    if xmin >= xmax {
-        xmin = 0.1;
-        xmax = 1e4;
-    }
-    let xr = (xmin / 1.5)..(xmax * 1.5);
-    let yr = 0.0..(ymax * 1.1).max(1.0);
-    let err = |e: DrawingAreaErrorKind<_>| format!("{}: {e}", path.display());
-    let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let (a, b) = root.split_vertically(550);
-    for (area, lines, title) in [
-        (&a, &top, format!("Pipeline latency distributions — {mode}")),
-        (
-            &b,
-            &bottom,
-            "Raw iceoryx2 ping-pong baseline, same waiting mode".to_string(),
-        ),
-    ] {
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr.clone().log_scale(), yr.clone())
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("latency (µs, log scale)")
-            .y_desc("samples per bin (%, 20 bins per decade)")
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 16))
-            .draw()
-            .map_err(err)?;
-        for (k, (label, pts)) in lines.iter().enumerate() {
-            let c = colors[k % colors.len()];
-            chart
-                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-                .map_err(err)?
-                .label(label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
-    }
-    root.present().map_err(err)?;
     Ok(())
 }
