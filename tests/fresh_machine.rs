@@ -38,13 +38,25 @@ impl Fresh {
     /// Runs the copied `dp` in the folder, with no data directory and no pipeline-program
     /// override in its environment.
     fn dp(&self, args: &[&str]) -> Output {
-        let o = Command::new(self.path().join("dp"))
-            .args(args)
-            .current_dir(self.path())
-            .env_remove("DP_DATA_DIR")
-            .env_remove("DP_BIN_DIR")
-            .output()
-            .unwrap();
+        // Another test thread copying its own programs can hold a descriptor open for writing
+        // across a fork (until that child's exec), which makes this exec fail with ETXTBSY for
+        // a moment: try again then.
+        let mut tries = 0;
+        let o = loop {
+            match Command::new(self.path().join("dp"))
+                .args(args)
+                .current_dir(self.path())
+                .env_remove("DP_DATA_DIR")
+                .env_remove("DP_BIN_DIR")
+                .output()
+            {
+                Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 100 => {
+                    tries += 1;
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                r => break r.unwrap(),
+            }
+        };
         assert!(
             o.status.success(),
             "dp {}: {}",

@@ -1,4 +1,4 @@
-//! Options every scenario-running command shares (`simulate`, `run`, `estimators`), written
+//! Options every scenario-running command shares (`simulate`, `run`, `estimators`, `sweep`), written
 //! once and flattened into each command's arguments.
 
 use std::path::PathBuf;

@@ -24,8 +24,9 @@ pub struct Args {
     /// Number of seeded runs per scenario.
     #[arg(long, required = true)]
     seeds: Option<u64>,
-    /// First seed (default: the scenario's own); the runs use first, first + 1, …
-    #[arg(long)]
+    /// First seed (default: the scenario's own); the runs use first, first + 1, … (`--seed`
+    /// says the same).
+    #[arg(long, conflicts_with = "seed")]
     first_seed: Option<u64>,
     /// Vary a scenario key per run, uniformly in [lo, hi] from the run's seed: a dotted TOML
     /// path, e.g. crane.max_load_t=250..1000 or environment.waves.hs_m=0.2..0.5 (repeatable).
@@ -45,12 +46,8 @@ pub struct Args {
     /// Parallel runs (default: the available cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Simulated run length in seconds (default: the scenario's).
-    #[arg(long)]
-    duration: Option<f64>,
-    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
-    #[arg(long)]
-    data_dir: Option<PathBuf>,
+    #[command(flatten)]
+    run: crate::common::RunArgs,
     /// Skip the PNG/SVG spread plots.
     #[arg(long)]
     no_plots: bool,
@@ -105,7 +102,7 @@ pub fn run(a: Args) -> Result<()> {
         .map(Shard::parse)
         .transpose()
         .map_err(|e| anyhow!(e))?;
-    dp_sim::run::check_duration("--duration", a.duration).map_err(|e| anyhow!(e))?;
+    dp_sim::run::check_duration("--duration", a.run.duration).map_err(|e| anyhow!(e))?;
     let jobs = match a.jobs {
         Some(0) => bail!("--jobs must be at least 1"),
         Some(j) => j,
@@ -138,7 +135,7 @@ pub fn run(a: Args) -> Result<()> {
             }
         })
         .collect::<Result<_>>()?;
-    let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
+    let dir = DataDir::resolve(a.run.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let mut data = Vec::new();
     let mut seeds = Vec::new();
     for p in &prepared {
@@ -146,7 +143,7 @@ pub fn run(a: Args) -> Result<()> {
             eprintln!("warning: {}: {w}", p.base.gains_path.display());
         }
         data.push(VesselData::load(&dir, &p.base.vessel).map_err(|e| anyhow!("{e}"))?);
-        let first = a.first_seed.unwrap_or(p.base.scenario.seed);
+        let first = a.first_seed.or(a.run.seed).unwrap_or(p.base.scenario.seed);
         let s: Vec<u64> = (0..n_seeds)
             .map(|i| {
                 first
@@ -157,8 +154,8 @@ pub fn run(a: Args) -> Result<()> {
         seeds.push(s);
     }
     let files: Vec<String> = a.scenarios.iter().map(|p| p.display().to_string()).collect();
-    let command = command_line(&files, n_seeds, a.first_seed, &vary, a.duration, a.gains.as_deref());
-    let plan = Plan::new(&prepared, &data, seeds, a.duration, command).map_err(|e| anyhow!(e))?;
+    let command = command_line(&files, n_seeds, a.first_seed.or(a.run.seed), &vary, a.run.duration, a.gains.as_deref());
+    let plan = Plan::new(&prepared, &data, seeds, a.run.duration, command).map_err(|e| anyhow!(e))?;
     let part = shard.unwrap_or(Shard::WHOLE);
     let cells = part.cells(plan.len()).len();
     let what = match shard {

@@ -1,7 +1,7 @@
 """Attaching to a running pipeline: its iceoryx2 identity, services and ports.
 
 A run named NAME lives under the iceoryx2 prefix ``dp_NAME.`` and the root directory
-``/dev/shm/dp_NAME.root/`` (shared/ipc/src/isolation.rs). The launcher (``dp run``) creates every
+``/dev/shm/dp_NAME.root/`` (shared/transport/src/isolation.rs). The launcher (``dp run``) creates every
 service; clients only open them, with the run's QoS (docs/protocol.md). A process started by
 ``dp run --exec`` finds the run's identity in its environment (``DP_RUN_NAME``,
 ``DP_IPC_PREFIX``, ``DP_IPC_ROOT``).

@@ -20,7 +20,7 @@ from . import payloads as p
 from .run import Run
 
 #: Per role: the waking input, the other inputs (read without a wake-up once the waking one is
-#: there), and the output channel. Mirrors the Rust roles (shared/ipc/src/roles/).
+#: there), and the output channel. Mirrors the Rust stage driver (shared/transport/src/driver.rs) and roles (shared/pipeline/src/roles/).
 ROLES = {
     "observer": {"wake": "measurement", "others": ["command", "truth"], "extra": ["gains"], "out": "estimate", "role": p.Role.OBSERVER},
     "controller": {"wake": "estimate", "others": ["truth"], "extra": [], "out": "command", "role": p.Role.CONTROLLER},

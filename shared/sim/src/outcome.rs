@@ -61,9 +61,11 @@ pub struct GainChange {
     pub gains_toml: String,
 }
 
-/// The result of a run as `metrics.json` stores it.
+/// The deterministic part of a run's result: everything of `metrics.json` but the wall clock.
+/// A sweep stores it alone (the wall clock goes to `timing.json`), so its files have the same
+/// bytes however the sweep was split; two runners' results are compared on it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Metrics {
+pub struct RunMetrics {
     pub scenario: String,
     pub seed: u64,
     /// Simulated time of the last row (s).
@@ -79,8 +81,29 @@ pub struct Metrics {
     #[serde(flatten)]
     pub evaluation: Evaluation,
     pub gain_changes: Vec<GainChange>,
+}
+
+/// The result of a run as `metrics.json` stores it: the run's figures and its wall clock. Reads
+/// and writes of the figures go through to [`RunMetrics`] (`m.evaluation`, `m.error`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    #[serde(flatten)]
+    pub run: RunMetrics,
     /// Runner-specific and wall-clock fields: excluded when two runs are compared.
     pub wall_clock: WallClock,
+}
+
+impl std::ops::Deref for Metrics {
+    type Target = RunMetrics;
+    fn deref(&self) -> &RunMetrics {
+        &self.run
+    }
+}
+
+impl std::ops::DerefMut for Metrics {
+    fn deref_mut(&mut self) -> &mut RunMetrics {
+        &mut self.run
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

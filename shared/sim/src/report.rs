@@ -472,7 +472,7 @@ pub fn combined_report(runs: &[(RunInfo, Metrics)]) -> String {
 mod tests {
     use super::*;
     use crate::metrics::{Evaluation, Peaks, Tracking};
-    use crate::outcome::WallClock;
+    use crate::outcome::{RunMetrics, WallClock};
 
     fn es(signed_mean: f64, rmse: f64, max_abs: f64, lag_s: f64) -> ErrorStats {
         ErrorStats {
@@ -530,15 +530,17 @@ mod tests {
             },
         };
         let m = Metrics {
-            scenario: scenario.into(),
-            seed: 7,
-            t_end: 99.9,
-            steps: 1000,
-            complete: true,
-            last_tick: Some(999),
-            error: None,
-            evaluation,
-            gain_changes: Vec::new(),
+            run: RunMetrics {
+                scenario: scenario.into(),
+                seed: 7,
+                t_end: 99.9,
+                steps: 1000,
+                complete: true,
+                last_tick: Some(999),
+                error: None,
+                evaluation,
+                gain_changes: Vec::new(),
+            },
             wall_clock: WallClock {
                 runner: "simulate".into(),
                 seconds: 1.5,

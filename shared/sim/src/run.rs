@@ -5,7 +5,7 @@
 
 use crate::closed_loop::ClosedLoop;
 use crate::metrics::evaluate;
-pub use crate::outcome::{GainChange, Metrics, RunInfo, WallClock};
+pub use crate::outcome::{GainChange, Metrics, RunInfo, RunMetrics, WallClock};
 use crate::record::{RowWriter, TickRecord};
 use crate::series::Series;
 use dp_config::ScenarioBundle;
@@ -86,15 +86,17 @@ impl Recorder {
         let evaluation = evaluate(&self.series);
         let complete = end.error.is_none() && rows >= info.ticks();
         let metrics = Metrics {
-            scenario: info.scenario.clone(),
-            seed: info.seed,
-            t_end: self.series.t.last().copied().unwrap_or(0.0),
-            steps: rows,
-            complete,
-            last_tick: self.last_tick,
-            error: end.error,
-            evaluation,
-            gain_changes: end.gain_changes,
+            run: RunMetrics {
+                scenario: info.scenario.clone(),
+                seed: info.seed,
+                t_end: self.series.t.last().copied().unwrap_or(0.0),
+                steps: rows,
+                complete,
+                last_tick: self.last_tick,
+                error: end.error,
+                evaluation,
+                gain_changes: end.gain_changes,
+            },
             wall_clock: end.wall_clock,
         };
         write_atomic(

@@ -46,15 +46,17 @@ pub fn run_seed(
     let seconds = start.elapsed().as_secs_f64();
     let simulated = rows as f64 / info.control_hz;
     Ok(Metrics {
-        scenario: info.scenario.clone(),
-        seed,
-        t_end: series.t.last().copied().unwrap_or(0.0),
-        steps: rows,
-        complete: error.is_none() && rows >= info.ticks(),
-        last_tick,
-        error,
-        evaluation: evaluate(&series),
-        gain_changes: Vec::new(),
+        run: RunMetrics {
+            scenario: info.scenario.clone(),
+            seed,
+            t_end: series.t.last().copied().unwrap_or(0.0),
+            steps: rows,
+            complete: error.is_none() && rows >= info.ticks(),
+            last_tick,
+            error,
+            evaluation: evaluate(&series),
+            gain_changes: Vec::new(),
+        },
         wall_clock: WallClock {
             runner: "sweep".into(),
             seconds,
@@ -224,7 +226,7 @@ pub fn run_cells(
         let bundle = p.bundle_with(&values)?;
         let metrics = run_seed(&bundle, &plan.data[scenario], seed, plan.duration)
             .map_err(|e| format!("{}: seed {seed}: {e}", p.path.display()))?;
-        let (metrics, clock) = RunMetrics::split(metrics);
+        let (metrics, clock) = super::split(metrics);
         Ok(GridRun {
             index,
             scenario,

@@ -31,63 +31,19 @@ pub use shard::{Merged, Partial, Shard, merge, read_partials, run_shard, write_p
 pub use vary::{Prepared, Vary, draw};
 
 use crate::metrics::Evaluation;
-use crate::run::{GainChange, Metrics, WallClock};
+use crate::run::{Metrics, WallClock};
 use dp_model::plant::VesselData;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// A run's `metrics.json` in a sweep: [`Metrics`] without the wall clock (which goes to
-/// `timing.json`), so that the file has the same bytes however the sweep was split. Its text is
-/// `dp simulate --seed S`'s `metrics.json` with the `wall_clock` object left out.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunMetrics {
-    pub scenario: String,
-    pub seed: u64,
-    /// Simulated time of the last row (s).
-    pub t_end: f64,
-    /// Control ticks (rows) of the run.
-    pub steps: u64,
-    /// Did the run reach its requested length?
-    pub complete: bool,
-    pub last_tick: Option<u64>,
-    /// Why the run stopped early.
-    pub error: Option<String>,
-    #[serde(flatten)]
-    pub evaluation: Evaluation,
-    pub gain_changes: Vec<GainChange>,
-}
+/// A run's `metrics.json` in a sweep is [`RunMetrics`]: [`Metrics`] without the wall clock
+/// (which goes to `timing.json`), the text of `dp simulate --seed S`'s `metrics.json` with the
+/// `wall_clock` object left out.
+pub use crate::outcome::RunMetrics;
 
-impl RunMetrics {
-    /// The deterministic part of a run's metrics and its wall clock.
-    pub fn split(m: Metrics) -> (Self, WallClock) {
-        // Every field by name: a field added to `Metrics` must be placed here.
-        let Metrics {
-            scenario,
-            seed,
-            t_end,
-            steps,
-            complete,
-            last_tick,
-            error,
-            evaluation,
-            gain_changes,
-            wall_clock,
-        } = m;
-        (
-            Self {
-                scenario,
-                seed,
-                t_end,
-                steps,
-                complete,
-                last_tick,
-                error,
-                evaluation,
-                gain_changes,
-            },
-            wall_clock,
-        )
-    }
+/// The deterministic part of a run's metrics and its wall clock.
+pub fn split(m: Metrics) -> (RunMetrics, WallClock) {
+    (m.run, m.wall_clock)
 }
 
 /// One run of a sweep.
