@@ -154,7 +154,14 @@ pub fn run(a: Args) -> Result<()> {
         seeds.push(s);
     }
     let files: Vec<String> = a.scenarios.iter().map(|p| p.display().to_string()).collect();
-    let command = command_line(&files, n_seeds, a.first_seed.or(a.run.seed), &vary, a.run.duration, a.gains.as_deref());
+    let command = command_line(
+        &files,
+        n_seeds,
+        a.first_seed.or(a.run.seed),
+        &vary,
+        a.run.duration,
+        a.gains.as_deref(),
+    );
     let plan = Plan::new(&prepared, &data, seeds, a.run.duration, command).map_err(|e| anyhow!(e))?;
     let part = shard.unwrap_or(Shard::WHOLE);
     let cells = part.cells(plan.len()).len();
