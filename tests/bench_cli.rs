@@ -136,3 +136,38 @@ fn bench_refuses_a_name_too_long_for_its_prefixes() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("at most 15 characters"), "{}", stderr(&o));
 }
+
+#[test]
+fn bench_paced_runs_the_real_time_study_in_four_configurations() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let name = unique("bp");
+    let out = tmp.path().join("bench");
+    bench("blocking", &name, &out, &["--paced", "--paced-duration", "3"]);
+    let l = bench_leftovers(&name);
+    assert!(l.is_empty(), "the paced study left files in /dev/shm: {l:?}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("paced.json")).expect("paced.json")).unwrap();
+    let configs = v["configs"].as_array().expect("configs");
+    let names: Vec<&str> = configs.iter().map(|c| c["config"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["plain (block)", "anticipation", "SCHED_FIFO + mlockall", "both"]
+    );
+    for c in configs {
+        // 3 s at 10 Hz, paced at 1x: every tick's round trip is timed, each within the run.
+        let e = &c["end_to_end_us"];
+        let (p50, p99, max) = (
+            e["p50"].as_f64().unwrap(),
+            e["p99"].as_f64().unwrap(),
+            e["max"].as_f64().unwrap(),
+        );
+        assert!(p50 > 0.0 && p50 <= p99 && p99 <= max && max < 3e6, "{c}");
+        assert!(c["observer_step_us"]["p50"].as_f64().unwrap() > 0.0, "{c}");
+        // A paced run at 1x sleeps most of the time: its processes use far less than a CPU.
+        let cpu = c["cpu_percent_of_one_cpu"].as_f64().unwrap();
+        assert!(cpu > 0.0 && cpu < 100.0, "{c}");
+    }
+    let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
+    assert!(md.contains("Real-time latency: paced at 1x"), "{md}");
+}

@@ -46,6 +46,17 @@ pub struct Args {
     /// wake-up of another (idle) CPU, which makes lockstep runs faster and steadier.
     #[arg(long, value_enum, default_value = "on")]
     pin: Pin,
+    /// Real time: run every process under SCHED_FIFO (priority --rt-priority) with its memory
+    /// locked; where the system refuses, a warning says why and the run goes on without.
+    #[arg(long)]
+    rt: bool,
+    /// SCHED_FIFO priority with --rt (1–99).
+    #[arg(long, default_value_t = 50)]
+    rt_priority: i32,
+    /// Paced mode: block until this many µs before each input is expected, then poll for it
+    /// (at most twice as long): the input finds its process awake (docs/benchmarks.md).
+    #[arg(long, default_value_t = 0)]
+    anticipate_us: u64,
     /// Let an outside program take a role, e.g. --exec observer='python3 my_observer.py'
     /// (plant, sensors, observer, controller; repeatable). It gets the run's identity in its
     /// environment (DP_RUN_NAME, DP_IPC_PREFIX, DP_IPC_ROOT, DP_ROLE, DP_STAGE_SETUP) and is
@@ -99,6 +110,8 @@ pub fn run(a: Args) -> Result<()> {
         bin_dir: None,
         pin: a.pin == Pin::On,
         recorder_nice: 0,
+        rt_priority: if a.rt { a.rt_priority } else { 0 },
+        anticipate_us: a.anticipate_us,
         exec: a
             .exec
             .iter()

@@ -16,6 +16,7 @@
 
 mod machine;
 mod markdown;
+mod paced;
 mod pingpong;
 mod plot;
 
@@ -108,6 +109,20 @@ pub struct Args {
     /// Rust stage that receives it.
     #[arg(long = "exec", value_name = "ROLE=COMMAND")]
     pub(super) exec: Vec<String>,
+    /// Also the real-time study: paced runs at 1x of --paced-duration seconds, without and with
+    /// the anticipation (--anticipate-us) and SCHED_FIFO with locked memory (--rt-priority),
+    /// each alone and together (paced.md, paced.json, and a section of bench.md).
+    #[arg(long)]
+    pub(super) paced: bool,
+    /// Wall-clock (= simulated) seconds of each paced run.
+    #[arg(long, default_value_t = 30.0)]
+    pub(super) paced_duration: f64,
+    /// The anticipation of the paced study (µs).
+    #[arg(long, default_value_t = 1500)]
+    pub(super) anticipate_us: u64,
+    /// The SCHED_FIFO priority of the paced study.
+    #[arg(long, default_value_t = 50)]
+    pub(super) rt_priority: i32,
 }
 
 /// The four hops: pipeline source and the payload that travels on it.
@@ -157,6 +172,8 @@ fn run_pipeline(
         bin_dir: None,
         pin: a.pin == Pin::On,
         recorder_nice: a.recorder_nice,
+        rt_priority: 0,
+        anticipate_us: 0,
         exec: a
             .exec
             .iter()
@@ -496,6 +513,12 @@ pub fn run(a: Args) -> Result<()> {
     }
     dp_sim::run::write_atomic(&a.out.join("bench.json"), &(serde_json::to_string_pretty(&v)? + "\n"))
         .map_err(|e| anyhow!(e))?;
+    let md = if a.paced {
+        let study = paced::study(&a, &scenario, &name)?;
+        md + "\n" + &study
+    } else {
+        md
+    };
     dp_sim::run::write_atomic(&a.out.join("bench.md"), &md).map_err(|e| anyhow!(e))?;
     eprint!("{}", summary(&hops));
     eprintln!("dp bench: {:.1} s -> {}", bench_s, a.out.join("bench.md").display());

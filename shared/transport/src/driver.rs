@@ -153,6 +153,9 @@ pub fn drive<S: Stage>(
     if leads && paced {
         crate::pacer::check_speed("--speed", args.speed).map_err(anyhow::Error::msg)?;
     }
+    if let Some(msg) = args.enter_realtime(c.role) {
+        mon.status(c, ProcessState::Starting, &msg)?;
+    }
     if !barrier(c, mon, &att)? {
         return finish(c, mon, &att, "stopped before the start", true);
     }
@@ -167,14 +170,25 @@ pub fn drive<S: Stage>(
     // Next input expected; the leader's send stamp of the output it awaits the answer to.
     let mut k = 0u64;
     let mut released: Option<u64> = None;
+    // When the next input is expected (paced anticipation): a follower's last arrival and the
+    // interval before it; the leader's last round trip.
+    let anticipate = if paced { args.anticipate_us * 1000 } else { 0 };
+    let (mut last_arrival, mut interval, mut round_trip) = (None::<u64>, None::<u64>, None::<u64>);
     loop {
         // Inputs: a follower takes every queued one, the leader the answer to its release.
         while (!leads || released.is_some()) && k < total {
             let Some(x) = input.next()? else { break };
             let now = dp_msgs::monotonic_ns();
+            if let Some(prev) = last_arrival {
+                interval = Some(now.saturating_sub(prev));
+            }
+            last_arrival = Some(now);
             expect_tick(S::In::WHAT, x.tick(), k)?;
             mon.lat.record(S::HOP, now.saturating_sub(x.stamp_ns()));
             let sent = if leads { released.take() } else { None };
+            if let Some(sent) = sent {
+                round_trip = Some(now.saturating_sub(sent));
+            }
             if let (Some(src), Some(sent)) = (S::ROUND_TRIP, sent) {
                 match &gate {
                     Gate::Paced(p) => mon
@@ -251,14 +265,53 @@ pub fn drive<S: Stage>(
                         released = Some(output.send_stamped(o)?);
                         pending = None;
                     }
-                    Release::In(d) => timeout = timeout.min(d),
+                    // Anticipation: sleep until shortly before the due time, then spin to it
+                    // (a timer wake-up is tens of µs late, an idle CPU's more).
+                    Release::In(d) if anticipate > 0 && d.as_nanos() as u64 <= anticipate => {
+                        let due = now + d.as_nanos() as u64;
+                        while dp_msgs::monotonic_ns() < due {
+                            std::hint::spin_loop();
+                        }
+                        continue;
+                    }
+                    Release::In(d) => {
+                        let early = std::time::Duration::from_nanos(anticipate);
+                        timeout = timeout.min(d.saturating_sub(early));
+                    }
                     Release::Held => {}
                 }
             }
         }
         mon.maybe_report(c)?;
         let expecting = (!leads || released.is_some()) && k < total;
-        let wake = if expecting {
+        let wake = if expecting && anticipate > 0 {
+            // Block until shortly before the input is expected, then poll for it.
+            let expected = match released {
+                Some(sent) => round_trip.map(|r| sent + r),
+                None => last_arrival.zip(interval).map(|(a, i)| a + i),
+            };
+            let now = dp_msgs::monotonic_ns();
+            let spin_from = expected.map_or(now, |e| e.saturating_sub(anticipate));
+            if spin_from > now {
+                let until = timeout.min(std::time::Duration::from_nanos(spin_from - now));
+                match att.wait(Some(until))? {
+                    Wake::Terminate => bail!("terminated by a signal"),
+                    Wake::Events => continue,
+                    Wake::Timeout if input.has_samples() || until < timeout => continue,
+                    Wake::Timeout => Wake::Timeout,
+                }
+            } else {
+                // Yield between polls: the stages of a tick all expect their inputs within
+                // microseconds of each other, and on two CPUs a poller that kept its CPU (a
+                // SCHED_FIFO one is never preempted by its peers) would hold off the stage
+                // that is to send the input.
+                let poll = crate::wait::Poll {
+                    budget: std::time::Duration::from_nanos(2 * anticipate),
+                    yield_cpu: true,
+                };
+                att.wait_for(Some(timeout), Some(poll), || input.has_samples())?
+            }
+        } else if expecting {
             att.wait_for(Some(timeout), spin, || input.has_samples())?
         } else {
             att.wait(Some(timeout))?

@@ -56,6 +56,15 @@ pub struct StageArgs {
     /// Spin-then-block: how long to poll before blocking (µs).
     #[arg(long, default_value_t = 50)]
     pub spin_us: u64,
+    /// Real time: `SCHED_FIFO` at this priority (1–99) and all memory locked, before the
+    /// barrier (docs/benchmarks.md, "Real-time latency"). 0: off.
+    #[arg(long, default_value_t = 0)]
+    pub rt_priority: i32,
+    /// Paced mode: block until this many µs before the input is expected (the last interval
+    /// after the last arrival; the leader: its release time, and the last round trip after it),
+    /// then poll for at most twice that. 0: off.
+    #[arg(long, default_value_t = 0)]
+    pub anticipate_us: u64,
     /// Test hook: panic when tick N is handled.
     #[arg(long, hide = true)]
     pub fail_at_tick: Option<u64>,
@@ -65,6 +74,34 @@ impl StageArgs {
     /// The poll before blocking, if the process polls (spin-then-block, spin).
     pub fn spin(&self) -> Option<Poll> {
         Poll::of(self.waiting, self.spin_us)
+    }
+
+    /// Enters real time if asked (`--rt-priority`); what it did, for the status channel. A
+    /// refusal by the system is a warning on stderr, not an error: the run goes on unprivileged.
+    pub fn enter_realtime(&self, role: Role) -> Option<String> {
+        if self.rt_priority <= 0 {
+            return None;
+        }
+        let who = role.name();
+        let mut done = Vec::new();
+        match crate::sys::set_fifo(self.rt_priority) {
+            Ok(()) => done.push(format!("SCHED_FIFO {}", self.rt_priority)),
+            Err(e) => eprintln!(
+                "{who}: warning: --rt: SCHED_FIFO {} refused ({e}); needs root, CAP_SYS_NICE or an rtprio limit (ulimit -r) — running without",
+                self.rt_priority
+            ),
+        }
+        match crate::sys::lock_memory(512 * 1024) {
+            Ok(()) => done.push("memory locked".to_string()),
+            Err(e) => eprintln!(
+                "{who}: warning: --rt: mlockall refused ({e}); needs CAP_IPC_LOCK or a memlock limit (ulimit -l) — running without"
+            ),
+        }
+        Some(if done.is_empty() {
+            "real time refused by the system".into()
+        } else {
+            format!("real time: {}", done.join(", "))
+        })
     }
 
     /// Panics at the test hook's tick.

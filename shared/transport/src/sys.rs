@@ -148,6 +148,42 @@ pub fn set_nice(n: i32) -> io::Result<()> {
     Ok(())
 }
 
+/// Puts the calling thread under `SCHED_FIFO` at `priority` (1–99): it then runs before every
+/// normal process on its CPU whenever it is runnable. Needs root, CAP_SYS_NICE or an `rtprio`
+/// limit (EPERM otherwise).
+pub fn set_fifo(priority: i32) -> io::Result<()> {
+    let p = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: a valid sched_param; pid 0 is the calling thread.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// Locks every page of the process in memory, now and later (`mlockall(MCL_CURRENT |
+/// MCL_FUTURE)`), and touches `stack` bytes of stack so that they are mapped before the run: no
+/// page fault in a tick. Needs CAP_IPC_LOCK or a large enough `memlock` limit.
+pub fn lock_memory(stack: usize) -> io::Result<()> {
+    // SAFETY: mlockall has no memory-safety preconditions.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    prefault_stack(stack);
+    Ok(())
+}
+
+#[inline(never)]
+fn prefault_stack(bytes: usize) {
+    const CHUNK: usize = 16 * 1024;
+    let mut buf = [0u8; CHUNK];
+    std::hint::black_box(&mut buf);
+    if bytes > CHUNK {
+        prefault_stack(bytes - CHUNK);
+    }
+}
+
 /// Spawns `cmd` so that the child: is killed (SIGKILL) when this process dies
 /// (`PR_SET_PDEATHSIG`, checked against a parent that died before the call), runs in its own
 /// process group (a terminal's Ctrl-C reaches only the launcher, which stops the run in

@@ -65,6 +65,12 @@ pub struct LaunchOptions {
     /// processes, the scheduler runs the process a hand-over woke before the launcher's
     /// recording turn (docs/benchmarks.md, "Pipeline latency (dp bench)").
     pub recorder_nice: i32,
+    /// Real time (`--rt`): every process under SCHED_FIFO at this priority with its memory
+    /// locked (0: off).
+    pub rt_priority: i32,
+    /// Paced mode: the processes block until this many µs before their input is expected, then
+    /// poll (0: off).
+    pub anticipate_us: u64,
     /// Roles taken by outside programs (`dp run --exec ROLE=COMMAND`): the command runs under
     /// `sh -c` instead of the role's own process, with the run's identity in its environment
     /// (docs/protocol.md), and is supervised like the others.
@@ -102,6 +108,16 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     dp_sim::run::check_duration("--duration", opts.duration).map_err(|e| anyhow!(e))?;
     if opts.mode == Mode::Paced {
         dp_transport::pacer::check_speed("--speed", opts.speed).map_err(|e| anyhow!(e))?;
+    }
+    if opts.rt_priority != 0 {
+        if !(1..=99).contains(&opts.rt_priority) {
+            bail!("--rt-priority must be in 1..=99 (got {})", opts.rt_priority);
+        }
+        if opts.waiting == Waiting::Spin {
+            bail!(
+                "--rt with --waiting spin: a SCHED_FIFO process that polls without a budget starves every other process of its CPU; use --waiting block or spin-then-block"
+            );
+        }
     }
     let seed = opts.seed.unwrap_or(bundle.scenario.seed);
     let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);

@@ -146,6 +146,10 @@ pub fn spawn(role: Role, run: &RunSpec) -> Result<Proc> {
         .arg(opts.waiting.name())
         .arg("--spin-us")
         .arg(opts.spin_us.to_string())
+        .arg("--rt-priority")
+        .arg(opts.rt_priority.to_string())
+        .arg("--anticipate-us")
+        .arg(opts.anticipate_us.to_string())
         .stdin(Stdio::null());
     if let Some(d) = run.data_dir {
         cmd.arg("--data-dir").arg(d);
