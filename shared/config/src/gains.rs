@@ -126,7 +126,7 @@ pub struct CraneGains {
     pub attitude_lowpass_s: f64,
 }
 
-/// K1, K2 from the design parameters (Fossen & Strand 1999, parameters.md §5):
+/// K1, K2 from the design parameters (Fossen & Strand 1999, the passive observer's gain rule):
 /// K1 = [diag(−2(ζ_n − λ) ω_c/ω_o); diag(2 ω_o (ζ_n − λ))], K2 = diag(ω_c).
 pub fn injection_from_design(
     omega_o: [f64; 3],

@@ -1,6 +1,6 @@
 //! DP controller and thrust allocation (paper §II-E, eqs. 19–20, 53–56).
 //!
-//! PID (eq. 19 with the sign and rotation reading of parameters.md §5):
+//! PID (eq. 19 with the sign and rotation reading of docs/model.md, "Readings of the paper"):
 //! τ_ctl = −Rᵀ(ψ) (K_p e + K_i ∫e dt + K_d ė), e = η − η_ref (heading error wrapped to
 //! [−π, π)), ė = R(ψ) ν, all in the earth frame; τ_ctl in body axes (N, N, N m). The integral is
 //! advanced by backward Euler at the control step, and each DOF's integral term is clamped to

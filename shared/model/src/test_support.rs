@@ -27,7 +27,7 @@ pub fn paper_gains(scaling: Scaling, k5_form: K5Form, tip_correction: TipCorrect
     }
 }
 
-/// The S-175's low-frequency 3-DOF model (M in kg, kg m²; D in N s/m, N m s; parameters.md §1).
+/// The S-175's low-frequency 3-DOF model (M in kg, kg m²; D in N s/m, N m s): M_RB + A(ω_min) and the low-frequency damping of the MSS S-175 data (data/s175/, docs/model.md).
 pub fn s175_model() -> (Mat3, Mat3) {
     (
         Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10),

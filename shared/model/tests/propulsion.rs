@@ -53,7 +53,8 @@ fn run(demand: impl Fn(f64) -> f64, seconds: f64) -> Vec<(f64, UnitOutput)> {
 
 #[test]
 fn bollard_pull_at_rated_power() {
-    // parameters.md §4: ≈ 164 kN per unit at 960 kW (D = 3 m, B4-70 fit); within 5 %.
+    // Bollard thrust ≈ 164 kN per unit at 960 kW (D = 3 m, the Wageningen B4-70 fit K_T = 0.4555 at
+    // J = 0, n ≈ 2.1 rps from P = 2π n Q); within 5 %.
     let h = run(|_| 1.0e6, 60.0);
     let last = h.last().unwrap().1;
     assert!(

@@ -18,7 +18,7 @@ const SS2: Jonswap = Jonswap {
 
 #[test]
 fn jonswap_realisation_has_the_significant_height_and_variance() {
-    // The spectrum itself integrates to Hs (parameters.md: 0.4996 m for Hs 0.5 m).
+    // The spectrum itself integrates to Hs (the DNV form gives 4√m0 = 0.4996 m for Hs 0.5 m).
     let n = 200_000;
     let (lo, hi) = (0.05, 6.0);
     let dw = (hi - lo) / n as f64;
@@ -53,7 +53,8 @@ fn zero_crossing_period(signal: &[(f64, f64)]) -> f64 {
 
 #[test]
 fn free_decay_natural_periods() {
-    // parameters.md §1: heave 7.45 s, roll 18.2 s, pitch 7.13 s (derived); within 10 %.
+    // Natural periods from the data set's restoring and A(ω), iterated: heave 7.45 s, roll 18.2 s,
+    // pitch 7.13 s; within 10 %.
     let b = quiet_bundle();
     for (dof, offset, expected) in [(2, 0.5, 7.45), (3, 0.02, 18.2), (4, 0.005, 7.13)] {
         for hydro in [
@@ -128,7 +129,7 @@ fn wave_loads(from_deg: f64, seed: u64) -> WaveLoads {
 
 #[test]
 fn beam_and_head_sea_loads_match_the_data_set() {
-    // parameters.md §1 (derived from the data set): beam sea Hs 0.5 m, ω_p 0.8 rad/s: mean sway
+    // Derived from the data set (mean drift 2∫D(ω,β)S(ω)dω, first-order rms (∫|F|²S dω)^½): beam sea Hs 0.5 m, ω_p 0.8 rad/s: mean sway
     // drift 30.5 kN, first-order sway rms 2.23e6 N; head sea: mean surge drift −1.77 kN. 10 %.
     // Beam sea: waves from the west travel east, towards starboard of a ship heading north.
     let mut sway_drift = 0.0;
