@@ -118,14 +118,14 @@ class Meas(_Payload):
 
 class Est(_Payload):
     """dp/estimate: η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at
-    the set-point (3)."""
+    the set-point (3), wave-filter state ξ̂ (6), low-passed roll and pitch (2)."""
 
     TYPE_NAME = "dp.v1.Estimate"
     _fields_ = [
         ("tick", u64),
         ("stamp_ns", u64),
         ("status", u32),
-        ("values", f64 * 19),
+        ("values", f64 * 27),
         ("gains_version", u64),
         ("step_ns", u64),
         ("fault", Text512),

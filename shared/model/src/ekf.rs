@@ -445,6 +445,9 @@ impl<const N: usize> Ekf<N> {
             crane_at_setpoint: ct.as_ref().map_or(Vec3::zeros(), |c| c.at_setpoint * (1.0 + scale)),
             k0: ct.as_ref().map_or(0.0, |c| c.k0),
             innovation,
+            // The EKF's wave states are of another form: no ξ̂ of eq. 38 to hand over.
+            xi: crate::math::Vec6::zeros(),
+            attitude: [0.0; 2],
         };
         self.check(&est)?;
         Ok(est)

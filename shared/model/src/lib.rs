@@ -20,6 +20,7 @@ pub mod rng;
 pub mod sensors;
 #[cfg(test)]
 mod test_support;
+pub mod tuning;
 pub mod vessel;
 pub mod waves;
 pub mod wind;

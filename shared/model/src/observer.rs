@@ -57,6 +57,12 @@ pub struct Estimate {
     pub k0: f64,
     /// Innovation ỹ = y − ŷ (m, m, rad).
     pub innovation: Vec3,
+    /// Wave-filter state ξ̂ after the step (eq. 38; ξ̂[3..6] the wave-frequency position, m,
+    /// m, rad); zero for estimators without a wave filter of this form.
+    pub xi: Vec6,
+    /// The observer's low-passed roll and pitch [φ, θ] after the step (rad), the tip
+    /// correction's input.
+    pub attitude: [f64; 2],
 }
 
 /// The crane term of one step.
@@ -274,6 +280,18 @@ impl Observer {
         self.gains = gains.clone();
     }
 
+    /// Takes the state of another observer of the same set-up after its step (`e`: ξ̂, η̂, b̂,
+    /// ν̂ and the filtered attitude), so that the next step continues from it — a shadow
+    /// observer restarted from the active one. The gains are kept.
+    pub fn restore(&mut self, e: &Estimate) {
+        self.xi = e.xi;
+        self.eta = e.eta;
+        self.bias = e.bias;
+        self.nu = e.nu;
+        self.attitude = e.attitude;
+        self.started = true;
+    }
+
     /// Starts the bias estimate at `bias` (earth frame, N, N, N m).
     pub fn set_bias(&mut self, bias: Vec3) {
         self.bias = bias;
@@ -393,6 +411,8 @@ impl Observer {
             crane_at_setpoint: ct.at_setpoint,
             k0: ct.k0,
             innovation,
+            xi: self.xi,
+            attitude: self.attitude,
         };
         self.check(&est)?;
         Ok(est)

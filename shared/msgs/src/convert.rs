@@ -136,7 +136,7 @@ impl Est {
             tick,
             stamp_ns: 0,
             status,
-            values: [0.0; 19],
+            values: [0.0; EST_VALUES],
             gains_version: 0,
             step_ns: 0,
             fault: FixedText::default(),
@@ -144,7 +144,7 @@ impl Est {
     }
 
     pub fn from_estimate(tick: u64, e: &Estimate, gains_version: u64, step_ns: u64) -> Self {
-        let mut v = [0.0; 19];
+        let mut v = [0.0; EST_VALUES];
         v[0..3].copy_from_slice(e.eta.as_slice());
         v[3..6].copy_from_slice(e.nu.as_slice());
         v[6..9].copy_from_slice(e.bias.as_slice());
@@ -152,6 +152,8 @@ impl Est {
         v[12] = e.k0;
         v[13..16].copy_from_slice(e.innovation.as_slice());
         v[16..19].copy_from_slice(e.crane_at_setpoint.as_slice());
+        v[19..25].copy_from_slice(e.xi.as_slice());
+        v[25..27].copy_from_slice(&e.attitude);
         Self {
             values: v,
             gains_version,
@@ -188,6 +190,8 @@ impl Est {
             k0: v[12],
             innovation: v3(13),
             crane_at_setpoint: v3(16),
+            xi: Vec6::from_column_slice(&v[19..25]),
+            attitude: [v[25], v[26]],
         })
     }
 }
@@ -369,6 +373,8 @@ mod tests {
             k0: odd(13),
             innovation: Vec3::new(odd(14), odd(15), odd(16)),
             crane_at_setpoint: Vec3::new(odd(17), odd(18), odd(19)),
+            xi: Vec6::new(odd(20), odd(21), odd(22), odd(23), odd(24), odd(25)),
+            attitude: [odd(26), odd(27)],
         };
         assert_eq!(Est::from_estimate(3, &e, 1, 0).to_estimate(), Some(e));
         assert_eq!(Est::absent(3).to_estimate(), None);

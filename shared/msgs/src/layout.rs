@@ -147,7 +147,7 @@ pub fn payloads() -> Vec<PayloadLayout> {
                 field!(Est, tick, "u64"),
                 field!(Est, stamp_ns, "u64"),
                 field!(Est, status, "enum u32 EstStatus"),
-                field!(Est, values, "f64", [19]),
+                field!(Est, values, "f64", [EST_VALUES]),
                 field!(Est, gains_version, "u64"),
                 field!(Est, step_ns, "u64"),
                 field!(Est, fault, "text512"),

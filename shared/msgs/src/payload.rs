@@ -64,8 +64,10 @@ pub struct Est {
     pub tick: u64,
     pub stamp_ns: u64,
     pub status: EstStatus,
-    /// η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at the set-point (3).
-    pub values: [f64; 19],
+    /// η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at the set-point (3),
+    /// the wave-filter state ξ̂ (6) and the low-passed roll and pitch (2): with η̂, ν̂, b̂ the
+    /// observer's whole state, from which a shadow observer restarts (issue 17).
+    pub values: [f64; EST_VALUES],
     /// Version of the gain set this step used.
     pub gains_version: u64,
     /// Duration of the observer step in the observer process (ns).
@@ -74,6 +76,9 @@ pub struct Est {
     /// same error).
     pub fault: FixedText<512>,
 }
+
+/// Number of f64 values in an estimate message.
+pub const EST_VALUES: usize = 27;
 
 /// Controller → plant, observer and recorder: the command of tick k.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
