@@ -59,6 +59,97 @@ pub struct Args {
     /// Sliding window of the latency panes in wall-clock seconds.
     #[arg(long, default_value_t = 10.0)]
     latency_window: f64,
+    /// Tune on a logged run instead of a live one: a run directory (its timeseries.csv) or a
+    /// CSV with the columns `dp observe` reads (plus, if present, the truth x, y, psi,
+    /// crane_fx, crane_fy, crane_mz). The scenario sets up the observers (default sea_state_2);
+    /// --speed is the playback speed.
+    #[arg(long, value_name = "RUN_DIR_OR_CSV", conflicts_with = "attach")]
+    replay: Option<PathBuf>,
+}
+
+/// The observer as `dp observe --scenario` sets it up (model from the vessel file and the data,
+/// the scenario's mass and damping scaling, set-point, crane, initial bias), with `gains`; and
+/// the step (s). `None` when the scenario has no observer.
+fn observer_setup(
+    bundle: &ScenarioBundle,
+    gains: &dp_config::gains::Gains,
+    data_dir: Option<&std::path::Path>,
+) -> Result<Option<(dp_model::observer::Observer, f64)>> {
+    use dp_model::Vec3;
+    let s = &bundle.scenario;
+    if !s.observer.enabled {
+        return Ok(None);
+    }
+    let dir = dp_config::data::DataDir::resolve(data_dir).map_err(|e| anyhow!("{e}"))?;
+    let (mass, damping, crane) =
+        dp_model::vessel::VesselModel::observer_from_files(&bundle.vessel, &dir).map_err(|e| anyhow!(e))?;
+    let mut o = dp_model::observer::Observer::new(
+        &gains.resolve(),
+        mass * s.observer.mass_scale,
+        damping * s.observer.damping_scale,
+        Vec3::from(s.controller.setpoint),
+        s.crane.enabled.then_some(crane),
+    )
+    .map_err(|e| anyhow!(e))?
+    .with_gain_mass(mass);
+    if s.observer.initialise_bias {
+        let data = dp_model::plant::VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
+        let mut plant = dp_model::Plant::new(s, &bundle.vessel, &data).map_err(|e| anyhow!(e))?;
+        let tau_env = plant.mean_environment_load();
+        o.set_bias(dp_model::math::initial_bias(&tau_env, s.controller.setpoint[2]));
+    }
+    Ok(Some((o, 1.0 / s.rates.control_hz)))
+}
+
+/// The rows of a logged run: `dp observe`'s input columns, and the truth where the log has it.
+fn replay_rows(path: &std::path::Path) -> Result<(PathBuf, Vec<dp_tui::state::tuning::TickRow>, Option<f64>)> {
+    let file = if path.is_dir() { path.join("timeseries.csv") } else { path.to_path_buf() };
+    let input = dp_sim::observe::read_input(&file, false).map_err(|e| anyhow!(e))?;
+    let dt = dp_sim::observe::infer_dt(&input.rows);
+    // The truth columns, by line.
+    let mut rd = csv::ReaderBuilder::new()
+        .flexible(true)
+        .from_path(&file)
+        .with_context(|| format!("{}: cannot open", file.display()))?;
+    let head: Vec<String> = rd.headers()?.iter().map(|h| h.trim().to_string()).collect();
+    let cols: Vec<Option<usize>> = ["x", "y", "psi", "crane_fx", "crane_fy", "crane_mz"]
+        .iter()
+        .map(|c| head.iter().position(|h| h == c))
+        .collect();
+    let mut truth = std::collections::HashMap::new();
+    if cols[..3].iter().all(Option::is_some) {
+        for rec in rd.records() {
+            let rec = rec.with_context(|| format!("{}", file.display()))?;
+            let line = rec.position().map_or(0, |p| p.line());
+            let get = |c: Option<usize>| c.and_then(|i| rec.get(i)).and_then(|v| v.trim().parse::<f64>().ok());
+            let v: Vec<Option<f64>> = cols.iter().map(|c| get(*c)).collect();
+            if let (Some(x), Some(y), Some(psi)) = (v[0], v[1], v[2]) {
+                truth.insert(
+                    line,
+                    [x, y, psi, v[3].unwrap_or(f64::NAN), v[4].unwrap_or(f64::NAN), v[5].unwrap_or(f64::NAN)],
+                );
+            }
+        }
+    }
+    let mut prev = dp_model::Vec3::zeros();
+    let rows = input
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let row = dp_tui::state::tuning::TickRow {
+                tick: k as u64,
+                t: r.t,
+                meas: r.meas,
+                ctl_prev: prev,
+                active: None,
+                truth: truth.get(&r.line).copied(),
+            };
+            prev = r.ctl;
+            row
+        })
+        .collect();
+    Ok((file, rows, dt))
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -99,6 +190,51 @@ pub fn run(a: Args) -> Result<()> {
             gains_file.clone()
         }
     });
+
+    let omega_p = bundle
+        .as_ref()
+        .and_then(|b| b.scenario.environment.waves.as_ref())
+        .map(|w| w.omega_p_rad_s);
+    let setup = bundle
+        .as_ref()
+        .map(|b| observer_setup(b, &gains, a.data_dir.as_deref()))
+        .transpose()?
+        .flatten();
+    if let Some(path) = &a.replay {
+        if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= dp_tui::update::MAX_SPEED) {
+            bail!("--speed must be a number in (0, {}] (got {})", dp_tui::update::MAX_SPEED, a.speed);
+        }
+        let (file, rows, dt) = replay_rows(path)?;
+        let Some((observer, control_dt)) = setup else {
+            bail!("--replay needs a scenario with an observer (observer.enabled = true)");
+        };
+        let dt = dt.unwrap_or(control_dt);
+        let tuning = dp_tui::state::tuning::Tuning::new(Some(observer), dt, omega_p, true);
+        let mut app = App::new(Setup {
+            run_name: "replay".into(),
+            attached: true,
+            out_dir: a.out.clone(),
+            launcher_pid: None,
+            gains_file,
+            save_to,
+            gains,
+            window_s: a.window,
+            latency_window_ms: (a.latency_window * 1000.0) as u64,
+            tuning,
+            replay: Some(dp_tui::state::Replay::new(file.display().to_string(), rows, a.speed)),
+        });
+        app.sim.speed = a.speed;
+        return dp_tui::app::run(Session {
+            app,
+            theme: Theme::from_env(),
+            fps: a.fps,
+            pipeline: None,
+        });
+    }
+    let tuning = match setup {
+        Some((o, dt)) => dp_tui::state::tuning::Tuning::new(Some(o), dt, omega_p, false),
+        None => dp_tui::state::tuning::Tuning::none(),
+    };
 
     let (run_name, pipeline, out_dir) = match &a.attach {
         Some(name) => {
@@ -141,6 +277,8 @@ pub fn run(a: Args) -> Result<()> {
         gains,
         window_s: a.window,
         latency_window_ms: (a.latency_window * 1000.0) as u64,
+        tuning,
+        replay: None,
     });
     dp_tui::app::run(Session {
         app,

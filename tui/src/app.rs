@@ -60,6 +60,12 @@ fn execute(app: &mut App, effect: Effect, out: &Sender<Outgoing>) -> bool {
                 .send(Outgoing::Control(command, value))
                 .err()
                 .map(|_| "the IPC thread has stopped"),
+            Effect::WriteTuning { path, text } => {
+                if let Err(e) = std::fs::write(&path, text) {
+                    next = update(app, Action::Failed(format!("writing {}: {e}", path.display())));
+                }
+                None
+            }
             Effect::SaveGains { file, to, gains } => {
                 let r = gainfile::save(&file, &to, &gains).map(|()| to);
                 next = update(app, Action::Saved(r));
@@ -181,7 +187,11 @@ pub fn run(session: Session) -> Result<()> {
     let start = Instant::now();
     let (tx, rx) = mpsc::channel();
     let (out_tx, out_rx) = mpsc::channel();
-    let ipc_thread = ipc::spawn(app.run_name.clone(), start, tx.clone(), out_rx)?;
+    // A replay has no run to talk to.
+    let ipc_thread = match app.replay {
+        None => Some(ipc::spawn(app.run_name.clone(), start, tx.clone(), out_rx)?),
+        Some(_) => None,
+    };
     let mut terminal = ratatui::init();
     spawn_input_thread(tx);
     let io = LoopIo {
@@ -201,7 +211,17 @@ pub fn run(session: Session) -> Result<()> {
         let _ = terminal.draw(|f| view::draw(f, &app, &theme));
     }
     let _ = out_tx.send(Outgoing::Close);
-    let _ = ipc_thread.join();
+    if let Some(t) = ipc_thread {
+        let _ = t.join();
+    }
+    if let Some(dir) = &app.out_dir
+        && !app.tuning.versions.is_empty()
+    {
+        let path = dir.join("tuning.json");
+        if let Err(e) = std::fs::write(&path, app.tuning.versions_json()) {
+            eprintln!("dp tui: warning: writing {}: {e}", path.display());
+        }
+    }
     let mut exit = None;
     if running && let Some(p) = pipeline.as_mut() {
         exit = Some(p.stop(STOP_GRACE));

@@ -9,16 +9,18 @@ pub enum Tab {
     Main,
     Gains,
     Latency,
+    Tuning,
 }
 
 impl Tab {
-    pub const ALL: [Tab; 3] = [Tab::Main, Tab::Gains, Tab::Latency];
+    pub const ALL: [Tab; 4] = [Tab::Main, Tab::Gains, Tab::Latency, Tab::Tuning];
 
     pub fn title(self) -> &'static str {
         match self {
             Tab::Main => "1 Main",
             Tab::Gains => "2 Gains",
             Tab::Latency => "3 Latency",
+            Tab::Tuning => "4 Tuning",
         }
     }
 
@@ -54,6 +56,10 @@ pub enum Command {
     Save,
     Revert,
     BarsSource,
+    QualityWindow,
+    SuggestOmega,
+    SeekBack,
+    SeekForward,
     Type,
     Erase,
     Commit,
@@ -326,6 +332,26 @@ pub const BINDINGS: &[Binding] = &[
         Command::ShowTab(Tab::Latency),
         "latency histograms",
     ),
+    bind(
+        Scope::Global,
+        &[Char('4')],
+        Command::ShowTab(Tab::Tuning),
+        "tuning: quality figures, gain versions, the sea's spectrum",
+    ),
+    bind(
+        Scope::Global,
+        &[Char('v')],
+        Command::QualityWindow,
+        "quality-figure window 30/60/300 s",
+    ),
+    bind(
+        Scope::Global,
+        &[Char('o')],
+        Command::SuggestOmega,
+        "draft ω_o = ω̂_p (the sea's peak) where significant",
+    ),
+    bind(Scope::Global, &[Char('{')], Command::SeekBack, "replay: seek −60 s"),
+    bind(Scope::Global, &[Char('}')], Command::SeekForward, "replay: seek +60 s"),
     hint(
         bind(
             Scope::Global,

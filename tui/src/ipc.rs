@@ -11,8 +11,10 @@ use crate::update::Action;
 use anyhow::{Result, anyhow};
 use dp_ipc::RunIpc;
 use dp_ipc::ports::{In, Out, node};
+use crate::rows::Assembler;
 use dp_msgs::{
-    Channel, GainAck, GainUpdate, HISTOGRAM_BYTES, Latency, Role, RunCommand, RunControl, Status, Telemetry,
+    Channel, Ctl, Est, GainAck, GainUpdate, HISTOGRAM_BYTES, Latency, Meas, Role, RunCommand, RunControl, Status,
+    Telemetry, Truth,
 };
 use iceoryx2::prelude::SignalHandlingMode;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError};
@@ -42,6 +44,12 @@ struct Ports {
     ack: In<GainAck>,
     gains: Out<GainUpdate>,
     control: Out<RunControl>,
+    /// The shadow observer's inputs: lossless channels, so the subscriber buffer is the
+    /// recorder's (256 ticks: 250 ms at 1024× of a 10 Hz run, against a poll every 10 ms).
+    meas: In<Meas>,
+    ctl: In<Ctl>,
+    est: In<Est>,
+    truth: In<Truth>,
 }
 
 impl Ports {
@@ -53,6 +61,10 @@ impl Ports {
             ack: In::open(n, Channel::GainAck, false)?,
             gains: Out::open(n, Channel::Gains)?,
             control: Out::open(n, Channel::Control)?,
+            meas: In::open_recorder(n, Channel::Meas, false)?,
+            ctl: In::open_recorder(n, Channel::Ctl, false)?,
+            est: In::open_recorder(n, Channel::Est, false)?,
+            truth: In::open_recorder(n, Channel::Truth, false)?,
         })
     }
 }
@@ -143,6 +155,7 @@ fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Recei
     let _ = tx.send(Action::Note(format!("connected to run {name}")));
     // 3. Samples in, messages out, until the loop quits or the launcher leaves.
     let mut last_check = Instant::now();
+    let mut rows = Assembler::default();
     let ended = loop {
         if let Flow::Stop = outgoing(rx, tx, Some(&ports), &mut seq) {
             break false;
@@ -168,6 +181,14 @@ fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Recei
                 })
             })?;
             ports.ack.drain(|a| send(Action::GainAck(Box::new(*a))))?;
+            ports.truth.drain(|t| rows.truth(t))?;
+            ports.ctl.drain(|c| rows.ctl(c))?;
+            ports.meas.drain(|m| rows.meas(m))?;
+            ports.est.drain(|e| rows.est(e))?;
+            let done = rows.take();
+            if !done.is_empty() {
+                send(Action::Rows(done));
+            }
             Ok(())
         })();
         if let Err(e) = received {

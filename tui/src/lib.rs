@@ -11,6 +11,7 @@ pub mod gainfile;
 pub mod input;
 pub mod ipc;
 pub mod pipeline;
+pub mod rows;
 pub mod state;
 pub mod update;
 pub mod view;

@@ -26,6 +26,8 @@ pub fn app() -> App {
         gains,
         window_s: 120.0,
         latency_window_ms: 10_000,
+        tuning: crate::state::tuning::Tuning::none(),
+        replay: None,
     })
 }
 

@@ -6,6 +6,7 @@ use crate::format;
 use crate::input::{self, Command, Tab};
 use crate::state::charts::WINDOWS_S;
 use crate::state::gains::{GainSet, ROWS};
+use crate::state::tuning::TickRow;
 use crate::state::{AckRecord, App, Level, Proc, SHOWN_ROLES};
 use dp_config::gains::Gains;
 use dp_msgs::{GainAck, GainUpdate, LatencySource, RunCommand, Status, Telemetry};
@@ -54,6 +55,9 @@ pub enum Action {
     Failed(String),
     /// Something worth a line in the footer (e.g. "connected").
     Note(String),
+    /// Tick rows of the run (measurement, command, estimate, truth), in tick order: the
+    /// shadow observer's input.
+    Rows(Vec<TickRow>),
 }
 
 /// Something the loop must do.
@@ -71,7 +75,19 @@ pub enum Effect {
         command: RunCommand,
         value: f64,
     },
+    /// Write the table of gain versions (`<out>/tuning.json`).
+    WriteTuning {
+        path: PathBuf,
+        text: String,
+    },
 }
+
+/// How often the quality figures are recomputed (ms of wall-clock time).
+pub const FIGURES_EVERY_MS: u64 = 500;
+/// How often the sea's peak is re-estimated (ms).
+pub const PEAKS_EVERY_MS: u64 = 5_000;
+/// Replay seek step (s of simulated time).
+pub const SEEK_S: f64 = 60.0;
 
 pub fn update(app: &mut App, action: Action) -> Option<Effect> {
     match action {
@@ -102,6 +118,14 @@ pub fn update(app: &mut App, action: Action) -> Option<Effect> {
         Action::Tick { now_ms } => {
             app.now_ms = now_ms;
             app.latency.expire(now_ms);
+            advance_replay(app, now_ms);
+            refresh_tuning(app, now_ms);
+            tuning_file(app)
+        }
+        Action::Rows(rows) => {
+            for r in &rows {
+                row(app, r);
+            }
             None
         }
         Action::PidsAlive(list) => {
@@ -200,6 +224,9 @@ fn gain_ack(app: &mut App, ack: &GainAck) {
         }
         ed.in_use_version = ack.version;
         ed.in_use_tick = Some(ack.tick);
+        let g = ed.in_use.gains.clone();
+        app.tuning.set_in_use(&g);
+        app.tuning.note_version_gains(ack.version, g.omega_o);
         app.say(
             Level::Success,
             format!("gains v{} adopted by the observer from tick {}", ack.version, ack.tick),
@@ -260,6 +287,23 @@ fn key(app: &mut App, ev: &KeyEvent) -> Option<Effect> {
             app.window_s = WINDOWS_S[(i + 1) % WINDOWS_S.len()];
             None
         }
+        Command::PauseSim if app.replay.is_some() => {
+            let r = app.replay.as_mut().expect("checked");
+            r.paused = !r.paused;
+            app.sim.paused = r.paused;
+            let text = if r.paused { "replay paused" } else { "replay resumed" };
+            app.say(Level::Info, text);
+            None
+        }
+        Command::Faster | Command::Slower if app.replay.is_some() => {
+            let r = app.replay.as_mut().expect("checked");
+            let factor = if binding.command == Command::Faster { 2.0 } else { 0.5 };
+            r.speed = (r.speed * factor).clamp(MIN_SPEED, MAX_SPEED);
+            app.sim.speed = r.speed;
+            let text = format!("replay at {}×", format::num(r.speed));
+            app.say(Level::Info, text);
+            None
+        }
         Command::PauseSim => {
             app.sim.paused = !app.sim.paused;
             let (command, text) = if app.sim.paused {
@@ -286,6 +330,23 @@ fn key(app: &mut App, ev: &KeyEvent) -> Option<Effect> {
         }
         Command::BarsSource => {
             app.bars_cumulative = !app.bars_cumulative;
+            None
+        }
+        Command::QualityWindow => {
+            let t = &mut app.tuning;
+            t.window = (t.window + 1) % dp_model::tuning::WINDOWS_S.len();
+            t.refresh_figures();
+            let w = t.window_s();
+            app.say(Level::Info, format!("quality figures over the last {w:.0} s"));
+            None
+        }
+        Command::SuggestOmega => {
+            suggest_omega(app);
+            None
+        }
+        Command::SeekBack | Command::SeekForward => {
+            let by = if binding.command == Command::SeekBack { -SEEK_S } else { SEEK_S };
+            seek(app, by);
             None
         }
         Command::Up | Command::Down | Command::Left | Command::Right => {
@@ -344,7 +405,14 @@ fn key(app: &mut App, ev: &KeyEvent) -> Option<Effect> {
             ed.draft = ed.in_use.clone();
             ed.typing = None;
             draft_changed(app);
-            app.say(Level::Info, "edits reverted to the gains in use");
+            let in_use = app.editor.in_use.gains.clone();
+            app.tuning.revert(&in_use);
+            let text = if app.tuning.shadow.is_some() {
+                "edits reverted to the gains in use; the shadow restarts from the active observer"
+            } else {
+                "edits reverted to the gains in use"
+            };
+            app.say(Level::Info, text);
             None
         }
     }
@@ -364,6 +432,10 @@ fn move_selection(app: &mut App, command: Command) {
 
 fn draft_changed(app: &mut App) {
     app.editor.check = app.editor.draft.check();
+    if app.editor.check.is_ok() {
+        let g = app.editor.draft.gains.clone();
+        app.tuning.set_draft(&g);
+    }
 }
 
 fn commit(app: &mut App) {
@@ -419,6 +491,20 @@ fn apply(app: &mut App) -> Option<Effect> {
     ed.next_version += 1;
     ed.sent.push((version, ed.draft.clone()));
     let msg = GainUpdate::from_gains(version, &ed.draft.gains);
+    if app.replay.is_some() {
+        // No observer process: the replay's active observer adopts the set from the next row.
+        let tick = app.tuning.last_tick.map_or(0, |k| k + 1);
+        let ack = GainAck {
+            version,
+            tick,
+            accepted: 1,
+            message: dp_msgs::FixedText::new("adopted by the replay's active observer"),
+            gains: msg,
+        };
+        app.tuning.active_version = version;
+        gain_ack(app, &ack);
+        return None;
+    }
     app.say(Level::Info, format!("gains v{version} sent; waiting for the observer"));
     Some(Effect::PublishGains(Box::new(msg)))
 }
@@ -437,6 +523,156 @@ fn save(app: &mut App) -> Option<Effect> {
     };
     app.say(Level::Info, format!("saving to {}…", ed.save_to.display()));
     Some(effect)
+}
+
+/// One tick row: the shadow (and in replay the active observer) steps, the quality windows and
+/// the charts take its estimates.
+fn row(app: &mut App, r: &TickRow) {
+    let (active, shadow, note) = app.tuning.row(r);
+    if let Some(e) = &shadow {
+        app.charts.push_shadow(r.t, [e.eta[0], e.eta[1], e.eta[2]], [e.crane[0], e.crane[1], e.crane[2]]);
+    }
+    if app.replay.is_some() {
+        // The replay has no telemetry: the row is the telemetry.
+        let truth = r.truth.unwrap_or([f64::NAN; 6]);
+        let m = Telemetry {
+            tick: r.tick,
+            t: r.t,
+            truth: [truth[0], truth[1], truth[2]],
+            meas: [r.meas.north, r.meas.east, r.meas.heading],
+            est: active.map_or([f64::NAN; 3], |e| [e.eta[0], e.eta[1], e.eta[2]]),
+            crane: [truth[3], truth[4], truth[5]],
+            est_crane: active.map_or([f64::NAN; 3], |e| [e.crane[0], e.crane[1], e.crane[2]]),
+            tension: r.meas.tension,
+            wire_length: f64::NAN,
+            speed: app.replay.as_ref().map_or(1.0, |p| p.speed),
+            overruns: 0,
+            gains_version: app.tuning.active_version,
+            has_estimate: u32::from(active.is_some()),
+        };
+        telemetry(app, &m);
+    }
+    if let Some(n) = note {
+        app.say(Level::Info, n);
+    }
+}
+
+/// Recomputes the quality figures and the sea's peak when they are due.
+fn refresh_tuning(app: &mut App, now_ms: u64) {
+    if app.figures_at_ms.is_none_or(|t| now_ms >= t + FIGURES_EVERY_MS) {
+        app.figures_at_ms = Some(now_ms);
+        app.tuning.refresh_figures();
+    }
+    if app.peaks_at_ms.is_none_or(|t| now_ms >= t + PEAKS_EVERY_MS) {
+        app.peaks_at_ms = Some(now_ms);
+        app.tuning.refresh_peaks();
+    }
+}
+
+/// The version table, when it changed and the run has an output directory.
+fn tuning_file(app: &mut App) -> Option<Effect> {
+    if !app.tuning.versions_dirty {
+        return None;
+    }
+    let dir = app.out_dir.clone()?;
+    app.tuning.versions_dirty = false;
+    Some(Effect::WriteTuning {
+        path: dir.join("tuning.json"),
+        text: app.tuning.versions_json(),
+    })
+}
+
+/// Plays the replay's rows up to the simulated time the wall clock has reached.
+fn advance_replay(app: &mut App, now_ms: u64) {
+    let Some(rp) = app.replay.as_mut() else {
+        return;
+    };
+    let last = rp.last_ms.replace(now_ms).unwrap_or(now_ms);
+    if rp.paused || rp.pos >= rp.rows.len() {
+        return;
+    }
+    if rp.pos == 0 && rp.t == 0.0 {
+        rp.t = rp.rows[0].t;
+    }
+    rp.t += now_ms.saturating_sub(last) as f64 / 1000.0 * rp.speed;
+    let end = rp.pos + rp.rows[rp.pos..].partition_point(|r| r.t <= rp.t);
+    let rows: Vec<TickRow> = rp.rows[rp.pos..end].to_vec();
+    rp.pos = end;
+    let finished = end >= rp.rows.len() && !rows.is_empty();
+    for r in &rows {
+        row(app, r);
+    }
+    if finished {
+        app.tuning.refresh_figures();
+        app.tuning.refresh_peaks();
+        app.say(Level::Info, "replay: end of the log (`{` seeks back)");
+    }
+}
+
+/// Moves the replay by `by_s` s: forward plays the rows in between at once; backward starts the
+/// observers over from the log's first row and plays up to the new time (the figures are then
+/// the same as if it had played there).
+fn seek(app: &mut App, by_s: f64) {
+    let Some(rp) = app.replay.as_mut() else {
+        app.say(Level::Error, "seeking needs a replay (dp tui --replay LOG)");
+        return;
+    };
+    let target = rp.t + by_s;
+    let start = if by_s < 0.0 { 0 } else { rp.pos };
+    let end = rp.pos_at(target);
+    let rows: Vec<TickRow> = rp.rows[start..end].to_vec();
+    rp.pos = end;
+    rp.t = target.max(rp.rows.first().map_or(0.0, |r| r.t));
+    if by_s < 0.0 {
+        let t = &app.tuning;
+        let mut fresh = crate::state::tuning::Tuning::new(t.template.clone(), t.dt, t.scenario_omega_p, true);
+        fresh.window = t.window;
+        let (in_use, draft) = (app.editor.in_use.gains.clone(), app.editor.draft.gains.clone());
+        fresh.set_in_use(&in_use);
+        fresh.set_draft(&draft);
+        fresh.active_version = app.editor.in_use_version;
+        app.tuning = fresh;
+        app.charts = Default::default();
+    }
+    for r in &rows {
+        row(app, r);
+    }
+    app.tuning.refresh_figures();
+    let t = app.replay.as_ref().map_or(0.0, |r| r.t);
+    app.say(Level::Info, format!("replay at t {t:.1} s"));
+}
+
+/// Offers ω_o = ω̂_p as the draft in every DOF with a significant sea peak.
+fn suggest_omega(app: &mut App) {
+    app.tuning.refresh_peaks();
+    let s = app.tuning.suggestion();
+    if s.iter().all(Option::is_none) {
+        app.say(
+            Level::Error,
+            "no significant sea peak yet (10 min of measurements give the best estimate)",
+        );
+        return;
+    }
+    let mut parts = Vec::new();
+    for (i, w) in s.iter().enumerate() {
+        if let Some(w) = w {
+            let w = crate::state::gains::round_sig(*w);
+            app.editor.draft.set(crate::state::gains::Field::OmegaO, i, w);
+            parts.push(format!("{} {}", ["surge", "sway", "yaw"][i], format::num(w)));
+        }
+    }
+    draft_changed(app);
+    let problems = app.editor.check.errors.len();
+    let text = format!(
+        "draft ω_o = ω̂_p: {} rad/s{}; the shadow runs it, `a` applies",
+        parts.join(", "),
+        if problems > 0 {
+            format!(" ({problems} problem(s): see the Gains tab)")
+        } else {
+            String::new()
+        }
+    );
+    app.say(if problems > 0 { Level::Error } else { Level::Info }, text);
 }
 
 #[cfg(test)]

@@ -49,6 +49,8 @@ pub enum LineKind {
     Truth,
     Measurement,
     Estimate,
+    /// The shadow observer's estimate (draft gains).
+    Shadow,
 }
 
 impl LineKind {
@@ -57,6 +59,7 @@ impl LineKind {
             LineKind::Truth => "truth",
             LineKind::Measurement => "meas",
             LineKind::Estimate => "est",
+            LineKind::Shadow => "shadow",
         }
     }
 }
@@ -79,6 +82,7 @@ pub const CHARTS: [ChartSpec; 7] = [
             (LineKind::Measurement, 1),
             (LineKind::Truth, 0),
             (LineKind::Estimate, 2),
+            (LineKind::Shadow, 16),
         ],
     },
     ChartSpec {
@@ -88,6 +92,7 @@ pub const CHARTS: [ChartSpec; 7] = [
             (LineKind::Measurement, 4),
             (LineKind::Truth, 3),
             (LineKind::Estimate, 5),
+            (LineKind::Shadow, 17),
         ],
     },
     ChartSpec {
@@ -97,22 +102,23 @@ pub const CHARTS: [ChartSpec; 7] = [
             (LineKind::Measurement, 7),
             (LineKind::Truth, 6),
             (LineKind::Estimate, 8),
+            (LineKind::Shadow, 18),
         ],
     },
     ChartSpec {
         title: "Crane load surge",
         unit: "kN",
-        lines: &[(LineKind::Truth, 9), (LineKind::Estimate, 10)],
+        lines: &[(LineKind::Truth, 9), (LineKind::Estimate, 10), (LineKind::Shadow, 19)],
     },
     ChartSpec {
         title: "Crane load sway",
         unit: "kN",
-        lines: &[(LineKind::Truth, 11), (LineKind::Estimate, 12)],
+        lines: &[(LineKind::Truth, 11), (LineKind::Estimate, 12), (LineKind::Shadow, 20)],
     },
     ChartSpec {
         title: "Crane load yaw",
         unit: "kN m",
-        lines: &[(LineKind::Truth, 13), (LineKind::Estimate, 14)],
+        lines: &[(LineKind::Truth, 13), (LineKind::Estimate, 14), (LineKind::Shadow, 21)],
     },
     ChartSpec {
         title: "Wire tension",
@@ -121,7 +127,10 @@ pub const CHARTS: [ChartSpec; 7] = [
     },
 ];
 
-const N_SERIES: usize = 16;
+const N_SERIES: usize = 22;
+
+/// Where the shadow's lines start in [`Charts::series`]: N, E, ψ, crane surge, sway, yaw.
+pub const SHADOW_SERIES: usize = 16;
 
 /// All plotted lines of a run, in display units (m, deg, kN, kN m).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -143,7 +152,7 @@ impl Charts {
         let deg = 180.0 / std::f64::consts::PI;
         let kilo = 1.0e-3;
         let has_est = m.has_estimate != 0;
-        let values: [Option<f64>; N_SERIES] = [
+        let values: [Option<f64>; SHADOW_SERIES] = [
             Some(m.truth[0]),
             Some(m.meas[0]),
             has_est.then_some(m.est[0]),
@@ -168,6 +177,25 @@ impl Charts {
         }
         self.latest_t = Some(t);
         self.has_estimate = has_est;
+    }
+
+    /// Appends the shadow's estimate of one tick: η̂ (m, m, rad) and the crane load (N, N, N m).
+    pub fn push_shadow(&mut self, t: f64, eta: [f64; 3], crane: [f64; 3]) {
+        let deg = 180.0 / std::f64::consts::PI;
+        let kilo = 1.0e-3;
+        let values = [
+            eta[0],
+            eta[1],
+            eta[2] * deg,
+            crane[0] * kilo,
+            crane[1] * kilo,
+            crane[2] * kilo,
+        ];
+        for (s, v) in self.series[SHADOW_SERIES..].iter_mut().zip(values) {
+            if v.is_finite() {
+                s.push(t, v);
+            }
+        }
     }
 
     /// A copy holding only the last `window_s` seconds (what a frozen view needs).

@@ -4,6 +4,7 @@
 pub mod charts;
 pub mod gains;
 pub mod latency;
+pub mod tuning;
 
 use crate::input::{Scope, Tab};
 use charts::Charts;
@@ -12,6 +13,7 @@ use dp_msgs::{ProcessState, Role};
 use gains::{Check, GainSet};
 use latency::LatencyPanes;
 use std::path::PathBuf;
+use tuning::{TickRow, Tuning};
 
 /// A process that sent no status for this long is shown as silent (ms).
 pub const STALE_MS: u64 = 3_000;
@@ -179,7 +181,7 @@ pub struct Message {
 }
 
 /// How the TUI was started.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Setup {
     pub run_name: String,
     /// Attached to a run someone else started (quitting leaves it running).
@@ -195,6 +197,46 @@ pub struct Setup {
     pub window_s: f64,
     /// Sliding window of the latency panes (ms).
     pub latency_window_ms: u64,
+    /// The shadow observer's set-up ([`Tuning::none`] without one).
+    pub tuning: Tuning,
+    /// Replay of a logged run instead of a live one (`dp tui --replay`).
+    pub replay: Option<Replay>,
+}
+
+/// A logged run played back (`dp tui --replay`): the rows, where the playback is, its speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    /// What was loaded (shown in the header).
+    pub source: String,
+    pub rows: Vec<TickRow>,
+    /// Next row to play.
+    pub pos: usize,
+    /// Simulated seconds per wall-clock second.
+    pub speed: f64,
+    pub paused: bool,
+    /// Wall-clock time of the last advance (ms since the TUI started).
+    pub last_ms: Option<u64>,
+    /// Simulated time reached (s), fractional rows included.
+    pub t: f64,
+}
+
+impl Replay {
+    pub fn new(source: String, rows: Vec<TickRow>, speed: f64) -> Self {
+        Self {
+            source,
+            rows,
+            pos: 0,
+            speed,
+            paused: false,
+            last_ms: None,
+            t: 0.0,
+        }
+    }
+
+    /// Index of the first row after simulated time `t` (s).
+    pub fn pos_at(&self, t: f64) -> usize {
+        self.rows.partition_point(|r| r.t <= t)
+    }
 }
 
 /// Everything the screen shows.
@@ -223,11 +265,17 @@ pub struct App {
     pub now_ms: u64,
     /// Quit was asked for; the loop is shutting down.
     pub quitting: bool,
+    /// The shadow observer and the tuning figures (issue 17).
+    pub tuning: Tuning,
+    pub replay: Option<Replay>,
+    /// When the figures and the sea's peak were last recomputed (ms).
+    pub figures_at_ms: Option<u64>,
+    pub peaks_at_ms: Option<u64>,
 }
 
 impl App {
     pub fn new(setup: Setup) -> Self {
-        Self {
+        let mut app = Self {
             run_name: setup.run_name,
             attached: setup.attached,
             out_dir: setup.out_dir,
@@ -245,7 +293,16 @@ impl App {
             message: None,
             now_ms: 0,
             quitting: false,
-        }
+            tuning: setup.tuning,
+            replay: setup.replay,
+            figures_at_ms: None,
+            peaks_at_ms: None,
+        };
+        // The shadow starts with the draft, the replay's active observer with the gains in use.
+        let (in_use, draft) = (app.editor.in_use.gains.clone(), app.editor.draft.gains.clone());
+        app.tuning.set_in_use(&in_use);
+        app.tuning.set_draft(&draft);
+        app
     }
 
     /// The scopes whose bindings are active now, in dispatch order.
@@ -260,6 +317,7 @@ impl App {
             Tab::Main => vec![Scope::Always, Scope::Global],
             Tab::Gains => vec![Scope::Always, Scope::Gains, Scope::Global],
             Tab::Latency => vec![Scope::Always, Scope::Latency, Scope::Global],
+            Tab::Tuning => vec![Scope::Always, Scope::Global],
         }
     }
 

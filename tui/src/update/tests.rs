@@ -163,7 +163,7 @@ fn quit_help_tabs_and_releases() {
     assert_eq!(a.tab, crate::input::Tab::Gains);
     update(&mut a, key(KeyCode::BackTab));
     update(&mut a, key(KeyCode::BackTab));
-    assert_eq!(a.tab, crate::input::Tab::Latency);
+    assert_eq!(a.tab, crate::input::Tab::Tuning);
     let mut release = KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE);
     release.kind = KeyEventKind::Release;
     assert!(update(&mut a, Action::Key(release)).is_none());
@@ -317,4 +317,154 @@ fn latency_messages_and_time_feed_the_panes() {
         "the interval received at 0 ms left the 10 s window at 10 s"
     );
     assert!(p.cum.stats.p50 >= 9_000 && p.cum.stats.p99 <= 9_000 * 3);
+}
+
+/// The shadow observer (issue 17) on rows made by an "active" observer stepped here as the
+/// observer process would: a set-up like the S-175's (M, D of parameters.md §1, no crane).
+mod shadow {
+    use super::*;
+    use crate::state::tuning::{TickRow, Tuning};
+    use dp_model::observer::Observer;
+    use dp_model::sensors::Measurement;
+    use dp_model::{Mat3, Vec3};
+
+    fn template(gains: &dp_config::gains::ResolvedGains) -> Observer {
+        let m = Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10);
+        let d = Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9));
+        Observer::new(gains, m, d, Vec3::zeros(), None).unwrap()
+    }
+
+    /// An app with a shadow, and its "observer process".
+    fn setup() -> (App, Observer) {
+        let mut a = app();
+        let g = a.editor.in_use.gains.clone();
+        a.tuning = Tuning::new(Some(template(&g)), 0.1, Some(0.8), false);
+        a.tuning.set_in_use(&g);
+        a.tuning.set_draft(&g);
+        (a, template(&g))
+    }
+
+    /// Tick k: a measured position with a slow drift, a wave at 0.8 rad/s and a deterministic
+    /// "noise"; the truth is the drift plus the wave.
+    fn row(active: &mut Observer, k: u64, version: u64) -> TickRow {
+        let t = k as f64 * 0.1;
+        let truth = [0.5 * (t / 40.0).sin(), -0.3 * (t / 55.0).cos(), 0.003 * (t / 70.0).sin()];
+        let wave = 0.08 * (0.8 * t).sin();
+        let noise = 0.01 * ((k * 7919 % 101) as f64 / 50.0 - 1.0);
+        let meas = Measurement {
+            north: truth[0] + wave + noise,
+            east: truth[1] + 0.5 * wave - noise,
+            heading: truth[2] + 0.001 * wave,
+            roll: 0.0,
+            pitch: 0.0,
+            tension: 0.0,
+        };
+        let ctl = Vec3::new(1.0e4 * (t / 30.0).sin(), 0.0, 0.0);
+        let e = active.step(&meas, &ctl, 0.1).unwrap();
+        TickRow {
+            tick: k,
+            t,
+            meas,
+            ctl_prev: ctl,
+            active: Some((e, version)),
+            truth: Some([truth[0], truth[1], truth[2], 0.0, 0.0, 0.0]),
+        }
+    }
+
+    fn feed(a: &mut App, o: &mut Observer, ticks: std::ops::Range<u64>, version: u64) {
+        let rows = ticks.map(|k| row(o, k, version)).collect();
+        update(a, Action::Rows(rows));
+    }
+
+    #[test]
+    fn with_the_gains_in_use_the_shadow_is_the_active_observer() {
+        let (mut a, mut o) = setup();
+        feed(&mut a, &mut o, 0..600, 0);
+        let t = &mut a.tuning;
+        t.refresh_figures();
+        assert_eq!(t.shadow_steps, 600);
+        let (af, sf) = (t.active_fig.clone().unwrap(), t.shadow_fig.clone().unwrap());
+        assert_eq!(af.n, 300);
+        // Same inputs, same gains, same state: the same numbers, bit for bit.
+        assert_eq!(af.dof, sf.dof);
+        assert!(af.dof[0].rmse.unwrap() > 0.0);
+        // The chart has the shadow's line.
+        assert_eq!(a.charts.series[crate::state::charts::SHADOW_SERIES].len(), 600);
+    }
+
+    #[test]
+    fn an_edit_changes_the_shadow_only_and_apply_brings_the_active_to_it() {
+        let (mut a, mut o) = setup();
+        feed(&mut a, &mut o, 0..300, 0);
+        // ω_c in surge 1 → 2 (on the gain rule: K1, K2 follow).
+        select(&mut a, Field::OmegaC, 0);
+        update(&mut a, key(KeyCode::Enter));
+        typed(&mut a, "2");
+        update(&mut a, key(KeyCode::Enter));
+        assert!(a.editor.check.is_ok(), "{:?}", a.editor.check.errors);
+        feed(&mut a, &mut o, 300..900, 0);
+        a.tuning.refresh_figures();
+        let (af, sf) = (a.tuning.active_fig.clone().unwrap(), a.tuning.shadow_fig.clone().unwrap());
+        let (ra, rs) = (af.dof[0].rmse.unwrap(), sf.dof[0].rmse.unwrap());
+        assert!((ra - rs).abs() > 0.02 * ra, "surge RMSE active {ra}, shadow {rs}");
+        // Sway and yaw gains are the same, but surge no longer is; the sway figures stay close.
+        let (sa, ss) = (af.dof[1].rmse.unwrap(), sf.dof[1].rmse.unwrap());
+        assert!((sa - ss).abs() < 0.02 * sa, "sway RMSE active {sa}, shadow {ss}");
+        // Apply: the observer process adopts the draft from tick 900 (the ack), and runs it.
+        let Some(Effect::PublishGains(msg)) = update(&mut a, ch('a')) else {
+            panic!("nothing sent")
+        };
+        let sent = msg.to_gains().unwrap();
+        o.set_gains(&sent);
+        update(&mut a, Action::GainAck(Box::new(ack(msg.version, 900, true, &sent))));
+        feed(&mut a, &mut o, 900..1500, msg.version);
+        a.tuning.refresh_figures();
+        let (af, sf) = (a.tuning.active_fig.clone().unwrap(), a.tuning.shadow_fig.clone().unwrap());
+        let (ra2, rs2) = (af.dof[0].rmse.unwrap(), sf.dof[0].rmse.unwrap());
+        // One window (30 s) after the change both run the same gains from states that have
+        // converged: within 1 %.
+        assert!((ra2 - rs2).abs() < 0.01 * rs2, "after apply: active {ra2}, shadow {rs2}");
+        // The version table has v0 and v1.
+        let v: Vec<u64> = a.tuning.versions.iter().map(|v| v.version).collect();
+        assert_eq!(v, vec![0, msg.version]);
+        assert_eq!(a.tuning.versions[1].from_tick, 900);
+        assert!(a.tuning.versions_json().contains("\"from_tick\": 900"));
+    }
+
+    #[test]
+    fn a_missing_tick_restarts_the_shadow_from_the_active_state_and_says_so() {
+        let (mut a, mut o) = setup();
+        select(&mut a, Field::OmegaC, 1);
+        update(&mut a, ch('-'));
+        feed(&mut a, &mut o, 0..100, 0);
+        assert_eq!(a.tuning.restarts, 1);
+        // Ticks 100–104 lost (the observer process still stepped them).
+        for k in 100..105 {
+            row(&mut o, k, 0);
+        }
+        let r = row(&mut o, 105, 0);
+        update(&mut a, Action::Rows(vec![r]));
+        assert_eq!(a.tuning.restarts, 2);
+        let msg = a.message.clone().unwrap().text;
+        assert!(msg.contains("ticks 100–104 missing"), "{msg}");
+        // The restarted shadow holds the active state: its next step uses it.
+        let s = a.tuning.shadow.clone().unwrap();
+        let e = r.active.unwrap().0;
+        let mut same = template(&a.editor.draft.gains);
+        same.restore(&e);
+        let next = row(&mut o, 106, 0);
+        assert_eq!(
+            s.clone().step(&next.meas, &next.ctl_prev, 0.1).unwrap(),
+            same.step(&next.meas, &next.ctl_prev, 0.1).unwrap()
+        );
+        // Revert: the shadow takes the gains in use and the newest active state.
+        update(&mut a, Action::Rows(vec![next]));
+        update(&mut a, ch('r'));
+        assert_eq!(a.tuning.restarts, 3);
+        assert_eq!(a.tuning.shadow_gains.as_ref(), Some(&a.editor.in_use.gains));
+        feed(&mut a, &mut o, 107..200, 0);
+        let last = a.tuning.last_active.unwrap();
+        let srow = a.charts.series[crate::state::charts::SHADOW_SERIES].since(19.9);
+        assert_eq!(srow.last().map(|p| p.1), Some(last.eta[0]));
+    }
 }

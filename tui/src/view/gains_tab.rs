@@ -28,14 +28,16 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         Constraint::Fill(1),
     ]));
     draw_table(frame, table_area, app, theme);
-    let [selected, check, acks, files] = side.layout(&Layout::vertical([
-        Constraint::Length(6),
+    let [selected, check, response, acks, files] = side.layout(&Layout::vertical([
+        Constraint::Length(5),
+        Constraint::Length(7),
         Constraint::Fill(1),
-        Constraint::Length(10),
+        Constraint::Length(7),
         Constraint::Length(4),
     ]));
     draw_selected(frame, selected, app, theme);
     draw_check(frame, check, app, theme);
+    super::tuning_tab::draw_response(frame, response, app, theme);
     draw_acks(frame, acks, app, theme);
     let ed = &app.editor;
     let lines = vec![

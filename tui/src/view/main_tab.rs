@@ -44,15 +44,17 @@ fn draw_charts(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     chart(frame, rows[3], &CHARTS[6], charts, app.window_s, theme);
 }
 
-fn line_style(kind: LineKind, theme: &Theme) -> (Marker, Style, &'static str) {
+pub(crate) fn line_style(kind: LineKind, theme: &Theme) -> (Marker, Style, &'static str) {
     // Without colour the lines differ by their marks: `·` measurement, `•` truth, `x` estimate.
     match (kind, theme.color) {
         (LineKind::Truth, true) => (Marker::Braille, theme.fg(Color::Green), "─"),
         (LineKind::Measurement, true) => (Marker::Braille, theme.fg(Color::DarkGray), "─"),
         (LineKind::Estimate, true) => (Marker::Braille, theme.fg(Color::Yellow), "─"),
+        (LineKind::Shadow, true) => (Marker::Braille, theme.fg(Color::Magenta), "─"),
         (LineKind::Truth, false) => (Marker::Dot, Style::new(), "•"),
         (LineKind::Measurement, false) => (Marker::Custom('·'), Style::new(), "·"),
         (LineKind::Estimate, false) => (Marker::Custom('x'), Style::new(), "x"),
+        (LineKind::Shadow, false) => (Marker::Custom('+'), Style::new(), "+"),
     }
 }
 
@@ -114,6 +116,9 @@ fn chart(frame: &mut Frame, area: Rect, spec: &ChartSpec, charts: &Charts, windo
     for &(kind, idx) in spec.lines {
         let data = charts.series[idx].since(t_start);
         if kind == LineKind::Estimate && !charts.has_estimate && data.is_empty() {
+            continue;
+        }
+        if kind == LineKind::Shadow && data.is_empty() {
             continue;
         }
         for &(_, v) in data {

@@ -6,6 +6,7 @@ mod gains_tab;
 mod help;
 mod latency_tab;
 mod main_tab;
+mod tuning_tab;
 
 use crate::input::{self, Tab};
 use crate::state::{App, Level, Liveness};
@@ -90,6 +91,7 @@ pub fn draw(frame: &mut Frame, app: &App, theme: &Theme) {
         Tab::Main => main_tab::draw(frame, body, app, theme),
         Tab::Gains => gains_tab::draw(frame, body, app, theme),
         Tab::Latency => latency_tab::draw(frame, body, app, theme),
+        Tab::Tuning => tuning_tab::draw(frame, body, app, theme),
     }
     draw_footer(frame, footer, app, theme);
     if app.help {
@@ -117,14 +119,17 @@ fn too_small(frame: &mut Frame, area: Rect) {
 }
 
 fn draw_header(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
-    let [tabs_area, state_area] = area.layout(&Layout::horizontal([Constraint::Length(34), Constraint::Fill(1)]));
+    let [tabs_area, state_area] = area.layout(&Layout::horizontal([Constraint::Length(45), Constraint::Fill(1)]));
     let tabs = Tabs::new(Tab::ALL.iter().map(|t| t.title()))
         .select(app.tab.index())
         .highlight_style(theme.selected().add_modifier(Modifier::BOLD))
         .divider("│");
     frame.render_widget(tabs, tabs_area);
 
-    let mut spans = vec![Span::styled(format!("run {}", app.run_name), theme.bold())];
+    let mut spans = match &app.replay {
+        Some(r) => vec![Span::styled(format!("replay {}", r.source), theme.bold())],
+        None => vec![Span::styled(format!("run {}", app.run_name), theme.bold())],
+    };
     if app.attached {
         spans.push(Span::raw(" (attached)"));
     }
