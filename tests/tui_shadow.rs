@@ -146,7 +146,9 @@ fn an_edit_moves_the_shadow_first_and_applying_brings_the_active_to_it() {
     });
     // ω_c in surge 1 → 2 (K1, K2 follow the rule), not applied.
     tmux.keys(&["2", "Down", "Down", "Down", "Enter", "2", "Enter"]);
-    tmux.wait_for("the edited cell", Duration::from_secs(10), |s| s.contains("[2*]").then_some(()));
+    tmux.wait_for("the edited cell", Duration::from_secs(10), |s| {
+        s.contains("[2*]").then_some(())
+    });
     let edit_tick = tick(&tmux.capture()).unwrap();
     tmux.keys(&["4"]);
     // A window (300 ticks) after the edit the shadow's surge RMSE is no longer the active one's,
@@ -166,12 +168,16 @@ fn an_edit_moves_the_shadow_first_and_applying_brings_the_active_to_it() {
         number_after(s, "gains v1 adopted by the observer from tick ")
     });
     tmux.keys(&["4"]);
-    let (at, a, b) = tmux.wait_for("the active figures to take the shadow's", Duration::from_secs(90), |s| {
-        let (a, b) = (figures(s, "active N")?, figures(s, "shadow N")?);
-        let t = tick(s)?;
-        (t > adopted + 300 && (a[1] - b[1]).abs() <= 0.01 * b[1] && (a[0] - b[0]).abs() <= 0.05 * b[1].abs())
-            .then_some((t, a, b))
-    });
+    let (at, a, b) = tmux.wait_for(
+        "the active figures to take the shadow's",
+        Duration::from_secs(90),
+        |s| {
+            let (a, b) = (figures(s, "active N")?, figures(s, "shadow N")?);
+            let t = tick(s)?;
+            (t > adopted + 300 && (a[1] - b[1]).abs() <= 0.01 * b[1] && (a[0] - b[0]).abs() <= 0.05 * b[1].abs())
+                .then_some((t, a, b))
+        },
+    );
     eprintln!("v1 from tick {adopted}; at tick {at}: active N {a:?}, shadow N {b:?}");
     assert!(
         at <= adopted + 900,
@@ -181,7 +187,10 @@ fn an_edit_moves_the_shadow_first_and_applying_brings_the_active_to_it() {
     assert!(screen.contains("│v1 "), "the version table has v1:\n{screen}");
     tmux.quit();
     let table = std::fs::read_to_string(out.join("tuning.json")).unwrap();
-    assert!(table.contains(&format!("\"version\": 1, \"from_tick\": {adopted}")), "{table}");
+    assert!(
+        table.contains(&format!("\"version\": 1, \"from_tick\": {adopted}")),
+        "{table}"
+    );
 }
 
 /// Mean and RMSE (mm) of est − truth over the last `n` rows of `est` (a `dp observe` output)
@@ -226,7 +235,14 @@ fn replay_reaches_the_figures_of_dp_observe_on_the_same_log() {
     ok(
         Command::new(dp)
             .current_dir(workspace())
-            .args(["simulate", "config/scenarios/sea_state_2.toml", "--no-plots", "--duration", "180", "--out"])
+            .args([
+                "simulate",
+                "config/scenarios/sea_state_2.toml",
+                "--no-plots",
+                "--duration",
+                "180",
+                "--out",
+            ])
             .arg(&sim)
             .output()
             .unwrap(),
@@ -284,7 +300,9 @@ fn replay_reaches_the_figures_of_dp_observe_on_the_same_log() {
     // The draft ω_c = 2 in surge, then back to the start of the log: the shadow replays it from
     // the first row, and ends on dp observe's figures with the edited gain file.
     tmux.keys(&["2", "Down", "Down", "Down", "Enter", "2", "Enter"]);
-    tmux.wait_for("the edited cell", Duration::from_secs(10), |s| s.contains("[2*]").then_some(()));
+    tmux.wait_for("the edited cell", Duration::from_secs(10), |s| {
+        s.contains("[2*]").then_some(())
+    });
     tmux.keys(&["4", "{", "{", "{", "{"]);
     let screen = tmux.wait_for("the end of the log again", Duration::from_secs(60), |s| {
         s.contains("replay: end of the log").then(|| s.to_string())
@@ -297,7 +315,13 @@ fn replay_reaches_the_figures_of_dp_observe_on_the_same_log() {
     );
     let a = figures(&screen, "active N").unwrap();
     let (mean0, rmse0) = direct(&log, &est_in_use, "est_x", "x", 300);
-    assert!(close(a[0], mean0) && close(a[1], rmse0), "active N after the seek: {a:?}");
-    assert!((rmse - rmse0).abs() > 0.02, "the edit changes the figures: {rmse} vs {rmse0}");
+    assert!(
+        close(a[0], mean0) && close(a[1], rmse0),
+        "active N after the seek: {a:?}"
+    );
+    assert!(
+        (rmse - rmse0).abs() > 0.02,
+        "the edit changes the figures: {rmse} vs {rmse0}"
+    );
     tmux.quit();
 }

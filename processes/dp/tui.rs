@@ -103,7 +103,11 @@ fn observer_setup(
 
 /// The rows of a logged run: `dp observe`'s input columns, and the truth where the log has it.
 fn replay_rows(path: &std::path::Path) -> Result<(PathBuf, Vec<dp_tui::state::tuning::TickRow>, Option<f64>)> {
-    let file = if path.is_dir() { path.join("timeseries.csv") } else { path.to_path_buf() };
+    let file = if path.is_dir() {
+        path.join("timeseries.csv")
+    } else {
+        path.to_path_buf()
+    };
     let input = dp_sim::observe::read_input(&file, false).map_err(|e| anyhow!(e))?;
     let dt = dp_sim::observe::infer_dt(&input.rows);
     // The truth columns, by line.
@@ -126,7 +130,14 @@ fn replay_rows(path: &std::path::Path) -> Result<(PathBuf, Vec<dp_tui::state::tu
             if let (Some(x), Some(y), Some(psi)) = (v[0], v[1], v[2]) {
                 truth.insert(
                     line,
-                    [x, y, psi, v[3].unwrap_or(f64::NAN), v[4].unwrap_or(f64::NAN), v[5].unwrap_or(f64::NAN)],
+                    [
+                        x,
+                        y,
+                        psi,
+                        v[3].unwrap_or(f64::NAN),
+                        v[4].unwrap_or(f64::NAN),
+                        v[5].unwrap_or(f64::NAN),
+                    ],
                 );
             }
         }
@@ -202,7 +213,11 @@ pub fn run(a: Args) -> Result<()> {
         .flatten();
     if let Some(path) = &a.replay {
         if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= dp_tui::update::MAX_SPEED) {
-            bail!("--speed must be a number in (0, {}] (got {})", dp_tui::update::MAX_SPEED, a.speed);
+            bail!(
+                "--speed must be a number in (0, {}] (got {})",
+                dp_tui::update::MAX_SPEED,
+                a.speed
+            );
         }
         let (file, rows, dt) = replay_rows(path)?;
         let Some((observer, control_dt)) = setup else {

@@ -4,7 +4,8 @@
 #
 #   tui/scripts/cpu_use.sh [SPEED] [TAB]     e.g.  tui/scripts/cpu_use.sh 10 1
 #
-# SPEED: the run's speed factor (default 10); TAB: 1 main, 2 gains, 3 latency (default 1).
+# SPEED: the run's speed factor (default 10); TAB: 1 main, 2 gains, 3 latency, 4 tuning
+# (default 1). The TUI is given the scenario, so its shadow observer runs (issue 17).
 # Environment: BIN (default target/release/dp), WARMUP (s, default 14: the 120 s chart window
 # fills at 10x), WINDOW (s, default 20). Run from the workspace root after
 # `cargo build --release --bins`; needs tmux.
@@ -30,9 +31,9 @@ cleanup() {
 trap cleanup EXIT
 sleep 1
 tmux -L "$NAME" new-session -d -s tui -x 160 -y 48 \
-  "$BIN tui --attach $NAME --gains config/gains/default.toml; sleep 5"
+  "$BIN tui config/scenarios/sea_state_2.toml --attach $NAME --gains config/gains/default.toml; sleep 5"
 sleep 1
-PID=$(pgrep -f "^$BIN tui --attach $NAME" | head -1)
+PID=$(pgrep -f "^$BIN tui config/scenarios/sea_state_2.toml --attach $NAME" | head -1)
 tmux -L "$NAME" send-keys -t tui "$TAB"
 sleep "$WARMUP"
 TCK=$(getconf CLK_TCK)

@@ -7,11 +7,11 @@
 //! whose name already has a live node), and closes it when the launcher's node is gone, then
 //! removes what the run left (the launcher cannot while another node of the run is alive).
 
+use crate::rows::Assembler;
 use crate::update::Action;
 use anyhow::{Result, anyhow};
 use dp_ipc::RunIpc;
 use dp_ipc::ports::{In, Out, node};
-use crate::rows::Assembler;
 use dp_msgs::{
     Channel, Ctl, Est, GainAck, GainUpdate, HISTOGRAM_BYTES, Latency, Meas, Role, RunCommand, RunControl, Status,
     Telemetry, Truth,

@@ -66,7 +66,11 @@ impl Assembler {
         while let Some((&k, _)) = self.pending.first_key_value() {
             if self.complete(k) {
                 let p = self.pending.remove(&k).expect("present");
-                let (m, e, t) = (p.meas.expect("complete"), p.est.expect("complete"), p.truth.expect("complete"));
+                let (m, e, t) = (
+                    p.meas.expect("complete"),
+                    p.est.expect("complete"),
+                    p.truth.expect("complete"),
+                );
                 let ctl = if k == 0 { [0.0; 3] } else { self.commands[&(k - 1)] };
                 let v = &m.values;
                 out.push(TickRow {

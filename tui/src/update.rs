@@ -345,7 +345,11 @@ fn key(app: &mut App, ev: &KeyEvent) -> Option<Effect> {
             None
         }
         Command::SeekBack | Command::SeekForward => {
-            let by = if binding.command == Command::SeekBack { -SEEK_S } else { SEEK_S };
+            let by = if binding.command == Command::SeekBack {
+                -SEEK_S
+            } else {
+                SEEK_S
+            };
             seek(app, by);
             None
         }
@@ -530,7 +534,11 @@ fn save(app: &mut App) -> Option<Effect> {
 fn row(app: &mut App, r: &TickRow) {
     let (active, shadow, note) = app.tuning.row(r);
     if let Some(e) = &shadow {
-        app.charts.push_shadow(r.t, [e.eta[0], e.eta[1], e.eta[2]], [e.crane[0], e.crane[1], e.crane[2]]);
+        app.charts.push_shadow(
+            r.t,
+            [e.eta[0], e.eta[1], e.eta[2]],
+            [e.crane[0], e.crane[1], e.crane[2]],
+        );
     }
     if app.replay.is_some() {
         // The replay has no telemetry: the row is the telemetry.

@@ -430,8 +430,18 @@ mod tests {
         for x in &r {
             let (pos, wave) = closed_form(x.omega, 0.8, 0.4, 0.8, 1.0);
             for i in 0..3 {
-                assert!((x.position[i] - pos).abs() < 1e-9, "ω {}: {} vs {pos}", x.omega, x.position[i]);
-                assert!((x.wave[i] - wave).abs() < 1e-9, "ω {}: {} vs {wave}", x.omega, x.wave[i]);
+                assert!(
+                    (x.position[i] - pos).abs() < 1e-9,
+                    "ω {}: {} vs {pos}",
+                    x.omega,
+                    x.position[i]
+                );
+                assert!(
+                    (x.wave[i] - wave).abs() < 1e-9,
+                    "ω {}: {} vs {wave}",
+                    x.omega,
+                    x.wave[i]
+                );
             }
         }
         // At ω_o: |H| = (λ/ζ_n) ω_c/|jω_o + ω_c| = 0.5/1.2806 and the wave filter 1 − λ/ζ_n.
@@ -461,7 +471,9 @@ mod tests {
             let span = 5.0 * std::f64::consts::TAU / w;
             let (mut t, mut peak) = (0.0, 0.0f64);
             while t < settle + span {
-                let e = o.step(&meas((w * t).sin(), 0.0, 0.0, 0.0, 0.0, 0.0), &Vec3::zeros(), dt).unwrap();
+                let e = o
+                    .step(&meas((w * t).sin(), 0.0, 0.0, 0.0, 0.0, 0.0), &Vec3::zeros(), dt)
+                    .unwrap();
                 if t > settle {
                     peak = peak.max(e.eta[0].abs());
                 }
@@ -556,7 +568,11 @@ mod tests {
         assert!((p.half_width - std::f64::consts::PI / 1024.0 / dt).abs() < 1e-12);
         let noise: Vec<f64> = (0..6000).map(|_| StandardNormal.sample(&mut rng)).collect();
         let p = sea_peak(&noise, dt, 102.4).unwrap();
-        assert!(!p.significant, "noise: prominence {} with {} segments", p.prominence, p.segments);
+        assert!(
+            !p.significant,
+            "noise: prominence {} with {} segments",
+            p.prominence, p.segments
+        );
         assert!(sea_peak(&noise[..500], dt, 102.4).is_none());
     }
 }

@@ -245,7 +245,11 @@ impl Tuning {
         };
         if let Some(e) = &active {
             self.k0 = e.k0;
-            let s = Sample::new([e.eta[0], e.eta[1], e.eta[2]], truth3, [e.innovation[0], e.innovation[1], e.innovation[2]]);
+            let s = Sample::new(
+                [e.eta[0], e.eta[1], e.eta[2]],
+                truth3,
+                [e.innovation[0], e.innovation[1], e.innovation[2]],
+            );
             if gap && !self.replay && self.last_tick.is_some() {
                 self.active_q.clear();
             }
@@ -270,10 +274,7 @@ impl Tuning {
             }
             if let Some(e) = restart_from {
                 let why = match missing {
-                    Some((a, b)) if b > a => format!(
-                        "ticks {a}–{} missing: restarted from the active observer",
-                        b - 1
-                    ),
+                    Some((a, b)) if b > a => format!("ticks {a}–{} missing: restarted from the active observer", b - 1),
                     Some(_) => "ticks out of order: restarted from the active observer".to_string(),
                     None => "started from the active observer".to_string(),
                 };
@@ -380,7 +381,9 @@ impl Tuning {
             Some(a) => format!("[{}, {}, {}]", num(a[0]), num(a[1]), num(a[2])),
             None => "null".to_string(),
         };
-        let mut s = String::from("{\n  \"what\": \"gain versions of the active observer and their figures while in force (dp tui, issue 17)\",\n  \"units\": \"error and innovation: m, m, rad (north, east, heading)\",\n  \"versions\": [\n");
+        let mut s = String::from(
+            "{\n  \"what\": \"gain versions of the active observer and their figures while in force (dp tui, issue 17)\",\n  \"units\": \"error and innovation: m, m, rad (north, east, heading)\",\n  \"versions\": [\n",
+        );
         for (i, v) in self.versions.iter().enumerate() {
             let r = &v.running;
             s.push_str(&format!(

@@ -348,7 +348,11 @@ mod shadow {
     /// "noise"; the truth is the drift plus the wave.
     fn row(active: &mut Observer, k: u64, version: u64) -> TickRow {
         let t = k as f64 * 0.1;
-        let truth = [0.5 * (t / 40.0).sin(), -0.3 * (t / 55.0).cos(), 0.003 * (t / 70.0).sin()];
+        let truth = [
+            0.5 * (t / 40.0).sin(),
+            -0.3 * (t / 55.0).cos(),
+            0.003 * (t / 70.0).sin(),
+        ];
         let wave = 0.08 * (0.8 * t).sin();
         let noise = 0.01 * ((k * 7919 % 101) as f64 / 50.0 - 1.0);
         let meas = Measurement {
@@ -404,7 +408,10 @@ mod shadow {
         assert!(a.editor.check.is_ok(), "{:?}", a.editor.check.errors);
         feed(&mut a, &mut o, 300..900, 0);
         a.tuning.refresh_figures();
-        let (af, sf) = (a.tuning.active_fig.clone().unwrap(), a.tuning.shadow_fig.clone().unwrap());
+        let (af, sf) = (
+            a.tuning.active_fig.clone().unwrap(),
+            a.tuning.shadow_fig.clone().unwrap(),
+        );
         let (ra, rs) = (af.dof[0].rmse.unwrap(), sf.dof[0].rmse.unwrap());
         assert!((ra - rs).abs() > 0.02 * ra, "surge RMSE active {ra}, shadow {rs}");
         // Sway and yaw gains are the same, but surge no longer is; the sway figures stay close.
@@ -419,11 +426,17 @@ mod shadow {
         update(&mut a, Action::GainAck(Box::new(ack(msg.version, 900, true, &sent))));
         feed(&mut a, &mut o, 900..1500, msg.version);
         a.tuning.refresh_figures();
-        let (af, sf) = (a.tuning.active_fig.clone().unwrap(), a.tuning.shadow_fig.clone().unwrap());
+        let (af, sf) = (
+            a.tuning.active_fig.clone().unwrap(),
+            a.tuning.shadow_fig.clone().unwrap(),
+        );
         let (ra2, rs2) = (af.dof[0].rmse.unwrap(), sf.dof[0].rmse.unwrap());
         // One window (30 s) after the change both run the same gains from states that have
         // converged: within 1 %.
-        assert!((ra2 - rs2).abs() < 0.01 * rs2, "after apply: active {ra2}, shadow {rs2}");
+        assert!(
+            (ra2 - rs2).abs() < 0.01 * rs2,
+            "after apply: active {ra2}, shadow {rs2}"
+        );
         // The version table has v0 and v1.
         let v: Vec<u64> = a.tuning.versions.iter().map(|v| v.version).collect();
         assert_eq!(v, vec![0, msg.version]);

@@ -51,7 +51,11 @@ fn dof_cells(d: &DofFigures, dof: usize) -> Vec<String> {
         scaled(w.map(|w| w.std), dof),
         acf,
         w.map_or("–".into(), |w| {
-            format!("{} (Q {:.0})", if w.is_white() { "white" } else { "coloured" }, w.ljung_box())
+            format!(
+                "{} (Q {:.0})",
+                if w.is_white() { "white" } else { "coloured" },
+                w.ljung_box()
+            )
         }),
     ]
 }
@@ -100,8 +104,16 @@ fn draw_quality(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         ],
     )
     .header(
-        Row::new(["", "mean err", "RMSE", "innov mean", "innov std", "innov autocorrelation", "whiteness"])
-            .style(theme.bold()),
+        Row::new([
+            "",
+            "mean err",
+            "RMSE",
+            "innov mean",
+            "innov std",
+            "innov autocorrelation",
+            "whiteness",
+        ])
+        .style(theme.bold()),
     )
     .block(block(title));
     let [table_area, note_area] = area.layout(&Layout::vertical([Constraint::Fill(1), Constraint::Length(1)]));
@@ -153,10 +165,10 @@ fn draw_versions(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
             Constraint::Fill(1),
         ],
     )
-    .header(
-        Row::new(["", "in force", "ω_o", "mean err N/E/ψ", "RMSE N/E/ψ", "innov std N/E/ψ"]).style(theme.bold()),
-    )
-    .block(block(format!("Gain versions of the active observer (mm / mdeg){where_}")));
+    .header(Row::new(["", "in force", "ω_o", "mean err N/E/ψ", "RMSE N/E/ψ", "innov std N/E/ψ"]).style(theme.bold()))
+    .block(block(format!(
+        "Gain versions of the active observer (mm / mdeg){where_}"
+    )));
     frame.render_widget(table, area);
 }
 
@@ -313,9 +325,15 @@ pub fn draw_response(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     let title = Line::from(vec![
         Span::styled(format!("|η̂/y|, |ŷw/y| {} ", DOFS[dof]), theme.bold()),
         Span::styled(format!("in use {}", at(&t.response_active)), theme.fg(Color::Yellow)),
-        Span::styled(format!(" draft {} @ω_o", at(&t.response_draft)), theme.fg(Color::Magenta)),
+        Span::styled(
+            format!(" draft {} @ω_o", at(&t.response_draft)),
+            theme.fg(Color::Magenta),
+        ),
         Span::styled(format!(" ω_o {}", num(wo)), theme.fg(Color::Cyan)),
-        Span::styled(wc.map_or(String::new(), |w| format!(" ω_c {}", num(w))), theme.fg(Color::Blue)),
+        Span::styled(
+            wc.map_or(String::new(), |w| format!(" ω_c {}", num(w))),
+            theme.fg(Color::Blue),
+        ),
         Span::styled(
             t.scenario_omega_p.map_or(String::new(), |w| format!(" ω_p {}", num(w))),
             theme.fg(Color::Green),
