@@ -130,3 +130,54 @@ pub fn ack(version: u64, tick: u64, accepted: bool, g: &dp_config::gains::Resolv
         gains: GainUpdate::from_gains(version, g),
     }
 }
+
+/// An app with a shadow observer (a set-up like the S-175's: M, D of parameters.md §1, no
+/// crane) that has seen `seconds` of tick rows from an "active" observer stepped here: a slow
+/// drift, a wave at 0.8 rad/s and a deterministic small noise.
+pub fn tuned_app(seconds: f64) -> App {
+    use dp_model::observer::Observer;
+    use dp_model::{Mat3, Vec3};
+    let mut app = filled_app(seconds);
+    let g = app.editor.in_use.gains.clone();
+    let m = Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10);
+    let d = Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9));
+    let mut active = Observer::new(&g, m, d, Vec3::zeros(), None).unwrap();
+    app.tuning = crate::state::tuning::Tuning::new(Some(active.clone()), 0.1, Some(0.8), false);
+    app.tuning.set_in_use(&g);
+    app.tuning.set_draft(&g);
+    let n = (seconds * 10.0) as u64;
+    let rows = (0..n)
+        .map(|k| {
+            let t = k as f64 * 0.1;
+            let truth = [
+                0.5 * (t / 40.0).sin(),
+                -0.3 * (t / 55.0).cos(),
+                0.003 * (t / 70.0).sin(),
+            ];
+            let wave = 0.08 * (0.8 * t).sin() + 0.03 * (0.63 * t).cos();
+            let noise = 0.01 * ((k * 7919 % 101) as f64 / 50.0 - 1.0);
+            let meas = dp_model::sensors::Measurement {
+                north: truth[0] + wave + noise,
+                east: truth[1] + 0.5 * wave - noise,
+                heading: truth[2] + 0.001 * wave,
+                roll: 0.0,
+                pitch: 0.0,
+                tension: 0.0,
+            };
+            let ctl = Vec3::new(1.0e4 * (t / 30.0).sin(), 0.0, 0.0);
+            let e = active.step(&meas, &ctl, 0.1).unwrap();
+            crate::state::tuning::TickRow {
+                tick: k,
+                t,
+                meas,
+                ctl_prev: ctl,
+                active: Some((e, 0)),
+                truth: Some([truth[0], truth[1], truth[2], 0.0, 0.0, 0.0]),
+            }
+        })
+        .collect();
+    update(&mut app, Action::Rows(rows));
+    app.tuning.refresh_figures();
+    app.tuning.refresh_peaks();
+    app
+}

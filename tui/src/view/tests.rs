@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::state::gains::Field;
-use crate::tests_support::{ack, app, filled_app};
+use crate::tests_support::{ack, app, filled_app, tuned_app};
 use crate::update::{Action, update};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -80,6 +80,31 @@ fn latency_tab() {
     insta::assert_snapshot!(frame(&app, 160, 48, COLOR).backend());
 }
 
+/// Tab 4 with a shadow that has run 700 s on the gains in use (figures equal, the version
+/// table's v0, the spectra with ω̂_p near the rows' 0.8 rad/s wave).
+#[test]
+fn tuning_tab() {
+    let mut app = tuned_app(700.0);
+    press(&mut app, KeyCode::Char('4'));
+    insta::assert_snapshot!(frame(&app, 160, 48, COLOR).backend());
+}
+
+/// The gains tab's frequency-response chart: ω_c surge drafted from 1 to 2.
+#[test]
+fn gain_editor_frequency_response() {
+    let mut app = tuned_app(60.0);
+    press(&mut app, KeyCode::Char('2'));
+    for _ in 0..3 {
+        press(&mut app, KeyCode::Down);
+    }
+    press(&mut app, KeyCode::Enter);
+    press(&mut app, KeyCode::Char('2'));
+    press(&mut app, KeyCode::Enter);
+    let text = frame(&app, 160, 48, COLOR).backend().to_string();
+    assert!(text.contains("in use 0.81 draft 0.58 @ω_o"), "{text}");
+    insta::assert_snapshot!(frame(&app, 160, 48, COLOR).backend());
+}
+
 #[test]
 fn waiting_for_a_run() {
     insta::assert_snapshot!(frame(&app(), 120, 36, COLOR).backend());
@@ -98,7 +123,7 @@ fn no_color_uses_no_colour_and_tells_lines_apart_by_marks() {
     let mut app = filled_app(60.0);
     let sent = app.editor.draft.gains.clone();
     update(&mut app, Action::GainAck(Box::new(ack(1, 10, false, &sent))));
-    for tab in ['1', '2', '3'] {
+    for tab in ['1', '2', '3', '4'] {
         press(&mut app, KeyCode::Char(tab));
         let t = frame(&app, 160, 48, Theme { color: false });
         let buf = t.backend().buffer();
