@@ -107,6 +107,8 @@ pub struct Tuning {
     pub shadow_steps: u64,
     /// The tuning table changed since it was last written.
     pub versions_dirty: bool,
+    /// ω_o of the gains in use as far as the TUI knows (for the version table).
+    pub in_use_omega_o: [f64; 3],
 }
 
 impl Tuning {
@@ -140,6 +142,7 @@ impl Tuning {
             rows: 0,
             shadow_steps: 0,
             versions_dirty: false,
+            in_use_omega_o: [f64::NAN; 3],
         };
         if t.template.is_none() {
             t.shadow_note = Some("no observer set-up known: no shadow".into());
@@ -167,6 +170,7 @@ impl Tuning {
 
     /// The gains in use changed (acknowledged, or applied in replay).
     pub fn set_in_use(&mut self, gains: &ResolvedGains) {
+        self.in_use_omega_o = gains.omega_o;
         if let Some(a) = self.local_active.as_mut() {
             a.set_gains(gains);
         }
@@ -319,12 +323,9 @@ impl Tuning {
     fn version_row(&mut self, version: u64, r: &TickRow, s: &Sample) {
         let new = self.versions.last().is_none_or(|v| v.version != version);
         if new {
-            let omega_o = self
-                .local_active
-                .as_ref()
-                .map(|a| a.gains().omega_o)
-                .or_else(|| self.template.as_ref().map(|t| t.gains().omega_o))
-                .unwrap_or([f64::NAN; 3]);
+            // The gains in use as last known; a row of a new version that comes before its
+            // acknowledgement is corrected by [`Tuning::note_version_gains`].
+            let omega_o = self.in_use_omega_o;
             self.versions.push(VersionRecord {
                 version,
                 from_tick: r.tick,

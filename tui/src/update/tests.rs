@@ -481,3 +481,50 @@ mod shadow {
         assert_eq!(srow.last().map(|p| p.1), Some(last.eta[0]));
     }
 }
+
+/// `o` drafts ω_o = ω̂_p where the sea's peak is significant; applied, the version table shows it.
+#[test]
+fn the_sea_peak_becomes_a_draft_and_its_version_carries_it() {
+    let mut a = crate::tests_support::tuned_app(700.0);
+    let peaks = a.tuning.suggestion();
+    // The rows' motion has its largest wave-frequency component at 0.8 rad/s.
+    for w in peaks.iter().flatten() {
+        assert!((w - 0.8).abs() < 0.05 * 0.8, "ω̂_p {w}");
+    }
+    assert!(peaks[0].is_some() && peaks[1].is_some(), "{peaks:?}");
+    update(&mut a, ch('o'));
+    let d = a.editor.draft.gains.omega_o;
+    for i in 0..3 {
+        match peaks[i] {
+            Some(w) => assert_eq!(d[i], crate::state::gains::round_sig(w)),
+            None => assert_eq!(d[i], 0.8),
+        }
+    }
+    assert_eq!(a.tuning.shadow_gains.as_ref().map(|g| g.omega_o), Some(d));
+    update(&mut a, ch('2'));
+    let Some(Effect::PublishGains(msg)) = update(&mut a, ch('a')) else {
+        panic!("nothing sent: {:?}", a.message)
+    };
+    let sent = msg.to_gains().unwrap();
+    update(&mut a, Action::GainAck(Box::new(ack(msg.version, 7000, true, &sent))));
+    // The first row of the new version, after the ack.
+    let e = a.tuning.last_active.unwrap();
+    let r = crate::state::tuning::TickRow {
+        tick: 7000,
+        t: 700.0,
+        meas: dp_model::sensors::Measurement {
+            north: e.eta[0],
+            east: e.eta[1],
+            heading: e.eta[2],
+            roll: 0.0,
+            pitch: 0.0,
+            tension: 0.0,
+        },
+        ctl_prev: dp_model::Vec3::zeros(),
+        active: Some((e, msg.version)),
+        truth: None,
+    };
+    update(&mut a, Action::Rows(vec![r]));
+    let v = a.tuning.versions.last().unwrap();
+    assert_eq!((v.version, v.omega_o), (msg.version, d));
+}
