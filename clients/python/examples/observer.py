@@ -127,7 +127,8 @@ class PassiveObserver:
             raise FloatingPointError("non-finite observer state")
         if np.any(np.abs(innovation) > self.max_innovation) or np.any(np.abs(self.nu) > self.max_speed):
             raise FloatingPointError(f"estimate beyond its bounds (innovation {innovation}, speed {self.nu})")
-        return np.concatenate([self.eta, self.nu, self.bias, crane, [k0], innovation, at_setpoint])
+        # The whole state last (ξ̂, filtered attitude), from which a shadow observer restarts.
+        return np.concatenate([self.eta, self.nu, self.bias, crane, [k0], innovation, at_setpoint, self.xi, self.attitude])
 
 
 def main():
