@@ -131,22 +131,24 @@ pub fn ack(version: u64, tick: u64, accepted: bool, g: &dp_config::gains::Resolv
     }
 }
 
-/// An app with a shadow observer (a set-up like the S-175's: M, D of parameters.md §1, no
-/// crane) that has seen `seconds` of tick rows from an "active" observer stepped here: a slow
-/// drift, a wave at 0.8 rad/s and a deterministic small noise.
-pub fn tuned_app(seconds: f64) -> App {
-    use dp_model::observer::Observer;
+/// The observer set-up of the shadow tests: M, D of the S-175 (parameters.md §1), no crane.
+pub fn s175_observer(g: &dp_config::gains::ResolvedGains) -> dp_model::observer::Observer {
     use dp_model::{Mat3, Vec3};
-    let mut app = filled_app(seconds);
-    let g = app.editor.in_use.gains.clone();
     let m = Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10);
     let d = Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9));
-    let mut active = Observer::new(&g, m, d, Vec3::zeros(), None).unwrap();
-    app.tuning = crate::state::tuning::Tuning::new(Some(active.clone()), 0.1, Some(0.8), false);
-    app.tuning.set_in_use(&g);
-    app.tuning.set_draft(&g);
+    dp_model::observer::Observer::new(g, m, d, Vec3::zeros(), None).unwrap()
+}
+
+/// `seconds` of 10 Hz tick rows: a slow drift, a wave at 0.8 rad/s (and a smaller one at 0.63)
+/// and a deterministic small noise; the truth is the drift. With `active`, each row carries that
+/// observer's estimate, as from the observer process; without, none (a replay).
+pub fn tick_rows(
+    seconds: f64,
+    mut active: Option<&mut dp_model::observer::Observer>,
+) -> Vec<crate::state::tuning::TickRow> {
+    use dp_model::Vec3;
     let n = (seconds * 10.0) as u64;
-    let rows = (0..n)
+    (0..n)
         .map(|k| {
             let t = k as f64 * 0.1;
             let truth = [
@@ -164,18 +166,35 @@ pub fn tuned_app(seconds: f64) -> App {
                 pitch: 0.0,
                 tension: 0.0,
             };
-            let ctl = Vec3::new(1.0e4 * (t / 30.0).sin(), 0.0, 0.0);
-            let e = active.step(&meas, &ctl, 0.1).unwrap();
+            // The command of tick k−1 (zero at tick 0), a slow surge push.
+            let ctl = if k == 0 {
+                Vec3::zeros()
+            } else {
+                Vec3::new(1.0e4 * ((t - 0.1) / 30.0).sin(), 0.0, 0.0)
+            };
+            let est = active.as_deref_mut().map(|o| (o.step(&meas, &ctl, 0.1).unwrap(), 0));
             crate::state::tuning::TickRow {
                 tick: k,
                 t,
                 meas,
                 ctl_prev: ctl,
-                active: Some((e, 0)),
+                active: est,
                 truth: Some([truth[0], truth[1], truth[2], 0.0, 0.0, 0.0]),
             }
         })
-        .collect();
+        .collect()
+}
+
+/// An app with a shadow observer ([`s175_observer`]) that has seen `seconds` of
+/// [`tick_rows`] from an "active" observer stepped here.
+pub fn tuned_app(seconds: f64) -> App {
+    let mut app = filled_app(seconds);
+    let g = app.editor.in_use.gains.clone();
+    let mut active = s175_observer(&g);
+    app.tuning = crate::state::tuning::Tuning::new(Some(active.clone()), 0.1, Some(0.8), false);
+    app.tuning.set_in_use(&g);
+    app.tuning.set_draft(&g);
+    let rows = tick_rows(seconds, Some(&mut active));
     update(&mut app, Action::Rows(rows));
     app.tuning.refresh_figures();
     app.tuning.refresh_peaks();

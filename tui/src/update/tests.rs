@@ -528,3 +528,60 @@ fn the_sea_peak_becomes_a_draft_and_its_version_carries_it() {
     let v = a.tuning.versions.last().unwrap();
     assert_eq!((v.version, v.omega_o), (msg.version, d));
 }
+
+/// A replay plays its rows at the speed the wall clock and `--speed` give, pauses, and a seek
+/// back replays from the first row, so the figures are those of playing straight to that time.
+#[test]
+fn replay_plays_pauses_and_seeks() {
+    use crate::state::Replay;
+    use crate::state::tuning::Tuning;
+    use crate::tests_support::{s175_observer, tick_rows};
+    let replay_app = || {
+        let mut a = app();
+        let g = a.editor.in_use.gains.clone();
+        a.tuning = Tuning::new(Some(s175_observer(&g)), 0.1, Some(0.8), true);
+        a.tuning.set_in_use(&g);
+        a.tuning.set_draft(&g);
+        a.replay = Some(Replay::new("log.csv".into(), tick_rows(200.0, None), 10.0));
+        a
+    };
+    let mut a = replay_app();
+    update(&mut a, Action::Tick { now_ms: 0 });
+    update(&mut a, Action::Tick { now_ms: 10_000 });
+    // 10 s of wall clock at 10×: rows with t ≤ 100 s.
+    assert_eq!(a.replay.as_ref().unwrap().pos, 1001);
+    assert_eq!(a.tuning.rows, 1001);
+    assert!(a.tuning.shadow_steps == 1001 && a.charts.series[0].len() == 1001);
+    // The replay's active observer is the one `dp observe` would run: the same estimate.
+    let mut o = s175_observer(&a.editor.in_use.gains);
+    let rows = tick_rows(200.0, None);
+    let mut last = None;
+    for r in &rows[..1001] {
+        last = Some(o.step(&r.meas, &r.ctl_prev, 0.1).unwrap());
+    }
+    assert_eq!(a.tuning.last_active, last);
+    update(&mut a, ch('p'));
+    update(&mut a, Action::Tick { now_ms: 20_000 });
+    assert_eq!(a.replay.as_ref().unwrap().pos, 1001, "paused");
+    update(&mut a, ch('p'));
+    update(&mut a, Action::Tick { now_ms: 20_100 });
+    assert_eq!(a.replay.as_ref().unwrap().pos, 1011);
+    // Seek back 60 s (to 41 s): the same figures as a fresh replay played straight to 41 s.
+    update(&mut a, ch('{'));
+    let mut b = replay_app();
+    update(&mut b, Action::Tick { now_ms: 0 });
+    update(&mut b, Action::Tick { now_ms: 4_100 });
+    assert_eq!(a.replay.as_ref().unwrap().pos, b.replay.as_ref().unwrap().pos);
+    a.tuning.refresh_figures();
+    b.tuning.refresh_figures();
+    assert_eq!(a.tuning.active_fig, b.tuning.active_fig);
+    assert_eq!(a.tuning.shadow_fig, b.tuning.shadow_fig);
+    assert_eq!(a.tuning.last_active, b.tuning.last_active);
+    // Applying in a replay needs no observer process: the replay's active observer adopts it.
+    select(&mut a, Field::OmegaC, 0);
+    update(&mut a, ch('+'));
+    assert!(update(&mut a, ch('a')).is_none(), "nothing is published in a replay");
+    assert_eq!(a.editor.in_use_version, 1);
+    update(&mut a, Action::Tick { now_ms: 30_000 });
+    assert_eq!(a.tuning.versions.last().map(|v| v.version), Some(1));
+}
