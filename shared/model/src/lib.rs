@@ -21,6 +21,7 @@ pub mod stages;
 /// Paper gains and crane geometry for the tests of this crate and its test targets.
 #[doc(hidden)]
 pub mod test_support;
+pub mod tuning;
 pub mod vessel;
 pub mod waves;
 pub mod wind;

@@ -9,6 +9,7 @@
 pub mod convert;
 pub mod layout;
 pub mod payload;
+pub mod probe;
 pub mod services;
 pub mod text;
 

@@ -15,8 +15,6 @@
 //! as the pipeline's four polling processes do while one of them has work, on two CPUs.
 
 use anyhow::{Context, Result, anyhow, bail};
-use dp_model::control::Actuation;
-use dp_model::plant::MAX_UNITS;
 use dp_msgs::services::{self, Channel};
 use dp_msgs::{Ctl, Est, Meas, Truth};
 use dp_transport::RunIpc;
@@ -114,56 +112,7 @@ impl Payload {
     }
 }
 
-/// A payload value for tick `tick` (contents other than tick and stamp do not matter: the whole
-/// value is copied either way).
-pub trait Probe: Stamped {
-    fn probe(tick: u64) -> Self;
-}
-
-impl Probe for Truth {
-    fn probe(tick: u64) -> Self {
-        Truth {
-            tick,
-            stamp_ns: 0,
-            t: 0.0,
-            eta: [0.0; 6],
-            nu: [0.0; 6],
-            loads: [[0.0; 6]; 8],
-            crane_horizontal: [0.0; 3],
-            tension: 0.0,
-            wire_length: 0.0,
-            wire_unstretched: 0.0,
-            tension_demand: 0.0,
-            unit_demand: [0.0; MAX_UNITS],
-            units: [[0.0; 4]; MAX_UNITS],
-            n_units: 0,
-            ballast: [0.0; 6],
-            step_ns: 0,
-        }
-    }
-}
-
-impl Probe for Meas {
-    fn probe(tick: u64) -> Self {
-        Meas {
-            tick,
-            stamp_ns: 0,
-            values: [0.0; 6],
-        }
-    }
-}
-
-impl Probe for Est {
-    fn probe(tick: u64) -> Self {
-        Est::absent(tick)
-    }
-}
-
-impl Probe for Ctl {
-    fn probe(tick: u64) -> Self {
-        Ctl::from_actuation(tick, &Actuation::default())
-    }
-}
+pub use dp_msgs::probe::Probe;
 
 pub use dp_transport::latency::Stats;
 
@@ -212,7 +161,7 @@ pub fn ping_pong(o: &PingPongOptions) -> Result<PingPongResult> {
     }
 }
 
-fn ping<T: Probe>(o: &PingPongOptions) -> Result<PingPongResult> {
+fn ping<T: Probe + Stamped>(o: &PingPongOptions) -> Result<PingPongResult> {
     let ipc = RunIpc::for_run(&o.name)?;
     if !ipc.alive_nodes()?.is_empty() {
         bail!("a run named {:?} is already active", o.name);
@@ -241,7 +190,7 @@ fn ping<T: Probe>(o: &PingPongOptions) -> Result<PingPongResult> {
     Ok(res)
 }
 
-fn run_ping<T: Probe>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) -> Result<PingPongResult> {
+fn run_ping<T: Probe + Stamped>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) -> Result<PingPongResult> {
     let ch = o.payload.channel();
     let node = node(ipc, "dp-bench-ping", SignalHandlingMode::Disabled)?;
     let create = |c: Channel| -> Result<_> {
@@ -429,7 +378,7 @@ pub fn peer_main() -> ExitCode {
     }
 }
 
-fn echo<T: Probe>(a: &PeerArgs) -> Result<()> {
+fn echo<T: Probe + Stamped>(a: &PeerArgs) -> Result<()> {
     let ipc = RunIpc::from_parts(&a.ipc_prefix, &a.ipc_root)?;
     let node = node(
         &ipc,
