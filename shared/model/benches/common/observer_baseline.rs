@@ -198,7 +198,7 @@ impl BaselineObserver {
             crane_at_setpoint: to_vec3(&crane_at_setpoint),
             k0,
             innovation: to_vec3(&innovation),
-            xi: crate::math::Vec6::from_column_slice(self.xi.as_slice()),
+            xi: dp_model::math::Vec6::from_column_slice(self.xi.as_slice()),
             attitude: [self.attitude[0], self.attitude[1]],
         };
         self.check(&est)?;
