@@ -325,3 +325,83 @@ fn replay_reaches_the_figures_of_dp_observe_on_the_same_log() {
     );
     tmux.quit();
 }
+
+/// The TUI's process (the child of the tmux pane's shell).
+fn tui_pid(tmux: &Tmux) -> u32 {
+    let shell = String::from_utf8_lossy(&tmux.run(&["list-panes", "-t", "tui", "-F", "#{pane_pid}"]).stdout)
+        .trim()
+        .to_string();
+    let o = Command::new("pgrep").args(["-P", &shell]).output().expect("pgrep");
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .next()
+        .and_then(|l| l.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no child of the pane's shell {shell}"))
+}
+
+#[test]
+fn a_suspended_tui_with_its_shadow_does_not_hold_the_run() {
+    if !has_tmux() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it; `apt-get install tmux`)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let name = format!("tuisusp{}", std::process::id());
+    let dp = env!("CARGO_BIN_EXE_dp");
+    let out = dir.path().join("run");
+    // 1200 ticks at 20x: 6 s of wall clock, more than four times the taps' 256-sample buffers.
+    let mut run = Command::new(dp)
+        .args([
+            "run",
+            "config/scenarios/sea_state_2.toml",
+            "--mode",
+            "paced",
+            "--speed",
+            "20",
+        ])
+        .args(["--duration", "120", "--no-plots", "--name", &name, "--out"])
+        .arg(&out)
+        .current_dir(workspace())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("dp run starts");
+    let tmux = Tmux::start(
+        "suspend",
+        &format!("{dp} tui --attach {name} config/scenarios/sea_state_2.toml"),
+    );
+    tmux.wait_for("the shadow's rows", Duration::from_secs(60), |s| {
+        tick(s).filter(|&k| k > 20)
+    });
+    let pid = tui_pid(&tmux);
+    assert!(
+        Command::new("kill")
+            .args(["-STOP", &pid.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = run.try_wait().unwrap() {
+            break st;
+        }
+        if t0.elapsed() > Duration::from_secs(60) {
+            let _ = run.kill();
+            let _ = Command::new("kill").args(["-CONT", &pid.to_string()]).status();
+            panic!("dp run was held by the suspended TUI for 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let _ = Command::new("kill").args(["-CONT", &pid.to_string()]).status();
+    let mut err = String::new();
+    std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "dp run: {err}");
+    let rows = std::fs::read_to_string(out.join("timeseries.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(rows, 1200, "every row is written while the TUI is suspended");
+    tmux.quit();
+}

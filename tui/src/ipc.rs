@@ -44,8 +44,9 @@ struct Ports {
     ack: In<GainAck>,
     gains: Out<GainUpdate>,
     control: Out<RunControl>,
-    /// The shadow observer's inputs: lossless channels, so the subscriber buffer is the
-    /// recorder's (256 ticks: 250 ms at 1024× of a 10 Hz run, against a poll every 10 ms).
+    /// The shadow observer's inputs: the recorder's lossy copies of the tick channels
+    /// (`dp/tap/*`, 256 samples each: 250 ms at 1024× of a 10 Hz run, against a poll every
+    /// 10 ms); a lost sample is a gap the shadow notices, and the pipeline never waits for us.
     meas: In<Meas>,
     ctl: In<Ctl>,
     est: In<Est>,
@@ -61,10 +62,12 @@ impl Ports {
             ack: In::open(n, Channel::GainAck, false)?,
             gains: Out::open(n, Channel::Gains)?,
             control: Out::open(n, Channel::Control)?,
-            meas: In::open_recorder(n, Channel::Meas, false)?,
-            ctl: In::open_recorder(n, Channel::Ctl, false)?,
-            est: In::open_recorder(n, Channel::Est, false)?,
-            truth: In::open_recorder(n, Channel::Truth, false)?,
+            // The recorder's lossy copies, never the tick channels themselves: a TUI that is
+            // slow or suspended must not hold the pipeline (a lost row is a gap the shadow sees).
+            meas: In::open(n, Channel::TapMeas, false)?,
+            ctl: In::open(n, Channel::TapCtl, false)?,
+            est: In::open(n, Channel::TapEst, false)?,
+            truth: In::open(n, Channel::TapTruth, false)?,
         })
     }
 }

@@ -1,4 +1,4 @@
-//! Tick rows from the run's lossless channels: the measurement Meas_k, the command Ctl_{k−1}, the
+//! Tick rows from the recorder's taps of the tick channels: the measurement Meas_k, the command Ctl_{k−1}, the
 //! estimate Est_k and the truth Truth_k, put together per tick in tick order — the inputs the
 //! active observer used, for the shadow observer to use too.
 //!

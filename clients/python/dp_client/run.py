@@ -30,17 +30,27 @@ CHANNELS = {
     "status": ("dp/status", p.Status, False),
     "control": ("dp/control", p.RunControl, True),
     "telemetry": ("dp/telemetry", p.Telemetry, False),
+    # The recorder's lossy copies of the tick channels, one sample each per recorded row: every
+    # tick's inputs for a watcher that must never hold the pipeline (a lost one shows as a gap).
+    "tap/truth": ("dp/tap/truth", p.Truth, False),
+    "tap/measurement": ("dp/tap/measurement", p.Meas, False),
+    "tap/estimate": ("dp/tap/estimate", p.Est, False),
+    "tap/command": ("dp/tap/command", p.Ctl, False),
 }
 
 
-def buffer(lossless):
-    """Receive buffer of a subscriber (samples): 16 lossless, 64 monitoring."""
-    return 16 if lossless else 64
+def is_tap(service):
+    return service.startswith("dp/tap/")
 
 
-def service_buffer(lossless):
-    """The buffer a service is created with (the recorder's): 256 lossless, 64 monitoring."""
-    return 256 if lossless else 64
+def buffer(lossless, tap=False):
+    """Receive buffer of a subscriber (samples): 16 lossless, 64 monitoring, 256 a tap."""
+    return 16 if lossless else (256 if tap else 64)
+
+
+def service_buffer(lossless, tap=False):
+    """The buffer a service is created with (the recorder's): 256 lossless, 64 monitoring, 256 a tap."""
+    return 256 if lossless else (256 if tap else 64)
 
 
 class RunNotFound(RuntimeError):
@@ -91,7 +101,7 @@ class Run:
                 self.node.service_builder(iox2.ServiceName.new(name))
                 .publish_subscribe(mirror)
                 .enable_safe_overflow(not lossless)
-                .subscriber_max_buffer_size(service_buffer(lossless))
+                .subscriber_max_buffer_size(service_buffer(lossless, is_tap(name)))
                 .history_size(0)
                 .max_publishers(MAX_PORTS)
                 .max_subscribers(MAX_PORTS)
@@ -121,9 +131,9 @@ class Run:
 class In:
     def __init__(self, run, channel, wake):
         ps, ev = run._pubsub(channel)
-        _, self.mirror, lossless = CHANNELS[channel]
+        name, self.mirror, lossless = CHANNELS[channel]
         self.channel = channel
-        self.subscriber = ps.subscriber_builder().buffer_size(buffer(lossless)).create()
+        self.subscriber = ps.subscriber_builder().buffer_size(buffer(lossless, is_tap(name))).create()
         self.listener = ev.listener_builder().create() if wake else None
 
     def receive(self):

@@ -6,7 +6,7 @@ import json
 import subprocess
 
 from dp_client import payloads as p
-from dp_client.run import CHANNELS, buffer, service_buffer
+from dp_client.run import CHANNELS, buffer, is_tap, service_buffer
 
 
 def protocol(dp):
@@ -58,5 +58,6 @@ def test_services_match(dp):
         s = by_name[service]
         assert s["type_name"] == mirror.type_name(), service
         assert s["kind"] == ("lossless" if lossless else "monitoring"), service
-        assert s["buffer"] == buffer(lossless) and s["max_buffer"] == service_buffer(lossless), service
+        tap = is_tap(service)
+        assert s["buffer"] == buffer(lossless, tap) and s["max_buffer"] == service_buffer(lossless, tap), service
     assert doc["max_ports_per_service"] == 8

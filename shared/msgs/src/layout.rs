@@ -295,10 +295,10 @@ pub fn enums() -> Vec<EnumLayout> {
 /// The payload type of each channel.
 pub fn channel_type(c: Channel) -> String {
     match c {
-        Channel::Truth => type_name::<Truth>(),
-        Channel::Meas => type_name::<Meas>(),
-        Channel::Est => type_name::<Est>(),
-        Channel::Ctl => type_name::<Ctl>(),
+        Channel::Truth | Channel::TapTruth => type_name::<Truth>(),
+        Channel::Meas | Channel::TapMeas => type_name::<Meas>(),
+        Channel::Est | Channel::TapEst => type_name::<Est>(),
+        Channel::Ctl | Channel::TapCtl => type_name::<Ctl>(),
         Channel::Gains => type_name::<GainUpdate>(),
         Channel::GainAck => type_name::<GainAck>(),
         Channel::Latency => type_name::<Latency>(),

@@ -5,7 +5,9 @@
 //! Lockstep channels never drop a sample: safe overflow off, so a full subscriber buffer makes
 //! the publisher wait (its `BackpressureStrategy::RetryUntilDelivered`), and each receiver checks
 //! the tick of every sample. Monitoring channels (status, latency, telemetry) overwrite the
-//! oldest sample instead, so a slow TUI can never stall the pipeline.
+//! oldest sample instead, so a slow TUI can never stall the pipeline; a TUI that needs every
+//! tick's inputs (its shadow observer) reads the recorder's lossy copies of the tick channels
+//! (`dp/tap/*`) and notices a lost sample by its tick.
 
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::Builder as EventBuilder;
@@ -26,6 +28,12 @@ pub enum Channel {
     Status,
     Control,
     Telemetry,
+    /// The recorder's lossy copies of the four tick channels, per recorded row: what a watcher
+    /// (the TUI's shadow observer) reads without ever holding the pipeline.
+    TapTruth,
+    TapMeas,
+    TapEst,
+    TapCtl,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,7 +45,7 @@ pub enum ChannelKind {
 }
 
 impl Channel {
-    pub const ALL: [Channel; 10] = [
+    pub const ALL: [Channel; 14] = [
         Channel::Truth,
         Channel::Meas,
         Channel::Est,
@@ -48,6 +56,10 @@ impl Channel {
         Channel::Status,
         Channel::Control,
         Channel::Telemetry,
+        Channel::TapTruth,
+        Channel::TapMeas,
+        Channel::TapEst,
+        Channel::TapCtl,
     ];
 
     pub fn name(self) -> &'static str {
@@ -62,12 +74,22 @@ impl Channel {
             Channel::Status => "dp/status",
             Channel::Control => "dp/control",
             Channel::Telemetry => "dp/telemetry",
+            Channel::TapTruth => "dp/tap/truth",
+            Channel::TapMeas => "dp/tap/measurement",
+            Channel::TapEst => "dp/tap/estimate",
+            Channel::TapCtl => "dp/tap/command",
         }
     }
 
     pub fn kind(self) -> ChannelKind {
         match self {
-            Channel::Latency | Channel::Status | Channel::Telemetry => ChannelKind::Monitoring,
+            Channel::Latency
+            | Channel::Status
+            | Channel::Telemetry
+            | Channel::TapTruth
+            | Channel::TapMeas
+            | Channel::TapEst
+            | Channel::TapCtl => ChannelKind::Monitoring,
             _ => ChannelKind::Lossless,
         }
     }
@@ -82,12 +104,23 @@ impl Channel {
         }
     }
 
-    /// Receive buffer per subscriber (samples).
+    /// Receive buffer per subscriber (samples). The taps hold as many rows as the recorder
+    /// writes in one batch of a lockstep run and more, so a watcher that drains them every
+    /// frame loses none at the speeds it follows.
     pub fn buffer(self) -> usize {
-        match self.kind() {
-            ChannelKind::Lossless => 16,
-            ChannelKind::Monitoring => 64,
+        match (self.kind(), self.is_tap()) {
+            (ChannelKind::Lossless, _) => 16,
+            (ChannelKind::Monitoring, true) => 256,
+            (ChannelKind::Monitoring, false) => 64,
         }
+    }
+
+    /// One of the recorder's lossy copies of a tick channel.
+    pub fn is_tap(self) -> bool {
+        matches!(
+            self,
+            Channel::TapTruth | Channel::TapMeas | Channel::TapEst | Channel::TapCtl
+        )
     }
 
     pub fn service_name(self) -> ServiceName {

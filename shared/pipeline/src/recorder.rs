@@ -1,6 +1,7 @@
 //! The recorder of `dp run`: rows assembled in tick order from the four tick channels (which it
 //! drains in batches, off the control chain's path), written with the reference runner's
-//! [`Recorder`] (the same CSV bytes as `dp simulate`), and published as telemetry for a TUI.
+//! [`Recorder`] (the same CSV bytes as `dp simulate`), and published as telemetry for a TUI, with
+//! the row's four samples on the lossy taps (`dp/tap/*`) for a watcher that needs every input.
 
 use anyhow::{Result, anyhow, bail};
 use dp_msgs::{Channel, Ctl, Est, EstStatus, Meas, Telemetry, Truth};
@@ -25,7 +26,8 @@ struct Rows {
 }
 
 enum Next {
-    Row(Box<TickRecord>, u64),
+    /// The row, its gains version and the four samples it was made of.
+    Row(Box<TickRecord>, u64, Box<(Truth, Meas, Est, Ctl)>),
     Diverged(String),
 }
 
@@ -74,12 +76,14 @@ impl Rows {
             act: c.to_actuation(),
         };
         let gains_version = e.gains_version;
-        self.truth.pop_front();
-        self.meas.pop_front();
-        self.est.pop_front();
-        self.ctl.pop_front();
+        let raw = (
+            self.truth.pop_front()?,
+            self.meas.pop_front()?,
+            self.est.pop_front()?,
+            self.ctl.pop_front()?,
+        );
         self.done += 1;
-        Some(Next::Row(Box::new(r), gains_version))
+        Some(Next::Row(Box::new(r), gains_version, Box::new(raw)))
     }
 }
 
@@ -116,6 +120,8 @@ pub struct LiveRecorder<'r> {
     est: In<Est>,
     ctl: In<Ctl>,
     telemetry: Out<Telemetry>,
+    /// The lossy copies of the tick channels (`dp/tap/*`), per row.
+    taps: (Out<Truth>, Out<Meas>, Out<Est>, Out<Ctl>),
     rows: Rows,
     rec: &'r mut Recorder,
     csv: PathBuf,
@@ -140,6 +146,12 @@ impl<'r> LiveRecorder<'r> {
             est: In::open_recorder(n, Channel::Est, false)?,
             ctl: In::open_recorder(n, Channel::Ctl, false)?,
             telemetry: Out::open(n, Channel::Telemetry)?,
+            taps: (
+                Out::open(n, Channel::TapTruth)?,
+                Out::open(n, Channel::TapMeas)?,
+                Out::open(n, Channel::TapEst)?,
+                Out::open(n, Channel::TapCtl)?,
+            ),
             rows: Rows::default(),
             rec,
             csv,
@@ -156,9 +168,14 @@ impl<'r> LiveRecorder<'r> {
         self.rows.pull(&self.truth, &self.meas, &self.est, &self.ctl)?;
         while let Some(next) = self.rows.pop() {
             match next {
-                Next::Row(r, gv) => {
+                Next::Row(r, gv, raw) => {
                     self.rec.push(&r).map_err(|e| anyhow!("{}: {e}", self.csv.display()))?;
                     self.telemetry.send(telemetry(&r, gv, speed, overruns))?;
+                    let (t, m, e, c) = *raw;
+                    self.taps.0.send(t)?;
+                    self.taps.1.send(m)?;
+                    self.taps.2.send(e)?;
+                    self.taps.3.send(c)?;
                     each(r.tick);
                 }
                 Next::Diverged(why) => return Ok(Batch::Diverged(why)),
@@ -171,7 +188,7 @@ impl<'r> LiveRecorder<'r> {
     /// tick out); no telemetry.
     pub fn flush(&mut self) -> Result<()> {
         self.rows.pull(&self.truth, &self.meas, &self.est, &self.ctl)?;
-        while let Some(Next::Row(r, _)) = self.rows.pop() {
+        while let Some(Next::Row(r, _, _)) = self.rows.pop() {
             self.rec.push(&r).map_err(|e| anyhow!("{}: {e}", self.csv.display()))?;
         }
         Ok(())

@@ -239,8 +239,17 @@ pub struct Services {
     _status: publish_subscribe::PortFactory<Svc, Status, ()>,
     _control: publish_subscribe::PortFactory<Svc, RunControl, ()>,
     _telemetry: publish_subscribe::PortFactory<Svc, Telemetry, ()>,
+    _taps: Taps,
     _events: Vec<event::PortFactory<Svc>>,
 }
+
+/// The recorder's lossy copies of the four tick channels (`dp/tap/*`).
+type Taps = (
+    publish_subscribe::PortFactory<Svc, Truth, ()>,
+    publish_subscribe::PortFactory<Svc, Meas, ()>,
+    publish_subscribe::PortFactory<Svc, Est, ()>,
+    publish_subscribe::PortFactory<Svc, Ctl, ()>,
+);
 
 fn create<T: Debug + ZeroCopySend>(
     node: &Node<Svc>,
@@ -274,6 +283,12 @@ impl Services {
             _status: create(node, Channel::Status)?,
             _control: create(node, Channel::Control)?,
             _telemetry: create(node, Channel::Telemetry)?,
+            _taps: (
+                create(node, Channel::TapTruth)?,
+                create(node, Channel::TapMeas)?,
+                create(node, Channel::TapEst)?,
+                create(node, Channel::TapCtl)?,
+            ),
             _events: events,
         })
     }
@@ -297,6 +312,10 @@ impl Services {
             Channel::Status => counts!(self._status),
             Channel::Control => counts!(self._control),
             Channel::Telemetry => counts!(self._telemetry),
+            Channel::TapTruth => counts!(self._taps.0),
+            Channel::TapMeas => counts!(self._taps.1),
+            Channel::TapEst => counts!(self._taps.2),
+            Channel::TapCtl => counts!(self._taps.3),
         }
     }
 }
