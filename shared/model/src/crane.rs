@@ -9,7 +9,7 @@
 //! state: J ω̇ = T − r F − b ω, l̇_ini = −r ω (ω > 0 hauls in). With no demand and a slack wire
 //! the winch holds its brake: no motor torque, and the integral bleeds off.
 
-use crate::math::{Mat3, Vec3, Vec6, rot_nb, skew};
+use crate::math::{Attitude, Mat3, Vec3, Vec6, rot_nb, skew};
 use dp_config::scenario::CraneLoad;
 use dp_config::vessel::Crane;
 
@@ -128,7 +128,14 @@ impl CraneModel {
     /// Wire geometry and force for vessel pose η, velocity ν and unstretched length l_ini with
     /// rate l̇_ini.
     pub fn wire(&self, eta: &Vec6, nu: &Vec6, l_ini: f64, l_ini_rate: f64) -> WireState {
-        let r = rot_nb(eta[3], eta[4], eta[5]);
+        let att = Attitude::of(eta);
+        self.wire_with(eta, nu, l_ini, l_ini_rate, &att, &att.rot_nb())
+    }
+
+    /// [`CraneModel::wire`] with the pose's attitude and R_nb at hand (the same bits).
+    #[inline]
+    pub fn wire_with(&self, eta: &Vec6, nu: &Vec6, l_ini: f64, l_ini_rate: f64, att: &Attitude, r: &Mat3) -> WireState {
+        let r = *r;
         let tip_ned = Vec3::new(eta[0], eta[1], eta[2]) + r * self.tip_body;
         let d = self.attach_ned - tip_ned;
         let length = d.norm();
@@ -145,7 +152,7 @@ impl CraneModel {
         let f_ned = e * tension;
         let f_body = r.transpose() * f_ned;
         let m_body = skew(&self.tip_body) * f_body;
-        let (s, c) = eta[5].sin_cos();
+        let (s, c) = att.psi;
         let arm = tip_ned - Vec3::new(eta[0], eta[1], eta[2]);
         WireState {
             length,
@@ -164,9 +171,25 @@ impl CraneModel {
     /// Winch derivative for state `x` = [l_ini, ω, ∫δT] at time t: returns the wire state and
     /// writes ẋ into `dx`.
     pub fn derivative(&self, t: f64, eta: &Vec6, nu: &Vec6, x: &[f64], dx: &mut [f64]) -> WireState {
+        let att = Attitude::of(eta);
+        self.derivative_with(t, eta, nu, x, dx, &att, &att.rot_nb())
+    }
+
+    /// [`CraneModel::derivative`] with the pose's attitude and R_nb at hand (the same bits).
+    #[inline]
+    pub fn derivative_with(
+        &self,
+        t: f64,
+        eta: &Vec6,
+        nu: &Vec6,
+        x: &[f64],
+        dx: &mut [f64],
+        att: &Attitude,
+        r: &Mat3,
+    ) -> WireState {
         let (l_ini, omega, integ) = (x[0], x[1], x[2]);
         let l_ini_rate = -self.drum_radius * omega;
-        let wire = self.wire(eta, nu, l_ini, l_ini_rate);
+        let wire = self.wire_with(eta, nu, l_ini, l_ini_rate, att, r);
         let demand = self.profile.demand(t);
         dx[0] = l_ini_rate;
         if demand <= 0.0 && wire.tension <= 0.0 {

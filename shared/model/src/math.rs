@@ -17,26 +17,73 @@ pub fn skew(a: &Vec3) -> Mat3 {
 
 /// Rotation about z by ψ (rad): body → NED in the horizontal plane (3-DOF R(ψ), eq. 22).
 pub fn rot_z(psi: f64) -> Mat3 {
-    let (s, c) = psi.sin_cos();
+    rot_z_sc(psi.sin_cos())
+}
+
+/// R(ψ) from (sin ψ, cos ψ).
+#[inline]
+pub fn rot_z_sc((s, c): (f64, f64)) -> Mat3 {
     Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
 /// Body → NED rotation R_nb(φ, θ, ψ) = R_z(ψ) R_y(θ) R_x(φ) (Fossen 2021, eq. 2.18), angles rad.
 pub fn rot_nb(phi: f64, theta: f64, psi: f64) -> Mat3 {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
-    Mat3::new(
-        cp * ct,
-        -sp * cf + cp * st * sf,
-        sp * sf + cp * cf * st,
-        sp * ct,
-        cp * cf + sf * st * sp,
-        -cp * sf + st * sp * cf,
-        -st,
-        ct * sf,
-        ct * cf,
-    )
+    Attitude::new(phi, theta, psi).rot_nb()
+}
+
+/// The sines and cosines of the Euler angles (φ, θ, ψ) of one pose, taken once (one `sin_cos`
+/// each) and shared by every rotation the plant's derivative builds from that pose: R_nb
+/// (eq. 2.18), R(ψ), T(Θ) and the tilted buoyancy. The matrices are the same expressions as
+/// [`rot_nb`] and [`rot_z`], so the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attitude {
+    /// (sin φ, cos φ), (sin θ, cos θ), (sin ψ, cos ψ).
+    pub phi: (f64, f64),
+    pub theta: (f64, f64),
+    pub psi: (f64, f64),
+}
+
+impl Attitude {
+    /// The attitude of angles φ, θ, ψ (rad).
+    #[inline]
+    pub fn new(phi: f64, theta: f64, psi: f64) -> Self {
+        Self {
+            phi: phi.sin_cos(),
+            theta: theta.sin_cos(),
+            psi: psi.sin_cos(),
+        }
+    }
+
+    /// The attitude of pose η = [x, y, z, φ, θ, ψ].
+    #[inline]
+    pub fn of(eta: &Vec6) -> Self {
+        Self::new(eta[3], eta[4], eta[5])
+    }
+
+    /// R_nb(φ, θ, ψ) (Fossen 2021, eq. 2.18).
+    #[inline]
+    pub fn rot_nb(&self) -> Mat3 {
+        let (sf, cf) = self.phi;
+        let (st, ct) = self.theta;
+        let (sp, cp) = self.psi;
+        Mat3::new(
+            cp * ct,
+            -sp * cf + cp * st * sf,
+            sp * sf + cp * cf * st,
+            sp * ct,
+            cp * cf + sf * st * sp,
+            -cp * sf + st * sp * cf,
+            -st,
+            ct * sf,
+            ct * cf,
+        )
+    }
+
+    /// R(ψ), the rotation about z.
+    #[inline]
+    pub fn rot_z(&self) -> Mat3 {
+        rot_z_sc(self.psi)
+    }
 }
 
 /// R_nb(φ, θ, 0) = R_y(θ) R_x(φ): the attitude without yaw, with two sin/cos instead of three
@@ -49,15 +96,27 @@ pub fn rot_yx(phi: f64, theta: f64) -> Mat3 {
 
 /// Euler-angle rate transform T(Θ): Θ̇ = T(Θ) ω (Fossen 2021, eq. 2.29); singular at θ = ±π/2.
 pub fn euler_rate(phi: f64, theta: f64) -> Mat3 {
-    let (sf, cf) = phi.sin_cos();
+    euler_rate_sc(phi.sin_cos(), theta)
+}
+
+/// T(Θ) from (sin φ, cos φ) and θ (its cosine and tangent are taken here, as in
+/// [`euler_rate`]).
+#[inline]
+pub fn euler_rate_sc((sf, cf): (f64, f64), theta: f64) -> Mat3 {
     let (ct, tt) = (theta.cos(), theta.tan());
     Mat3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
 }
 
 /// 6-DOF kinematics η̇ = J(η) ν (eq. 2): η = [x, y, z, φ, θ, ψ] (m, rad), ν = [u, v, w, p, q, r].
 pub fn eta_dot(eta: &Vec6, nu: &Vec6) -> Vec6 {
-    let r = rot_nb(eta[3], eta[4], eta[5]);
-    let t = euler_rate(eta[3], eta[4]);
+    let att = Attitude::of(eta);
+    eta_dot_with(eta, nu, &att, &att.rot_nb())
+}
+
+/// [`eta_dot`] with the pose's attitude and its R_nb already at hand (the same bits).
+#[inline]
+pub fn eta_dot_with(eta: &Vec6, nu: &Vec6, att: &Attitude, r: &Mat3) -> Vec6 {
+    let t = euler_rate_sc(att.phi, eta[4]);
     let p = r * Vec3::new(nu[0], nu[1], nu[2]);
     let a = t * Vec3::new(nu[3], nu[4], nu[5]);
     Vec6::new(p.x, p.y, p.z, a.x, a.y, a.z)

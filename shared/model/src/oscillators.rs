@@ -68,6 +68,31 @@ impl Oscillators {
         }
     }
 
+    /// Rotations e^{iω_k dt/2} and e^{iω_k dt} as (sin, cos) per component.
+    pub fn rotations(&self) -> (&[(f64, f64)], &[(f64, f64)]) {
+        (&self.rot_half, &self.rot_full)
+    }
+
+    /// Steps taken since t = 0.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Advances the bank by one step, taking `cos`, `sin` as the phasors one step ahead: the
+    /// caller computed them as [`Oscillators::ahead`]`(1.0)` does (the same products, so the
+    /// same bits as [`Oscillators::advance`]). The buffers are swapped in, the old phasors
+    /// handed back; on a re-evaluation step the exact values replace them as in `advance`.
+    pub fn advance_to(&mut self, cos: &mut Vec<f64>, sin: &mut Vec<f64>) {
+        debug_assert!(cos.len() == self.omega.len() && sin.len() == self.omega.len());
+        self.step += 1;
+        if self.step.is_multiple_of(RESYNC) {
+            self.resync();
+            return;
+        }
+        std::mem::swap(&mut self.cos, cos);
+        std::mem::swap(&mut self.sin, sin);
+    }
+
     /// Advances the bank by one step.
     pub fn advance(&mut self) {
         self.step += 1;
@@ -92,6 +117,25 @@ impl Oscillators {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn advancing_to_the_phasors_ahead_is_advancing() {
+        let omega = vec![0.3, 1.1, 2.9, 0.71];
+        let phase = vec![0.1, 2.0, 4.0, 5.5];
+        let mut a = Oscillators::new(omega.clone(), phase.clone(), 0.01);
+        let mut b = a.clone();
+        let (mut c, mut s) = (vec![0.0; 4], vec![0.0; 4]);
+        for _ in 0..3 * RESYNC + 7 {
+            b.ahead(1.0, &mut c, &mut s);
+            a.advance();
+            b.advance_to(&mut c, &mut s);
+            assert_eq!(a.steps(), b.steps());
+            for k in 0..4 {
+                assert_eq!(a.cos[k].to_bits(), b.cos[k].to_bits());
+                assert_eq!(a.sin[k].to_bits(), b.sin[k].to_bits());
+            }
+        }
+    }
 
     #[test]
     fn recurrence_stays_on_the_exact_solution() {

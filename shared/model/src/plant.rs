@@ -5,14 +5,14 @@
 
 use crate::ballast::{BALLAST_STATES, BallastModel, BallastOutput};
 use crate::crane::{CraneModel, WINCH_STATES, WireState};
-use crate::env::{flow_velocity_body, relative_wave_heading, wave_travel_direction};
-use crate::math::{Mat3, Vec3, Vec6, eta_dot, rot_nb};
+use crate::env::{flow_velocity_body, flow_velocity_ned, relative_wave_heading, wave_travel_direction};
+use crate::math::{Attitude, Mat3, Vec3, Vec6, eta_dot_with};
 use crate::observer::CraneGeometry;
 use crate::propulsion::{Propulsion, UNIT_STATES, UnitOutput};
 use crate::rng::{Stream, stream};
 use crate::vessel::VesselModel;
 use crate::waves::{Jonswap, WaveComponents, WaveLoads};
-use crate::wind::{WindField, WindLoadModel, relative_wind};
+use crate::wind::{WindField, WindLoadModel, relative_wind, relative_wind_with};
 use dp_config::data::{DataDir, HydroData, RaoTable, WindCoefficients};
 use dp_config::scenario::ObserverSetup;
 use dp_config::{ConfigError, Scenario, Vessel};
@@ -118,7 +118,11 @@ pub struct Plant {
     wind: Option<WindField>,
     wind_rng: ChaCha8Rng,
     step_wind: (f64, f64),
+    /// The wind's NED velocity (m/s) of `step_wind`, fixed for the step.
+    step_wind_ned: Vec3,
     current: Option<(f64, f64)>,
+    /// The current's NED velocity (m/s), constant.
+    current_ned: Vec3,
     crane: Option<CraneModel>,
     ballast: Option<BallastModel>,
     propulsion: Propulsion,
@@ -221,6 +225,8 @@ impl Plant {
             wind,
             wind_rng: stream(scenario.seed, Stream::WindVariation),
             step_wind: (0.0, 0.0),
+            step_wind_ned: Vec3::zeros(),
+            current_ned: current.map_or(Vec3::zeros(), |(speed, from)| flow_velocity_ned(speed, from)),
             current,
             crane,
             ballast,
@@ -325,6 +331,8 @@ impl Plant {
         }
         if let Some(f) = &self.wind {
             self.step_wind = f.now();
+            let (speed, from) = self.step_wind;
+            self.step_wind_ned = flow_velocity_ned(speed, from);
         }
     }
 
@@ -350,10 +358,15 @@ impl Plant {
     ) -> (Loads, Option<WireState>, BallastOutput) {
         let eta = Vec6::from_column_slice(&x[0..6]);
         let nu = Vec6::from_column_slice(&x[6..12]);
-        dx[0..6].copy_from_slice(eta_dot(&eta, &nu).as_slice());
+        // One sin_cos per Euler angle for every rotation below (kinematics, current, external
+        // load, wind, crane, buoyancy): the same expressions as before, so the same bits.
+        let att = Attitude::of(&eta);
+        let r_nb = att.rot_nb();
+        dx[0..6].copy_from_slice(eta_dot_with(&eta, &nu, &att, &r_nb).as_slice());
         let nu_c = match self.current {
-            Some((speed, from)) => {
-                let v = flow_velocity_body(speed, from, eta[3], eta[4], eta[5]);
+            Some(_) => {
+                // flow_velocity_body: R_nbᵀ v_c,NED.
+                let v = r_nb.transpose() * self.current_ned;
                 Vec6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0)
             }
             None => Vec6::zeros(),
@@ -368,7 +381,7 @@ impl Plant {
         let ext = &self.external;
         loads.external = ext.body;
         if ext.ned_force != Vec3::zeros() {
-            let f = rot_nb(eta[3], eta[4], eta[5]).transpose() * ext.ned_force;
+            let f = r_nb.transpose() * ext.ned_force;
             let m = ext.ned_point.cross(&f);
             loads.external += Vec6::new(f.x, f.y, f.z, m.x, m.y, m.z);
         }
@@ -376,8 +389,7 @@ impl Plant {
             loads.current = self.vessel.current_force(&nu, &nu_r);
         }
         if self.wind.is_some() {
-            let (speed, from) = self.step_wind;
-            let (v_rw, gamma) = relative_wind(speed, from, nu[0], nu[1], eta[5]);
+            let (v_rw, gamma) = relative_wind_with(&self.step_wind_ned, nu[0], nu[1], &att.rot_z());
             loads.wind = self.wind_model.load(v_rw, gamma);
         }
         if let Some(w) = &self.waves {
@@ -386,7 +398,15 @@ impl Plant {
         }
         let wire = match &self.crane {
             Some(c) => {
-                let s = c.derivative(t, &eta, &nu, &x[ly.winch..ly.prop], &mut dx[ly.winch..ly.prop]);
+                let s = c.derivative_with(
+                    t,
+                    &eta,
+                    &nu,
+                    &x[ly.winch..ly.prop],
+                    &mut dx[ly.winch..ly.prop],
+                    &att,
+                    &r_nb,
+                );
                 loads.crane = s.load;
                 loads.crane_horizontal = s.horizontal;
                 Some(s)
@@ -421,7 +441,7 @@ impl Plant {
         // Eq. 1: M ν̇ = τ_hydro + τ_wind + τ_wave + τ_crane + τ_thr; the current acts through
         // ν_r inside τ_hydro, by the quadratic hull drag and the Munk term (its share is
         // reported as `loads.current`).
-        let tau = self.vessel.hydro_force(&eta, &nu, &nu_r, &mu)
+        let tau = self.vessel.hydro_force_with(&eta, &nu, &nu_r, &mu, &att)
             + loads.wind
             + loads.wave1
             + loads.wave2
@@ -446,21 +466,29 @@ impl Plant {
         let mut units = self.scratch_units;
         let mut k = std::mem::take(&mut self.k);
         let mut tmp = std::mem::take(&mut self.tmp);
+        // The stage sums as zipped slices of one length: no bounds checks, so they vectorise.
+        let stage = |tmp: &mut [f64], x: &[f64], k: &[f64], a: f64| {
+            for ((t, x), k) in tmp[..len].iter_mut().zip(&x[..len]).zip(&k[..len]) {
+                *t = x + a * k;
+            }
+        };
         self.derivative(0, t, &self.x, &mut k[0], &mut units);
-        for i in 0..len {
-            tmp[i] = self.x[i] + 0.5 * h * k[0][i];
-        }
+        stage(&mut tmp, &self.x, &k[0], 0.5 * h);
         self.derivative(1, t + 0.5 * h, &tmp, &mut k[1], &mut units);
-        for i in 0..len {
-            tmp[i] = self.x[i] + 0.5 * h * k[1][i];
-        }
+        stage(&mut tmp, &self.x, &k[1], 0.5 * h);
         self.derivative(1, t + 0.5 * h, &tmp, &mut k[2], &mut units);
-        for i in 0..len {
-            tmp[i] = self.x[i] + h * k[2][i];
-        }
+        stage(&mut tmp, &self.x, &k[2], h);
         self.derivative(2, t + h, &tmp, &mut k[3], &mut units);
-        for i in 0..len {
-            self.x[i] += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+        let w = h / 6.0;
+        let [k0, k1, k2, k3] = &k;
+        for ((((x, a), b), c), d) in self.x[..len]
+            .iter_mut()
+            .zip(&k0[..len])
+            .zip(&k1[..len])
+            .zip(&k2[..len])
+            .zip(&k3[..len])
+        {
+            *x += w * (a + 2.0 * b + 2.0 * c + d);
         }
         self.k = k;
         self.tmp = tmp;

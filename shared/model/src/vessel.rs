@@ -11,7 +11,7 @@
 //! each radiation model uses is listed in `docs/model.md`.
 
 use crate::hull_drag::HullDrag;
-use crate::math::{Mat3, Mat6, Vec6, bracket, dp_block, mat6};
+use crate::math::{Attitude, Mat3, Mat6, Vec6, bracket, dp_block, mat6};
 use dp_config::data::HydroData;
 use dp_config::vessel::Hydrodynamics;
 
@@ -82,25 +82,45 @@ impl FluidMemory {
         self.n_states == 0
     }
 
-    /// Writes ẋ for states `x` driven by ν and returns μ (N, N m).
+    /// Writes ẋ for states `x` driven by ν and returns μ (N, N m): per block
+    /// ẋ_r = A_r x_r + B_r ν_j and μ_i += C_r x_r.
     pub fn derivative(&self, x: &[f64], nu: &Vec6, dx: &mut [f64]) -> Vec6 {
         let mut mu = Vec6::zeros();
         for b in &self.blocks {
-            let xs = &x[b.offset..b.offset + b.n];
-            let dxs = &mut dx[b.offset..b.offset + b.n];
-            let mut out = 0.0;
-            for i in 0..b.n {
-                let mut s = b.br[i] * nu[b.col];
-                for j in 0..b.n {
-                    s += b.ar[i][j] * xs[j];
-                }
-                dxs[i] = s;
-                out += b.cr[i] * xs[i];
-            }
+            // The order of every block is known at compile time inside `block::<N>` (the
+            // data set's are 3 and 4), so its loops unroll; the sums are formed in the same
+            // order for every N, hence the same bits.
+            let out = match b.n {
+                0 => 0.0,
+                1 => block::<1>(b, x, nu, dx),
+                2 => block::<2>(b, x, nu, dx),
+                3 => block::<3>(b, x, nu, dx),
+                4 => block::<4>(b, x, nu, dx),
+                n => unreachable!("fluid-memory block of order {n}: FluidMemory::new allows 0 to 4"),
+            };
             mu[b.row] += out;
         }
         mu
     }
+}
+
+/// One fluid-memory block of order N: writes ẋ_r = A_r x_r + B_r ν_j into `dx` and returns
+/// C_r x_r (s = B_r,i ν_j, then + A_r,ij x_j for j = 0, 1, …; the output summed over i in order).
+#[inline(always)]
+fn block<const N: usize>(b: &MemoryBlock, x: &[f64], nu: &Vec6, dx: &mut [f64]) -> f64 {
+    let xs: &[f64; N] = x[b.offset..b.offset + N].try_into().expect("block states");
+    let dxs: &mut [f64; N] = (&mut dx[b.offset..b.offset + N]).try_into().expect("block derivatives");
+    let u = nu[b.col];
+    let mut out = 0.0;
+    for i in 0..N {
+        let mut s = b.br[i] * u;
+        for j in 0..N {
+            s += b.ar[i][j] * xs[j];
+        }
+        dxs[i] = s;
+        out += b.cr[i] * xs[i];
+    }
+    out
 }
 
 /// The vessel's rigid-body and hydrodynamic matrices for one radiation model.
@@ -249,10 +269,16 @@ impl VesselModel {
     /// exceeds the weight, and this tilted buoyancy balances the tilted wire force; the plain
     /// linear −Gη would drop that surge force (docs/model.md, "hydrostatics with a crane load").
     pub fn restoring_force(&self, eta: &Vec6) -> Vec6 {
+        self.restoring_force_with(eta, &Attitude::of(eta))
+    }
+
+    /// [`VesselModel::restoring_force`] with the pose's sines and cosines at hand (same bits).
+    #[inline]
+    pub fn restoring_force_with(&self, eta: &Vec6, att: &Attitude) -> Vec6 {
         let lin = -(self.g_restoring * eta);
         let zh = lin[2];
-        let (sf, cf) = eta[3].sin_cos();
-        let (st, ct) = eta[4].sin_cos();
+        let (sf, cf) = att.phi;
+        let (st, ct) = att.theta;
         Vec6::new(-st * zh, ct * sf * zh, ct * cf * zh, lin[3], lin[4], lin[5])
     }
 
@@ -261,13 +287,19 @@ impl VesselModel {
     /// τ_drag(ν_r) + g, with g the restoring force of [`VesselModel::restoring_force`] and
     /// τ_drag the quadratic hull drag. `mu` is the fluid-memory output (zero for the fixed model).
     pub fn hydro_force(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6) -> Vec6 {
+        self.hydro_force_with(eta, nu, nu_r, mu, &Attitude::of(eta))
+    }
+
+    /// [`VesselModel::hydro_force`] with the pose's sines and cosines at hand (same bits).
+    #[inline]
+    pub fn hydro_force_with(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6, att: &Attitude) -> Vec6 {
         -crate::math::coriolis_force(&self.mrb, nu)
             - crate::math::coriolis_force(&self.ma, nu_r)
             - self.d_potential * nu
             - self.d_viscous * nu
             - mu
             + self.drag.force(nu_r)
-            + self.restoring_force(eta)
+            + self.restoring_force_with(eta, att)
     }
 
     /// The part of the hydrodynamic force that is due to the current (N, N m): the difference

@@ -9,7 +9,7 @@
 //! frequency), clamped at the ends of the frequency grid, and periodic in heading.
 
 use crate::math::{Vec6, bracket};
-use crate::oscillators::Oscillators;
+use crate::oscillators::{Oscillators, RESYNC};
 use dp_config::data::RaoTable;
 use rand::RngExt;
 use std::f64::consts::TAU;
@@ -128,12 +128,19 @@ pub struct WaveLoads {
     drift: Vec<[f64; 3]>,
     first_order: bool,
     drift_on: bool,
-    /// Coefficients interpolated at the current relative heading, index [dof * n + k].
-    cur_re: Vec<f64>,
-    cur_im: Vec<f64>,
+    /// Coefficients interpolated at the current relative heading, one row of 12 per component:
+    /// Re(c_k,0..6) then Im(c_k,0..6), index [k][0..12], so the six DOF of a component are
+    /// summed side by side (in SIMD lanes) and each DOF's sum still runs over k in order.
+    cur: Vec<[f64; 12]>,
     cur_drift: [f64; 3],
-    half_cos: Vec<f64>,
-    half_sin: Vec<f64>,
+    /// The phasors one step ahead, computed with the stage loads (as `Oscillators::ahead(1.0)`
+    /// does) and swapped in by [`WaveLoads::advance`]; valid for the oscillator step in
+    /// `next_for`.
+    next_cos: Vec<f64>,
+    next_sin: Vec<f64>,
+    next_for: Option<u64>,
+    /// Stage loads last computed: (oscillator step, quantised heading, loads).
+    stages: Option<(u64, i64, [Vec6; 3])>,
 }
 
 /// The relative heading is quantised to this step (rad) before interpolating the coefficients:
@@ -241,11 +248,12 @@ impl WaveLoads {
             drift,
             first_order,
             drift_on,
-            cur_re: vec![0.0; 6 * n],
-            cur_im: vec![0.0; 6 * n],
+            cur: vec![[0.0; 12]; n],
             cur_drift: [0.0; 3],
-            half_cos: vec![0.0; n],
-            half_sin: vec![0.0; n],
+            next_cos: vec![0.0; n],
+            next_sin: vec![0.0; n],
+            next_for: None,
+            stages: None,
         };
         s.set_heading(0.0);
         Ok(s)
@@ -272,10 +280,9 @@ impl WaveLoads {
         for dof in 0..6 {
             let a = (h0 * 6 + dof) * n;
             let b = (h1 * 6 + dof) * n;
-            let c = dof * n;
-            for k in 0..n {
-                self.cur_re[c + k] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
-                self.cur_im[c + k] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
+            for (k, row) in self.cur.iter_mut().enumerate() {
+                row[dof] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
+                row[6 + dof] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
             }
         }
         for i in 0..3 {
@@ -284,16 +291,49 @@ impl WaveLoads {
     }
 
     /// First-order loads at the three RK4 stage times t, t + dt/2, t + dt of the coming step.
+    ///
+    /// One pass over the components rotates each phasor half a step and a whole step ahead
+    /// (the products of `Oscillators::ahead`) and adds its share to the six loads of both
+    /// stages; the whole-step phasors are kept for [`WaveLoads::advance`], and the load at
+    /// t + dt is kept as the next step's load at t when the heading stays and the next step is
+    /// not an exact re-evaluation of the phasors (where the recurrence's rounding is dropped).
+    /// A second call at the same step and heading (the plant's output, then its step) returns
+    /// the loads already computed. Every load is the sum Σ_k over the components in the order
+    /// k = 0, 1, …, exactly as [`WaveLoads::load_now`] forms it, so the result has the same bits
+    /// as evaluating each stage on its own.
     pub fn stage_loads(&mut self) -> [Vec6; 3] {
-        let now = self.first_order(&self.osc.cos, &self.osc.sin);
-        let (mut c, mut s) = (std::mem::take(&mut self.half_cos), std::mem::take(&mut self.half_sin));
-        self.osc.ahead(0.5, &mut c, &mut s);
-        let half = self.first_order(&c, &s);
-        self.osc.ahead(1.0, &mut c, &mut s);
-        let full = self.first_order(&c, &s);
-        self.half_cos = c;
-        self.half_sin = s;
-        [now, half, full]
+        let step = self.osc.steps();
+        let q = self.beta_set;
+        if !self.first_order {
+            return [Vec6::zeros(); 3];
+        }
+        let now = match self.stages {
+            Some((s, h, loads)) if s == step && h == q => return loads,
+            Some((s, h, loads)) if s + 1 == step && h == q && !step.is_multiple_of(RESYNC) => loads[2],
+            _ => self.load_now(),
+        };
+        let (rot_half, rot_full) = self.osc.rotations();
+        let (cos, sin) = (&self.osc.cos, &self.osc.sin);
+        let mut half = [0.0; 6];
+        let mut full = [0.0; 6];
+        for k in 0..self.n {
+            let (c, s) = (cos[k], sin[k]);
+            let (sh, ch) = rot_half[k];
+            let (hc, hs) = (c * ch - s * sh, s * ch + c * sh);
+            let (sf, cf) = rot_full[k];
+            let (fc, fs) = (c * cf - s * sf, s * cf + c * sf);
+            self.next_cos[k] = fc;
+            self.next_sin[k] = fs;
+            let row = &self.cur[k];
+            for d in 0..6 {
+                half[d] += row[d] * hc - row[6 + d] * hs;
+                full[d] += row[d] * fc - row[6 + d] * fs;
+            }
+        }
+        self.next_for = Some(step);
+        let loads = [now, Vec6::from(half), Vec6::from(full)];
+        self.stages = Some((step, q, loads));
+        loads
     }
 
     /// First-order load at the current time.
@@ -301,29 +341,30 @@ impl WaveLoads {
         self.first_order(&self.osc.cos, &self.osc.sin)
     }
 
-    /// Advances the component phasors by one plant step.
+    /// Advances the component phasors by one plant step (with the whole-step phasors of the
+    /// last [`WaveLoads::stage_loads`] if it was called at this step: the same bits).
     pub fn advance(&mut self) {
-        self.osc.advance();
+        if self.next_for == Some(self.osc.steps()) {
+            self.next_for = None;
+            self.osc.advance_to(&mut self.next_cos, &mut self.next_sin);
+        } else {
+            self.osc.advance();
+        }
     }
 
     /// First-order wave load (body axes, N and N m) for the given phasors, at the heading last
     /// set: τ_i = Σ_k Re(c_ik) cos θ_k − Im(c_ik) sin θ_k.
     fn first_order(&self, cos: &[f64], sin: &[f64]) -> Vec6 {
-        let mut tau = Vec6::zeros();
+        let mut tau = [0.0; 6];
         if !self.first_order {
-            return tau;
+            return Vec6::zeros();
         }
-        let n = self.n;
-        for dof in 0..6 {
-            let re = &self.cur_re[dof * n..(dof + 1) * n];
-            let im = &self.cur_im[dof * n..(dof + 1) * n];
-            let mut s = 0.0;
-            for k in 0..n {
-                s += re[k] * cos[k] - im[k] * sin[k];
+        for ((row, &c), &s) in self.cur.iter().zip(cos).zip(sin) {
+            for d in 0..6 {
+                tau[d] += row[d] * c - row[6 + d] * s;
             }
-            tau[dof] = s;
         }
-        tau
+        Vec6::from(tau)
     }
 
     /// Mean drift load (body axes: surge N, sway N, yaw N m) at the heading last set.

@@ -3,7 +3,7 @@
 //! NORSOK spectrum (0.0001–0.1 Hz).
 
 use crate::env::flow_velocity_ned;
-use crate::math::{Vec6, rot_z};
+use crate::math::{Mat3, Vec3, Vec6, rot_z};
 use crate::oscillators::Oscillators;
 use dp_config::data::WindCoefficients;
 use dp_config::scenario::{GustSpectrum, Wind};
@@ -81,7 +81,14 @@ impl WindLoadModel {
 /// from compass direction `from_rad`, seen by a vessel at heading ψ moving with surge u and
 /// sway v (Fossen 2021, eq. 10.7).
 pub fn relative_wind(speed: f64, from_rad: f64, u: f64, v: f64, psi: f64) -> (f64, f64) {
-    let w = rot_z(psi).transpose() * flow_velocity_ned(speed, from_rad);
+    relative_wind_with(&flow_velocity_ned(speed, from_rad), u, v, &rot_z(psi))
+}
+
+/// [`relative_wind`] with the wind's NED velocity `wind_ned` (m/s, [`flow_velocity_ned`]) and
+/// R(ψ) at hand (the same bits).
+#[inline]
+pub fn relative_wind_with(wind_ned: &Vec3, u: f64, v: f64, rz: &Mat3) -> (f64, f64) {
+    let w = rz.transpose() * wind_ned;
     let u_rw = u - w.x;
     let v_rw = v - w.y;
     ((u_rw * u_rw + v_rw * v_rw).sqrt(), -v_rw.atan2(u_rw))
