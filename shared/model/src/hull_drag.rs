@@ -85,18 +85,26 @@ pub struct HullDrag {
     pub wetted_surface: f64,
     /// Hoerner's C_d2D at the hull's B/(2T).
     pub cd2d: f64,
+    /// The strips' centres x_L (m) and ½ ρ T C_d2D dx (kg/m), as [`HullDrag::cross_flow`]
+    /// would compute them on every call.
+    strip_x: [f64; STRIPS],
+    strip_k: f64,
 }
 
 impl HullDrag {
     /// Drag of a hull of length `length`, beam `beam`, draught `draught` (m) and wetted surface
     /// `wetted_surface` (m²) in water of density `rho` (kg/m³).
     pub fn new(rho: f64, length: f64, beam: f64, draught: f64, wetted_surface: f64) -> Self {
+        let cd2d = hoerner_cd2d(beam / (2.0 * draught));
+        let dx = length / STRIPS as f64;
         Self {
             rho,
             length,
             draught,
             wetted_surface,
-            cd2d: hoerner_cd2d(beam / (2.0 * draught)),
+            cd2d,
+            strip_x: std::array::from_fn(|i| -0.5 * length + (i as f64 + 0.5) * dx),
+            strip_k: 0.5 * rho * draught * cd2d * dx,
         }
     }
 
@@ -109,11 +117,10 @@ impl HullDrag {
     /// Cross-flow sway force Y (N) and yaw moment N (N m) about the body origin at relative
     /// sway speed `v_r` (m/s) and yaw rate `r` (rad/s).
     pub fn cross_flow(&self, v_r: f64, r: f64) -> (f64, f64) {
-        let dx = self.length / STRIPS as f64;
-        let k = 0.5 * self.rho * self.draught * self.cd2d * dx;
+        // Strip i at x_L = −L/2 + (i + ½) dx, dx = L / STRIPS, k = ½ ρ T C_d2D dx (precomputed).
+        let k = self.strip_k;
         let (mut y, mut n) = (0.0, 0.0);
-        for i in 0..STRIPS {
-            let x = -0.5 * self.length + (i as f64 + 0.5) * dx;
+        for &x in &self.strip_x {
             let v = v_r + x * r;
             let f = -k * v.abs() * v;
             y += f;

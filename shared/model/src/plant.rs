@@ -127,6 +127,8 @@ pub struct Plant {
     ballast: Option<BallastModel>,
     propulsion: Propulsion,
     demand: [f64; MAX_UNITS],
+    /// The governors' speed references for `demand` (rev/s), fixed for the step.
+    speed_ref: [f64; MAX_UNITS],
     external: ExternalLoad,
     layout: Layout,
     x: Vec<f64>,
@@ -232,6 +234,7 @@ impl Plant {
             ballast,
             propulsion,
             demand: [0.0; MAX_UNITS],
+            speed_ref: [0.0; MAX_UNITS],
             external: ExternalLoad::default(),
             layout,
             k: [
@@ -418,9 +421,9 @@ impl Plant {
         };
         let n = self.propulsion.len();
         // Propeller and tunnel inflow from the velocity through the water (ν_r).
-        loads.thrust = self.propulsion.derivative(
+        loads.thrust = self.propulsion.derivative_at(
             &nu_r,
-            &self.demand[..n],
+            &self.speed_ref[..n],
             &x[ly.prop..ly.ballast],
             &mut dx[ly.prop..ly.ballast],
             units,
@@ -461,6 +464,7 @@ impl Plant {
         let mut delayed = [0.0; MAX_UNITS];
         self.propulsion.delay(&demands[..n], &mut delayed[..n]);
         self.demand = delayed;
+        self.propulsion.speed_refs(&delayed[..n], &mut self.speed_ref[..n]);
         let h = self.dt;
         let len = self.layout.len;
         let mut units = self.scratch_units;
@@ -503,13 +507,14 @@ impl Plant {
         let n = self.propulsion.len();
         let mut pending = [0.0; MAX_UNITS];
         self.propulsion.pending(&mut pending[..n]);
-        let saved = self.demand;
+        let saved = (self.demand, self.speed_ref);
         self.demand = pending;
+        self.propulsion.speed_refs(&pending[..n], &mut self.speed_ref[..n]);
         let mut units = [UnitOutput::default(); MAX_UNITS];
         let mut dx = std::mem::take(&mut self.tmp);
         let (loads, wire, ballast) = self.derivative(0, t, &self.x, &mut dx, &mut units);
         self.tmp = dx;
-        self.demand = saved;
+        (self.demand, self.speed_ref) = saved;
         let ly = self.layout;
         PlantOutput {
             t,

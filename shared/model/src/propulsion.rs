@@ -197,10 +197,27 @@ impl Propulsion {
     /// demands `demand` (N) at velocity through the water `nu` (ν_r, body axes); returns the total
     /// thrust load (body axes, N and N m) and writes each unit's output.
     pub fn derivative(&self, nu: &Vec6, demand: &[f64], x: &[f64], dx: &mut [f64], out: &mut [UnitOutput]) -> Vec6 {
+        let mut refs = [0.0; crate::plant::MAX_UNITS];
+        let n = self.len();
+        self.speed_refs(demand, &mut refs[..n]);
+        self.derivative_at(nu, &refs[..n], x, dx, out)
+    }
+
+    /// The governors' speed references (rev/s) for the delayed demands (N), one per unit:
+    /// [`Propulsion::speed_for_thrust`], fixed while the demand is.
+    pub fn speed_refs(&self, demand: &[f64], out: &mut [f64]) {
+        for (r, &d) in out.iter_mut().zip(demand) {
+            *r = self.speed_for_thrust(d);
+        }
+    }
+
+    /// [`Propulsion::derivative`] with the speed references `n_ref` (rev/s) of
+    /// [`Propulsion::speed_refs`] at hand (the same bits).
+    pub fn derivative_at(&self, nu: &Vec6, n_ref: &[f64], x: &[f64], dx: &mut [f64], out: &mut [UnitOutput]) -> Vec6 {
         let mut tau = Vec6::zeros();
         for i in 0..self.len() {
             let (n, integ) = (x[2 * i], x[2 * i + 1]);
-            let n_ref = self.speed_for_thrust(demand[i]);
+            let n_ref = n_ref[i];
             let e = (n_ref - n) / self.prop_speed_rated;
             let raw = self.gov_kp * e + self.gov_ki * integ;
             let u = raw.clamp(-1.0, 1.0);

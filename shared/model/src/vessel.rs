@@ -22,7 +22,9 @@ struct MemoryBlock {
     col: usize,
     n: usize,
     offset: usize,
-    ar: [[f64; 4]; 4],
+    /// A_r by columns: `ar_cols[j][i]` = A_r,ij (zero-padded to 4), so the rows of ẋ_r are
+    /// summed side by side.
+    ar_cols: [[f64; 4]; 4],
     br: [f64; 4],
     cr: [f64; 4],
 }
@@ -48,11 +50,13 @@ impl FluidMemory {
                     b.col + 1
                 ));
             }
-            let mut ar = [[0.0; 4]; 4];
+            let mut ar_cols = [[0.0; 4]; 4];
             let mut br = [0.0; 4];
             let mut cr = [0.0; 4];
             for i in 0..n {
-                ar[i][..n].copy_from_slice(&b.ar[i]);
+                for j in 0..n {
+                    ar_cols[j][i] = b.ar[i][j];
+                }
                 br[i] = b.br[i];
                 cr[i] = b.cr[i];
             }
@@ -61,7 +65,7 @@ impl FluidMemory {
                 col: b.col,
                 n,
                 offset,
-                ar,
+                ar_cols,
                 br,
                 cr,
             });
@@ -111,13 +115,20 @@ fn block<const N: usize>(b: &MemoryBlock, x: &[f64], nu: &Vec6, dx: &mut [f64]) 
     let xs: &[f64; N] = x[b.offset..b.offset + N].try_into().expect("block states");
     let dxs: &mut [f64; N] = (&mut dx[b.offset..b.offset + N]).try_into().expect("block derivatives");
     let u = nu[b.col];
+    // Row i: s_i = B_r,i ν_j, then s_i += A_r,ij x_j for j = 0, 1, …: the rows side by side.
+    let mut s = [0.0; N];
+    for i in 0..N {
+        s[i] = b.br[i] * u;
+    }
+    for j in 0..N {
+        let (col, xj) = (&b.ar_cols[j], xs[j]);
+        for i in 0..N {
+            s[i] += col[i] * xj;
+        }
+    }
+    *dxs = s;
     let mut out = 0.0;
     for i in 0..N {
-        let mut s = b.br[i] * u;
-        for j in 0..N {
-            s += b.ar[i][j] * xs[j];
-        }
-        dxs[i] = s;
         out += b.cr[i] * xs[i];
     }
     out

@@ -313,18 +313,20 @@ impl WaveLoads {
             _ => self.load_now(),
         };
         let (rot_half, rot_full) = self.osc.rotations();
-        let (cos, sin) = (&self.osc.cos, &self.osc.sin);
         let mut half = [0.0; 6];
         let mut full = [0.0; 6];
-        for k in 0..self.n {
-            let (c, s) = (cos[k], sin[k]);
-            let (sh, ch) = rot_half[k];
+        let phasors = self
+            .osc
+            .cos
+            .iter()
+            .zip(&self.osc.sin)
+            .zip(rot_half.iter().zip(rot_full));
+        let next = self.next_cos.iter_mut().zip(self.next_sin.iter_mut());
+        for (((&c, &s), (&(sh, ch), &(sf, cf))), ((nc, ns), row)) in phasors.zip(next.zip(&self.cur)) {
             let (hc, hs) = (c * ch - s * sh, s * ch + c * sh);
-            let (sf, cf) = rot_full[k];
             let (fc, fs) = (c * cf - s * sf, s * cf + c * sf);
-            self.next_cos[k] = fc;
-            self.next_sin[k] = fs;
-            let row = &self.cur[k];
+            *nc = fc;
+            *ns = fs;
             for d in 0..6 {
                 half[d] += row[d] * hc - row[6 + d] * hs;
                 full[d] += row[d] * fc - row[6 + d] * fs;
