@@ -79,6 +79,7 @@ impl BallastModel {
 
     /// Writes ẋ for ballast states `x` at pose η and measured hook load `tension` (N); returns
     /// the ballast moment (body axes, N m in roll and pitch) and the system's output.
+    #[inline]
     pub fn derivative(&self, eta: &Vec6, tension: f64, x: &[f64], dx: &mut [f64]) -> (Vec6, BallastOutput) {
         let (m, filt, fb) = ([x[0], x[1]], [x[2], x[3]], [x[4], x[5]]);
         // Inclinometer: first-order low-pass of pitch θ (trim) and roll φ (heel).

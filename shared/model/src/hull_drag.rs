@@ -109,6 +109,7 @@ impl HullDrag {
     }
 
     /// Surge friction force X (N) at relative surge speed `u_r` (m/s).
+    #[inline]
     pub fn surge(&self, u_r: f64) -> f64 {
         let rn = self.length * u_r.abs() / NU_KINEMATIC;
         -0.5 * self.rho * self.wetted_surface * (1.0 + FORM_FACTOR) * ittc57_cf(rn) * u_r.abs() * u_r
@@ -116,6 +117,7 @@ impl HullDrag {
 
     /// Cross-flow sway force Y (N) and yaw moment N (N m) about the body origin at relative
     /// sway speed `v_r` (m/s) and yaw rate `r` (rad/s).
+    #[inline]
     pub fn cross_flow(&self, v_r: f64, r: f64) -> (f64, f64) {
         // Strip i at x_L = −L/2 + (i + ½) dx, dx = L / STRIPS, k = ½ ρ T C_d2D dx (precomputed).
         let k = self.strip_k;
@@ -130,6 +132,7 @@ impl HullDrag {
     }
 
     /// The drag load (body axes, N and N m) at the relative velocity ν_r = [u_r, v_r, w_r, p, q, r].
+    #[inline]
     pub fn force(&self, nu_r: &Vec6) -> Vec6 {
         let (y, n) = self.cross_flow(nu_r[1], nu_r[5]);
         Vec6::new(self.surge(nu_r[0]), y, 0.0, 0.0, 0.0, n)

@@ -10,6 +10,19 @@ pub type Vec6 = Vector6<f64>;
 pub type Mat3 = Matrix3<f64>;
 pub type Mat6 = Matrix6<f64>;
 
+/// Whether the CPU runs AVX: the plant's derivative and wave sums then run in builds for it
+/// (the same operations, so the same bits; see `Plant::derivative`).
+pub fn has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Skew-symmetric matrix S(a) with S(a) b = a × b (Fossen 2021, eq. 2.10).
 pub fn skew(a: &Vec3) -> Mat3 {
     Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
@@ -124,6 +137,7 @@ pub fn eta_dot_with(eta: &Vec6, nu: &Vec6, att: &Attitude, r: &Mat3) -> Vec6 {
 
 /// Coriolis-centripetal force C(ν) ν of a symmetric inertia matrix M (Fossen 2021, Thm 3.2):
 /// C(ν) = [[0, −S(M11 ν1 + M12 ν2)], [−S(M11 ν1 + M12 ν2), −S(M21 ν1 + M22 ν2)]].
+#[inline]
 pub fn coriolis_force(m: &Mat6, nu: &Vec6) -> Vec6 {
     let mnu = m * nu;
     let a = Vec3::new(mnu[0], mnu[1], mnu[2]);

@@ -154,6 +154,7 @@ impl Propulsion {
 
     /// Thrust (N) and propeller torque (N m) at speed n (rev/s) with inflow speed `v_in` (m/s)
     /// along the thrust axis.
+    #[inline]
     pub fn thrust_torque(&self, n: f64, v_in: f64) -> (f64, f64) {
         let an = n.abs();
         let j = if an > 1e-6 {
@@ -173,6 +174,7 @@ impl Propulsion {
 
     /// Engine torque (N m) for fuel index u at engine speed n_e (rev/s): eq. 11 with m_f = |u|
     /// m_f,rated, i.e. |u| times the rated torque, limited to the rated power.
+    #[inline]
     fn engine_torque(&self, u: f64, n_e: f64) -> f64 {
         let m = u * self.torque_rated;
         let limit = if n_e.abs() > self.engine_speed_rated {
@@ -213,6 +215,7 @@ impl Propulsion {
 
     /// [`Propulsion::derivative`] with the speed references `n_ref` (rev/s) of
     /// [`Propulsion::speed_refs`] at hand (the same bits).
+    #[inline(always)]
     pub fn derivative_at(&self, nu: &Vec6, n_ref: &[f64], x: &[f64], dx: &mut [f64], out: &mut [UnitOutput]) -> Vec6 {
         let mut tau = Vec6::zeros();
         for i in 0..self.len() {

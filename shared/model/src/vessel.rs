@@ -88,6 +88,7 @@ impl FluidMemory {
 
     /// Writes ẋ for states `x` driven by ν and returns μ (N, N m): per block
     /// ẋ_r = A_r x_r + B_r ν_j and μ_i += C_r x_r.
+    #[inline(always)]
     pub fn derivative(&self, x: &[f64], nu: &Vec6, dx: &mut [f64]) -> Vec6 {
         let mut mu = Vec6::zeros();
         for b in &self.blocks {
@@ -115,18 +116,20 @@ fn block<const N: usize>(b: &MemoryBlock, x: &[f64], nu: &Vec6, dx: &mut [f64]) 
     let xs: &[f64; N] = x[b.offset..b.offset + N].try_into().expect("block states");
     let dxs: &mut [f64; N] = (&mut dx[b.offset..b.offset + N]).try_into().expect("block derivatives");
     let u = nu[b.col];
-    // Row i: s_i = B_r,i ν_j, then s_i += A_r,ij x_j for j = 0, 1, …: the rows side by side.
-    let mut s = [0.0; N];
-    for i in 0..N {
+    // Row i: s_i = B_r,i ν_j, then s_i += A_r,ij x_j for j = 0, 1, …: the rows side by side,
+    // over all four (zero-padded) rows so that they fill one 256-bit or two 128-bit vectors;
+    // rows N.. are dropped.
+    let mut s = [0.0; 4];
+    for i in 0..4 {
         s[i] = b.br[i] * u;
     }
     for j in 0..N {
         let (col, xj) = (&b.ar_cols[j], xs[j]);
-        for i in 0..N {
+        for i in 0..4 {
             s[i] += col[i] * xj;
         }
     }
-    *dxs = s;
+    dxs.copy_from_slice(&s[..N]);
     let mut out = 0.0;
     for i in 0..N {
         out += b.cr[i] * xs[i];

@@ -128,10 +128,11 @@ pub struct WaveLoads {
     drift: Vec<[f64; 3]>,
     first_order: bool,
     drift_on: bool,
-    /// Coefficients interpolated at the current relative heading, one row of 12 per component:
-    /// Re(c_k,0..6) then Im(c_k,0..6), index [k][0..12], so the six DOF of a component are
-    /// summed side by side (in SIMD lanes) and each DOF's sum still runs over k in order.
-    cur: Vec<[f64; 12]>,
+    /// Coefficients interpolated at the current relative heading, one row per component:
+    /// Re(c_k,0..6) in [0..6], Im(c_k,0..6) in [8..14], zeros in 6, 7, 14, 15 (padding to two
+    /// 256-bit vectors each), so the DOF of a component are summed side by side (in SIMD lanes)
+    /// and each DOF's sum still runs over k in order.
+    cur: Vec<[f64; ROW]>,
     cur_drift: [f64; 3],
     /// The phasors one step ahead, computed with the stage loads (as `Oscillators::ahead(1.0)`
     /// does) and swapped in by [`WaveLoads::advance`]; valid for the oscillator step in
@@ -141,6 +142,73 @@ pub struct WaveLoads {
     next_for: Option<u64>,
     /// Stage loads last computed: (oscillator step, quantised heading, loads).
     stages: Option<(u64, i64, [Vec6; 3])>,
+    /// The CPU has AVX: the stage pass runs with 256-bit vectors (the same bits).
+    avx: bool,
+}
+
+/// Length of a coefficient row and the offset of its imaginary parts.
+const ROW: usize = 16;
+const IM: usize = 8;
+
+/// The inputs of one pass over the wave components for the stage loads at t + dt/2 and t + dt.
+struct StagePass<'a> {
+    cur: &'a [[f64; ROW]],
+    cos: &'a [f64],
+    sin: &'a [f64],
+    rot_half: &'a [(f64, f64)],
+    rot_full: &'a [(f64, f64)],
+}
+
+impl StagePass<'_> {
+    /// Runs the pass with 256-bit vectors where the CPU has AVX (`avx`, detected once when the
+    /// loads are built), else with the baseline's. The two give the same bits: the same
+    /// element-wise products, differences and sums in the same order, only more DOF per
+    /// instruction (Rust never fuses a multiply and an add on its own).
+    fn run(&self, next_cos: &mut [f64], next_sin: &mut [f64], avx: bool) -> ([f64; 6], [f64; 6]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            // SAFETY: `avx` is true only if `is_x86_feature_detected!("avx")` said so.
+            return unsafe { self.run_avx(next_cos, next_sin) };
+        }
+        let _ = avx;
+        self.run_generic::<6>(next_cos, next_sin)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn run_avx(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
+        // Eight lanes (the six DOF and two zero pads): two whole 256-bit vectors per stage.
+        self.run_generic::<IM>(next_cos, next_sin)
+    }
+
+    /// For each component k: the phasor a half and a whole step ahead (the products of
+    /// `Oscillators::ahead`), the latter written to `next_cos`, `next_sin`; and its share
+    /// Re(c_ik) cos θ_k − Im(c_ik) sin θ_k added to the loads of both stages, DOF by DOF, over
+    /// the first `L` lanes of the row (6, or 8 with the zero pads, which stay zero).
+    #[inline(always)]
+    fn run_generic<const L: usize>(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
+        // Two passes, one per stage, so that each runs its L lanes in whole vectors.
+        let mut half = [0.0; L];
+        let phasors = self.cos.iter().zip(self.sin).zip(self.rot_half);
+        for (((&c, &s), &(sh, ch)), row) in phasors.zip(self.cur) {
+            let (hc, hs) = (c * ch - s * sh, s * ch + c * sh);
+            for d in 0..L {
+                half[d] += row[d] * hc - row[IM + d] * hs;
+            }
+        }
+        let mut full = [0.0; L];
+        let phasors = self.cos.iter().zip(self.sin).zip(self.rot_full);
+        let next = next_cos.iter_mut().zip(next_sin.iter_mut());
+        for ((((&c, &s), &(sf, cf)), row), (nc, ns)) in phasors.zip(self.cur).zip(next) {
+            let (fc, fs) = (c * cf - s * sf, s * cf + c * sf);
+            *nc = fc;
+            *ns = fs;
+            for d in 0..L {
+                full[d] += row[d] * fc - row[IM + d] * fs;
+            }
+        }
+        (std::array::from_fn(|d| half[d]), std::array::from_fn(|d| full[d]))
+    }
 }
 
 /// The relative heading is quantised to this step (rad) before interpolating the coefficients:
@@ -248,12 +316,13 @@ impl WaveLoads {
             drift,
             first_order,
             drift_on,
-            cur: vec![[0.0; 12]; n],
+            cur: vec![[0.0; ROW]; n],
             cur_drift: [0.0; 3],
             next_cos: vec![0.0; n],
             next_sin: vec![0.0; n],
             next_for: None,
             stages: None,
+            avx: crate::math::has_avx(),
         };
         s.set_heading(0.0);
         Ok(s)
@@ -282,7 +351,7 @@ impl WaveLoads {
             let b = (h1 * 6 + dof) * n;
             for (k, row) in self.cur.iter_mut().enumerate() {
                 row[dof] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
-                row[6 + dof] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
+                row[IM + dof] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
             }
         }
         for i in 0..3 {
@@ -313,25 +382,14 @@ impl WaveLoads {
             _ => self.load_now(),
         };
         let (rot_half, rot_full) = self.osc.rotations();
-        let mut half = [0.0; 6];
-        let mut full = [0.0; 6];
-        let phasors = self
-            .osc
-            .cos
-            .iter()
-            .zip(&self.osc.sin)
-            .zip(rot_half.iter().zip(rot_full));
-        let next = self.next_cos.iter_mut().zip(self.next_sin.iter_mut());
-        for (((&c, &s), (&(sh, ch), &(sf, cf))), ((nc, ns), row)) in phasors.zip(next.zip(&self.cur)) {
-            let (hc, hs) = (c * ch - s * sh, s * ch + c * sh);
-            let (fc, fs) = (c * cf - s * sf, s * cf + c * sf);
-            *nc = fc;
-            *ns = fs;
-            for d in 0..6 {
-                half[d] += row[d] * hc - row[6 + d] * hs;
-                full[d] += row[d] * fc - row[6 + d] * fs;
-            }
-        }
+        let pass = StagePass {
+            cur: &self.cur,
+            cos: &self.osc.cos,
+            sin: &self.osc.sin,
+            rot_half,
+            rot_full,
+        };
+        let (half, full) = pass.run(&mut self.next_cos, &mut self.next_sin, self.avx);
         self.next_for = Some(step);
         let loads = [now, Vec6::from(half), Vec6::from(full)];
         self.stages = Some((step, q, loads));
@@ -363,7 +421,7 @@ impl WaveLoads {
         }
         for ((row, &c), &s) in self.cur.iter().zip(cos).zip(sin) {
             for d in 0..6 {
-                tau[d] += row[d] * c - row[6 + d] * s;
+                tau[d] += row[d] * c - row[IM + d] * s;
             }
         }
         Vec6::from(tau)

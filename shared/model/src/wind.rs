@@ -32,6 +32,7 @@ impl WindLoadModel {
     /// Blendermann coefficients at the relative-wind angle γ (rad, Fossen sign: 0 head wind,
     /// −π/2 from starboard). The C_N form holds for γ in [0, π]; it is evaluated at |γ| and the
     /// sign of γ re-applied to C_Y, C_K, C_N (parameters.md §2).
+    #[inline]
     pub fn coefficients(&self, gamma: f64) -> WindCoefs {
         let b = &self.coeff.blendermann;
         let a = &self.areas;
@@ -61,6 +62,7 @@ impl WindLoadModel {
     /// Wind load (body axes, N and N m) for relative wind speed `v_rw` (m/s) at angle `gamma`:
     /// τ = ½ ρ_a V_rw² [C_X A_F, C_Y A_L, 0, C_K A_L H_M, 0, C_N A_L L_oa] (eq. 5). Blendermann
     /// gives no heave or pitch coefficient.
+    #[inline]
     pub fn load(&self, v_rw: f64, gamma: f64) -> Vec6 {
         let c = self.coefficients(gamma);
         let a = &self.areas;
