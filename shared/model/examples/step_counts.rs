@@ -11,7 +11,9 @@
 //!     target/release/examples/step_counts observer 20000  # Ir / 20000 = per observer step
 //! ```
 //!
-//! Without valgrind it prints a digest of the final states, so two builds can be compared.
+//! Without valgrind it prints the final states; `step_counts digest N` prints a digest of the
+//! bits of every plant output (at each control tick) and observer estimate over N steps, so two
+//! builds can be compared bit for bit.
 
 #[path = "../benches/common/warm.rs"]
 mod warm;
@@ -42,6 +44,45 @@ fn replay_observer(obs: &mut Observer, w: &warm::Warm, steps: usize) -> f64 {
     acc
 }
 
+/// FNV-1a over the bits of a sequence of numbers: equal digests, equal bits.
+fn digest<'a>(values: impl IntoIterator<Item = &'a f64>, mut h: u64) -> u64 {
+    for v in values {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Digests of every output of `steps` plant steps (the truth at each control tick) and of
+/// every estimate of `steps` observer steps, from the warm state.
+fn digests(w: &warm::Warm, steps: usize) -> (u64, u64) {
+    let mut p = w.plant.clone();
+    let mut hp = 0xcbf2_9ce4_8422_2325;
+    let n = w.demands.len() * w.substeps;
+    for i in 0..steps {
+        if i % w.substeps == 0 {
+            let o = p.output();
+            let l = &o.loads;
+            let vs = [&o.eta, &o.nu, &l.wind, &l.wave1, &l.wave2, &l.crane, &l.thrust, &l.ballast];
+            hp = digest(vs.iter().flat_map(|v| v.iter()), hp);
+            hp = digest(&[o.tension, o.wire_length, o.wire_unstretched], hp);
+            hp = digest(o.units.iter().flat_map(|u| [u.speed, u.thrust, u.engine_torque, u.fuel_index]).collect::<Vec<_>>().iter(), hp);
+        }
+        p.step(&w.demands[(i % n) / w.substeps]);
+    }
+    let mut o = w.observer.clone();
+    let mut ho = 0xcbf2_9ce4_8422_2325;
+    for i in 0..steps {
+        let k = i % w.meas.len();
+        let e = o.step(&w.meas[k], &w.tau_prev[k], w.control_dt).expect("bounded");
+        let vs = [&e.eta, &e.nu, &e.bias, &e.crane, &e.crane_at_setpoint, &e.innovation];
+        ho = digest(vs.iter().flat_map(|v| v.iter()), ho);
+        ho = digest(&[e.k0], ho);
+    }
+    (hp, ho)
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let what = args.next().unwrap_or_else(|| "both".into());
@@ -49,6 +90,11 @@ fn main() {
         .next()
         .map_or(20_000, |s| s.parse().expect("steps: a whole number"));
     let w = warm::warm(800.0, 2000);
+    if what == "digest" {
+        let (hp, ho) = digests(&w, steps);
+        println!("digest of {steps} steps: plant {hp:016x}, observer {ho:016x}");
+        return;
+    }
     if what == "plant" || what == "both" {
         let mut p = w.plant.clone();
         replay_plant(&mut p, &w, steps);

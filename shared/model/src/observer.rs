@@ -21,6 +21,8 @@ use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use nalgebra::{SMatrix, SVector};
 
 type Mat63 = SMatrix<f64, 6, 3>;
+/// K1 (6 rows), K2, K3, K4, K5 (3 rows each) stacked: every gain's product with ỹ in one.
+type Mat183 = SMatrix<f64, 18, 3>;
 type Vec6 = SVector<f64, 6>;
 
 /// The crane as the observer knows it.
@@ -167,6 +169,9 @@ struct Matrices {
     q: Mat3,
     tip: TipCorrection,
     attitude_tc: f64,
+    /// [K1; K2; K3; K4; K5] (K3, K4 as applied): each row's product with ỹ is summed in the
+    /// same order as the separate products', so one 18 × 3 product gives the same bits.
+    stacked: Mat183,
 }
 
 #[derive(Debug, Clone)]
@@ -181,11 +186,15 @@ pub struct Observer {
     d: Mat3,
     eta_ref: Vec3,
     crane: Option<CraneGeometry>,
+    /// R_ct of the crane (`CraneGeometry::radius`), taken once.
+    crane_radius: f64,
     xi: Vec6,
     eta: Vec3,
     bias: Vec3,
     nu: Vec3,
     attitude: [f64; 2],
+    /// The attitude filter's weight for ((dt, time constant) as bits): `lowpass_weight`, kept.
+    lowpass: Option<((u64, u64), f64)>,
     started: bool,
 }
 
@@ -200,19 +209,29 @@ impl Matrices {
             Scaling::MassScaled => Mat3::from_diagonal(&m.diagonal()),
         };
         let (stiffness, damping) = g.wave_filter_rates();
+        let k1 = Mat63::from_fn(|i, j| g.k1[i][j]);
+        let (k2, k3, k4, k5) = (m3(&g.k2), scale * m3(&g.k3), scale * m3(&g.k4), m3(&g.k5));
+        let stacked = Mat183::from_fn(|i, j| match i {
+            0..6 => k1[(i, j)],
+            6..9 => k2[(i - 6, j)],
+            9..12 => k3[(i - 9, j)],
+            12..15 => k4[(i - 12, j)],
+            _ => k5[(i - 15, j)],
+        });
         Self {
             aw_stiffness: Vec3::from(stiffness),
             aw_damping: Vec3::from(damping),
-            k1: Mat63::from_fn(|i, j| g.k1[i][j]),
-            k2: m3(&g.k2),
-            k3: scale * m3(&g.k3),
-            k4: scale * m3(&g.k4),
+            k1,
+            k2,
+            k3,
+            k4,
             tb_inv: Vec3::from_fn(|i, _| 1.0 / g.t_b[i]),
-            k5: m3(&g.k5),
+            k5,
             k5_form: g.k5_form,
             q: m3(&g.q),
             tip: g.tip_correction,
             attitude_tc: g.attitude_lowpass_s,
+            stacked,
         }
     }
 }
@@ -239,11 +258,13 @@ impl Observer {
             d,
             eta_ref,
             crane,
+            crane_radius: crane.map_or(0.0, |c| c.radius()),
             xi: Vec6::zeros(),
             eta: Vec3::zeros(),
             bias: Vec3::zeros(),
             nu: Vec3::zeros(),
             attitude: [0.0; 2],
+            lowpass: None,
             started: false,
         })
     }
@@ -313,10 +334,11 @@ impl Observer {
         attitude: [f64; 2],
         innovation: &Vec3,
     ) -> CraneTerm {
-        self.crane_term_rotated(eta, &rot_z(heading).transpose(), tension, attitude, innovation)
+        let k5_innovation = self.mat.k5 * innovation;
+        self.crane_term_rotated(eta, &rot_z(heading).transpose(), tension, attitude, &k5_innovation)
     }
 
-    /// [`Self::crane_term`] with Rᵀ(ψ) given (the step has it already).
+    /// [`Self::crane_term`] with Rᵀ(ψ) and K5 ỹ given (the step has them already).
     #[inline(always)]
     fn crane_term_rotated(
         &self,
@@ -324,15 +346,15 @@ impl Observer {
         rt: &Mat3,
         tension: f64,
         attitude: [f64; 2],
-        innovation: &Vec3,
+        k5_innovation: &Vec3,
     ) -> CraneTerm {
         let Some(c) = &self.crane else {
             return CraneTerm::default();
         };
         let k0 = tension / c.l0;
-        let rc = c.radius();
+        let rc = self.crane_radius;
         let kp = Mat3::new(k0, 0.0, 0.0, 0.0, k0, -rc * k0, 0.0, -rc * k0, rc * rc * k0);
-        let corr = Mat3::from_diagonal(&(self.mat.k5 * innovation));
+        let corr = Mat3::from_diagonal(k5_innovation);
         let k_hat = match self.mat.k5_form {
             K5Form::Additive => kp + corr,
             K5Form::Relative => kp * (Mat3::identity() + corr),
@@ -364,23 +386,38 @@ impl Observer {
         let r = rot_z(y.heading);
         let rt = r.transpose();
         if self.mat.attitude_tc > 0.0 {
-            let a = crate::math::lowpass_weight(dt, self.mat.attitude_tc);
+            // The filter weight for this (dt, time constant), kept from the last step that had
+            // them (the same division, done once).
+            let key = (dt.to_bits(), self.mat.attitude_tc.to_bits());
+            let a = match self.lowpass {
+                Some((k, a)) if k == key => a,
+                _ => {
+                    let a = crate::math::lowpass_weight(dt, self.mat.attitude_tc);
+                    self.lowpass = Some((key, a));
+                    a
+                }
+            };
             self.attitude[0] += a * (y.roll - self.attitude[0]);
             self.attitude[1] += a * (y.pitch - self.attitude[1]);
         } else {
             self.attitude = [y.roll, y.pitch];
         }
-        let ct = self.crane_term_rotated(&self.eta, &rt, y.tension, self.attitude, &innovation);
+        // Every gain's product with ỹ at once: K1 ỹ, K2 ỹ, K3 ỹ, K4 ỹ, K5 ỹ.
+        let g = self.mat.stacked * innovation;
+        let k1_y = g.fixed_rows::<6>(0).into_owned();
+        let (k2_y, k3_y) = (g.fixed_rows::<3>(6).into_owned(), g.fixed_rows::<3>(9).into_owned());
+        let (k4_y, k5_y) = (g.fixed_rows::<3>(12).into_owned(), g.fixed_rows::<3>(15).into_owned());
+        let ct = self.crane_term_rotated(&self.eta, &rt, y.tension, self.attitude, &k5_y);
         let crane = ct.load;
         let mat = &self.mat;
         // A_w ξ̂ = [ξ̂₂; −Ω² ξ̂₁ − 2ΛΩ ξ̂₂] with ξ̂ = [ξ̂₁; ξ̂₂] (the zero entries of A_w skipped).
         let (xi1, xi2) = (self.xi.fixed_rows::<3>(0), self.xi.fixed_rows::<3>(3));
         let aw_xi2 = mat.aw_stiffness.component_mul(&xi1) + mat.aw_damping.component_mul(&xi2);
         let aw_xi = Vec6::new(xi2[0], xi2[1], xi2[2], aw_xi2[0], aw_xi2[1], aw_xi2[2]);
-        let xi_dot = aw_xi + mat.k1 * innovation;
-        let eta_dot = r * self.nu + mat.k2 * innovation;
-        let bias_dot = -self.bias.component_mul(&mat.tb_inv) + mat.k3 * innovation;
-        let nu_dot = self.m_inv * (-self.d * self.nu + rt * self.bias + tau_ctl + rt * (mat.k4 * innovation) + crane);
+        let xi_dot = aw_xi + k1_y;
+        let eta_dot = r * self.nu + k2_y;
+        let bias_dot = -self.bias.component_mul(&mat.tb_inv) + k3_y;
+        let nu_dot = self.m_inv * (-self.d * self.nu + rt * self.bias + tau_ctl + rt * k4_y + crane);
         self.xi += xi_dot * dt;
         self.eta += eta_dot * dt;
         self.bias += bias_dot * dt;
