@@ -64,10 +64,19 @@ fn digests(w: &warm::Warm, steps: usize) -> (u64, u64) {
         if i % w.substeps == 0 {
             let o = p.output();
             let l = &o.loads;
-            let vs = [&o.eta, &o.nu, &l.wind, &l.wave1, &l.wave2, &l.crane, &l.thrust, &l.ballast];
+            let vs = [
+                &o.eta, &o.nu, &l.wind, &l.wave1, &l.wave2, &l.crane, &l.thrust, &l.ballast,
+            ];
             hp = digest(vs.iter().flat_map(|v| v.iter()), hp);
             hp = digest(&[o.tension, o.wire_length, o.wire_unstretched], hp);
-            hp = digest(o.units.iter().flat_map(|u| [u.speed, u.thrust, u.engine_torque, u.fuel_index]).collect::<Vec<_>>().iter(), hp);
+            hp = digest(
+                o.units
+                    .iter()
+                    .flat_map(|u| [u.speed, u.thrust, u.engine_torque, u.fuel_index])
+                    .collect::<Vec<_>>()
+                    .iter(),
+                hp,
+            );
         }
         p.step(&w.demands[(i % n) / w.substeps]);
     }

@@ -107,6 +107,34 @@ pub fn rot_yx(phi: f64, theta: f64) -> Mat3 {
     Mat3::new(ct, st * sf, cf * st, 0.0, cf, -sf, -st, ct * sf, ct * cf)
 }
 
+/// Largest |x| (rad) for which [`small_sin_cos`] uses its series.
+pub const SMALL_ANGLE: f64 = 0.1;
+
+/// (sin x, cos x) for the small angles of a vessel's roll and pitch: for |x| ≤ [`SMALL_ANGLE`]
+/// the Taylor series to x⁹ (sine) and x¹⁰ (cosine), whose truncation errors x¹¹/11! and
+/// x¹²/12! are below 3e-19 there, far under half an ulp (1.1e-16 relative), so the result is
+/// libm's to within one ulp (`small_sin_cos_is_libm_to_an_ulp` checks 2·10⁵ angles); a plain
+/// `sin_cos` beyond. Inline and branch-light, unlike the libm call, which is what the observer
+/// step spends a quarter of its time in.
+#[inline]
+pub fn small_sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() > SMALL_ANGLE {
+        return x.sin_cos();
+    }
+    let z = x * x;
+    let s = x + x * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0))));
+    let c = 1.0 + z * (-0.5 + z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 + z * (-1.0 / 3_628_800.0)))));
+    (s, c)
+}
+
+/// [`rot_yx`] with the sines and cosines of [`small_sin_cos`].
+#[inline]
+pub fn rot_yx_small(phi: f64, theta: f64) -> Mat3 {
+    let (sf, cf) = small_sin_cos(phi);
+    let (st, ct) = small_sin_cos(theta);
+    Mat3::new(ct, st * sf, cf * st, 0.0, cf, -sf, -st, ct * sf, ct * cf)
+}
+
 /// Euler-angle rate transform T(Θ): Θ̇ = T(Θ) ω (Fossen 2021, eq. 2.29); singular at θ = ±π/2.
 pub fn euler_rate(phi: f64, theta: f64) -> Mat3 {
     euler_rate_sc(phi.sin_cos(), theta)
@@ -273,6 +301,22 @@ mod tests {
                 assert_eq!(ssa(v).to_bits(), remainder.to_bits(), "{v}");
             }
         }
+    }
+
+    #[test]
+    fn small_sin_cos_is_libm_to_an_ulp() {
+        let ulp = |v: f64| f64::from_bits(v.abs().to_bits() + 1) - v.abs();
+        let n = 100_000;
+        for i in -n..=n {
+            let x = SMALL_ANGLE * i as f64 / n as f64;
+            let (s, c) = small_sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            assert!((s - s0).abs() <= ulp(s0), "sin {x:e}: {s:e} vs {s0:e}");
+            assert!((c - c0).abs() <= ulp(c0), "cos {x:e}: {c:e} vs {c0:e}");
+        }
+        // Beyond the series' range: libm itself.
+        assert_eq!(small_sin_cos(0.5), 0.5f64.sin_cos());
+        assert_eq!(small_sin_cos(-2.0), (-2.0f64).sin_cos());
     }
 
     #[test]

@@ -15,7 +15,7 @@
 //!   k′(I + diag(K5 ỹ)) (eq. 42).
 //! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
 
-use crate::math::{Mat3, Vec3, rot_yx, rot_z, ssa};
+use crate::math::{Mat3, Vec3, rot_yx_small, ssa};
 use crate::sensors::Measurement;
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use nalgebra::{SMatrix, SVector};
@@ -26,6 +26,26 @@ type Mat183 = SMatrix<f64, 18, 3>;
 type Vec6 = SVector<f64, 6>;
 
 /// The crane as the observer knows it.
+/// R(ψ) (eq. 22) by (sin ψ, cos ψ), applied with the products written out.
+#[derive(Debug, Clone, Copy)]
+struct Yaw((f64, f64));
+
+impl Yaw {
+    /// R(ψ) v = [c v₀ − s v₁, s v₀ + c v₁, v₂].
+    #[inline(always)]
+    fn apply(&self, v: &Vec3) -> Vec3 {
+        let (s, c) = self.0;
+        Vec3::new(c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+    }
+
+    /// Rᵀ(ψ) v = [c v₀ + s v₁, −s v₀ + c v₁, v₂].
+    #[inline(always)]
+    fn apply_t(&self, v: &Vec3) -> Vec3 {
+        let (s, c) = self.0;
+        Vec3::new(c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2])
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CraneGeometry {
     /// Tip position in body axes r_ct (m).
@@ -184,6 +204,8 @@ pub struct Observer {
     m: Mat3,
     m_inv: Mat3,
     d: Mat3,
+    /// −D, negated once.
+    neg_d: Mat3,
     eta_ref: Vec3,
     crane: Option<CraneGeometry>,
     /// R_ct of the crane (`CraneGeometry::radius`), taken once.
@@ -256,6 +278,7 @@ impl Observer {
             m,
             m_inv,
             d,
+            neg_d: -d,
             eta_ref,
             crane,
             crane_radius: crane.map_or(0.0, |c| c.radius()),
@@ -302,13 +325,15 @@ impl Observer {
 
     /// Tip shift c = [Δx, Δy, Δψ] (m, m, rad, body axes) of the crane tip due to roll φ and pitch
     /// θ, by the configured reading of eq. 41.
+    #[inline]
     pub fn tip_shift(&self, crane: &CraneGeometry, phi: f64, theta: f64) -> Vec3 {
         let r = crane.tip;
-        let yaw_equiv = |dy: f64| if r.x.abs() > 1.0 { dy / r.x } else { 0.0 };
+        let inv_x = if r.x.abs() > 1.0 { 1.0 / r.x } else { 0.0 };
+        let yaw_equiv = |dy: f64| dy * inv_x;
         match self.mat.tip {
             TipCorrection::None => Vec3::zeros(),
             TipCorrection::Rotation => {
-                let d = rot_yx(phi, theta) * r - r;
+                let d = rot_yx_small(phi, theta) * r - r;
                 Vec3::new(d.x, d.y, yaw_equiv(d.y))
             }
             TipCorrection::Printed => {
@@ -335,15 +360,15 @@ impl Observer {
         innovation: &Vec3,
     ) -> CraneTerm {
         let k5_innovation = self.mat.k5 * innovation;
-        self.crane_term_rotated(eta, &rot_z(heading).transpose(), tension, attitude, &k5_innovation)
+        self.crane_term_rotated(eta, &Yaw(heading.sin_cos()), tension, attitude, &k5_innovation)
     }
 
-    /// [`Self::crane_term`] with Rᵀ(ψ) and K5 ỹ given (the step has them already).
+    /// [`Self::crane_term`] with R(ψ) and K5 ỹ given (the step has them already).
     #[inline(always)]
     fn crane_term_rotated(
         &self,
         eta: &Vec3,
-        rt: &Mat3,
+        r: &Yaw,
         tension: f64,
         attitude: [f64; 2],
         k5_innovation: &Vec3,
@@ -362,9 +387,18 @@ impl Observer {
         let mut off = eta - self.eta_ref;
         off[2] = ssa(off[2]);
         let shift = self.mat.q * self.tip_shift(c, attitude[0], attitude[1]);
-        let at_setpoint = -(k_hat * shift);
+        // The additive k̂ has the zeros of k′ off the diagonal: its products without them.
+        let apply = |v: &Vec3| match self.mat.k5_form {
+            K5Form::Additive => Vec3::new(
+                k_hat[(0, 0)] * v[0],
+                k_hat[(1, 1)] * v[1] + k_hat[(1, 2)] * v[2],
+                k_hat[(2, 1)] * v[1] + k_hat[(2, 2)] * v[2],
+            ),
+            K5Form::Relative => k_hat * v,
+        };
+        let at_setpoint = -apply(&shift);
         CraneTerm {
-            load: -(k_hat * (rt * off)) + at_setpoint,
+            load: -apply(&r.apply_t(&off)) + at_setpoint,
             at_setpoint,
             k0,
         }
@@ -383,8 +417,9 @@ impl Observer {
         let y_hat = self.eta + Vec3::new(self.xi[3], self.xi[4], self.xi[5]);
         let mut innovation = y3 - y_hat;
         innovation[2] = ssa(innovation[2]);
-        let r = rot_z(y.heading);
-        let rt = r.transpose();
+        // R(ψ) by its sine and cosine: the products with it written out without the entries
+        // that are 0 and 1 (the same sums, up to the sign of an exact zero).
+        let r = Yaw(y.heading.sin_cos());
         if self.mat.attitude_tc > 0.0 {
             // The filter weight for this (dt, time constant), kept from the last step that had
             // them (the same division, done once).
@@ -407,7 +442,7 @@ impl Observer {
         let k1_y = g.fixed_rows::<6>(0).into_owned();
         let (k2_y, k3_y) = (g.fixed_rows::<3>(6).into_owned(), g.fixed_rows::<3>(9).into_owned());
         let (k4_y, k5_y) = (g.fixed_rows::<3>(12).into_owned(), g.fixed_rows::<3>(15).into_owned());
-        let ct = self.crane_term_rotated(&self.eta, &rt, y.tension, self.attitude, &k5_y);
+        let ct = self.crane_term_rotated(&self.eta, &r, y.tension, self.attitude, &k5_y);
         let crane = ct.load;
         let mat = &self.mat;
         // A_w ξ̂ = [ξ̂₂; −Ω² ξ̂₁ − 2ΛΩ ξ̂₂] with ξ̂ = [ξ̂₁; ξ̂₂] (the zero entries of A_w skipped).
@@ -415,9 +450,9 @@ impl Observer {
         let aw_xi2 = mat.aw_stiffness.component_mul(&xi1) + mat.aw_damping.component_mul(&xi2);
         let aw_xi = Vec6::new(xi2[0], xi2[1], xi2[2], aw_xi2[0], aw_xi2[1], aw_xi2[2]);
         let xi_dot = aw_xi + k1_y;
-        let eta_dot = r * self.nu + k2_y;
+        let eta_dot = r.apply(&self.nu) + k2_y;
         let bias_dot = -self.bias.component_mul(&mat.tb_inv) + k3_y;
-        let nu_dot = self.m_inv * (-self.d * self.nu + rt * self.bias + tau_ctl + rt * k4_y + crane);
+        let nu_dot = self.m_inv * (self.neg_d * self.nu + r.apply_t(&self.bias) + tau_ctl + r.apply_t(&k4_y) + crane);
         self.xi += xi_dot * dt;
         self.eta += eta_dot * dt;
         self.bias += bias_dot * dt;
@@ -436,13 +471,10 @@ impl Observer {
     }
 
     fn check(&self, e: &Estimate) -> Result<(), Divergence> {
-        // 0·v is ±0 for a finite v and NaN for ±∞ or NaN: the sum is 0 iff all are finite.
-        let zero = |v: &[f64]| v.iter().fold(0.0, |acc, x| acc + 0.0 * x);
-        let finite = zero(self.xi.as_slice())
-            + zero(self.eta.as_slice())
-            + zero(self.bias.as_slice())
-            + zero(self.nu.as_slice())
-            == 0.0;
+        // Branch-free over the 15 states: any ±∞ or NaN sets the flag.
+        let bad = |v: &[f64]| v.iter().fold(false, |acc, x| acc | !x.is_finite());
+        let finite =
+            !(bad(self.xi.as_slice()) | bad(self.eta.as_slice()) | bad(self.bias.as_slice()) | bad(self.nu.as_slice()));
         if !finite {
             return Err(Divergence {
                 reason: "non-finite observer state",
