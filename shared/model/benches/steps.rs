@@ -6,7 +6,11 @@
 //! measurements, commands, estimates, thrust demands), so the numbers are those of the running
 //! simulator. Each sample starts from a fresh copy of the warm state (the copy is not timed).
 //!
-//! `cargo bench -p dp-model --bench steps` (targets in docs/benchmarks.md: observer ≤ 100 ns).
+//! `cargo bench -p dp-model --bench steps` (docs/benchmarks.md, "Plant and observer step (issue
+//! 18)"). Targets, checked by reading the figures, never asserted: `observer_step/fixed_size`
+//! ≤ 45 ns median (issue 18; ≤ 100 ns in issue 7), `plant_step/rk4_0.01s_sea_state_2`
+//! ≤ 1.5 µs median (issue 18). `examples/step_counts.rs` gives the load-independent figure
+//! (instructions per step under callgrind) and a digest of the outputs' bits.
 
 #[path = "common/warm.rs"]
 mod warm;
@@ -43,6 +47,7 @@ fn replay<S: Clone, R>(state: &S, iters: u64, ticks: usize, mut step: impl FnMut
     start.elapsed()
 }
 
+/// Target (issue 18): `fixed_size` ≤ 45 ns median; the dynamic baseline is the reference.
 fn observer_step(c: &mut Criterion) {
     let w = warm();
     let dt = w.control_dt;
@@ -85,6 +90,7 @@ fn controller_step(c: &mut Criterion) {
     g.finish();
 }
 
+/// Target (issue 18): ≤ 1.5 µs median per 0.01 s step of sea state 2.
 fn plant_step(c: &mut Criterion) {
     let w = warm();
     let sub = w.substeps;

@@ -435,3 +435,105 @@ impl WaveLoads {
         Vec6::new(self.cur_drift[0], self.cur_drift[1], 0.0, 0.0, 0.0, self.cur_drift[2])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Stream, stream};
+
+    /// A synthetic table of `dofs` DOF on 16 frequencies and a 10° heading grid, with smooth
+    /// amplitudes and phases (the loader's layout: [dof][frequency][heading]).
+    fn table(dofs: usize, with_phase: bool) -> RaoTable {
+        let freqs: Vec<f64> = (0..16).map(|f| 0.2 + 0.2 * f as f64).collect();
+        let headings: Vec<f64> = (0..36).map(|h| h as f64 * TAU / 36.0).collect();
+        let grid = |g: fn(usize, usize, usize) -> f64| -> Vec<Vec<Vec<f64>>> {
+            (0..dofs)
+                .map(|d| (0..16).map(|f| (0..36).map(|h| g(d, f, h)).collect()).collect())
+                .collect()
+        };
+        RaoTable {
+            file: "synthetic.json".into(),
+            freqs,
+            headings,
+            amp: grid(|d, f, h| 1.0e5 * (1.0 + d as f64) * (1.3 + (0.7 * f as f64 + 0.17 * h as f64).sin())),
+            phase: with_phase.then(|| grid(|d, f, h| 0.3 * d as f64 + 0.4 * f as f64 - 0.05 * h as f64)),
+        }
+    }
+
+    /// The loads at t, t + dt/2 and t + dt the straightforward way: each stage's phasors by
+    /// `Oscillators::ahead`, each DOF summed over the components in order (as before issue 18).
+    fn plain(w: &WaveLoads) -> [Vec6; 3] {
+        let sum = |cos: &[f64], sin: &[f64]| {
+            Vec6::from_fn(|d, _| {
+                let mut s = 0.0;
+                for k in 0..w.n {
+                    s += w.cur[k][d] * cos[k] - w.cur[k][IM + d] * sin[k];
+                }
+                s
+            })
+        };
+        let (mut c, mut s) = (vec![0.0; w.n], vec![0.0; w.n]);
+        let now = sum(&w.osc.cos, &w.osc.sin);
+        w.osc.ahead(0.5, &mut c, &mut s);
+        let half = sum(&c, &s);
+        w.osc.ahead(1.0, &mut c, &mut s);
+        [now, half, sum(&c, &s)]
+    }
+
+    fn bits(v: &[Vec6; 3]) -> Vec<u64> {
+        v.iter().flat_map(|x| x.iter().map(|e| e.to_bits())).collect()
+    }
+
+    #[test]
+    fn stage_loads_and_advance_give_the_bits_of_the_plain_evaluation() {
+        let spec = Jonswap {
+            hs: 2.0,
+            omega_p: 0.7,
+            gamma: 3.3,
+        };
+        let comps = WaveComponents::realise(&spec, 120, 0.25, 3.0, &mut stream(7, Stream::Waves));
+        let mut fast = WaveLoads::new(&comps, 0.01, &table(6, true), &table(3, false), true, true).unwrap();
+        let mut baseline_isa = fast.clone();
+        baseline_isa.avx = false;
+        let mut reference = fast.clone();
+        let mut reused = 0;
+        // Across three re-evaluations of the phasors, with the heading held for 37 steps at a
+        // time (the end-of-step load is reused) and then moved by more than the quantum.
+        for step in 0..3 * RESYNC + 17 {
+            let beta = 2.0 + 1.0e-3 * (step / 37) as f64;
+            for w in [&mut fast, &mut baseline_isa, &mut reference] {
+                w.set_heading(beta);
+            }
+            // The condition under which `stage_loads` takes its load at t from the last step.
+            if let Some((s, h, _)) = fast.stages
+                && s + 1 == step as u64
+                && h == fast.beta_set
+                && !(step as u64).is_multiple_of(RESYNC)
+            {
+                reused += 1;
+            }
+            let got = fast.stage_loads();
+            assert_eq!(bits(&got), bits(&plain(&reference)), "step {step}");
+            assert_eq!(
+                bits(&got),
+                bits(&fast.stage_loads()),
+                "step {step}: a second call differs"
+            );
+            assert_eq!(
+                bits(&got),
+                bits(&baseline_isa.stage_loads()),
+                "step {step}: AVX and baseline differ"
+            );
+            fast.advance();
+            baseline_isa.advance();
+            reference.osc.advance();
+            for (a, b) in [(&fast.osc.cos, &reference.osc.cos), (&fast.osc.sin, &reference.osc.sin)] {
+                assert!(
+                    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "step {step}: phasors"
+                );
+            }
+        }
+        assert!(reused > 250, "the end-of-step load was reused {reused} times");
+    }
+}
