@@ -6,6 +6,9 @@
 /// Steps between exact re-evaluations (1 s at the default 100 Hz plant rate).
 pub const RESYNC: u64 = 100;
 
+/// (sin, cos) of one angle.
+pub type SinCos = (f64, f64);
+
 #[derive(Debug, Clone)]
 pub struct Oscillators {
     omega: Vec<f64>,
@@ -69,7 +72,7 @@ impl Oscillators {
     }
 
     /// Rotations e^{iω_k dt/2} and e^{iω_k dt} as (sin, cos) per component.
-    pub fn rotations(&self) -> (&[(f64, f64)], &[(f64, f64)]) {
+    pub fn rotations(&self) -> (&[SinCos], &[SinCos]) {
         (&self.rot_half, &self.rot_full)
     }
 

@@ -506,9 +506,9 @@ mod tests {
             }
             // The condition under which `stage_loads` takes its load at t from the last step.
             if let Some((s, h, _)) = fast.stages
-                && s + 1 == step as u64
+                && s + 1 == step
                 && h == fast.beta_set
-                && !(step as u64).is_multiple_of(RESYNC)
+                && !step.is_multiple_of(RESYNC)
             {
                 reused += 1;
             }
