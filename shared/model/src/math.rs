@@ -10,6 +10,19 @@ pub type Vec6 = Vector6<f64>;
 pub type Mat3 = Matrix3<f64>;
 pub type Mat6 = Matrix6<f64>;
 
+/// Whether the CPU runs AVX: the plant's derivative and wave sums then run in builds for it
+/// (the same operations, so the same bits; see `Plant::derivative`).
+pub fn has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Skew-symmetric matrix S(a) with S(a) b = a × b (Fossen 2021, eq. 2.10).
 pub fn skew(a: &Vec3) -> Mat3 {
     Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
@@ -17,26 +30,73 @@ pub fn skew(a: &Vec3) -> Mat3 {
 
 /// Rotation about z by ψ (rad): body → NED in the horizontal plane (3-DOF R(ψ), eq. 22).
 pub fn rot_z(psi: f64) -> Mat3 {
-    let (s, c) = psi.sin_cos();
+    rot_z_sc(psi.sin_cos())
+}
+
+/// R(ψ) from (sin ψ, cos ψ).
+#[inline]
+pub fn rot_z_sc((s, c): (f64, f64)) -> Mat3 {
     Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
 /// Body → NED rotation R_nb(φ, θ, ψ) = R_z(ψ) R_y(θ) R_x(φ) (Fossen 2021, eq. 2.18), angles rad.
 pub fn rot_nb(phi: f64, theta: f64, psi: f64) -> Mat3 {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
-    Mat3::new(
-        cp * ct,
-        -sp * cf + cp * st * sf,
-        sp * sf + cp * cf * st,
-        sp * ct,
-        cp * cf + sf * st * sp,
-        -cp * sf + st * sp * cf,
-        -st,
-        ct * sf,
-        ct * cf,
-    )
+    Attitude::new(phi, theta, psi).rot_nb()
+}
+
+/// The sines and cosines of the Euler angles (φ, θ, ψ) of one pose, taken once (one `sin_cos`
+/// each) and shared by every rotation the plant's derivative builds from that pose: R_nb
+/// (eq. 2.18), R(ψ), T(Θ) and the tilted buoyancy. The matrices are the same expressions as
+/// [`rot_nb`] and [`rot_z`], so the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attitude {
+    /// (sin φ, cos φ), (sin θ, cos θ), (sin ψ, cos ψ).
+    pub phi: (f64, f64),
+    pub theta: (f64, f64),
+    pub psi: (f64, f64),
+}
+
+impl Attitude {
+    /// The attitude of angles φ, θ, ψ (rad).
+    #[inline]
+    pub fn new(phi: f64, theta: f64, psi: f64) -> Self {
+        Self {
+            phi: phi.sin_cos(),
+            theta: theta.sin_cos(),
+            psi: psi.sin_cos(),
+        }
+    }
+
+    /// The attitude of pose η = [x, y, z, φ, θ, ψ].
+    #[inline]
+    pub fn of(eta: &Vec6) -> Self {
+        Self::new(eta[3], eta[4], eta[5])
+    }
+
+    /// R_nb(φ, θ, ψ) (Fossen 2021, eq. 2.18).
+    #[inline]
+    pub fn rot_nb(&self) -> Mat3 {
+        let (sf, cf) = self.phi;
+        let (st, ct) = self.theta;
+        let (sp, cp) = self.psi;
+        Mat3::new(
+            cp * ct,
+            -sp * cf + cp * st * sf,
+            sp * sf + cp * cf * st,
+            sp * ct,
+            cp * cf + sf * st * sp,
+            -cp * sf + st * sp * cf,
+            -st,
+            ct * sf,
+            ct * cf,
+        )
+    }
+
+    /// R(ψ), the rotation about z.
+    #[inline]
+    pub fn rot_z(&self) -> Mat3 {
+        rot_z_sc(self.psi)
+    }
 }
 
 /// R_nb(φ, θ, 0) = R_y(θ) R_x(φ): the attitude without yaw, with two sin/cos instead of three
@@ -47,17 +107,57 @@ pub fn rot_yx(phi: f64, theta: f64) -> Mat3 {
     Mat3::new(ct, st * sf, cf * st, 0.0, cf, -sf, -st, ct * sf, ct * cf)
 }
 
+/// Largest |x| (rad) for which [`small_sin_cos`] uses its series.
+pub const SMALL_ANGLE: f64 = 0.1;
+
+/// (sin x, cos x) for the small angles of a vessel's roll and pitch: for |x| ≤ [`SMALL_ANGLE`]
+/// the Taylor series to x⁹ (sine) and x¹⁰ (cosine), whose truncation errors x¹¹/11! and
+/// x¹²/12! are below 3e-19 there, far under half an ulp (1.1e-16 relative), so the result is
+/// libm's to within one ulp (`small_sin_cos_is_libm_to_an_ulp` checks 2·10⁵ angles); a plain
+/// `sin_cos` beyond. Inline and branch-light, unlike the libm call, which is what the observer
+/// step spends a quarter of its time in.
+#[inline]
+pub fn small_sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() > SMALL_ANGLE {
+        return x.sin_cos();
+    }
+    let z = x * x;
+    let s = x + x * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0))));
+    let c = 1.0 + z * (-0.5 + z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 + z * (-1.0 / 3_628_800.0)))));
+    (s, c)
+}
+
+/// [`rot_yx`] with the sines and cosines of [`small_sin_cos`].
+#[inline]
+pub fn rot_yx_small(phi: f64, theta: f64) -> Mat3 {
+    let (sf, cf) = small_sin_cos(phi);
+    let (st, ct) = small_sin_cos(theta);
+    Mat3::new(ct, st * sf, cf * st, 0.0, cf, -sf, -st, ct * sf, ct * cf)
+}
+
 /// Euler-angle rate transform T(Θ): Θ̇ = T(Θ) ω (Fossen 2021, eq. 2.29); singular at θ = ±π/2.
 pub fn euler_rate(phi: f64, theta: f64) -> Mat3 {
-    let (sf, cf) = phi.sin_cos();
+    euler_rate_sc(phi.sin_cos(), theta)
+}
+
+/// T(Θ) from (sin φ, cos φ) and θ (its cosine and tangent are taken here, as in
+/// [`euler_rate`]).
+#[inline]
+pub fn euler_rate_sc((sf, cf): (f64, f64), theta: f64) -> Mat3 {
     let (ct, tt) = (theta.cos(), theta.tan());
     Mat3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
 }
 
 /// 6-DOF kinematics η̇ = J(η) ν (eq. 2): η = [x, y, z, φ, θ, ψ] (m, rad), ν = [u, v, w, p, q, r].
 pub fn eta_dot(eta: &Vec6, nu: &Vec6) -> Vec6 {
-    let r = rot_nb(eta[3], eta[4], eta[5]);
-    let t = euler_rate(eta[3], eta[4]);
+    let att = Attitude::of(eta);
+    eta_dot_with(eta, nu, &att, &att.rot_nb())
+}
+
+/// [`eta_dot`] with the pose's attitude and its R_nb already at hand (the same bits).
+#[inline]
+pub fn eta_dot_with(eta: &Vec6, nu: &Vec6, att: &Attitude, r: &Mat3) -> Vec6 {
+    let t = euler_rate_sc(att.phi, eta[4]);
     let p = r * Vec3::new(nu[0], nu[1], nu[2]);
     let a = t * Vec3::new(nu[3], nu[4], nu[5]);
     Vec6::new(p.x, p.y, p.z, a.x, a.y, a.z)
@@ -65,6 +165,7 @@ pub fn eta_dot(eta: &Vec6, nu: &Vec6) -> Vec6 {
 
 /// Coriolis-centripetal force C(ν) ν of a symmetric inertia matrix M (Fossen 2021, Thm 3.2):
 /// C(ν) = [[0, −S(M11 ν1 + M12 ν2)], [−S(M11 ν1 + M12 ν2), −S(M21 ν1 + M22 ν2)]].
+#[inline]
 pub fn coriolis_force(m: &Mat6, nu: &Vec6) -> Vec6 {
     let mnu = m * nu;
     let a = Vec3::new(mnu[0], mnu[1], mnu[2]);
@@ -200,6 +301,22 @@ mod tests {
                 assert_eq!(ssa(v).to_bits(), remainder.to_bits(), "{v}");
             }
         }
+    }
+
+    #[test]
+    fn small_sin_cos_is_libm_to_an_ulp() {
+        let ulp = |v: f64| f64::from_bits(v.abs().to_bits() + 1) - v.abs();
+        let n = 100_000;
+        for i in -n..=n {
+            let x = SMALL_ANGLE * i as f64 / n as f64;
+            let (s, c) = small_sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            assert!((s - s0).abs() <= ulp(s0), "sin {x:e}: {s:e} vs {s0:e}");
+            assert!((c - c0).abs() <= ulp(c0), "cos {x:e}: {c:e} vs {c0:e}");
+        }
+        // Beyond the series' range: libm itself.
+        assert_eq!(small_sin_cos(0.5), 0.5f64.sin_cos());
+        assert_eq!(small_sin_cos(-2.0), (-2.0f64).sin_cos());
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //! frequency), clamped at the ends of the frequency grid, and periodic in heading.
 
 use crate::math::{Vec6, bracket};
-use crate::oscillators::Oscillators;
+use crate::oscillators::{Oscillators, RESYNC};
 use dp_config::data::RaoTable;
 use rand::RngExt;
 use std::f64::consts::TAU;
@@ -128,12 +128,87 @@ pub struct WaveLoads {
     drift: Vec<[f64; 3]>,
     first_order: bool,
     drift_on: bool,
-    /// Coefficients interpolated at the current relative heading, index [dof * n + k].
-    cur_re: Vec<f64>,
-    cur_im: Vec<f64>,
+    /// Coefficients interpolated at the current relative heading, one row per component:
+    /// Re(c_k,0..6) in [0..6], Im(c_k,0..6) in [8..14], zeros in 6, 7, 14, 15 (padding to two
+    /// 256-bit vectors each), so the DOF of a component are summed side by side (in SIMD lanes)
+    /// and each DOF's sum still runs over k in order.
+    cur: Vec<[f64; ROW]>,
     cur_drift: [f64; 3],
-    half_cos: Vec<f64>,
-    half_sin: Vec<f64>,
+    /// The phasors one step ahead, computed with the stage loads (as `Oscillators::ahead(1.0)`
+    /// does) and swapped in by [`WaveLoads::advance`]; valid for the oscillator step in
+    /// `next_for`.
+    next_cos: Vec<f64>,
+    next_sin: Vec<f64>,
+    next_for: Option<u64>,
+    /// Stage loads last computed: (oscillator step, quantised heading, loads).
+    stages: Option<(u64, i64, [Vec6; 3])>,
+    /// The CPU has AVX: the stage pass runs with 256-bit vectors (the same bits).
+    avx: bool,
+}
+
+/// Length of a coefficient row and the offset of its imaginary parts.
+const ROW: usize = 16;
+const IM: usize = 8;
+
+/// The inputs of one pass over the wave components for the stage loads at t + dt/2 and t + dt.
+struct StagePass<'a> {
+    cur: &'a [[f64; ROW]],
+    cos: &'a [f64],
+    sin: &'a [f64],
+    rot_half: &'a [(f64, f64)],
+    rot_full: &'a [(f64, f64)],
+}
+
+impl StagePass<'_> {
+    /// Runs the pass with 256-bit vectors where the CPU has AVX (`avx`, detected once when the
+    /// loads are built), else with the baseline's. The two give the same bits: the same
+    /// element-wise products, differences and sums in the same order, only more DOF per
+    /// instruction (Rust never fuses a multiply and an add on its own).
+    fn run(&self, next_cos: &mut [f64], next_sin: &mut [f64], avx: bool) -> ([f64; 6], [f64; 6]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            // SAFETY: `avx` is true only if `is_x86_feature_detected!("avx")` said so.
+            return unsafe { self.run_avx(next_cos, next_sin) };
+        }
+        let _ = avx;
+        self.run_generic::<6>(next_cos, next_sin)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn run_avx(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
+        // Eight lanes (the six DOF and two zero pads): two whole 256-bit vectors per stage.
+        self.run_generic::<IM>(next_cos, next_sin)
+    }
+
+    /// For each component k: the phasor a half and a whole step ahead (the products of
+    /// `Oscillators::ahead`), the latter written to `next_cos`, `next_sin`; and its share
+    /// Re(c_ik) cos θ_k − Im(c_ik) sin θ_k added to the loads of both stages, DOF by DOF, over
+    /// the first `L` lanes of the row (6, or 8 with the zero pads, which stay zero).
+    #[inline(always)]
+    fn run_generic<const L: usize>(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
+        // Two passes, one per stage, so that each runs its L lanes in whole vectors.
+        let mut half = [0.0; L];
+        let phasors = self.cos.iter().zip(self.sin).zip(self.rot_half);
+        for (((&c, &s), &(sh, ch)), row) in phasors.zip(self.cur) {
+            let (hc, hs) = (c * ch - s * sh, s * ch + c * sh);
+            for d in 0..L {
+                half[d] += row[d] * hc - row[IM + d] * hs;
+            }
+        }
+        let mut full = [0.0; L];
+        let phasors = self.cos.iter().zip(self.sin).zip(self.rot_full);
+        let next = next_cos.iter_mut().zip(next_sin.iter_mut());
+        for ((((&c, &s), &(sf, cf)), row), (nc, ns)) in phasors.zip(self.cur).zip(next) {
+            let (fc, fs) = (c * cf - s * sf, s * cf + c * sf);
+            *nc = fc;
+            *ns = fs;
+            for d in 0..L {
+                full[d] += row[d] * fc - row[IM + d] * fs;
+            }
+        }
+        (std::array::from_fn(|d| half[d]), std::array::from_fn(|d| full[d]))
+    }
 }
 
 /// The relative heading is quantised to this step (rad) before interpolating the coefficients:
@@ -241,11 +316,13 @@ impl WaveLoads {
             drift,
             first_order,
             drift_on,
-            cur_re: vec![0.0; 6 * n],
-            cur_im: vec![0.0; 6 * n],
+            cur: vec![[0.0; ROW]; n],
             cur_drift: [0.0; 3],
-            half_cos: vec![0.0; n],
-            half_sin: vec![0.0; n],
+            next_cos: vec![0.0; n],
+            next_sin: vec![0.0; n],
+            next_for: None,
+            stages: None,
+            avx: crate::math::has_avx(),
         };
         s.set_heading(0.0);
         Ok(s)
@@ -272,10 +349,9 @@ impl WaveLoads {
         for dof in 0..6 {
             let a = (h0 * 6 + dof) * n;
             let b = (h1 * 6 + dof) * n;
-            let c = dof * n;
-            for k in 0..n {
-                self.cur_re[c + k] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
-                self.cur_im[c + k] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
+            for (k, row) in self.cur.iter_mut().enumerate() {
+                row[dof] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
+                row[IM + dof] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
             }
         }
         for i in 0..3 {
@@ -284,16 +360,40 @@ impl WaveLoads {
     }
 
     /// First-order loads at the three RK4 stage times t, t + dt/2, t + dt of the coming step.
+    ///
+    /// One pass over the components rotates each phasor half a step and a whole step ahead
+    /// (the products of `Oscillators::ahead`) and adds its share to the six loads of both
+    /// stages; the whole-step phasors are kept for [`WaveLoads::advance`], and the load at
+    /// t + dt is kept as the next step's load at t when the heading stays and the next step is
+    /// not an exact re-evaluation of the phasors (where the recurrence's rounding is dropped).
+    /// A second call at the same step and heading (the plant's output, then its step) returns
+    /// the loads already computed. Every load is the sum Σ_k over the components in the order
+    /// k = 0, 1, …, exactly as [`WaveLoads::load_now`] forms it, so the result has the same bits
+    /// as evaluating each stage on its own.
     pub fn stage_loads(&mut self) -> [Vec6; 3] {
-        let now = self.first_order(&self.osc.cos, &self.osc.sin);
-        let (mut c, mut s) = (std::mem::take(&mut self.half_cos), std::mem::take(&mut self.half_sin));
-        self.osc.ahead(0.5, &mut c, &mut s);
-        let half = self.first_order(&c, &s);
-        self.osc.ahead(1.0, &mut c, &mut s);
-        let full = self.first_order(&c, &s);
-        self.half_cos = c;
-        self.half_sin = s;
-        [now, half, full]
+        let step = self.osc.steps();
+        let q = self.beta_set;
+        if !self.first_order {
+            return [Vec6::zeros(); 3];
+        }
+        let now = match self.stages {
+            Some((s, h, loads)) if s == step && h == q => return loads,
+            Some((s, h, loads)) if s + 1 == step && h == q && !step.is_multiple_of(RESYNC) => loads[2],
+            _ => self.load_now(),
+        };
+        let (rot_half, rot_full) = self.osc.rotations();
+        let pass = StagePass {
+            cur: &self.cur,
+            cos: &self.osc.cos,
+            sin: &self.osc.sin,
+            rot_half,
+            rot_full,
+        };
+        let (half, full) = pass.run(&mut self.next_cos, &mut self.next_sin, self.avx);
+        self.next_for = Some(step);
+        let loads = [now, Vec6::from(half), Vec6::from(full)];
+        self.stages = Some((step, q, loads));
+        loads
     }
 
     /// First-order load at the current time.
@@ -301,29 +401,30 @@ impl WaveLoads {
         self.first_order(&self.osc.cos, &self.osc.sin)
     }
 
-    /// Advances the component phasors by one plant step.
+    /// Advances the component phasors by one plant step (with the whole-step phasors of the
+    /// last [`WaveLoads::stage_loads`] if it was called at this step: the same bits).
     pub fn advance(&mut self) {
-        self.osc.advance();
+        if self.next_for == Some(self.osc.steps()) {
+            self.next_for = None;
+            self.osc.advance_to(&mut self.next_cos, &mut self.next_sin);
+        } else {
+            self.osc.advance();
+        }
     }
 
     /// First-order wave load (body axes, N and N m) for the given phasors, at the heading last
     /// set: τ_i = Σ_k Re(c_ik) cos θ_k − Im(c_ik) sin θ_k.
     fn first_order(&self, cos: &[f64], sin: &[f64]) -> Vec6 {
-        let mut tau = Vec6::zeros();
+        let mut tau = [0.0; 6];
         if !self.first_order {
-            return tau;
+            return Vec6::zeros();
         }
-        let n = self.n;
-        for dof in 0..6 {
-            let re = &self.cur_re[dof * n..(dof + 1) * n];
-            let im = &self.cur_im[dof * n..(dof + 1) * n];
-            let mut s = 0.0;
-            for k in 0..n {
-                s += re[k] * cos[k] - im[k] * sin[k];
+        for ((row, &c), &s) in self.cur.iter().zip(cos).zip(sin) {
+            for d in 0..6 {
+                tau[d] += row[d] * c - row[IM + d] * s;
             }
-            tau[dof] = s;
         }
-        tau
+        Vec6::from(tau)
     }
 
     /// Mean drift load (body axes: surge N, sway N, yaw N m) at the heading last set.
@@ -332,5 +433,107 @@ impl WaveLoads {
             return Vec6::zeros();
         }
         Vec6::new(self.cur_drift[0], self.cur_drift[1], 0.0, 0.0, 0.0, self.cur_drift[2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Stream, stream};
+
+    /// A synthetic table of `dofs` DOF on 16 frequencies and a 10° heading grid, with smooth
+    /// amplitudes and phases (the loader's layout: [dof][frequency][heading]).
+    fn table(dofs: usize, with_phase: bool) -> RaoTable {
+        let freqs: Vec<f64> = (0..16).map(|f| 0.2 + 0.2 * f as f64).collect();
+        let headings: Vec<f64> = (0..36).map(|h| h as f64 * TAU / 36.0).collect();
+        let grid = |g: fn(usize, usize, usize) -> f64| -> Vec<Vec<Vec<f64>>> {
+            (0..dofs)
+                .map(|d| (0..16).map(|f| (0..36).map(|h| g(d, f, h)).collect()).collect())
+                .collect()
+        };
+        RaoTable {
+            file: "synthetic.json".into(),
+            freqs,
+            headings,
+            amp: grid(|d, f, h| 1.0e5 * (1.0 + d as f64) * (1.3 + (0.7 * f as f64 + 0.17 * h as f64).sin())),
+            phase: with_phase.then(|| grid(|d, f, h| 0.3 * d as f64 + 0.4 * f as f64 - 0.05 * h as f64)),
+        }
+    }
+
+    /// The loads at t, t + dt/2 and t + dt the straightforward way: each stage's phasors by
+    /// `Oscillators::ahead`, each DOF summed over the components in order (as before issue 18).
+    fn plain(w: &WaveLoads) -> [Vec6; 3] {
+        let sum = |cos: &[f64], sin: &[f64]| {
+            Vec6::from_fn(|d, _| {
+                let mut s = 0.0;
+                for k in 0..w.n {
+                    s += w.cur[k][d] * cos[k] - w.cur[k][IM + d] * sin[k];
+                }
+                s
+            })
+        };
+        let (mut c, mut s) = (vec![0.0; w.n], vec![0.0; w.n]);
+        let now = sum(&w.osc.cos, &w.osc.sin);
+        w.osc.ahead(0.5, &mut c, &mut s);
+        let half = sum(&c, &s);
+        w.osc.ahead(1.0, &mut c, &mut s);
+        [now, half, sum(&c, &s)]
+    }
+
+    fn bits(v: &[Vec6; 3]) -> Vec<u64> {
+        v.iter().flat_map(|x| x.iter().map(|e| e.to_bits())).collect()
+    }
+
+    #[test]
+    fn stage_loads_and_advance_give_the_bits_of_the_plain_evaluation() {
+        let spec = Jonswap {
+            hs: 2.0,
+            omega_p: 0.7,
+            gamma: 3.3,
+        };
+        let comps = WaveComponents::realise(&spec, 120, 0.25, 3.0, &mut stream(7, Stream::Waves));
+        let mut fast = WaveLoads::new(&comps, 0.01, &table(6, true), &table(3, false), true, true).unwrap();
+        let mut baseline_isa = fast.clone();
+        baseline_isa.avx = false;
+        let mut reference = fast.clone();
+        let mut reused = 0;
+        // Across three re-evaluations of the phasors, with the heading held for 37 steps at a
+        // time (the end-of-step load is reused) and then moved by more than the quantum.
+        for step in 0..3 * RESYNC + 17 {
+            let beta = 2.0 + 1.0e-3 * (step / 37) as f64;
+            for w in [&mut fast, &mut baseline_isa, &mut reference] {
+                w.set_heading(beta);
+            }
+            // The condition under which `stage_loads` takes its load at t from the last step.
+            if let Some((s, h, _)) = fast.stages
+                && s + 1 == step
+                && h == fast.beta_set
+                && !step.is_multiple_of(RESYNC)
+            {
+                reused += 1;
+            }
+            let got = fast.stage_loads();
+            assert_eq!(bits(&got), bits(&plain(&reference)), "step {step}");
+            assert_eq!(
+                bits(&got),
+                bits(&fast.stage_loads()),
+                "step {step}: a second call differs"
+            );
+            assert_eq!(
+                bits(&got),
+                bits(&baseline_isa.stage_loads()),
+                "step {step}: AVX and baseline differ"
+            );
+            fast.advance();
+            baseline_isa.advance();
+            reference.osc.advance();
+            for (a, b) in [(&fast.osc.cos, &reference.osc.cos), (&fast.osc.sin, &reference.osc.sin)] {
+                assert!(
+                    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "step {step}: phasors"
+                );
+            }
+        }
+        assert!(reused > 250, "the end-of-step load was reused {reused} times");
     }
 }

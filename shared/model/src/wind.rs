@@ -3,7 +3,7 @@
 //! NORSOK spectrum (0.0001–0.1 Hz).
 
 use crate::env::flow_velocity_ned;
-use crate::math::{Vec6, rot_z};
+use crate::math::{Mat3, Vec3, Vec6, rot_z};
 use crate::oscillators::Oscillators;
 use dp_config::data::WindCoefficients;
 use dp_config::scenario::{GustSpectrum, Wind};
@@ -32,6 +32,7 @@ impl WindLoadModel {
     /// Blendermann coefficients at the relative-wind angle γ (rad, Fossen sign: 0 head wind,
     /// −π/2 from starboard). The C_N form holds for γ in [0, π]; it is evaluated at |γ| and the
     /// sign of γ re-applied to C_Y, C_K, C_N (parameters.md §2).
+    #[inline]
     pub fn coefficients(&self, gamma: f64) -> WindCoefs {
         let b = &self.coeff.blendermann;
         let a = &self.areas;
@@ -61,6 +62,7 @@ impl WindLoadModel {
     /// Wind load (body axes, N and N m) for relative wind speed `v_rw` (m/s) at angle `gamma`:
     /// τ = ½ ρ_a V_rw² [C_X A_F, C_Y A_L, 0, C_K A_L H_M, 0, C_N A_L L_oa] (eq. 5). Blendermann
     /// gives no heave or pitch coefficient.
+    #[inline]
     pub fn load(&self, v_rw: f64, gamma: f64) -> Vec6 {
         let c = self.coefficients(gamma);
         let a = &self.areas;
@@ -81,7 +83,14 @@ impl WindLoadModel {
 /// from compass direction `from_rad`, seen by a vessel at heading ψ moving with surge u and
 /// sway v (Fossen 2021, eq. 10.7).
 pub fn relative_wind(speed: f64, from_rad: f64, u: f64, v: f64, psi: f64) -> (f64, f64) {
-    let w = rot_z(psi).transpose() * flow_velocity_ned(speed, from_rad);
+    relative_wind_with(&flow_velocity_ned(speed, from_rad), u, v, &rot_z(psi))
+}
+
+/// [`relative_wind`] with the wind's NED velocity `wind_ned` (m/s, [`flow_velocity_ned`]) and
+/// R(ψ) at hand (the same bits).
+#[inline]
+pub fn relative_wind_with(wind_ned: &Vec3, u: f64, v: f64, rz: &Mat3) -> (f64, f64) {
+    let w = rz.transpose() * wind_ned;
     let u_rw = u - w.x;
     let v_rw = v - w.y;
     ((u_rw * u_rw + v_rw * v_rw).sqrt(), -v_rw.atan2(u_rw))
