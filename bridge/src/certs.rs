@@ -1,0 +1,207 @@
+//! `dp-bridge certs DIR` (later `dp zenoh-certs DIR`): a test certificate set and ready Zenoh
+//! config files, so neither the tests nor a first-time user need an openssl recipe.
+//!
+//! Written into DIR:
+//! - `ca.pem`, `ca-key.pem`: a self-signed test CA;
+//! - `server.pem`, `server-key.pem`: the listening host's certificate (server and client use),
+//!   for the names given (default `localhost`, `127.0.0.1`, `::1`), signed by the CA;
+//! - `client.pem`, `client-key.pem`: the connecting host's certificate (client use);
+//! - `users.txt`: the user/password dictionary of the listener (`dp-bridge:<random>`);
+//! - `listen.json5`: Zenoh config of the listening host: `tls/` with mutual TLS (client
+//!   certificates required) and the user/password dictionary;
+//! - `connect.json5`: Zenoh config of the connecting host: the CA, its client certificate and
+//!   the user/password;
+//! - `listen-tcp.json5`, `connect-tcp.json5`: the same user/password over plain `tcp/`
+//!   (authenticated, not encrypted: for a trusted link or a loopback test).
+//!
+//! Every path in the config files is absolute. The private keys are written with mode 0600.
+
+use anyhow::{Context, Result, anyhow};
+use rcgen::{
+    BasicConstraints, CertificateParams, DistinguishedName, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
+    KeyUsagePurpose,
+};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// The user name in the generated user/password files.
+pub const USER: &str = "dp-bridge";
+
+/// What [`write`] produced.
+#[derive(Debug, Clone)]
+pub struct CertSet {
+    pub dir: PathBuf,
+    /// Zenoh config of the listening side (`tls/`, mutual TLS + user/password).
+    pub listen: PathBuf,
+    /// Zenoh config of the connecting side (`tls/`).
+    pub connect: PathBuf,
+    /// The same credentials over `tcp/` (user/password only).
+    pub listen_tcp: PathBuf,
+    pub connect_tcp: PathBuf,
+    pub password: String,
+}
+
+fn write_file(path: &Path, text: &str, private: bool) -> Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+    if private {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))
+            .with_context(|| format!("restricting {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// 16 random bytes from the kernel, as hex (the generated password).
+fn random_hex() -> Result<String> {
+    let mut b = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut b))
+        .context("reading /dev/urandom for the password")?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+fn params(names: &[String], cn: &str) -> Result<CertificateParams> {
+    let mut p = CertificateParams::new(names.to_vec()).map_err(|e| anyhow!("certificate names {names:?}: {e}"))?;
+    let mut dn = DistinguishedName::new();
+    dn.push(DnType::CommonName, cn);
+    dn.push(DnType::OrganizationName, "crane-dp test");
+    p.distinguished_name = dn;
+    Ok(p)
+}
+
+/// Writes the set into `dir` (created if missing). `names` are the DNS names and IP addresses
+/// the server certificate is valid for; `listen` the endpoint of the listening host
+/// (`tls/127.0.0.1:7447`), whose address also goes into `connect.json5`.
+pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let dir = dir
+        .canonicalize()
+        .with_context(|| format!("resolving {}", dir.display()))?;
+    let rc = |e: rcgen::Error| anyhow!("generating the test certificates: {e}");
+
+    let ca_key = KeyPair::generate().map_err(rc)?;
+    let mut ca = params(&[], "crane-dp test CA")?;
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign, KeyUsagePurpose::DigitalSignature];
+    let ca_cert = ca.self_signed(&ca_key).map_err(rc)?;
+    let issuer = Issuer::new(ca, &ca_key);
+
+    let server_key = KeyPair::generate().map_err(rc)?;
+    let mut server = params(names, "dp-bridge server")?;
+    server.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+    server.extended_key_usages = vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth];
+    let server_cert = server.signed_by(&server_key, &issuer).map_err(rc)?;
+
+    let client_key = KeyPair::generate().map_err(rc)?;
+    let mut client = params(&["dp-bridge-client".to_string()], "dp-bridge client")?;
+    client.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+    client.extended_key_usages = vec![ExtendedKeyUsagePurpose::ClientAuth];
+    let client_cert = client.signed_by(&client_key, &issuer).map_err(rc)?;
+
+    let p = |n: &str| dir.join(n);
+    write_file(&p("ca.pem"), &ca_cert.pem(), false)?;
+    write_file(&p("ca-key.pem"), &ca_key.serialize_pem(), true)?;
+    write_file(&p("server.pem"), &server_cert.pem(), false)?;
+    write_file(&p("server-key.pem"), &server_key.serialize_pem(), true)?;
+    write_file(&p("client.pem"), &client_cert.pem(), false)?;
+    write_file(&p("client-key.pem"), &client_key.serialize_pem(), true)?;
+    let password = random_hex()?;
+    write_file(&p("users.txt"), &format!("{USER}:{password}\n"), true)?;
+
+    let s = |path: PathBuf| serde_json::to_string(&path.display().to_string()).expect("a string");
+    let (host_port, tcp_addr) = match listen_addr.split_once('/') {
+        Some((_, rest)) => (rest.to_string(), rest.to_string()),
+        None => (listen_addr.to_string(), listen_addr.to_string()),
+    };
+    let listen = format!(
+        r#"// dp-bridge, listening host: mutual TLS (a client certificate signed by ca.pem is required)
+// and user/password (users.txt). Written by `dp-bridge certs`; Zenoh's own JSON5 format.
+{{
+  mode: "peer",
+  listen: {{ endpoints: ["tls/{host_port}"] }},
+  scouting: {{ multicast: {{ enabled: false }} }},
+  transport: {{
+    link: {{
+      tls: {{
+        root_ca_certificate: {ca},
+        listen_certificate: {cert},
+        listen_private_key: {key},
+        enable_mtls: true,
+        close_link_on_expiration: true,
+      }},
+    }},
+    auth: {{ usrpwd: {{ user: "{USER}", password: "{password}", dictionary_file: {users} }} }},
+  }},
+}}
+"#,
+        ca = s(p("ca.pem")),
+        cert = s(p("server.pem")),
+        key = s(p("server-key.pem")),
+        users = s(p("users.txt")),
+    );
+    let connect = format!(
+        r#"// dp-bridge, connecting host: checks the listener's certificate against ca.pem, shows its
+// client certificate and the user/password. Written by `dp-bridge certs`; Zenoh's JSON5 format.
+{{
+  mode: "peer",
+  connect: {{ endpoints: ["tls/{host_port}"] }},
+  scouting: {{ multicast: {{ enabled: false }} }},
+  transport: {{
+    link: {{
+      tls: {{
+        root_ca_certificate: {ca},
+        connect_certificate: {cert},
+        connect_private_key: {key},
+        enable_mtls: true,
+        verify_name_on_connect: true,
+      }},
+    }},
+    auth: {{ usrpwd: {{ user: "{USER}", password: "{password}" }} }},
+  }},
+}}
+"#,
+        ca = s(p("ca.pem")),
+        cert = s(p("client.pem")),
+        key = s(p("client-key.pem")),
+    );
+    let listen_tcp = format!(
+        r#"// dp-bridge, listening host over plain TCP: user/password only (authenticated, NOT
+// encrypted). Written by `dp-bridge certs`; Zenoh's JSON5 format.
+{{
+  mode: "peer",
+  listen: {{ endpoints: ["tcp/{tcp_addr}"] }},
+  scouting: {{ multicast: {{ enabled: false }} }},
+  transport: {{ auth: {{ usrpwd: {{ user: "{USER}", password: "{password}", dictionary_file: {users} }} }} }},
+}}
+"#,
+        users = s(p("users.txt")),
+    );
+    let connect_tcp = format!(
+        r#"// dp-bridge, connecting host over plain TCP: user/password only. Written by
+// `dp-bridge certs`; Zenoh's JSON5 format.
+{{
+  mode: "peer",
+  connect: {{ endpoints: ["tcp/{tcp_addr}"] }},
+  scouting: {{ multicast: {{ enabled: false }} }},
+  transport: {{ auth: {{ usrpwd: {{ user: "{USER}", password: "{password}" }} }} }},
+}}
+"#
+    );
+    write_file(&p("listen.json5"), &listen, true)?;
+    write_file(&p("connect.json5"), &connect, true)?;
+    write_file(&p("listen-tcp.json5"), &listen_tcp, true)?;
+    write_file(&p("connect-tcp.json5"), &connect_tcp, true)?;
+    Ok(CertSet {
+        listen: p("listen.json5"),
+        connect: p("connect.json5"),
+        listen_tcp: p("listen-tcp.json5"),
+        connect_tcp: p("connect-tcp.json5"),
+        dir,
+        password,
+    })
+}
+
+/// The default names of the server certificate.
+pub fn default_names() -> Vec<String> {
+    vec!["localhost".into(), "127.0.0.1".into(), "::1".into()]
+}
