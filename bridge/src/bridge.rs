@@ -731,7 +731,7 @@ fn to_zenoh_thread(
         let n = node(&ipc, "dp-bridge-out", SignalHandlingMode::Disabled)?;
         let mut v: Vec<Box<dyn Source>> = Vec::new();
         for &ch in &channels {
-            v.push(with_payload!(ch, T => Box::new(In::<T>::open_recorder(&n, ch, true)?)));
+            v.push(with_payload!(ch, T => Box::new(In::<T>::open_recorder(&n, ch, true)?) as Box<dyn Source>));
         }
         Ok((n, v))
     };
@@ -835,7 +835,7 @@ fn from_zenoh_thread(
         let n = node(&ipc, "dp-bridge-in", SignalHandlingMode::Disabled)?;
         let mut v: Vec<Box<dyn Target>> = Vec::new();
         for &ch in &channels {
-            v.push(with_payload!(ch, T => Box::new(Sink::<T>::open(&n, ch)?)));
+            v.push(with_payload!(ch, T => Box::new(Sink::<T>::open(&n, ch)?) as Box<dyn Target>));
         }
         Ok((n, v))
     };

@@ -119,6 +119,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 {{
   mode: "peer",
   listen: {{ endpoints: ["tls/{host_port}"] }},
+  connect: {{ endpoints: [] }},
   scouting: {{ multicast: {{ enabled: false }} }},
   transport: {{
     link: {{
@@ -145,6 +146,8 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 {{
   mode: "peer",
   connect: {{ endpoints: ["tls/{host_port}"] }},
+  // No listening endpoint (Zenoh's default for a peer would be tcp/[::]:0 on every interface).
+  listen: {{ endpoints: [] }},
   scouting: {{ multicast: {{ enabled: false }} }},
   transport: {{
     link: {{
@@ -170,6 +173,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 {{
   mode: "peer",
   listen: {{ endpoints: ["tcp/{tcp_addr}"] }},
+  connect: {{ endpoints: [] }},
   scouting: {{ multicast: {{ enabled: false }} }},
   transport: {{ auth: {{ usrpwd: {{ user: "{USER}", password: "{password}", dictionary_file: {users} }} }} }},
 }}
@@ -182,6 +186,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 {{
   mode: "peer",
   connect: {{ endpoints: ["tcp/{tcp_addr}"] }},
+  listen: {{ endpoints: [] }},
   scouting: {{ multicast: {{ enabled: false }} }},
   transport: {{ auth: {{ usrpwd: {{ user: "{USER}", password: "{password}" }} }} }},
 }}
