@@ -176,6 +176,11 @@ pub struct Health {
     pub from_zenoh: Vec<(Channel, u64)>,
     /// Monitoring samples dropped because the queue into iceoryx2 was full.
     pub dropped: u64,
+    /// Lossless samples written into iceoryx2 that reached no local subscriber: none was
+    /// there, or one that has not received since this bridge's publisher appeared and whose
+    /// buffer was full (iceoryx2 then drops rather than wait for a receiver that may never
+    /// come). Zero in a healthy run.
+    pub undelivered: u64,
     /// Incoming connections refused in this process so far (failed authentication).
     pub refusals: Vec<String>,
     pub fault: Option<Fault>,
@@ -194,6 +199,7 @@ struct Shared {
     sent: Vec<AtomicU64>,
     received: Vec<AtomicU64>,
     dropped: AtomicU64,
+    undelivered: AtomicU64,
 }
 
 impl Shared {
@@ -296,6 +302,7 @@ impl Bridge {
             sent: config.to_zenoh.iter().map(|_| AtomicU64::new(0)).collect(),
             received: config.from_zenoh.iter().map(|_| AtomicU64::new(0)).collect(),
             dropped: AtomicU64::new(0),
+            undelivered: AtomicU64::new(0),
         });
         let mut threads = Vec::new();
 
@@ -559,6 +566,7 @@ impl Bridge {
             to_zenoh: count(&self.shared.sent, &self.config.to_zenoh),
             from_zenoh: count(&self.shared.received, &self.config.from_zenoh),
             dropped: self.shared.dropped.load(Ordering::Relaxed),
+            undelivered: self.shared.undelivered.load(Ordering::Relaxed),
             refusals: log::refusals(),
             fault: s.fault.clone(),
         }
@@ -779,7 +787,8 @@ struct Sink<T: Payload> {
 }
 
 trait Target {
-    fn send_bytes(&self, bytes: &[u8]) -> Result<(), (FaultKind, String)>;
+    /// Sends checked bytes; the number of local subscribers that got them.
+    fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)>;
 }
 
 impl<T: Payload> Sink<T> {
@@ -809,7 +818,7 @@ impl<T: Payload> Sink<T> {
 }
 
 impl<T: Payload> Target for Sink<T> {
-    fn send_bytes(&self, bytes: &[u8]) -> Result<(), (FaultKind, String)> {
+    fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)> {
         self.check.check(bytes).map_err(|e| (FaultKind::BadSample, e))?;
         let name = self.check.channel.name();
         let local = |what: &str, e: &dyn std::fmt::Debug| (FaultKind::Local, format!("{what} on {name}: {e:?}"));
@@ -818,9 +827,9 @@ impl<T: Payload> Target for Sink<T> {
         // SAFETY: `write_into` wrote all size_of::<T>() bytes, and `check` verified every enum
         // field; every other field is u8/u32/u64/f64 data, valid for any bit pattern.
         let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(|e| local("sending", &e))?;
+        let n = sample.send().map_err(|e| local("sending", &e))?;
         self.notifier.notify().map_err(|e| local("notifying", &e))?;
-        Ok(())
+        Ok(n)
     }
 }
 
@@ -856,9 +865,15 @@ fn from_zenoh_thread(
             Err(RecvTimeoutError::Disconnected) => return,
         };
         let b = bytes.to_bytes();
-        if let Err((kind, msg)) = sinks[i].send_bytes(&b) {
-            shared.fault(kind, format!("Zenoh → iceoryx2: {msg}"));
-            return;
+        match sinks[i].send_bytes(&b) {
+            Ok(0) if channels[i].kind() == ChannelKind::Lossless => {
+                shared.undelivered.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(_) => {}
+            Err((kind, msg)) => {
+                shared.fault(kind, format!("Zenoh → iceoryx2: {msg}"));
+                return;
+            }
         }
         shared.received[i].fetch_add(1, Ordering::Relaxed);
     }

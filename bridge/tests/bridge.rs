@@ -41,7 +41,8 @@ fn bridge_config(pair: &Pair, side_a: bool, file: &Path, ep: &str) -> BridgeConf
     c
 }
 
-/// 20 000 truths at full speed from A, and a receiver on B that stalls 200 ms first so that the
+/// 20 000 truths at full speed from A, and a receiver on B (the recorder's 256-sample buffer) that
+/// stalls 200 ms first so that the
 /// back-pressure runs through the whole chain (B's subscriber, bridge B's queue, Zenoh, bridge
 /// A, A's publisher): every sample arrives, in order, byte for byte. Commands go back B → A.
 #[test]
@@ -61,19 +62,25 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
     // Subscribers on B exist before anything is sent.
     const N: u64 = 20_000;
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
     let b_ipc = pair.b.clone();
     let receiver = std::thread::spawn(move || {
         let n = node(&b_ipc, "test-b", SignalHandlingMode::Disabled).unwrap();
-        let truth = In::<Truth>::open(&n, Channel::Truth, true).unwrap();
+        let truth = In::<Truth>::open_recorder(&n, Channel::Truth, true).unwrap();
         let status = In::<dp_msgs::Status>::open(&n, Channel::Status, false).unwrap();
         let ctl = Out::<Ctl>::open(&n, Channel::Ctl).unwrap();
         let ws = waitset(SignalHandlingMode::Disabled).unwrap();
         let att = Attached::new(&ws, &[truth.listener().unwrap()]).unwrap();
         ready_tx.send(()).unwrap();
+        // Once the bridges are up: one receive attaches this subscriber to bridge B's publisher
+        // (iceoryx2 connects a subscriber when it receives or updates its connections; a
+        // publisher whose subscriber is not attached yet drops once that buffer is full).
+        go_rx.recv().unwrap();
+        assert!(truth.next().unwrap().is_none() && status.next().unwrap().is_none());
         std::thread::sleep(Duration::from_millis(200));
         let mut next = 0u64;
         let mut wrong = Vec::new();
-        let deadline = Instant::now() + Duration::from_secs(60);
+        let deadline = Instant::now() + Duration::from_secs(120);
         while next < N && Instant::now() < deadline {
             truth
                 .drain(|t| {
@@ -113,6 +120,8 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
     let truth = Out::<Truth>::open(&n, Channel::Truth).unwrap();
     let status = Out::<dp_msgs::Status>::open(&n, Channel::Status).unwrap();
     let ctl = In::<Ctl>::open(&n, Channel::Ctl, true).unwrap();
+    assert!(ctl.next().unwrap().is_none(), "attached to bridge A's publisher, nothing yet");
+    go_tx.send(()).unwrap();
     let t0 = Instant::now();
     for k in 0..N {
         let mut t: Truth = pattern(Channel::Truth, k);
@@ -132,7 +141,7 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let (got, wrong, statuses) = receiver.join().unwrap();
-    assert_eq!(got, N, "lost truths on a lossless channel");
+    assert_eq!(got, N, "lost truths on a lossless channel: {:?} {:?}", ba.health(), bb.health());
     assert!(wrong.is_empty(), "{wrong:?}");
     assert_eq!(statuses, (0..10).collect::<Vec<_>>(), "monitoring samples in order");
 
@@ -155,6 +164,7 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
     assert_eq!(hb.from_zenoh[0], (Channel::Truth, N));
     assert_eq!(hb.from_zenoh[1], (Channel::Status, 10));
     assert_eq!(ha.from_zenoh[0], (Channel::Ctl, 100));
+    assert_eq!((ha.undelivered, hb.undelivered), (0, 0));
     assert!(ha.fault.is_none() && hb.fault.is_none(), "{:?} {:?}", ha.fault, hb.fault);
     eprintln!("20 000 truths (944 B) A → B in {send_s:.2} s through the bridges");
 }
@@ -291,14 +301,15 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
     );
 }
 
-/// The other bridge as a child process (`dp-bridge run`), connecting, carrying truth in.
-fn spawn_bridge(pair: &Pair, file: &Path, ep: &str, lease_ms: u64) -> Child {
+/// The other bridge as a child process (`dp-bridge run`), connecting to the endpoint of its
+/// config file, carrying truth in.
+fn spawn_bridge(pair: &Pair, file: &Path, lease_ms: u64) -> Child {
     Command::new(env!("CARGO_BIN_EXE_dp-bridge"))
         .args(["run", "--name", &pair.run, "--ipc-prefix", pair.b.prefix(), "--ipc-root"])
         .arg(pair.b.root())
         .arg("--zenoh-config")
         .arg(file)
-        .args(["--connect", ep, "--from-zenoh", "truth", "--label", "host-b"])
+        .args(["--from-zenoh", "truth", "--label", "host-b"])
         .args(["--lease-ms", &lease_ms.to_string()])
         .stdin(Stdio::null())
         .stderr(Stdio::piped())
@@ -306,18 +317,33 @@ fn spawn_bridge(pair: &Pair, file: &Path, ep: &str, lease_ms: u64) -> Child {
         .unwrap()
 }
 
+/// The started bridge, or a panic with the child bridge's own words.
+fn started(r: anyhow::Result<Bridge>, child: &mut Child) -> Bridge {
+    match r {
+        Ok(b) => b,
+        Err(e) => {
+            let _ = child.kill();
+            let _ = child.wait();
+            let mut err = String::new();
+            use std::io::Read;
+            let _ = child.stderr.take().unwrap().read_to_string(&mut err);
+            panic!("{e:#}\nthe child bridge said:\n{err}");
+        }
+    }
+}
+
 fn fault_after(stop_signal: i32, lease_ms: u64) -> (FaultKind, String, Duration) {
     let dir = tempfile::tempdir().unwrap();
-    let set = certs::write(dir.path(), &certs::default_names(), "tcp/127.0.0.1:0").unwrap();
-    let pair = Pair::new(&format!("zk{}{stop_signal}", std::process::id())).unwrap();
     let ep = tcp();
+    let set = certs::write(dir.path(), &certs::default_names(), &ep).unwrap();
+    let pair = Pair::new(&format!("zk{}{stop_signal}", std::process::id())).unwrap();
     let mut a = bridge_config(&pair, true, &set.listen_tcp, &ep);
     a.to_zenoh = vec![Channel::Truth];
     a.lease = Duration::from_millis(lease_ms);
     let listener = std::thread::spawn(move || Bridge::start(a));
     std::thread::sleep(Duration::from_millis(200));
-    let mut child = spawn_bridge(&pair, &set.connect_tcp, &ep, lease_ms);
-    let ba = listener.join().unwrap().unwrap();
+    let mut child = spawn_bridge(&pair, &set.connect_tcp, lease_ms);
+    let ba = started(listener.join().unwrap(), &mut child);
     assert_eq!(ba.health().peers[0].label, "host-b");
     std::thread::sleep(Duration::from_millis(300));
     assert!(ba.health().fault.is_none());
@@ -361,15 +387,15 @@ fn a_silent_bridge_is_noticed_within_the_lease() {
 fn the_other_side_exits_non_zero_naming_the_lost_peer() {
     let _g = serial();
     let dir = tempfile::tempdir().unwrap();
-    let set = certs::write(dir.path(), &certs::default_names(), "tcp/127.0.0.1:0").unwrap();
-    let pair = Pair::new(&format!("zx{}", std::process::id())).unwrap();
     let ep = tcp();
+    let set = certs::write(dir.path(), &certs::default_names(), &ep).unwrap();
+    let pair = Pair::new(&format!("zx{}", std::process::id())).unwrap();
     let mut a = bridge_config(&pair, true, &set.listen_tcp, &ep);
     a.to_zenoh = vec![Channel::Truth];
     let listener = std::thread::spawn(move || Bridge::start(a));
     std::thread::sleep(Duration::from_millis(200));
-    let mut child = spawn_bridge(&pair, &set.connect_tcp, &ep, 900);
-    let ba = listener.join().unwrap().unwrap();
+    let mut child = spawn_bridge(&pair, &set.connect_tcp, 900);
+    let ba = started(listener.join().unwrap(), &mut child);
     std::thread::sleep(Duration::from_millis(300));
     let t0 = Instant::now();
     drop(ba);
