@@ -44,7 +44,12 @@ fn is_refusal_target(target: &str) -> bool {
 /// Whether a zenoh log line says that an incoming connection was refused.
 fn is_refusal(target: &str, level: &Level, message: &str) -> bool {
     if target.starts_with("zenoh_link_tls") {
-        return message.starts_with("Can not accept TLS connection");
+        // A failed handshake of an incoming link: `Can not accept TLS connection: …` (debug) or
+        // the error itself at warn (`peer sent no certificates`, `invalid peer certificate:
+        // BadSignature`, each followed by Zenoh's generic hint about the open file limit).
+        return message.starts_with("Can not accept TLS connection")
+            || message.contains("certificate")
+            || message.contains("Hint: increase the system open file limit");
     }
     if target.starts_with("zenoh_transport::unicast::manager") {
         return message.starts_with("Failed to accept link");
@@ -95,6 +100,9 @@ mod tests {
         assert!(!is_refusal(acc, &Level::DEBUG, "New transport link accepted from a to b"));
         assert!(is_refusal("zenoh_link_tls::unicast", &Level::DEBUG, "Can not accept TLS connection: x"));
         assert!(!is_refusal("zenoh_link_tls::unicast", &Level::DEBUG, "Accepted TLS connection on x"));
+        let tls = "zenoh_link_tls::unicast";
+        assert!(is_refusal(tls, &Level::WARN, "peer sent no certificates. Hint: increase the system open file limit."));
+        assert!(is_refusal(tls, &Level::WARN, "invalid peer certificate: BadSignature. Hint: …"));
         assert!(!is_refusal_target("zenoh::net::routing"));
     }
 }

@@ -259,24 +259,39 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
         let listener = std::thread::spawn(move || Bridge::start(a));
         std::thread::sleep(Duration::from_millis(300));
 
-        // No credentials at all (for tls/: the CA, so the server is trusted, but no client
-        // certificate and no password).
+        // No credentials at all over tcp/; over tls/ the CA (the server is trusted) and even the
+        // right password, but no client certificate: mutual TLS alone must refuse it.
         let none = if tls {
             let ca = serde_json::to_string(&set.dir.join("ca.pem")).unwrap();
+            let (user, pw) = (certs::USER, &set.password);
             zenoh::Config::from_json5(&format!(
-                r#"{{mode: "peer", connect: {{endpoints: ["{ep}"]}},
-                    transport: {{link: {{tls: {{root_ca_certificate: {ca}}}}}}}}}"#
+                r#"{{mode: "peer", connect: {{endpoints: ["{ep}"]}}, listen: {{endpoints: []}},
+                    transport: {{link: {{tls: {{root_ca_certificate: {ca}}}}},
+                                 auth: {{usrpwd: {{user: "{user}", password: "{pw}"}}}}}}}}"#
             ))
             .unwrap()
         } else {
-            zenoh::Config::from_json5(&format!(r#"{{mode: "peer", connect: {{endpoints: ["{ep}"]}}}}"#)).unwrap()
+            zenoh::Config::from_json5(&format!(
+                r#"{{mode: "peer", connect: {{endpoints: ["{ep}"]}}, listen: {{endpoints: []}}}}"#
+            ))
+            .unwrap()
         };
         assert!(plain_open(none).is_err(), "tls={tls}: a peer without credentials was let in");
 
-        // A bridge with a wrong password (tcp/), or the wrong CA's client certificate (tls/).
+        // A bridge with a wrong password (tcp/), or a client certificate of another CA with the
+        // right CA and password (tls/).
         let wrong_dir = tempfile::tempdir().unwrap();
         let other = certs::write(wrong_dir.path(), &certs::default_names(), "tcp/127.0.0.1:0").unwrap();
-        let wrong = if tls { other.connect.clone() } else { other.connect_tcp.clone() };
+        let wrong = if tls {
+            let text = std::fs::read_to_string(&set.connect)
+                .unwrap()
+                .replace(&set.dir.join("client").display().to_string(), &other.dir.join("client").display().to_string());
+            let f = wrong_dir.path().join("foreign-client.json5");
+            std::fs::write(&f, text).unwrap();
+            f
+        } else {
+            other.connect_tcp.clone()
+        };
         let mut b = bridge_config(&pair, false, &wrong, &ep);
         b.from_zenoh = vec![Channel::Truth];
         b.connect_timeout = Duration::from_secs(3);
@@ -291,14 +306,16 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
         assert_eq!(ba.health().peers.len(), 1);
         assert_eq!(bb.health().peers[0].label, "host-a");
     }
-    // The listener logged each refused attempt (two per link kind at least).
-    let refused = dp_bridge::log::refusals();
-    assert!(
-        refused.len() >= refused_before + 4,
-        "only {} refusals logged: {:?}",
-        refused.len() - refused_before,
-        &refused[refused_before..]
-    );
+    // The listener logged each kind of refused attempt, with Zenoh's reason.
+    let refused = dp_bridge::log::refusals()[refused_before..].join("\n");
+    for why in [
+        "UsrPwd extension - Recv InitSyn. Expected extension", // tcp/, no credentials
+        "Invalid password",                                    // tcp/, wrong password
+        "peer sent no certificates",                           // tls/, no client certificate
+        "invalid peer certificate: BadSignature",              // tls/, another CA's certificate
+    ] {
+        assert!(refused.contains(why), "no refusal {why:?} logged in:\n{refused}");
+    }
 }
 
 /// The other bridge as a child process (`dp-bridge run`), connecting to the endpoint of its
