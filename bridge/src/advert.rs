@@ -53,7 +53,12 @@ impl Advert {
             protocol_version: layout::PROTOCOL_VERSION,
             zid: zid.to_string(),
             label: label.to_string(),
-            byte_order: if cfg!(target_endian = "little") { "little" } else { "big" }.into(),
+            byte_order: if cfg!(target_endian = "little") {
+                "little"
+            } else {
+                "big"
+            }
+            .into(),
             services: layout::services()
                 .into_iter()
                 .map(|s| (s.name.to_string(), s.type_name))
@@ -102,7 +107,10 @@ impl Advert {
             ));
         }
         if self.byte_order != peer.byte_order {
-            d.push(format!("{}-endian here, {}-endian there", self.byte_order, peer.byte_order));
+            d.push(format!(
+                "{}-endian here, {}-endian there",
+                self.byte_order, peer.byte_order
+            ));
         }
         for (svc, ty) in &self.services {
             match peer.services.iter().find(|(s, _)| s == svc) {
@@ -172,7 +180,10 @@ mod tests {
         let mut v2 = b.clone();
         v2.protocol_version = 2;
         let e = a.check_peer(&v2).unwrap_err().to_string();
-        assert!(e.contains("protocol version 1 here, 2 there") && e.contains("host-b"), "{e}");
+        assert!(
+            e.contains("protocol version 1 here, 2 there") && e.contains("host-b"),
+            "{e}"
+        );
 
         let mut big = b.clone();
         let t = big.payloads.iter_mut().find(|p| p.type_name == "dp.v1.Truth").unwrap();
@@ -180,7 +191,10 @@ mod tests {
         t.fields.last_mut().unwrap().offset += 8;
         let d = a.differences(&big);
         assert_eq!(d.len(), 2, "{d:?}");
-        assert!(d[0].contains("dp.v1.Truth is 944 bytes (align 8) here, 952 bytes"), "{d:?}");
+        assert!(
+            d[0].contains("dp.v1.Truth is 944 bytes (align 8) here, 952 bytes"),
+            "{d:?}"
+        );
         assert!(d[1].contains("step_ns at 936"), "{d:?}");
 
         let mut renamed = b;

@@ -68,9 +68,7 @@ pub fn require(z: &zenoh::Config, source: &str, listen: &[String], connect: &[St
     for e in listen {
         if e.starts_with("tls/") {
             if !server_cert {
-                bail!(
-                    "Zenoh config {source}: listening on {e} needs {tls}/listen_certificate and listen_private_key"
-                );
+                bail!("Zenoh config {source}: listening on {e} needs {tls}/listen_certificate and listen_private_key");
             }
             if mtls && ca {
                 how.push(format!("{e}: mutual TLS"));
@@ -94,9 +92,7 @@ pub fn require(z: &zenoh::Config, source: &str, listen: &[String], connect: &[St
     for e in connect {
         if e.starts_with("tls/") {
             if !ca {
-                bail!(
-                    "Zenoh config {source}: connecting to {e} needs {tls}/root_ca_certificate to check the listener"
-                );
+                bail!("Zenoh config {source}: connecting to {e} needs {tls}/root_ca_certificate to check the listener");
             }
             if client_cert {
                 how.push(format!("{e}: mutual TLS"));
@@ -131,14 +127,25 @@ mod tests {
     #[test]
     fn unauthenticated_configs_are_refused_with_the_missing_key() {
         let none = cfg("{}");
-        let e = require(&none, "x.json5", &["tcp/127.0.0.1:7447".into()], &[]).unwrap_err().to_string();
+        let e = require(&none, "x.json5", &["tcp/127.0.0.1:7447".into()], &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("x.json5") && e.contains("dictionary_file"), "{e}");
-        let e = require(&none, "x.json5", &[], &["tcp/127.0.0.1:7447".into()]).unwrap_err().to_string();
+        let e = require(&none, "x.json5", &[], &["tcp/127.0.0.1:7447".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("usrpwd/user"), "{e}");
-        let e = require(&none, "x.json5", &[], &["tls/127.0.0.1:7447".into()]).unwrap_err().to_string();
+        let e = require(&none, "x.json5", &[], &["tls/127.0.0.1:7447".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("root_ca_certificate"), "{e}");
         assert!(require(&none, "x", &[], &[]).is_err());
-        assert!(require(&none, "x", &["udp/1.2.3.4:5".into()], &[]).unwrap_err().to_string().contains("tcp/ and tls/"));
+        assert!(
+            require(&none, "x", &["udp/1.2.3.4:5".into()], &[])
+                .unwrap_err()
+                .to_string()
+                .contains("tcp/ and tls/")
+        );
     }
 
     #[test]
@@ -154,7 +161,9 @@ mod tests {
         let how = require(&tls, "x", &["tls/127.0.0.1:1".into()], &["tls/127.0.0.1:2".into()]).unwrap();
         assert_eq!(how.matches("mutual TLS").count(), 2, "{how}");
         // TLS without client certificates and without a dictionary: refused.
-        let one_way = cfg(r#"{transport: {link: {tls: {root_ca_certificate: "/ca", listen_certificate: "/c", listen_private_key: "/k"}}}}"#);
+        let one_way = cfg(
+            r#"{transport: {link: {tls: {root_ca_certificate: "/ca", listen_certificate: "/c", listen_private_key: "/k"}}}}"#,
+        );
         assert!(require(&one_way, "x", &["tls/127.0.0.1:1".into()], &[]).is_err());
     }
 }

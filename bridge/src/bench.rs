@@ -5,7 +5,7 @@
 //! joined over loopback (`tcp/` with user/password, or `tls/` with mutual TLS: the same config
 //! files `dp-bridge certs` writes). A process on domain A sends `Truth` (944 bytes) on
 //! `dp/truth`; bridge A carries it to Zenoh, bridge B into domain B, where an echo answers each
-//! with a `Command` (208 bytes) on `dp/command`, carried back the same way. Each hop is timed
+//! with a `Command` (152 bytes) on `dp/command`, carried back the same way. Each hop is timed
 //! one way from the sender's `CLOCK_MONOTONIC` stamp to the receiver's wake-up (one clock: one
 //! machine), ping-pong paced (one sample in flight, as in lockstep).
 //!
@@ -177,7 +177,9 @@ pub fn start_pair(a: BridgeConfig, b: BridgeConfig) -> Result<(Bridge, Bridge)> 
 /// A payload of plain data with every byte set from `seed` (tests and bench).
 pub fn pattern<T: wire::Payload>(ch: Channel, seed: u64) -> T {
     let n = std::mem::size_of::<T>();
-    let bytes: Vec<u8> = (0..n).map(|i| (seed.wrapping_mul(31).wrapping_add(i as u64 * 7) % 251) as u8).collect();
+    let bytes: Vec<u8> = (0..n)
+        .map(|i| (seed.wrapping_mul(31).wrapping_add(i as u64 * 7) % 251) as u8)
+        .collect();
     wire::from_bytes(ch, &bytes).expect("a payload of plain data takes any bytes")
 }
 
@@ -202,7 +204,11 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     };
     let link = format!(
         "{proto}/127.0.0.1 ({})",
-        if opts.tls { "mutual TLS + user/password" } else { "user/password" }
+        if opts.tls {
+            "mutual TLS + user/password"
+        } else {
+            "user/password"
+        }
     );
 
     // Bridged.
@@ -325,7 +331,12 @@ fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) -> Result<()> {
     Ok(())
 }
 
-fn raw_pingpong(run: &str, listen: zenoh::Config, connect: zenoh::Config, opts: &BenchOptions) -> Result<Vec<HopStats>> {
+fn raw_pingpong(
+    run: &str,
+    listen: zenoh::Config,
+    connect: zenoh::Config,
+    opts: &BenchOptions,
+) -> Result<Vec<HopStats>> {
     let prep = |mut z: zenoh::Config| -> Result<zenoh::Config> {
         for (k, v) in [
             ("scouting/multicast/enabled", "false"),

@@ -28,8 +28,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use dp_ipc::RunIpc;
 use dp_ipc::child::{Attached, waitset};
 use dp_ipc::ports::{In, Svc, node};
-use dp_msgs::services::{self, ChannelKind};
 use dp_msgs::Channel;
+use dp_msgs::services::{self, ChannelKind};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::prelude::*;
@@ -279,7 +279,10 @@ impl Bridge {
         log::init();
         keys::check_run_name(&config.run)?;
         if config.to_zenoh.is_empty() && config.from_zenoh.is_empty() {
-            bail!("the bridge of run {} carries no channel (give to_zenoh and/or from_zenoh)", config.run);
+            bail!(
+                "the bridge of run {} carries no channel (give to_zenoh and/or from_zenoh)",
+                config.run
+            );
         }
         if let Some(c) = config.to_zenoh.iter().find(|c| config.from_zenoh.contains(c)) {
             bail!(
@@ -392,7 +395,11 @@ impl Bridge {
         zid: &str,
         shared: &Arc<Shared>,
         in_tx: SyncSender<(usize, ZBytes)>,
-    ) -> Result<(Vec<Box<dyn std::any::Any + Send>>, Vec<Publisher<'static>>, JoinHandle<()>)> {
+    ) -> Result<(
+        Vec<Box<dyn std::any::Any + Send>>,
+        Vec<Publisher<'static>>,
+        JoinHandle<()>,
+    )> {
         let zerr = |what: String| move |e: zenoh::Error| anyhow!("{what}: {e}");
         let mut keep: Vec<Box<dyn std::any::Any + Send>> = Vec::new();
         // Subscribers before the token: a peer that sees the token finds them declared.
@@ -425,7 +432,9 @@ impl Bridge {
                     .congestion_control(CongestionControl::Block)
                     .priority(Priority::RealTime)
                     .express(true),
-                ChannelKind::Monitoring => b.congestion_control(CongestionControl::Drop).priority(Priority::DataLow),
+                ChannelKind::Monitoring => b
+                    .congestion_control(CongestionControl::Drop)
+                    .priority(Priority::DataLow),
             };
             publishers.push(b.wait().map_err(zerr(format!("declaring the Zenoh publisher {key}")))?);
         }
@@ -509,7 +518,12 @@ impl Bridge {
                         self.config.connect
                     );
                 }
-                s = self.shared.changed.wait_timeout(s, deadline - now).expect("bridge state").0;
+                s = self
+                    .shared
+                    .changed
+                    .wait_timeout(s, deadline - now)
+                    .expect("bridge state")
+                    .0;
             }
         }
         for (p, ch) in publishers.iter().zip(&self.config.to_zenoh) {
@@ -554,12 +568,8 @@ impl Bridge {
 
     pub fn health(&self) -> Health {
         let s = self.shared.state.lock().expect("bridge state");
-        let count = |v: &[AtomicU64], c: &[Channel]| {
-            c.iter()
-                .zip(v)
-                .map(|(c, n)| (*c, n.load(Ordering::Relaxed)))
-                .collect()
-        };
+        let count =
+            |v: &[AtomicU64], c: &[Channel]| c.iter().zip(v).map(|(c, n)| (*c, n.load(Ordering::Relaxed))).collect();
         Health {
             zid: self.zid.clone(),
             peers: s.peers.clone(),
@@ -749,7 +759,9 @@ fn to_zenoh_thread(
             x
         }
         Err(e) => {
-            let _ = ready.send(Err(e.context(format!("opening the run's services in {}", ipc.root().display()))));
+            let _ = ready.send(Err(
+                e.context(format!("opening the run's services in {}", ipc.root().display()))
+            ));
             return;
         }
     };
@@ -822,7 +834,10 @@ impl<T: Payload> Target for Sink<T> {
         self.check.check(bytes).map_err(|e| (FaultKind::BadSample, e))?;
         let name = self.check.channel.name();
         let local = |what: &str, e: &dyn std::fmt::Debug| (FaultKind::Local, format!("{what} on {name}: {e:?}"));
-        let mut sample = self.publisher.loan_uninit().map_err(|e| local("loaning a sample", &e))?;
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| local("loaning a sample", &e))?;
         write_into(sample.payload_mut(), bytes);
         // SAFETY: `write_into` wrote all size_of::<T>() bytes, and `check` verified every enum
         // field; every other field is u8/u32/u64/f64 data, valid for any bit pattern.
@@ -854,7 +869,9 @@ fn from_zenoh_thread(
             x
         }
         Err(e) => {
-            let _ = ready.send(Err(e.context(format!("opening the run's services in {}", ipc.root().display()))));
+            let _ = ready.send(Err(
+                e.context(format!("opening the run's services in {}", ipc.root().display()))
+            ));
             return;
         }
     };

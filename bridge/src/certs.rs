@@ -82,7 +82,11 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
     let ca_key = KeyPair::generate().map_err(rc)?;
     let mut ca = params(&[], "crane-dp test CA")?;
     ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign, KeyUsagePurpose::DigitalSignature];
+    ca.key_usages = vec![
+        KeyUsagePurpose::KeyCertSign,
+        KeyUsagePurpose::CrlSign,
+        KeyUsagePurpose::DigitalSignature,
+    ];
     let ca_cert = ca.self_signed(&ca_key).map_err(rc)?;
     let issuer = Issuer::new(ca, &ca_key);
 

@@ -96,13 +96,37 @@ mod tests {
     #[test]
     fn refusals_are_told_from_ordinary_debug_lines() {
         let acc = "zenoh_transport::unicast::establishment::accept";
-        assert!(is_refusal(acc, &Level::DEBUG, "Received a close message (reason INVALID) ..."));
-        assert!(!is_refusal(acc, &Level::DEBUG, "New transport link accepted from a to b"));
-        assert!(is_refusal("zenoh_link_tls::unicast", &Level::DEBUG, "Can not accept TLS connection: x"));
-        assert!(!is_refusal("zenoh_link_tls::unicast", &Level::DEBUG, "Accepted TLS connection on x"));
+        assert!(is_refusal(
+            acc,
+            &Level::DEBUG,
+            "Received a close message (reason INVALID) ..."
+        ));
+        assert!(!is_refusal(
+            acc,
+            &Level::DEBUG,
+            "New transport link accepted from a to b"
+        ));
+        assert!(is_refusal(
+            "zenoh_link_tls::unicast",
+            &Level::DEBUG,
+            "Can not accept TLS connection: x"
+        ));
+        assert!(!is_refusal(
+            "zenoh_link_tls::unicast",
+            &Level::DEBUG,
+            "Accepted TLS connection on x"
+        ));
         let tls = "zenoh_link_tls::unicast";
-        assert!(is_refusal(tls, &Level::WARN, "peer sent no certificates. Hint: increase the system open file limit."));
-        assert!(is_refusal(tls, &Level::WARN, "invalid peer certificate: BadSignature. Hint: …"));
+        assert!(is_refusal(
+            tls,
+            &Level::WARN,
+            "peer sent no certificates. Hint: increase the system open file limit."
+        ));
+        assert!(is_refusal(
+            tls,
+            &Level::WARN,
+            "invalid peer certificate: BadSignature. Hint: …"
+        ));
         assert!(!is_refusal_target("zenoh::net::routing"));
     }
 }

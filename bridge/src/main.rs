@@ -125,7 +125,10 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     }
     c.connect_timeout = Duration::from_secs_f64(a.connect_timeout_s);
     if a.lease_ms < 100 {
-        return Err(anyhow!("--lease-ms {} is below 100 ms: keep-alives could not keep up", a.lease_ms));
+        return Err(anyhow!(
+            "--lease-ms {} is below 100 ms: keep-alives could not keep up",
+            a.lease_ms
+        ));
     }
     c.lease = Duration::from_millis(a.lease_ms);
     if let Some(l) = a.label {
@@ -139,7 +142,10 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         h.zid,
         h.to_zenoh.iter().map(|c| c.0.name()).collect::<Vec<_>>(),
         h.from_zenoh.iter().map(|c| c.0.name()).collect::<Vec<_>>(),
-        h.peers.iter().map(|p| format!("{} ({})", p.label, p.zid)).collect::<Vec<_>>()
+        h.peers
+            .iter()
+            .map(|p| format!("{} ({})", p.label, p.zid))
+            .collect::<Vec<_>>()
     );
     loop {
         if let Some(f) = bridge.wait_fault(Duration::from_millis(50)) {
@@ -151,8 +157,14 @@ fn run(a: RunArgs) -> Result<ExitCode> {
             eprintln!(
                 "dp-bridge: run {}: stopping; forwarded to Zenoh {:?}, from Zenoh {:?}, {} monitoring samples dropped",
                 a.name,
-                h.to_zenoh.iter().map(|(c, n)| format!("{} {n}", c.name())).collect::<Vec<_>>(),
-                h.from_zenoh.iter().map(|(c, n)| format!("{} {n}", c.name())).collect::<Vec<_>>(),
+                h.to_zenoh
+                    .iter()
+                    .map(|(c, n)| format!("{} {n}", c.name()))
+                    .collect::<Vec<_>>(),
+                h.from_zenoh
+                    .iter()
+                    .map(|(c, n)| format!("{} {n}", c.name()))
+                    .collect::<Vec<_>>(),
                 h.dropped
             );
             bridge.stop();
@@ -166,7 +178,11 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Run(a) => run(a),
         Command::Certs(a) => {
-            let names = if a.names.is_empty() { certs::default_names() } else { a.names };
+            let names = if a.names.is_empty() {
+                certs::default_names()
+            } else {
+                a.names
+            };
             certs::write(&a.dir, &names, &a.address).map(|set| {
                 println!(
                     "wrote the test CA, server and client certificates and user {} to {}\n  \

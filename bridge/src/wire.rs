@@ -151,7 +151,11 @@ pub fn from_bytes<T: Payload>(ch: Channel, bytes: &[u8]) -> Result<T, String> {
     // SAFETY: `type_name` only returns the name given by the derive's #[type_name] attribute.
     let name = unsafe { <T as ZeroCopySend>::type_name() };
     if name != check.type_name || check.size != std::mem::size_of::<T>() {
-        return Err(format!("{name} is not the payload type of {} ({})", ch.name(), check.type_name));
+        return Err(format!(
+            "{name} is not the payload type of {} ({})",
+            ch.name(),
+            check.type_name
+        ));
     }
     check.check(bytes)?;
     let mut v = std::mem::MaybeUninit::<T>::uninit();

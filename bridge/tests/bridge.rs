@@ -120,7 +120,10 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
     let truth = Out::<Truth>::open(&n, Channel::Truth).unwrap();
     let status = Out::<dp_msgs::Status>::open(&n, Channel::Status).unwrap();
     let ctl = In::<Ctl>::open(&n, Channel::Ctl, true).unwrap();
-    assert!(ctl.next().unwrap().is_none(), "attached to bridge A's publisher, nothing yet");
+    assert!(
+        ctl.next().unwrap().is_none(),
+        "attached to bridge A's publisher, nothing yet"
+    );
     go_tx.send(()).unwrap();
     let t0 = Instant::now();
     for k in 0..N {
@@ -141,7 +144,13 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let (got, wrong, statuses) = receiver.join().unwrap();
-    assert_eq!(got, N, "lost truths on a lossless channel: {:?} {:?}", ba.health(), bb.health());
+    assert_eq!(
+        got,
+        N,
+        "lost truths on a lossless channel: {:?} {:?}",
+        ba.health(),
+        bb.health()
+    );
     assert!(wrong.is_empty(), "{wrong:?}");
     assert_eq!(statuses, (0..10).collect::<Vec<_>>(), "monitoring samples in order");
 
@@ -157,7 +166,10 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(back.len(), 100);
-    assert!(back.iter().enumerate().all(|(i, (k, same))| *k == i as u64 && *same), "{back:?}");
+    assert!(
+        back.iter().enumerate().all(|(i, (k, same))| *k == i as u64 && *same),
+        "{back:?}"
+    );
 
     let (ha, hb) = (ba.health(), bb.health());
     assert_eq!(ha.to_zenoh[0], (Channel::Truth, N));
@@ -165,7 +177,12 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
     assert_eq!(hb.from_zenoh[1], (Channel::Status, 10));
     assert_eq!(ha.from_zenoh[0], (Channel::Ctl, 100));
     assert_eq!((ha.undelivered, hb.undelivered), (0, 0));
-    assert!(ha.fault.is_none() && hb.fault.is_none(), "{:?} {:?}", ha.fault, hb.fault);
+    assert!(
+        ha.fault.is_none() && hb.fault.is_none(),
+        "{:?} {:?}",
+        ha.fault,
+        hb.fault
+    );
     eprintln!("20 000 truths (944 B) A → B in {send_s:.2} s through the bridges");
 }
 
@@ -192,7 +209,11 @@ fn a_layout_mismatch_is_refused() {
     let zid = s.zid().to_string();
     let mut advert = dp_bridge::advert::Advert::local(&zid, "old-build", &[], &[Channel::Truth]);
     advert.protocol_version = 2;
-    let t = advert.payloads.iter_mut().find(|p| p.type_name == "dp.v1.Truth").unwrap();
+    let t = advert
+        .payloads
+        .iter_mut()
+        .find(|p| p.type_name == "dp.v1.Truth")
+        .unwrap();
     t.size += 8;
     let json = advert.to_json();
     let _q = s
@@ -202,7 +223,10 @@ fn a_layout_mismatch_is_refused() {
         })
         .wait()
         .unwrap();
-    let _sub = s.declare_subscriber(dp_bridge::keys::channel_key(&run, Channel::Truth)).wait().unwrap();
+    let _sub = s
+        .declare_subscriber(dp_bridge::keys::channel_key(&run, Channel::Truth))
+        .wait()
+        .unwrap();
     let _tok = s
         .liveliness()
         .declare_token(dp_bridge::keys::token_key(&run, &zid))
@@ -213,7 +237,11 @@ fn a_layout_mismatch_is_refused() {
         Ok(_) => panic!("a bridge accepted a peer of another layout"),
         Err(e) => e.to_string(),
     };
-    assert!(t0.elapsed() < Duration::from_secs(5), "refused only after {:?}", t0.elapsed());
+    assert!(
+        t0.elapsed() < Duration::from_secs(5),
+        "refused only after {:?}",
+        t0.elapsed()
+    );
     assert!(e.contains("refusing the peer bridge old-build"), "{e}");
     assert!(e.contains("protocol version 1 here, 2 there"), "{e}");
     assert!(e.contains("dp.v1.Truth is 944 bytes (align 8) here, 952 bytes"), "{e}");
@@ -276,16 +304,20 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
             ))
             .unwrap()
         };
-        assert!(plain_open(none).is_err(), "tls={tls}: a peer without credentials was let in");
+        assert!(
+            plain_open(none).is_err(),
+            "tls={tls}: a peer without credentials was let in"
+        );
 
         // A bridge with a wrong password (tcp/), or a client certificate of another CA with the
         // right CA and password (tls/).
         let wrong_dir = tempfile::tempdir().unwrap();
         let other = certs::write(wrong_dir.path(), &certs::default_names(), "tcp/127.0.0.1:0").unwrap();
         let wrong = if tls {
-            let text = std::fs::read_to_string(&set.connect)
-                .unwrap()
-                .replace(&set.dir.join("client").display().to_string(), &other.dir.join("client").display().to_string());
+            let text = std::fs::read_to_string(&set.connect).unwrap().replace(
+                &set.dir.join("client").display().to_string(),
+                &other.dir.join("client").display().to_string(),
+            );
             let f = wrong_dir.path().join("foreign-client.json5");
             std::fs::write(&f, text).unwrap();
             f
@@ -295,7 +327,10 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
         let mut b = bridge_config(&pair, false, &wrong, &ep);
         b.from_zenoh = vec![Channel::Truth];
         b.connect_timeout = Duration::from_secs(3);
-        let e = Bridge::start(b).err().expect("a bridge with wrong credentials got in").to_string();
+        let e = Bridge::start(b)
+            .err()
+            .expect("a bridge with wrong credentials got in")
+            .to_string();
         assert!(e.contains("opening the Zenoh session"), "tls={tls}: {e}");
 
         // The right credentials: both sides start and check each other.
@@ -322,7 +357,14 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
 /// config file, carrying truth in.
 fn spawn_bridge(pair: &Pair, file: &Path, lease_ms: u64) -> Child {
     Command::new(env!("CARGO_BIN_EXE_dp-bridge"))
-        .args(["run", "--name", &pair.run, "--ipc-prefix", pair.b.prefix(), "--ipc-root"])
+        .args([
+            "run",
+            "--name",
+            &pair.run,
+            "--ipc-prefix",
+            pair.b.prefix(),
+            "--ipc-root",
+        ])
         .arg(pair.b.root())
         .arg("--zenoh-config")
         .arg(file)
@@ -368,7 +410,9 @@ fn fault_after(stop_signal: i32, lease_ms: u64) -> (FaultKind, String, Duration)
     // SAFETY: a signal to our own child.
     unsafe { libc::kill(child.id() as i32, stop_signal) };
     let t0 = Instant::now();
-    let f = ba.wait_fault(Duration::from_secs(5)).expect("the lost peer was not noticed");
+    let f = ba
+        .wait_fault(Duration::from_secs(5))
+        .expect("the lost peer was not noticed");
     let dt = t0.elapsed();
     unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
     let _ = child.wait();
@@ -431,4 +475,3 @@ fn the_other_side_exits_non_zero_naming_the_lost_peer() {
     assert!(err.contains("host-a") && err.contains("is gone"), "{err}");
     assert!(dt < Duration::from_secs(1), "noticed after {dt:?}");
 }
-
