@@ -55,15 +55,6 @@ pub const QUEUE: usize = 4096;
 /// How long the forwarding threads wait before they look at the stop flag again.
 const POLL: Duration = Duration::from_millis(50);
 
-/// Where a channel goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Direction {
-    /// Subscribed in iceoryx2 here, published on Zenoh.
-    ToZenoh,
-    /// Subscribed on Zenoh, published in iceoryx2 here.
-    FromZenoh,
-}
-
 /// What one bridge does.
 #[derive(Debug, Clone)]
 pub struct BridgeConfig {
@@ -221,11 +212,21 @@ impl Shared {
 /// see its token go).
 pub struct Bridge {
     config: BridgeConfig,
+    endpoints: Endpoints,
     zid: String,
     shared: Arc<Shared>,
     session: zenoh::Session,
     threads: Vec<JoinHandle<()>>,
     _keep: Vec<Box<dyn std::any::Any + Send>>,
+}
+
+/// The endpoints the session opens, and how each is authenticated.
+#[derive(Debug, Clone, Default)]
+pub struct Endpoints {
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    /// e.g. `tls/0.0.0.0:7447: mutual TLS`.
+    pub auth: String,
 }
 
 /// Why an event of the liveliness subscriber came.
@@ -237,7 +238,8 @@ enum PeerEvent {
 /// The Zenoh configuration the bridge opens with: the file's, plus the extra endpoints,
 /// multicast scouting off (peers are named by their endpoints; nothing is sent to a multicast
 /// group), the lease, and a failed connect being an error.
-fn session_config(c: &BridgeConfig) -> Result<zenoh::Config> {
+/// Also returns the endpoints (listen, connect) and how each is authenticated.
+fn session_config(c: &BridgeConfig) -> Result<(zenoh::Config, Endpoints)> {
     let mut z = c.zenoh.clone();
     let src = &c.zenoh_source;
     let insert = |z: &mut zenoh::Config, key: &str, value: String| {
@@ -268,8 +270,8 @@ fn session_config(c: &BridgeConfig) -> Result<zenoh::Config> {
     insert(&mut z, "transport/link/tx/keep_alive", "4".into())?;
     insert(&mut z, "connect/exit_on_failure", "true".into())?;
     insert(&mut z, "connect/timeout_ms", c.connect_timeout.as_millis().to_string())?;
-    auth::require(&z, src, &listen, &connect)?;
-    Ok(z)
+    let auth = auth::require(&z, src, &listen, &connect)?;
+    Ok((z, Endpoints { listen, connect, auth }))
 }
 
 impl Bridge {
@@ -293,7 +295,7 @@ impl Bridge {
         if config.peers == 0 {
             bail!("a bridge needs at least one peer bridge");
         }
-        let zconf = session_config(&config)?;
+        let (zconf, endpoints) = session_config(&config)?;
         let shared = Arc::new(Shared {
             started: Instant::now(),
             stop: AtomicBool::new(false),
@@ -354,8 +356,8 @@ impl Bridge {
                      (certificate or user/password); its log says why",
                     config.run,
                     config.zenoh_source,
-                    config.listen,
-                    config.connect
+                    endpoints.listen,
+                    endpoints.connect
                 );
                 drop(go_tx);
                 return fail(threads, &shared, e);
@@ -367,6 +369,7 @@ impl Bridge {
                 threads.push(monitor);
                 let mut b = Bridge {
                     config,
+                    endpoints,
                     zid,
                     shared,
                     session,
@@ -514,8 +517,8 @@ impl Bridge {
                         self.config.connect_timeout.as_secs_f64(),
                         s.peers.len(),
                         self.config.peers,
-                        self.config.listen,
-                        self.config.connect
+                        self.endpoints.listen,
+                        self.endpoints.connect
                     );
                 }
                 s = self
@@ -564,6 +567,11 @@ impl Bridge {
 
     pub fn config(&self) -> &BridgeConfig {
         &self.config
+    }
+
+    /// The endpoints opened and how each is authenticated.
+    pub fn endpoints(&self) -> &Endpoints {
+        &self.endpoints
     }
 
     pub fn health(&self) -> Health {

@@ -22,4 +22,4 @@ pub mod keys;
 pub mod log;
 pub mod wire;
 
-pub use bridge::{Bridge, BridgeConfig, Direction, Fault, FaultKind, Health, Peer};
+pub use bridge::{Bridge, BridgeConfig, Endpoints, Fault, FaultKind, Health, Peer};

@@ -137,9 +137,10 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     let bridge = Bridge::start(c)?;
     let h = bridge.health();
     eprintln!(
-        "dp-bridge: run {} bridged (zid {}): to Zenoh {:?}, from Zenoh {:?}; peers {:?}",
+        "dp-bridge: run {} bridged (zid {}; {}): to Zenoh {:?}, from Zenoh {:?}; peers {:?}",
         a.name,
         h.zid,
+        bridge.endpoints().auth,
         h.to_zenoh.iter().map(|c| c.0.name()).collect::<Vec<_>>(),
         h.from_zenoh.iter().map(|c| c.0.name()).collect::<Vec<_>>(),
         h.peers
