@@ -214,7 +214,12 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     // Bridged.
     let pair = Pair::new(&tag)?;
     let ep = format!("{proto}/127.0.0.1:{}", free_port()?);
-    let mut a = BridgeConfig::with_zenoh(&tag, pair.a.clone(), config_with(lfile, &[ep.clone()], &[])?, "listen");
+    let mut a = BridgeConfig::with_zenoh(
+        &tag,
+        pair.a.clone(),
+        config_with(lfile, std::slice::from_ref(&ep), &[])?,
+        "listen",
+    );
     a.to_zenoh = vec![Channel::Truth];
     a.from_zenoh = vec![Channel::Ctl];
     a.label = "bench-a".into();
@@ -234,7 +239,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let ep = format!("{proto}/127.0.0.1:{}", free_port()?);
     let raw = raw_pingpong(
         &tag,
-        config_with(lfile, &[ep.clone()], &[])?,
+        config_with(lfile, std::slice::from_ref(&ep), &[])?,
         config_with(cfile, &[], &[ep])?,
         opts,
     )?;

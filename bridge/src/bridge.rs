@@ -217,7 +217,7 @@ pub struct Bridge {
     shared: Arc<Shared>,
     session: zenoh::Session,
     threads: Vec<JoinHandle<()>>,
-    _keep: Vec<Box<dyn std::any::Any + Send>>,
+    _keep: Kept,
 }
 
 /// The endpoints the session opens, and how each is authenticated.
@@ -391,20 +391,15 @@ impl Bridge {
     }
 
     /// Declares the Zenoh side: subscribers, publishers, layout queryable, token, peer watch.
-    #[allow(clippy::type_complexity)]
     fn declare(
         config: &BridgeConfig,
         session: &zenoh::Session,
         zid: &str,
         shared: &Arc<Shared>,
         in_tx: SyncSender<(usize, ZBytes)>,
-    ) -> Result<(
-        Vec<Box<dyn std::any::Any + Send>>,
-        Vec<Publisher<'static>>,
-        JoinHandle<()>,
-    )> {
+    ) -> Result<(Kept, Vec<Publisher<'static>>, JoinHandle<()>)> {
         let zerr = |what: String| move |e: zenoh::Error| anyhow!("{what}: {e}");
-        let mut keep: Vec<Box<dyn std::any::Any + Send>> = Vec::new();
+        let mut keep: Kept = Vec::new();
         // Subscribers before the token: a peer that sees the token finds them declared.
         for (i, &ch) in config.from_zenoh.iter().enumerate() {
             let key = keys::channel_key(&config.run, ch);
@@ -719,6 +714,11 @@ fn fetch_advert(session: &zenoh::Session, run: &str, zid: &str) -> Result<Advert
     bail!("it did not answer its layout query {key} ({last}): is it a dp-bridge of the same protocol?")
 }
 
+type Sources = Vec<Box<dyn Source>>;
+type Targets = Vec<Box<dyn Target>>;
+/// Zenoh declarations held for the bridge's life (subscribers, queryable, token, watch).
+type Kept = Vec<Box<dyn std::any::Any + Send>>;
+
 /// A subscribed channel, whatever its payload type.
 trait Source {
     fn listener(&self) -> &iceoryx2::port::listener::Listener<Svc>;
@@ -753,7 +753,7 @@ fn to_zenoh_thread(
     ready: SyncSender<Result<()>>,
     go: Receiver<Vec<Publisher<'static>>>,
 ) {
-    let open = || -> Result<(Node<Svc>, Vec<Box<dyn Source>>)> {
+    let open = || -> Result<(Node<Svc>, Sources)> {
         let n = node(&ipc, "dp-bridge-out", SignalHandlingMode::Disabled)?;
         let mut v: Vec<Box<dyn Source>> = Vec::new();
         for &ch in &channels {
@@ -863,7 +863,7 @@ fn from_zenoh_thread(
     ready: SyncSender<Result<()>>,
     rx: Receiver<(usize, ZBytes)>,
 ) {
-    let open = || -> Result<(Node<Svc>, Vec<Box<dyn Target>>)> {
+    let open = || -> Result<(Node<Svc>, Targets)> {
         let n = node(&ipc, "dp-bridge-in", SignalHandlingMode::Disabled)?;
         let mut v: Vec<Box<dyn Target>> = Vec::new();
         for &ch in &channels {
