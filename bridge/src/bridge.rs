@@ -339,11 +339,14 @@ impl Bridge {
                 .map_err(|_| anyhow!("the Zenoh → iceoryx2 thread ended at start"))??;
         }
 
+        let ipc = config.ipc.clone();
         let fail = |threads: Vec<JoinHandle<()>>, shared: &Shared, e: anyhow::Error| {
             shared.stop.store(true, Ordering::SeqCst);
             for t in threads {
                 let _ = t.join();
             }
+            // As at a stop: the domain's last node leaves nothing behind.
+            let _ = ipc.remove_leftovers();
             Err(e)
         };
 
@@ -604,6 +607,9 @@ impl Bridge {
         for t in self.threads.drain(..) {
             let _ = t.join();
         }
+        // The last node of the domain to leave removes its files (as a TUI does); with another
+        // node still alive this does nothing.
+        let _ = self.config.ipc.remove_leftovers();
     }
 
     /// Stops forwarding and leaves Zenoh (the peers see this bridge's token go).
@@ -767,6 +773,8 @@ fn to_zenoh_thread(
             x
         }
         Err(e) => {
+            // The node is gone; if it was the domain's only one (no run there), leave nothing.
+            let _ = ipc.remove_leftovers();
             let _ = ready.send(Err(
                 e.context(format!("opening the run's services in {}", ipc.root().display()))
             ));
@@ -877,6 +885,8 @@ fn from_zenoh_thread(
             x
         }
         Err(e) => {
+            // The node is gone; if it was the domain's only one (no run there), leave nothing.
+            let _ = ipc.remove_leftovers();
             let _ = ready.send(Err(
                 e.context(format!("opening the run's services in {}", ipc.root().display()))
             ));
