@@ -16,9 +16,9 @@
 use crate::bridge::{Bridge, BridgeConfig};
 use crate::{certs, keys, wire};
 use anyhow::{Context, Result, anyhow, bail};
-use dp_ipc::RunIpc;
-use dp_ipc::child::{Attached, Wake, waitset};
-use dp_ipc::ports::{In, Out, Services, Svc, node};
+use dp_transport::RunIpc;
+use dp_transport::wait::{Attached, Wake, waitset};
+use dp_transport::ports::{In, Out, Services, Svc, node};
 use dp_msgs::{Channel, Ctl, Truth};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;

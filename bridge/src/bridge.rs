@@ -10,7 +10,7 @@
 //!   subscriber and puts each sample's bytes on `dp/<run>/<service>`;
 //! - **Zenoh → iceoryx2** (`from_zenoh`): the Zenoh subscribers hand the bytes to a thread that
 //!   checks them ([`crate::wire::WireCheck`]), writes them into a loaned iceoryx2 sample byte for
-//!   byte, sends it and notifies the channel's event (as `dp_ipc::ports::Out` does).
+//!   byte, sends it and notifies the channel's event (as `dp_transport::ports::Out` does).
 //!
 //! Lossless channels are put with blocking congestion control at real-time priority on Zenoh's
 //! reliable (default) transport, and handed on through a bounded queue that blocks when full:
@@ -25,9 +25,9 @@ use crate::advert::Advert;
 use crate::wire::{Payload, WireCheck, bytes_of, write_into};
 use crate::{auth, keys, log, with_payload};
 use anyhow::{Context, Result, anyhow, bail};
-use dp_ipc::RunIpc;
-use dp_ipc::child::{Attached, waitset};
-use dp_ipc::ports::{In, Svc, node};
+use dp_transport::RunIpc;
+use dp_transport::wait::{Attached, waitset};
+use dp_transport::ports::{In, Svc, node};
 use dp_msgs::Channel;
 use dp_msgs::services::{self, ChannelKind};
 use iceoryx2::port::notifier::Notifier;

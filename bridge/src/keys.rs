@@ -45,7 +45,7 @@ pub fn zid_of_token(key: &str) -> Option<&str> {
 /// A run name fit for a key chunk: the rules of a run's iceoryx2 name (letters, digits, `-`,
 /// `_`; 1 to 40 characters), so neither `/`, `*`, `$`, `?`, `#` nor `@` can occur.
 pub fn check_run_name(run: &str) -> Result<()> {
-    if let Err(e) = dp_ipc::RunIpc::for_run(run) {
+    if let Err(e) = dp_transport::RunIpc::for_run(run) {
         bail!("the run name for the Zenoh keys: {e}");
     }
     Ok(())

@@ -5,7 +5,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::{Parser, Subcommand};
 use dp_bridge::bench::{self, BenchOptions};
 use dp_bridge::{Bridge, BridgeConfig, certs, keys};
-use dp_ipc::RunIpc;
+use dp_transport::RunIpc;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -109,7 +109,7 @@ struct BenchArgs {
 
 fn run(a: RunArgs) -> Result<ExitCode> {
     // Before any thread exists: SIGINT/SIGTERM only through this descriptor.
-    let signals = dp_ipc::sys::SignalFd::new(&[libc::SIGINT, libc::SIGTERM]).context("blocking SIGINT/SIGTERM")?;
+    let signals = dp_transport::sys::SignalFd::new(&[libc::SIGINT, libc::SIGTERM]).context("blocking SIGINT/SIGTERM")?;
     let ipc = match (&a.ipc_prefix, &a.ipc_root) {
         (Some(p), Some(r)) => RunIpc::from_parts(p, r)?,
         _ => RunIpc::for_run(&a.name)?,

@@ -20,19 +20,19 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> Payload for T {}
 macro_rules! with_payload {
     ($ch:expr, $t:ident => $body:expr) => {
         match $ch {
-            dp_msgs::Channel::Truth => {
+            dp_msgs::Channel::Truth | dp_msgs::Channel::TapTruth => {
                 type $t = dp_msgs::Truth;
                 $body
             }
-            dp_msgs::Channel::Meas => {
+            dp_msgs::Channel::Meas | dp_msgs::Channel::TapMeas => {
                 type $t = dp_msgs::Meas;
                 $body
             }
-            dp_msgs::Channel::Est => {
+            dp_msgs::Channel::Est | dp_msgs::Channel::TapEst => {
                 type $t = dp_msgs::Est;
                 $body
             }
-            dp_msgs::Channel::Ctl => {
+            dp_msgs::Channel::Ctl | dp_msgs::Channel::TapCtl => {
                 type $t = dp_msgs::Ctl;
                 $body
             }
