@@ -16,10 +16,10 @@
 use crate::bridge::{Bridge, BridgeConfig};
 use crate::{certs, keys, wire};
 use anyhow::{Context, Result, anyhow, bail};
-use dp_transport::RunIpc;
-use dp_transport::wait::{Attached, Wake, waitset};
-use dp_transport::ports::{In, Out, Services, Svc, node};
 use dp_msgs::{Channel, Ctl, Truth};
+use dp_transport::RunIpc;
+use dp_transport::ports::{In, Out, Services, Svc, node};
+use dp_transport::wait::{Attached, Wake, waitset};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
 use serde::Serialize;

@@ -109,7 +109,8 @@ struct BenchArgs {
 
 fn run(a: RunArgs) -> Result<ExitCode> {
     // Before any thread exists: SIGINT/SIGTERM only through this descriptor.
-    let signals = dp_transport::sys::SignalFd::new(&[libc::SIGINT, libc::SIGTERM]).context("blocking SIGINT/SIGTERM")?;
+    let signals =
+        dp_transport::sys::SignalFd::new(&[libc::SIGINT, libc::SIGTERM]).context("blocking SIGINT/SIGTERM")?;
     let ipc = match (&a.ipc_prefix, &a.ipc_root) {
         (Some(p), Some(r)) => RunIpc::from_parts(p, r)?,
         _ => RunIpc::for_run(&a.name)?,

@@ -7,9 +7,9 @@
 use dp_bridge::bench::{Pair, config_with, free_port, pattern, start_pair};
 use dp_bridge::wire::bytes_of;
 use dp_bridge::{Bridge, BridgeConfig, FaultKind, certs};
-use dp_transport::wait::{Attached, waitset};
-use dp_transport::ports::{In, Out, node};
 use dp_msgs::{Channel, Ctl, Truth};
+use dp_transport::ports::{In, Out, node};
+use dp_transport::wait::{Attached, waitset};
 use iceoryx2::prelude::*;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
