@@ -131,7 +131,7 @@ pub fn ack(version: u64, tick: u64, accepted: bool, g: &dp_config::gains::Resolv
     }
 }
 
-/// The observer set-up of the shadow tests: M, D of the S-175 (parameters.md §1), no crane.
+/// The observer set-up of the shadow tests: M, D of the S-175 data set's low-frequency model, no crane.
 pub fn s175_observer(g: &dp_config::gains::ResolvedGains) -> dp_model::observer::Observer {
     use dp_model::{Mat3, Vec3};
     let m = Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10);

@@ -1,6 +1,6 @@
 //! The joint position / crane-force observer (paper §III, eqs. 35–42, gains eqs. 57–64): the
 //! nonlinear passive observer of Fossen & Strand (1999) with the mooring-stiffness crane term.
-//! Readings of the printed equations (parameters.md §5, docs/model.md):
+//! Readings of the printed equations (docs/model.md, "Readings of the paper"):
 //!
 //! - ỹ = y − ŷ, ŷ = η̂ + C_w ξ̂ (eq. 36), heading component wrapped to [−π, π).
 //! - ξ̂' = A_w ξ̂ + K1 ỹ (eq. 38); η̂' = R(y_ψ) ν̂ + K2 ỹ (eq. 37, measured heading);
@@ -573,7 +573,7 @@ mod tests {
     #[test]
     fn wave_filter_notch_sits_at_omega_o() {
         // y → η̂ is ω_c h0(s) with h0 = (s² + 2λω_o s + ω_o²)/((s² + 2ζ_n ω_o s + ω_o²)(s + ω_c)):
-        // |h0(jω_o)| = (λ/ζ_n)/|jω_o + ω_c| = 0.5/1.28 = 0.39 (parameters.md §5). With the
+        // |h0(jω_o)| = (λ/ζ_n)/|jω_o + ω_c| = 0.5/1.28 = 0.39 (Fossen & Strand 1999's loop transfer h0). With the
         // literal K4 the velocity loop does not disturb it.
         let at = gain_at(0.8);
         assert!((at - 0.3904).abs() < 0.01, "|H(jω_o)| = {at}");
@@ -632,7 +632,7 @@ mod tests {
         let (m, d) = model();
         let crane = paper_crane();
         let o = Observer::new(&paper(Scaling::MassScaled), m, d, Vec3::zeros(), Some(crane)).unwrap();
-        // 0.011 rad bow-up moves the aft, raised tip 0.87 m aft (parameters.md §3).
+        // 0.011 rad bow-up moves the aft, raised tip 0.87 m aft (the data set's C55; docs/model.md).
         let c = o.tip_shift(&crane, 0.0, 0.011);
         assert!((c.x + 0.865).abs() < 0.005 && c.y.abs() < 1e-12, "{c:?}");
         // Roll to starboard moves the raised tip to starboard; the yaw row is the same shift

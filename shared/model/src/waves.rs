@@ -1,7 +1,7 @@
 //! Irregular long-crested waves: the JONSWAP spectrum, its seeded harmonic realisation, and the
 //! first-order (force RAO) and second-order mean-drift loads on the vessel (eq. 6).
 //!
-//! Realisation (parameters.md §2): ζ(t) = Σ A_k cos(ω_k t + ε_k), A_k = √(2 S(ω_k) Δω), with one
+//! Realisation (random-frequency superposition, Fossen 2021 §10.2): ζ(t) = Σ A_k cos(ω_k t + ε_k), A_k = √(2 S(ω_k) Δω), with one
 //! uniformly random frequency inside each of N equal intervals (no repetition period) and
 //! uniformly random phases. First-order load τ_i = Σ Re{F_i(ω_k, β_r) A_k e^{i(ω_k t + ε_k)}};
 //! mean drift τ_i = Σ D_i(ω_k, β_r) A_k² (surge, sway, yaw; no slowly varying part).
@@ -14,7 +14,7 @@ use dp_config::data::RaoTable;
 use rand::RngExt;
 use std::f64::consts::TAU;
 
-/// JONSWAP spectrum, DNV form (parameters.md §2):
+/// JONSWAP spectrum, DNV form (DNV-RP-C205 §3.5.5):
 /// S(ω) = (1 − 0.287 ln γ)(5/16) Hs² ω_p⁴ ω⁻⁵ exp(−1.25 (ω_p/ω)⁴) γ^r,
 /// r = exp(−(ω − ω_p)² / (2 σ² ω_p²)), σ = 0.07 (ω ≤ ω_p) or 0.09.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -217,7 +217,7 @@ impl StagePass<'_> {
 const HEADING_QUANTUM: f64 = 1.0e-4;
 
 /// Mean-drift table with the yaw sign of headings 190–350° rebuilt from 0–180°
-/// (parameters.md §1): X(360−β) = X(β), Y(360−β) = −Y(β), N(360−β) = −N(β).
+/// (port–starboard symmetry of the hull): X(360−β) = X(β), Y(360−β) = −Y(β), N(360−β) = −N(β).
 pub fn repaired_drift(table: &RaoTable) -> Vec<Vec<Vec<f64>>> {
     let mut amp = table.amp.clone();
     let nh = table.headings.len();

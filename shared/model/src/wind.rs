@@ -31,7 +31,7 @@ pub struct WindCoefs {
 impl WindLoadModel {
     /// Blendermann coefficients at the relative-wind angle γ (rad, Fossen sign: 0 head wind,
     /// −π/2 from starboard). The C_N form holds for γ in [0, π]; it is evaluated at |γ| and the
-    /// sign of γ re-applied to C_Y, C_K, C_N (parameters.md §2).
+    /// sign of γ re-applied to C_Y, C_K, C_N (Blendermann's C_N form holds for γ in [0, π]).
     #[inline]
     pub fn coefficients(&self, gamma: f64) -> WindCoefs {
         let b = &self.coeff.blendermann;
@@ -259,7 +259,7 @@ mod tests {
 
     #[test]
     fn wind_210_deg_matches_the_coefficient_formula() {
-        // parameters.md §2: 2.5 m/s at 210 deg gives ≈ [0.9 kN, 4 kN, 156 kN m] in magnitude.
+        // Blendermann type 4 with the assumed areas: 2.5 m/s at 210 deg gives ≈ [0.9 kN, 4 kN, 156 kN m] in magnitude.
         let m = container_ship();
         let (v, g) = relative_wind(2.5, 210f64.to_radians(), 0.0, 0.0, 0.0);
         let t = m.load(v, g);

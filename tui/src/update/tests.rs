@@ -320,7 +320,7 @@ fn latency_messages_and_time_feed_the_panes() {
 }
 
 /// The shadow observer (issue 17) on rows made by an "active" observer stepped here as the
-/// observer process would: a set-up like the S-175's (M, D of parameters.md §1, no crane).
+/// observer process would: a set-up like the S-175's (the low-frequency M, D of the S-175 data set, no crane).
 mod shadow {
     use super::*;
     use crate::state::tuning::{TickRow, Tuning};
