@@ -117,6 +117,45 @@ fn gain_updates_are_adopted_at_a_tick_acknowledged_refused_and_logged() {
     let logged: dp_config::Gains = toml::from_str(changes[0]["gains_toml"].as_str().unwrap()).unwrap();
     assert_eq!(logged.resolve(), faster);
     let (header, rows) = csv_lines(&out);
+    // Every gain version with its figures while in force: version 0 up to the adopted tick,
+    // version 1 from it to the end; each RMSE that of the rows' est − truth over its ticks.
+    let versions = m["gain_versions"].as_array().expect("gain_versions");
+    let spans: Vec<(u64, u64, u64)> = versions
+        .iter()
+        .map(|v| {
+            (
+                v["version"].as_u64().unwrap(),
+                v["from_tick"].as_u64().unwrap(),
+                v["to_tick"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(spans, [(0, 0, ok.tick), (1, ok.tick, rows.len() as u64)], "{m}");
+    let (ex, x) = (column(&header, "est_x"), column(&header, "x"));
+    for v in versions {
+        let (a, b) = (
+            v["from_tick"].as_u64().unwrap() as usize,
+            v["to_tick"].as_u64().unwrap() as usize,
+        );
+        let sq: f64 = rows[a..b]
+            .iter()
+            .map(|r| {
+                let c: Vec<f64> = r.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+                (c[ex] - c[x]).powi(2)
+            })
+            .sum();
+        let rmse = (sq / (b - a) as f64).sqrt();
+        let got = v["rmse"][0].as_f64().unwrap();
+        assert!(
+            (got - rmse).abs() <= 1e-9 * rmse.max(1e-6),
+            "version {}: {got} vs {rmse} from the rows",
+            v["version"]
+        );
+        assert!(
+            rmse > 0.0 && rmse < 1.0,
+            "a station-keeping estimate is within a metre: {rmse}"
+        );
+    }
     let (_, reference_rows) = csv_lines(&reference);
     let k = ok.tick as usize;
     assert!(k > 0 && k < rows.len());

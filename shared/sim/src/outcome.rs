@@ -81,6 +81,63 @@ pub struct RunMetrics {
     #[serde(flatten)]
     pub evaluation: Evaluation,
     pub gain_changes: Vec<GainChange>,
+    /// With live gain changes: each gain version (0: the gain file's) and the estimate's figures
+    /// while it was in force (absent from runs without a change).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gain_versions: Vec<GainVersion>,
+}
+
+/// One gain version and how the estimate fared while it was in force: ticks
+/// [`from_tick`, `to_tick`), estimate minus truth of the body origin's pose per DOF (N, E in m;
+/// ψ in rad, wrapped).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GainVersion {
+    pub version: u64,
+    pub from_tick: u64,
+    pub to_tick: u64,
+    pub mean_error: [f64; 3],
+    pub rmse: [f64; 3],
+}
+
+impl GainVersion {
+    /// The figures of every version of a run's `changes` over `series` (one row per tick);
+    /// empty when there was no change.
+    pub fn of_run(changes: &[GainChange], series: &crate::series::Series) -> Vec<Self> {
+        let n = series.t.len() as u64;
+        if changes.is_empty() || n == 0 || series.est_x.len() as u64 != n {
+            return Vec::new();
+        }
+        let mut starts: Vec<(u64, u64)> = vec![(0, 0)];
+        starts.extend(changes.iter().map(|c| (c.version, c.tick.min(n))));
+        let mut out = Vec::new();
+        for (i, &(version, from)) in starts.iter().enumerate() {
+            let to = starts.get(i + 1).map_or(n, |s| s.1);
+            if to <= from {
+                continue;
+            }
+            let (mut sum, mut sq) = ([0.0; 3], [0.0; 3]);
+            for k in from as usize..to as usize {
+                let e = [
+                    series.est_x[k] - series.x[k],
+                    series.est_y[k] - series.y[k],
+                    dp_model::math::ssa(series.est_psi[k] - series.psi[k]),
+                ];
+                for d in 0..3 {
+                    sum[d] += e[d];
+                    sq[d] += e[d] * e[d];
+                }
+            }
+            let m = (to - from) as f64;
+            out.push(Self {
+                version,
+                from_tick: from,
+                to_tick: to,
+                mean_error: sum.map(|v| v / m),
+                rmse: sq.map(|v| (v / m).sqrt()),
+            });
+        }
+        out
+    }
 }
 
 /// The result of a run as `metrics.json` stores it: the run's figures and its wall clock. Reads

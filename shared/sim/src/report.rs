@@ -540,6 +540,7 @@ mod tests {
                 error: None,
                 evaluation,
                 gain_changes: Vec::new(),
+                gain_versions: Vec::new(),
             },
             wall_clock: WallClock {
                 runner: "simulate".into(),

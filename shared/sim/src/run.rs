@@ -95,6 +95,7 @@ impl Recorder {
                 last_tick: self.last_tick,
                 error: end.error,
                 evaluation,
+                gain_versions: crate::outcome::GainVersion::of_run(&end.gain_changes, &self.series),
                 gain_changes: end.gain_changes,
             },
             wall_clock: end.wall_clock,

@@ -56,6 +56,7 @@ pub fn run_seed(
             error,
             evaluation: evaluate(&series),
             gain_changes: Vec::new(),
+            gain_versions: Vec::new(),
         },
         wall_clock: WallClock {
             runner: "sweep".into(),
