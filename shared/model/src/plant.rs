@@ -18,8 +18,7 @@ use dp_config::scenario::ObserverSetup;
 use dp_config::{ConfigError, Scenario, Vessel};
 use rand_chacha::ChaCha8Rng;
 
-/// Most thrusters a vessel may have (fixed so outputs stay allocation-free and message-sized).
-pub const MAX_UNITS: usize = 8;
+pub use crate::propulsion::MAX_UNITS;
 
 /// The vessel's data files, read and checked.
 #[derive(Debug, Clone)]

@@ -14,6 +14,9 @@ use crate::math::{Vec3, Vec6};
 use dp_config::vessel::{Propulsion as PropulsionCfg, ThrusterKind};
 use std::f64::consts::TAU;
 
+/// Most thrusters a vessel may have (fixed so outputs stay allocation-free and message-sized).
+pub const MAX_UNITS: usize = 8;
+
 /// States per unit: propeller speed n (rev/s), governor integral (per-unit s).
 pub const UNIT_STATES: usize = 2;
 
@@ -199,7 +202,7 @@ impl Propulsion {
     /// demands `demand` (N) at velocity through the water `nu` (ν_r, body axes); returns the total
     /// thrust load (body axes, N and N m) and writes each unit's output.
     pub fn derivative(&self, nu: &Vec6, demand: &[f64], x: &[f64], dx: &mut [f64], out: &mut [UnitOutput]) -> Vec6 {
-        let mut refs = [0.0; crate::plant::MAX_UNITS];
+        let mut refs = [0.0; MAX_UNITS];
         let n = self.len();
         self.speed_refs(demand, &mut refs[..n]);
         self.derivative_at(nu, &refs[..n], x, dx, out)
