@@ -67,38 +67,22 @@ pub struct Args {
     replay: Option<PathBuf>,
 }
 
-/// The observer as `dp observe --scenario` sets it up (model from the vessel file and the data,
-/// the scenario's mass and damping scaling, set-point, crane, initial bias), with `gains`; and
-/// the step (s). `None` when the scenario has no observer.
+/// The observer of the scenario's run (`dp_model::stages`: its model, mass and damping scaling,
+/// set-point, crane and initial bias), with `gains`; and the step (s). `None` when the scenario
+/// has no observer.
 fn observer_setup(
     bundle: &ScenarioBundle,
     gains: &dp_config::gains::Gains,
     data_dir: Option<&std::path::Path>,
 ) -> Result<Option<(dp_model::observer::Observer, f64)>> {
-    use dp_model::Vec3;
-    let s = &bundle.scenario;
-    if !s.observer.enabled {
-        return Ok(None);
-    }
+    use dp_model::stages::{Design, ObserverStage};
     let dir = dp_config::data::DataDir::resolve(data_dir).map_err(|e| anyhow!("{e}"))?;
-    let (mass, damping, crane) =
-        dp_model::vessel::VesselModel::observer_from_files(&bundle.vessel, &dir).map_err(|e| anyhow!(e))?;
-    let mut o = dp_model::observer::Observer::new(
-        &gains.resolve(),
-        mass * s.observer.mass_scale,
-        damping * s.observer.damping_scale,
-        Vec3::from(s.controller.setpoint),
-        s.crane.enabled.then_some(crane),
-    )
-    .map_err(|e| anyhow!(e))?
-    .with_gain_mass(mass);
-    if s.observer.initialise_bias {
-        let data = dp_model::plant::VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
-        let mut plant = dp_model::Plant::new(s, &bundle.vessel, &data).map_err(|e| anyhow!(e))?;
-        let tau_env = plant.mean_environment_load();
-        o.set_bias(dp_model::math::initial_bias(&tau_env, s.controller.setpoint[2]));
-    }
-    Ok(Some((o, 1.0 / s.rates.control_hz)))
+    let data = dp_model::plant::VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
+    let mut b = bundle.clone();
+    b.gains = gains.clone();
+    let design = Design::new(&b, &data, b.scenario.seed).map_err(|e| anyhow!(e))?;
+    let stage = ObserverStage::build(&b, &design).map_err(|e| anyhow!(e))?;
+    Ok(stage.map(|st| (st.observer, design.control_dt)))
 }
 
 /// The rows of a logged run: `dp observe`'s input columns, and the truth where the log has it.
@@ -257,10 +241,7 @@ pub fn run(a: Args) -> Result<()> {
             (name.clone(), None, a.out.clone())
         }
         None => {
-            let max = dp_transport::pacer::MAX_SPEED;
-            if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= max) {
-                bail!("--speed must be a number in (0, {max}] (got {})", a.speed);
-            }
+            dp_transport::pacer::check_speed("--speed", a.speed).map_err(|e| anyhow!(e))?;
             let name = a
                 .name
                 .clone()

@@ -72,18 +72,10 @@ impl Assembler {
                     p.truth.expect("complete"),
                 );
                 let ctl = if k == 0 { [0.0; 3] } else { self.commands[&(k - 1)] };
-                let v = &m.values;
                 out.push(TickRow {
                     tick: k,
                     t: t.t,
-                    meas: dp_model::sensors::Measurement {
-                        north: v[0],
-                        east: v[1],
-                        heading: v[2],
-                        roll: v[3],
-                        pitch: v[4],
-                        tension: v[5],
-                    },
+                    meas: m.to_measurement(),
                     ctl_prev: Vec3::from(ctl),
                     active: (e.status == EstStatus::Valid)
                         .then(|| e.to_estimate())
