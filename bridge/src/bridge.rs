@@ -730,6 +730,8 @@ trait Source {
     fn listener(&self) -> &iceoryx2::port::listener::Listener<Svc>;
     /// Calls `f` on the bytes of every waiting sample, in order.
     fn drain_bytes(&self, f: &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<usize>;
+    /// Connects to publishers that appeared since the last pass.
+    fn update_connections(&self) -> Result<()>;
 }
 
 impl<T: Payload> Source for In<T> {
@@ -749,6 +751,9 @@ impl<T: Payload> Source for In<T> {
             Some(e) => Err(e),
             None => Ok(n),
         }
+    }
+    fn update_connections(&self) -> Result<()> {
+        In::update_connections(self)
     }
 }
 
@@ -789,6 +794,9 @@ fn to_zenoh_thread(
         while !shared.stop.load(Ordering::SeqCst) {
             attached.wait(Some(POLL))?;
             for (i, src) in sources.iter().enumerate() {
+                // A publisher that appeared while this thread slept delivers to it only until
+                // its buffer is full: connect at least once per POLL.
+                src.update_connections()?;
                 let p = &publishers[i];
                 let n = src.drain_bytes(&mut |b| {
                     p.put(b.to_vec())

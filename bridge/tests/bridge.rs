@@ -125,8 +125,19 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         "attached to bridge A's publisher, nothing yet"
     );
     go_tx.send(()).unwrap();
+    // Bridge A's subscriber connects to this new publisher when it next receives or updates
+    // its connections; until then the publisher drops what overflows its buffer. Send the
+    // first truth alone and wait until bridge A has forwarded it (it is connected then).
+    let mut first: Truth = pattern(Channel::Truth, 0);
+    first.tick = 0;
+    truth.send(first).unwrap();
+    let until = Instant::now() + Duration::from_secs(20);
+    while ba.health().to_zenoh[0].1 < 1 {
+        assert!(Instant::now() < until, "bridge A never forwarded the first truth");
+        std::thread::sleep(Duration::from_millis(2));
+    }
     let t0 = Instant::now();
-    for k in 0..N {
+    for k in 1..N {
         let mut t: Truth = pattern(Channel::Truth, k);
         t.tick = k;
         truth.send(t).unwrap();

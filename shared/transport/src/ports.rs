@@ -212,6 +212,16 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> In<T> {
         }
     }
 
+    /// Connects to publishers that appeared since the last receive. A publisher delivers to a
+    /// subscriber that has not connected yet only until its buffer is full, then drops (even on
+    /// a lossless channel), so a subscriber that may sit idle while publishers come calls this
+    /// on every wake-up.
+    pub fn update_connections(&self) -> Result<()> {
+        self.subscriber
+            .update_connections()
+            .map_err(|e| anyhow!("updating the connections of {}: {e:?}", self.channel.name()))
+    }
+
     /// Whether a sample is waiting (for a bounded poll before blocking).
     pub fn has_samples(&self) -> bool {
         self.subscriber.has_samples().unwrap_or(false)
