@@ -114,3 +114,58 @@ fn a_speed_the_pipeline_cannot_follow_counts_overruns() {
     assert!(err.contains("dp-plant: overrun 1: tick"), "{err}");
     assert!(err.contains(&format!("{overruns} overruns at 5000x")), "{err}");
 }
+
+/// Anticipation (`--anticipate-us`, issue 18): every process blocks until shortly before its
+/// input is due, then polls, and the observer runs a warm-up step on a scratch copy
+/// (`Stage::warm`). Neither may change a value: the paced run with both is byte-identical to
+/// `dp simulate`, keeps the grid like the plain paced run, and every warm-up leaves the
+/// observer's state alone (a warm-up that stepped the real observer would shift every
+/// estimate by one step).
+#[test]
+fn anticipation_and_the_warm_up_step_change_no_value() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let ss2 = ss2();
+    let scenario = ss2.to_str().unwrap();
+    let (sim, paced) = (tmp.path().join("simulate"), tmp.path().join("paced"));
+    let (o, _) = dp_cmd(&[
+        "simulate",
+        scenario,
+        "--out",
+        sim.to_str().unwrap(),
+        "--duration",
+        "30",
+        "--no-plots",
+    ]);
+    assert_success(&o, "dp simulate");
+    let name = unique("anticipate");
+    let (o, _) = dp_cmd(&[
+        "run",
+        scenario,
+        "--out",
+        paced.to_str().unwrap(),
+        "--duration",
+        "30",
+        "--no-plots",
+        "--name",
+        &name,
+        "--mode",
+        "paced",
+        "--speed",
+        "10",
+        "--anticipate-us",
+        "2000",
+    ]);
+    assert_success(&o, "dp run paced with anticipation");
+    assert_clean(&name);
+    let m = metrics(&paced);
+    let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
+    let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
+    eprintln!("paced 30 s at 10x with 2 ms anticipation: {run_s:.3} s, {overruns} overruns");
+    assert!((3.0..3.5).contains(&run_s), "the run took {run_s} s");
+    assert!(overruns <= MAX_OVERRUNS_AT_10X / 2, "{overruns} overruns at 10x");
+    assert!(
+        csv_bytes(&sim) == csv_bytes(&paced),
+        "anticipation or the warm-up step changed a value"
+    );
+}

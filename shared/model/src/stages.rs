@@ -205,6 +205,16 @@ impl ObserverStage {
         }))
     }
 
+    /// A step of eqs. 35–42 on `scratch`, made a copy of this stage's observer first, with a
+    /// previous tick's inputs; the result is discarded and nothing of `self` changes. A paced
+    /// process calls it shortly before its input is due, so that the real step (≈ 50 ns warm,
+    /// several µs after 100 ms asleep) finds its code and data in cache. `clone_from` into a
+    /// kept scratch copies without allocating.
+    pub fn warm(&self, scratch: &mut Observer, meas: &Measurement, tau_prev: &Vec3) {
+        scratch.clone_from(&self.observer);
+        let _ = std::hint::black_box(scratch.step(meas, tau_prev, self.dt));
+    }
+
     /// One observer step (eqs. 35–42) with meas_k and the command of tick k − 1 (zeros at
     /// k = 0); a divergence becomes the error that ends the run, with the last state.
     pub fn step(&mut self, meas: &Measurement, tau_prev: &Vec3, tick: u64, t: f64) -> Result<Estimate, LoopError> {

@@ -47,6 +47,14 @@ pub trait Stage {
     fn between(&mut self) -> Result<()> {
         Ok(())
     }
+
+    /// Paced anticipation: called once per tick when the wait for input `k` turns from blocking
+    /// into polling, shortly before the input is due. A stage whose step is cold after the
+    /// tick's sleep (caches and TLB refilled by other work) runs its step here on a scratch copy
+    /// of its state and discards the result, so the real step finds code and data warm. It must
+    /// change nothing the real step reads and publish nothing: the run's values stay those of
+    /// the lockstep run, bit for bit.
+    fn warm(&mut self, _k: u64) {}
 }
 
 /// The leader's first output and the run's tick period.
@@ -174,6 +182,8 @@ pub fn drive<S: Stage>(
     // interval before it; the leader's last round trip.
     let anticipate = if paced { args.anticipate_us * 1000 } else { 0 };
     let (mut last_arrival, mut interval, mut round_trip) = (None::<u64>, None::<u64>, None::<u64>);
+    // The tick whose input the stage last warmed up for.
+    let mut warmed = None::<u64>;
     loop {
         // Inputs: a follower takes every queued one, the leader the answer to its release.
         while (!leads || released.is_some()) && k < total {
@@ -301,6 +311,10 @@ pub fn drive<S: Stage>(
                     Wake::Timeout => Wake::Timeout,
                 }
             } else {
+                if warmed != Some(k) {
+                    warmed = Some(k);
+                    stage.warm(k);
+                }
                 // Yield between polls: the stages of a tick all expect their inputs within
                 // microseconds of each other, and on two CPUs a poller that kept its CPU (a
                 // SCHED_FIFO one is never preempted by its peers) would hold off the stage

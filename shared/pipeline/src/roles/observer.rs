@@ -12,6 +12,7 @@ use crate::gains::check_update;
 use anyhow::Result;
 use dp_model::Vec3;
 use dp_model::observer::Observer;
+use dp_model::sensors::Measurement;
 use dp_model::stages::ObserverStage;
 use dp_msgs::{Channel, Ctl, Est, FixedText, GainAck, GainUpdate, LatencySource, Meas, Role, Truth};
 use dp_transport::ports::{In, Out};
@@ -74,6 +75,8 @@ struct Running<'g> {
     ack_out: Out<GainAck>,
     gains: GainState,
     pending: Vec<GainUpdate>,
+    /// Paced anticipation: a scratch observer and the last tick's inputs ([`Stage::warm`]).
+    scratch: Option<(Observer, Measurement, Vec3)>,
 }
 
 impl Process for ObserverRole {
@@ -98,6 +101,7 @@ impl Process for ObserverRole {
             ack_out: Out::open(&c.node, Channel::GainAck)?,
             gains: GainState { version: 0 },
             pending: Vec::new(),
+            scratch: None,
         };
         drive(&mut r, c, mon, args, &[gains_in.listener().expect("wakes")])
     }
@@ -127,9 +131,14 @@ impl Stage for Running<'_> {
         let Some(stage) = self.stage.as_mut() else {
             return Ok(Flow::Publish(Est::absent(k)));
         };
+        let m = meas.to_measurement();
         let t0 = dp_msgs::monotonic_ns();
-        let r = stage.step(&meas.to_measurement(), &tau, k, t);
+        let r = stage.step(&m, &tau, k, t);
         let step_ns = dp_msgs::monotonic_ns().saturating_sub(t0);
+        match &mut self.scratch {
+            Some((_, last_m, last_tau)) => (*last_m, *last_tau) = (m, tau),
+            None => self.scratch = Some((stage.observer.clone(), m, tau)),
+        }
         cx.lat.record(LatencySource::ObserverStep, step_ns);
         Ok(match r {
             Ok(e) => Flow::Publish(Est::from_estimate(k, &e, self.gains.version, step_ns)),
@@ -142,6 +151,12 @@ impl Stage for Running<'_> {
                 }
             }
         })
+    }
+
+    fn warm(&mut self, _k: u64) {
+        if let (Some(stage), Some((scratch, m, tau))) = (self.stage.as_ref(), self.scratch.as_mut()) {
+            stage.warm(scratch, m, tau);
+        }
     }
 
     fn between(&mut self) -> Result<()> {
