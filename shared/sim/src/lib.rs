@@ -3,6 +3,7 @@
 
 pub mod closed_loop;
 pub mod estimators;
+pub mod fastfmt;
 pub mod metrics;
 pub mod observe;
 pub mod outcome;

@@ -10,7 +10,6 @@ use dp_model::control::Actuation;
 use dp_model::observer::Estimate;
 use dp_model::plant::PlantOutput;
 use dp_model::sensors::Measurement;
-use std::fmt::Write as _;
 use std::fs::File;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -137,7 +136,8 @@ pub fn header(n_units: usize) -> Vec<String> {
 }
 
 /// Formats one row into `out` (no trailing newline). f64 values use Rust's shortest
-/// round-trip form, so parsing a cell gives back the exact number.
+/// round-trip form (`Display`'s text, written by [`crate::fastfmt::push_f64`] without
+/// `core::fmt`), so parsing a cell gives back the exact number.
 pub struct RowFormat {
     truth: Vec<(&'static str, Getter)>,
     est: Vec<(&'static str, EstGetter)>,
@@ -165,7 +165,7 @@ impl RowFormat {
             }
             first = false;
             if let Some(v) = v {
-                let _ = write!(out, "{v}");
+                crate::fastfmt::push_f64(out, v);
             }
         };
         for (_, g) in &self.truth {
