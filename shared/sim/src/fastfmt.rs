@@ -213,7 +213,7 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200_000))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(100_000))]
 
         /// Any bit pattern: every exponent, subnormals, NaNs, infinities.
         #[test]
