@@ -72,7 +72,9 @@ pub struct BridgeConfig {
     pub connect: Vec<String>,
     pub to_zenoh: Vec<Channel>,
     pub from_zenoh: Vec<Channel>,
-    /// Peer bridges to wait for (and check) before forwarding.
+    /// Peer bridges to wait for (and check) before forwarding. `0` **serves**: forward at once,
+    /// check every peer that comes, and let peers leave without a fault (a run's side of its
+    /// remote TUIs, which come and go; [`Health::peers`] are the ones connected now).
     pub peers: usize,
     /// Longest wait for the connection, the peers and their subscribers.
     pub connect_timeout: Duration,
@@ -292,9 +294,6 @@ impl Bridge {
                 c.name()
             );
         }
-        if config.peers == 0 {
-            bail!("a bridge needs at least one peer bridge");
-        }
         let (zconf, endpoints) = session_config(&config)?;
         let shared = Arc::new(Shared {
             started: Instant::now(),
@@ -483,12 +482,13 @@ impl Bridge {
         let (sess, run, sh, me) = (session.clone(), config.run.clone(), shared.clone(), zid.to_string());
         let label = config.label.clone();
         let lease = config.lease;
+        let serve = config.peers == 0;
         let (to, from) = (config.to_zenoh.clone(), config.from_zenoh.clone());
         let monitor = std::thread::Builder::new()
             .name("dp-bridge-peers".into())
             .spawn(move || {
                 let mine = Advert::local(&me, &label, &to, &from);
-                peer_thread(sess, run, mine, lease, sh, ev_rx)
+                peer_thread(sess, run, mine, lease, serve, sh, ev_rx)
             })?;
         Ok((keep, publishers, monitor))
     }
@@ -497,6 +497,14 @@ impl Bridge {
     /// then lets the iceoryx2 → Zenoh thread go.
     fn connect(&mut self, publishers: Vec<Publisher<'static>>, go: SyncSender<Vec<Publisher<'static>>>) -> Result<()> {
         let deadline = Instant::now() + self.config.connect_timeout;
+        if self.config.peers == 0 {
+            // Serving: nobody to wait for; a lossless put without a subscriber goes nowhere.
+            if !self.config.to_zenoh.is_empty() {
+                go.send(publishers)
+                    .map_err(|_| anyhow!("the iceoryx2 → Zenoh thread ended before it could start"))?;
+            }
+            return Ok(());
+        }
         {
             let mut s = self.shared.state.lock().expect("bridge state");
             loop {
@@ -630,6 +638,7 @@ fn peer_thread(
     run: String,
     mine: Advert,
     lease: Duration,
+    serve: bool,
     shared: Arc<Shared>,
     events: Receiver<PeerEvent>,
 ) {
@@ -671,10 +680,18 @@ fn peer_thread(
                 }
             },
             PeerEvent::Down(zid) => {
-                let s = shared.state.lock().expect("bridge state");
+                let mut s = shared.state.lock().expect("bridge state");
                 let Some(p) = s.peers.iter().find(|p| p.zid == zid).cloned() else {
                     continue;
                 };
+                if serve {
+                    // Serving: peers come and go.
+                    s.peers.retain(|q| q.zid != zid);
+                    drop(s);
+                    shared.changed.notify_all();
+                    eprintln!("dp-bridge: run {run}: peer bridge {} ({zid}) left", p.label);
+                    continue;
+                }
                 drop(s);
                 shared.fault(
                     FaultKind::PeerLost,

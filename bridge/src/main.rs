@@ -64,7 +64,8 @@ struct RunArgs {
     /// Channels to carry from Zenoh into iceoryx2 here (same names).
     #[arg(long, default_value = "")]
     from_zenoh: String,
-    /// Peer bridges to wait for and check before forwarding.
+    /// Peer bridges to wait for and check before forwarding (0: serve peers that come and go,
+    /// e.g. remote TUIs; a peer leaving is then no fault).
     #[arg(long, default_value_t = 1)]
     peers: usize,
     /// Longest wait for the connection and the peers (s).

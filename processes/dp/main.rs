@@ -6,6 +6,7 @@ mod estimators;
 mod fmu;
 mod observe;
 mod protocol;
+mod remote;
 mod run;
 mod scenarios;
 mod simulate;

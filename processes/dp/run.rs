@@ -63,6 +63,8 @@ pub struct Args {
     /// supervised like the run's own processes (docs/protocol.md).
     #[arg(long = "exec", value_name = "ROLE=COMMAND")]
     exec: Vec<String>,
+    #[command(flatten)]
+    tui_remote: crate::remote::ServeArgs,
     /// Test hook: make one process panic at a tick, e.g. observer:100.
     #[arg(long, hide = true)]
     fail_at_tick: Option<String>,
@@ -138,7 +140,12 @@ pub fn run(a: Args) -> Result<()> {
             pb.set_position((done as f64 / hz) as u64);
         }
     };
+    let served = crate::remote::serve(&a.tui_remote, a.name.as_deref())?;
     let outcome = launch(&opts, &mut progress);
+    // After the launcher's clean-up: the bridge, the run's last node, removes what is left.
+    if let Some(s) = served {
+        s.stop();
+    }
     if let Some(pb) = pb {
         pb.finish_and_clear();
     }

@@ -65,6 +65,15 @@ pub struct Args {
     /// --speed is the playback speed.
     #[arg(long, value_name = "RUN_DIR_OR_CSV", conflicts_with = "attach")]
     replay: Option<PathBuf>,
+    /// With --attach: reach the run on another host over Zenoh at this endpoint, e.g.
+    /// tls/vessel:7448 (repeatable; added to the config file's). The run's host serves it with
+    /// `dp run … --name RUN --tui-listen …`.
+    #[arg(long, value_name = "ENDPOINT", requires = "zenoh_config")]
+    zenoh_connect: Vec<String>,
+    /// With --attach: the Zenoh config file (Zenoh's JSON5) with this laptop's credentials
+    /// (client certificate and/or user/password: `dp-bridge certs DIR` writes connect.json5).
+    #[arg(long, value_name = "FILE", requires = "attach")]
+    zenoh_config: Option<PathBuf>,
 }
 
 /// The observer of the scenario's run (`dp_model::stages`: its model, mass and damping scaling,
@@ -228,6 +237,7 @@ pub fn run(a: Args) -> Result<()> {
             theme: Theme::from_env(),
             fps: a.fps,
             pipeline: None,
+            target: None,
         });
     }
     let tuning = match setup {
@@ -235,9 +245,13 @@ pub fn run(a: Args) -> Result<()> {
         None => dp_tui::state::tuning::Tuning::none(),
     };
 
+    let mut remote = None;
     let (run_name, pipeline, out_dir) = match &a.attach {
         Some(name) => {
             dp_transport::RunIpc::for_run(name)?;
+            if let Some(file) = &a.zenoh_config {
+                remote = Some(crate::remote::TuiLink::start(name, file, &a.zenoh_connect)?);
+            }
             (name.clone(), None, a.out.clone())
         }
         None => {
@@ -263,7 +277,7 @@ pub fn run(a: Args) -> Result<()> {
             (name, Some(Pipeline::spawn(&launch)?), Some(out))
         }
     };
-    let app = App::new(Setup {
+    let mut app = App::new(Setup {
         run_name,
         attached: a.attach.is_some(),
         out_dir,
@@ -276,10 +290,24 @@ pub fn run(a: Args) -> Result<()> {
         tuning,
         replay: None,
     });
-    dp_tui::app::run(Session {
+    let (link, target) = match remote {
+        Some((link, target)) => {
+            app.link = Some(dp_tui::state::LinkState {
+                up: true,
+                text: format!("over Zenoh ({})", a.zenoh_connect.join(", ")),
+            });
+            (Some(link), Some(target))
+        }
+        None => (None, None),
+    };
+    let r = dp_tui::app::run(Session {
         app,
         theme: Theme::from_env(),
         fps: a.fps,
         pipeline,
-    })
+        target,
+    });
+    // After the TUI's own node is closed: the bridge, then the private domain.
+    drop(link);
+    r
 }

@@ -47,6 +47,9 @@ pub struct Session {
     pub fps: f64,
     /// The pipeline this TUI started (None: attached).
     pub pipeline: Option<Pipeline>,
+    /// Where the run is: `None` is the run `app.run_name` on this host; a remote TUI gives its
+    /// private domain and its link.
+    pub target: Option<ipc::Target>,
 }
 
 /// Runs the effect and whatever its outcome leads to; true when the loop must quit.
@@ -182,6 +185,7 @@ pub fn run(session: Session) -> Result<()> {
         theme,
         fps,
         mut pipeline,
+        target,
     } = session;
     install_signal_handlers();
     let start = Instant::now();
@@ -189,7 +193,13 @@ pub fn run(session: Session) -> Result<()> {
     let (out_tx, out_rx) = mpsc::channel();
     // A replay has no run to talk to.
     let ipc_thread = match app.replay {
-        None => Some(ipc::spawn(app.run_name.clone(), start, tx.clone(), out_rx)?),
+        None => {
+            let target = match target {
+                Some(t) => t,
+                None => ipc::Target::local(&app.run_name)?,
+            };
+            Some(ipc::spawn(target, app.run_name.clone(), start, tx.clone(), out_rx)?)
+        }
         Some(_) => None,
     };
     let mut terminal = ratatui::init();

@@ -17,6 +17,7 @@ use dp_msgs::{
 use dp_transport::RunIpc;
 use dp_transport::ports::{In, Out, node};
 use iceoryx2::prelude::SignalHandlingMode;
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -72,36 +73,114 @@ impl Ports {
     }
 }
 
-fn launcher_alive(ipc: &RunIpc) -> bool {
+fn owner_alive(ipc: &RunIpc, owner: &str) -> bool {
     ipc.alive_nodes()
-        .is_ok_and(|nodes| nodes.iter().any(|(_, name)| name == Role::Launcher.name()))
+        .is_ok_and(|nodes| nodes.iter().any(|(_, name)| name == owner))
 }
 
-/// Starts the IPC thread for the run `name`. `start` is the TUI's clock origin (for the ms
-/// stamps of status and latency samples).
-pub fn spawn(name: String, start: Instant, tx: Sender<Action>, rx: Receiver<Outgoing>) -> Result<JoinHandle<()>> {
-    let ipc = RunIpc::for_run(&name)?;
+/// The link of a remote TUI to its run (a Zenoh bridge, `dp tui --attach NAME --zenoh-connect`):
+/// `Ok(peer)` while it carries the run's channels, `Err(why)` while it does not.
+pub trait Link: Send + Sync {
+    fn state(&self) -> Result<String, String>;
+}
+
+/// Where the IPC thread finds the run.
+#[derive(Clone)]
+pub struct Target {
+    /// The iceoryx2 domain of the run on this host.
+    pub ipc: RunIpc,
+    /// The node whose presence means the run's services are there: the launcher's, or for a
+    /// remote TUI the node that holds this host's copy of them.
+    pub owner: String,
+    /// A remote TUI's link; `None` for a run on this host.
+    pub link: Option<Arc<dyn Link>>,
+}
+
+impl Target {
+    /// The run `name` on this host (`dp run --name NAME`).
+    pub fn local(name: &str) -> Result<Self> {
+        Ok(Self {
+            ipc: RunIpc::for_run(name)?,
+            owner: Role::Launcher.name().to_string(),
+            link: None,
+        })
+    }
+}
+
+/// Starts the IPC thread for the run `name` found at `target`. `start` is the TUI's clock
+/// origin (for the ms stamps of status and latency samples).
+pub fn spawn(
+    target: Target,
+    name: String,
+    start: Instant,
+    tx: Sender<Action>,
+    rx: Receiver<Outgoing>,
+) -> Result<JoinHandle<()>> {
     let handle = std::thread::Builder::new().name("dp-tui-ipc".into()).spawn(move || {
-        if let Err(e) = run(&ipc, &name, start, &tx, &rx) {
+        if let Err(e) = run(&target, &name, start, &tx, &rx) {
             let _ = tx.send(Action::Failed(format!("IPC: {e:#}")));
         }
     })?;
     Ok(handle)
 }
 
+/// The link's state, reported to the loop when it changes.
+struct LinkWatch {
+    link: Option<Arc<dyn Link>>,
+    last: Option<Result<String, String>>,
+}
+
+impl LinkWatch {
+    /// `Err(why)` while the link is down.
+    fn poll(&mut self, tx: &Sender<Action>) -> Result<(), String> {
+        let Some(link) = &self.link else { return Ok(()) };
+        let now = link.state();
+        if self.last.as_ref() != Some(&now) {
+            let _ = tx.send(match &now {
+                Ok(peer) => Action::Link {
+                    up: true,
+                    text: peer.clone(),
+                },
+                Err(why) => Action::Link {
+                    up: false,
+                    text: why.clone(),
+                },
+            });
+            self.last = Some(now.clone());
+        }
+        now.map(|_| ())
+    }
+}
 enum Flow {
     Continue,
     Stop,
 }
 
-/// Takes the messages waiting to be sent; `None` (not connected yet) drops them with a note.
-fn outgoing(rx: &Receiver<Outgoing>, tx: &Sender<Action>, ports: Option<&Ports>, seq: &mut u64) -> Flow {
+/// Takes the messages waiting to be sent; `None` (not connected yet) drops them with a note,
+/// as does a remote TUI's link that is down (`down`: why).
+fn outgoing(
+    rx: &Receiver<Outgoing>,
+    tx: &Sender<Action>,
+    ports: Option<&Ports>,
+    down: Option<&str>,
+    seq: &mut u64,
+) -> Flow {
     loop {
         let msg = match rx.try_recv() {
             Ok(Outgoing::Close) | Err(TryRecvError::Disconnected) => return Flow::Stop,
             Ok(m) => m,
             Err(TryRecvError::Empty) => return Flow::Continue,
         };
+        if let Some(why) = down {
+            let what = match msg {
+                Outgoing::Gains(_) => "the gains",
+                _ => "the command",
+            };
+            let _ = tx.send(Action::Failed(format!(
+                "{what} not sent: the link to the run is down ({why})"
+            )));
+            continue;
+        }
         let Some(p) = ports else {
             let _ = tx.send(Action::Failed("not connected to the run yet: nothing sent".into()));
             continue;
@@ -124,12 +203,18 @@ fn outgoing(rx: &Receiver<Outgoing>, tx: &Sender<Action>, ports: Option<&Ports>,
     }
 }
 
-fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Receiver<Outgoing>) -> Result<()> {
+fn run(target: &Target, name: &str, start: Instant, tx: &Sender<Action>, rx: &Receiver<Outgoing>) -> Result<()> {
+    let ipc = &target.ipc;
+    let mut link = LinkWatch {
+        link: target.link.clone(),
+        last: None,
+    };
     let mut seq = 0u64;
     // 1. The launcher first.
     let mut noted = false;
-    while !launcher_alive(ipc) {
-        if let Flow::Stop = outgoing(rx, tx, None, &mut seq) {
+    while !owner_alive(ipc, &target.owner) {
+        let down = link.poll(tx).err();
+        if let Flow::Stop = outgoing(rx, tx, None, down.as_deref(), &mut seq) {
             return Ok(());
         }
         if !noted && start.elapsed() > Duration::from_secs(3) {
@@ -148,7 +233,8 @@ fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Recei
             Ok(p) => break p,
             Err(e) if t0.elapsed() > OPEN_TIMEOUT => return Err(e),
             Err(_) => {
-                if let Flow::Stop = outgoing(rx, tx, None, &mut seq) {
+                let down = link.poll(tx).err();
+                if let Flow::Stop = outgoing(rx, tx, None, down.as_deref(), &mut seq) {
                     return Ok(());
                 }
                 std::thread::sleep(Duration::from_millis(50));
@@ -160,7 +246,8 @@ fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Recei
     let mut last_check = Instant::now();
     let mut rows = Assembler::default();
     let ended = loop {
-        if let Flow::Stop = outgoing(rx, tx, Some(&ports), &mut seq) {
+        let down = link.poll(tx).err();
+        if let Flow::Stop = outgoing(rx, tx, Some(&ports), down.as_deref(), &mut seq) {
             break false;
         }
         let at_ms = start.elapsed().as_millis() as u64;
@@ -203,7 +290,7 @@ fn run(ipc: &RunIpc, name: &str, start: Instant, tx: &Sender<Action>, rx: &Recei
         }
         if last_check.elapsed() >= LAUNCHER_CHECK {
             last_check = Instant::now();
-            if !launcher_alive(ipc) {
+            if !owner_alive(ipc, &target.owner) {
                 break true;
             }
         }

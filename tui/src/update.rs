@@ -58,6 +58,8 @@ pub enum Action {
     /// Tick rows of the run (measurement, command, estimate, truth), in tick order: the
     /// shadow observer's input.
     Rows(Vec<TickRow>),
+    /// A remote TUI's link to its run changed: up (`text`: the peer), or down (`text`: why).
+    Link { up: bool, text: String },
 }
 
 /// Something the loop must do.
@@ -155,6 +157,15 @@ pub fn update(app: &mut App, action: Action) -> Option<Effect> {
         }
         Action::Note(text) => {
             app.say(Level::Info, text);
+            None
+        }
+        Action::Link { up, text } => {
+            if up {
+                app.say(Level::Success, format!("link to run {} up: {text}", app.run_name));
+            } else {
+                app.say(Level::Error, format!("LINK DOWN to run {}: {text}", app.run_name));
+            }
+            app.link = Some(crate::state::LinkState { up, text });
             None
         }
     }
@@ -491,6 +502,15 @@ fn apply(app: &mut App) -> Option<Effect> {
         app.say(Level::Error, text);
         return None;
     }
+    if let Some(l) = app.link.as_ref().filter(|l| !l.up) {
+        let text = format!(
+            "refused, not sent: the link to run {} is down ({}); apply again once it is back",
+            app.run_name, l.text
+        );
+        app.say(Level::Error, text);
+        return None;
+    }
+    let ed = &mut app.editor;
     let version = ed.next_version;
     ed.next_version += 1;
     ed.sent.push((version, ed.draft.clone()));

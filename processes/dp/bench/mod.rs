@@ -19,6 +19,7 @@ mod markdown;
 mod paced;
 mod pingpong;
 mod plot;
+mod zenoh;
 
 use anyhow::{Context, Result, anyhow, bail};
 use dp_config::ScenarioBundle;
@@ -123,6 +124,17 @@ pub struct Args {
     /// The SCHED_FIFO priority of the paced study.
     #[arg(long, default_value_t = 50)]
     pub(super) rt_priority: i32,
+    /// Also the Zenoh bridge (issue 15): each bridged hop against a raw Zenoh ping-pong of the
+    /// same payload on the same loopback link (a section of bench.md, `zenoh` in bench.json).
+    #[arg(long)]
+    pub(super) zenoh: bool,
+    /// With --zenoh: over tls/ with mutual TLS (+ user/password) instead of tcp/ with
+    /// user/password.
+    #[arg(long, requires = "zenoh")]
+    pub(super) tls: bool,
+    /// With --zenoh: timed round trips of each ping-pong (bridged and raw).
+    #[arg(long, default_value_t = 5000)]
+    pub(super) zenoh_round_trips: usize,
 }
 
 /// The four hops: pipeline source and the payload that travels on it.
@@ -446,7 +458,12 @@ pub fn run(a: Args) -> Result<()> {
     };
     let baseline: serde_json::Map<String, serde_json::Value> =
         pp.iter().map(|x| (x.payload.name().to_string(), pp_json(x))).collect();
-    let v = json!({
+    let zstudy = if a.zenoh {
+        Some(zenoh::study(a.zenoh_round_trips, a.tls)?)
+    } else {
+        None
+    };
+    let mut v = json!({
         "date": date,
         "command": command,
         "machine": {
@@ -507,6 +524,9 @@ pub fn run(a: Args) -> Result<()> {
         })).collect::<Vec<_>>(),
         "bench_seconds": bench_s,
     });
+    if let Some(z) = &zstudy {
+        v["zenoh"] = z.json();
+    }
     if !a.no_plots {
         let all: Vec<&PpAcc> = pp.iter().chain(&dx).collect();
         plot(&a.out.join("latency.png"), lat, &all, &mode_text).map_err(|e| anyhow!(e))?;
@@ -518,6 +538,10 @@ pub fn run(a: Args) -> Result<()> {
         md + "\n" + &study
     } else {
         md
+    };
+    let md = match &zstudy {
+        Some(z) => md + "\n" + &z.markdown(),
+        None => md,
     };
     dp_sim::run::write_atomic(&a.out.join("bench.md"), &md).map_err(|e| anyhow!(e))?;
     eprint!("{}", summary(&hops));

@@ -271,6 +271,16 @@ pub struct App {
     /// When the figures and the sea's peak were last recomputed (ms).
     pub figures_at_ms: Option<u64>,
     pub peaks_at_ms: Option<u64>,
+    /// A remote TUI's link to its run (`None`: the run is on this host).
+    pub link: Option<LinkState>,
+}
+
+/// The state of a remote TUI's link (a Zenoh bridge) to its run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LinkState {
+    pub up: bool,
+    /// The peer while up; why while down.
+    pub text: String,
 }
 
 impl App {
@@ -297,6 +307,7 @@ impl App {
             replay: setup.replay,
             figures_at_ms: None,
             peaks_at_ms: None,
+            link: None,
         };
         // The shadow starts with the draft, the replay's active observer with the gains in use.
         let (in_use, draft) = (app.editor.in_use.gains.clone(), app.editor.draft.gains.clone());
@@ -339,6 +350,10 @@ impl App {
 
     /// The pids the loop should check.
     pub fn known_pids(&self) -> Vec<u32> {
+        if self.link.is_some() {
+            // A remote run's pids are another host's.
+            return Vec::new();
+        }
         self.procs.iter().flatten().map(|p| p.pid).filter(|p| *p != 0).collect()
     }
 

@@ -133,6 +133,17 @@ fn draw_header(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     if app.attached {
         spans.push(Span::raw(" (attached)"));
     }
+    if let Some(l) = &app.link {
+        spans.push(Span::raw(" │ "));
+        if l.up {
+            spans.push(Span::styled("link up", theme.fg(Color::Green)));
+        } else {
+            spans.push(Span::styled(
+                "LINK DOWN",
+                theme.fg(Color::Red).add_modifier(Modifier::BOLD),
+            ));
+        }
+    }
     match app.sim.tick {
         Some(tick) => spans.push(Span::raw(format!(
             " │ t {:.1} s │ tick {tick} │ {}×",

@@ -1,0 +1,392 @@
+//! The remote TUI (issue 15) end to end: a paced `dp run --tui-listen` on one iceoryx2 domain,
+//! the real `dp tui --attach --zenoh-connect` in tmux on another (its private domain), joined
+//! only through Zenoh over loopback with mutual TLS + user/password from
+//! `dp_bridge::certs::write`. A gain typed in the TUI is adopted by the run's observer from the
+//! acknowledged tick (the run's own timeseries.csv shows it); a link that goes silent
+//! (SIGSTOP of the run's host process) is shown in the TUI, named, within the lease, gains typed
+//! meanwhile are refused, and the link comes back after SIGCONT; a TUI without credentials, or
+//! with a wrong password, is refused with an error that names its config file.
+
+mod pipeline_support;
+
+use pipeline_support::{kill, serial, shm_files, ss2, unique, wait_timeout, workspace};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn has_tmux() -> bool {
+    Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// A tmux server of its own (socket `-L`), killed on drop.
+struct Tmux {
+    socket: String,
+}
+
+impl Tmux {
+    fn start(socket: String, shell: &str) -> Tmux {
+        let t = Tmux { socket };
+        let o = t.run(&[
+            "new-session",
+            "-d",
+            "-s",
+            "tui",
+            "-x",
+            "170",
+            "-y",
+            "48",
+            "-c",
+            &workspace().display().to_string(),
+            shell,
+        ]);
+        assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
+        t
+    }
+
+    fn run(&self, args: &[&str]) -> Output {
+        Command::new("tmux")
+            .arg("-L")
+            .arg(&self.socket)
+            .args(args)
+            .output()
+            .expect("running tmux")
+    }
+
+    /// The screen, wrapped lines joined.
+    fn capture(&self) -> String {
+        String::from_utf8_lossy(&self.run(&["capture-pane", "-p", "-J", "-t", "tui"]).stdout).into_owned()
+    }
+
+    fn keys(&self, keys: &[&str]) {
+        for k in keys {
+            let o = self.run(&["send-keys", "-t", "tui", k]);
+            assert!(o.status.success(), "send-keys {k}");
+            std::thread::sleep(Duration::from_millis(60));
+        }
+    }
+
+    fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&str) -> Option<T>) -> T {
+        let t0 = Instant::now();
+        loop {
+            let screen = self.capture();
+            if let Some(v) = f(&screen) {
+                return v;
+            }
+            if t0.elapsed() > timeout {
+                panic!("timed out after {timeout:?} waiting for {what}; the screen:\n{screen}");
+            }
+            std::thread::sleep(Duration::from_millis(25));
+        }
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        self.run(&["kill-server"]);
+    }
+}
+
+fn number_after(screen: &str, prefix: &str) -> Option<u64> {
+    let rest = &screen[screen.find(prefix)? + prefix.len()..];
+    let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
+    digits.parse().ok()
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header").split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    (header, rows)
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// `dp run` in the background, its stderr into `log`.
+fn spawn_run(args: &[String], log: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_dp"))
+        .args(args)
+        .current_dir(workspace())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(log).unwrap())
+        .spawn()
+        .expect("starting dp run")
+}
+
+fn wait_log(log: &Path, needle: &str, timeout: Duration) -> String {
+    let t0 = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(log).unwrap_or_default();
+        if text.contains(needle) {
+            return text;
+        }
+        assert!(
+            t0.elapsed() < timeout,
+            "timed out waiting for {needle:?} in the run's log:\n{text}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The remote TUIs' private domains in /dev/shm.
+fn tui_domains() -> Vec<String> {
+    shm_files("dp_rtui-")
+}
+
+struct Certs {
+    _dir: tempfile::TempDir,
+    listen: PathBuf,
+    connect: PathBuf,
+    dir: PathBuf,
+    endpoint: String,
+}
+
+fn certs() -> Certs {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let set = dp_bridge::certs::write(
+        &dir.path().join("certs"),
+        &dp_bridge::certs::default_names(),
+        &format!("tls/127.0.0.1:{port}"),
+    )
+    .unwrap();
+    Certs {
+        listen: set.listen,
+        connect: set.connect,
+        dir: dir.path().to_path_buf(),
+        endpoint: format!("tls/127.0.0.1:{port}"),
+        _dir: dir,
+    }
+}
+
+fn run_args(name: &str, out: &Path, c: &Certs, duration: u32, speed: u32) -> Vec<String> {
+    [
+        "run",
+        &ss2().display().to_string(),
+        "--mode",
+        "paced",
+        "--speed",
+        &speed.to_string(),
+        "--duration",
+        &duration.to_string(),
+        "--name",
+        name,
+        "--no-plots",
+        "--out",
+        &out.display().to_string(),
+        "--tui-listen",
+        &c.endpoint,
+        "--tui-zenoh-config",
+        &c.listen.display().to_string(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+#[test]
+fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
+    if !has_tmux() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it; `apt-get install tmux`)");
+        return;
+    }
+    let _serial = serial();
+    let before = tui_domains();
+    let c = certs();
+    let name = unique("remote");
+    let out = c.dir.join("run");
+    let log = c.dir.join("run.log");
+    let duration = 400;
+    let mut run = spawn_run(&run_args(&name, &out, &c, duration, 10), &log);
+    wait_log(&log, "serving remote TUIs", Duration::from_secs(60));
+
+    let dp = env!("CARGO_BIN_EXE_dp");
+    let tui = format!(
+        "{dp} tui {} --attach {name} --zenoh-connect {} --zenoh-config {}",
+        ss2().display(),
+        c.endpoint,
+        c.connect.display()
+    );
+    let tmux = Tmux::start(
+        format!("dp-tui-remote-{}", std::process::id()),
+        &format!("{tui}; echo TUI-EXIT=$?; sleep 120"),
+    );
+    tmux.wait_for("telemetry over Zenoh", Duration::from_secs(60), |s| {
+        (s.contains("link up") && number_after(s, "│ tick ").is_some_and(|t| t > 0)).then_some(())
+    });
+    wait_log(&log, "remote TUI dp tui on", Duration::from_secs(10));
+
+    // ω_c surge +10 %, apply: the run's observer adopts it and says from which tick.
+    tmux.keys(&["2", "Down", "Down", "Down", "+"]);
+    tmux.wait_for("the edited cell", Duration::from_secs(10), |s| {
+        s.contains("[1.1*]").then_some(())
+    });
+    tmux.keys(&["a"]);
+    let tick = tmux.wait_for("the GainAck over Zenoh", Duration::from_secs(20), |s| {
+        number_after(s, "gains v1 adopted by the observer from tick ")
+    });
+
+    // The run's host goes silent (a hung host, a cut link: the TCP connection stays open).
+    let pid = run.id();
+    kill(pid, libc::SIGSTOP);
+    let t0 = Instant::now();
+    let screen = tmux.wait_for("the lost link", Duration::from_secs(5), |s| {
+        s.contains("LINK DOWN").then(|| s.to_string())
+    });
+    let noticed = t0.elapsed();
+    eprintln!("the remote TUI showed the lost link {:.0} ms after SIGSTOP", noticed.as_secs_f64() * 1e3);
+    // The lease is 900 ms; the screen is redrawn at 25 Hz and read here every 25 ms.
+    assert!(noticed < Duration::from_millis(1200), "noticed after {noticed:?}");
+    assert!(
+        screen.contains(&format!("dp run {name} on")),
+        "the lost peer is named:\n{screen}"
+    );
+    // A gain typed now is refused, not queued.
+    tmux.keys(&["+", "a"]);
+    tmux.wait_for("the refusal", Duration::from_secs(5), |s| {
+        s.contains(&format!("refused, not sent: the link to run {name} is down"))
+            .then_some(())
+    });
+    kill(pid, libc::SIGCONT);
+    tmux.wait_for("the link back", Duration::from_secs(20), |s| {
+        (s.contains("link up") && !s.contains("LINK DOWN")).then_some(())
+    });
+    wait_log(&log, "left run", Duration::from_secs(10));
+
+    tmux.keys(&["q"]);
+    let screen = tmux.wait_for("the TUI to exit", Duration::from_secs(30), |s| {
+        s.contains("TUI-EXIT=").then(|| s.to_string())
+    });
+    assert!(screen.contains("TUI-EXIT=0"), "{screen}");
+    let status = wait_timeout(&mut run, Duration::from_secs(120)).expect("dp run ends");
+    let log_text = std::fs::read_to_string(&log).unwrap();
+    assert!(status.success(), "dp run: {status}\n{log_text}");
+
+    // The observer's own log: version 1 from the acknowledged tick, and only that.
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let changes = metrics["gain_changes"].as_array().expect("gain_changes");
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    assert_eq!(changes[0]["version"], 1);
+    assert_eq!(changes[0]["tick"].as_u64(), Some(tick), "{changes:?}");
+    // Its estimates: the reference runner's (old gains) before the tick, different from it on.
+    let reference = c.dir.join("reference");
+    let o = Command::new(dp)
+        .current_dir(workspace())
+        .args(["simulate", &ss2().display().to_string(), "--no-plots", "--duration"])
+        .arg(duration.to_string())
+        .arg("--out")
+        .arg(&reference)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "dp simulate: {}", String::from_utf8_lossy(&o.stderr));
+    let (header, rows) = read_csv(&out.join("timeseries.csv"));
+    let (ref_header, ref_rows) = read_csv(&reference.join("timeseries.csv"));
+    assert_eq!(header, ref_header);
+    assert_eq!(rows.len(), ref_rows.len(), "every row of the run, the pause included");
+    let est: Vec<usize> = (0..header.len()).filter(|&i| header[i].starts_with("est_")).collect();
+    let x = header.iter().position(|h| h == "est_x").unwrap();
+    let k = tick as usize;
+    for (i, (a, b)) in rows.iter().zip(&ref_rows).take(k).enumerate() {
+        for &col in &est {
+            assert_eq!(a[col], b[col], "row {i} {} before the change", header[col]);
+        }
+    }
+    assert_ne!(rows[k][x], ref_rows[k][x], "est_x at the acknowledged tick {k} uses the new gains");
+
+    // Nothing left: neither the run's domain nor the TUI's.
+    drop(tmux);
+    let t0 = Instant::now();
+    loop {
+        let run_files = shm_files(&format!("dp_{name}."));
+        let tui_files: Vec<String> = tui_domains().into_iter().filter(|f| !before.contains(f)).collect();
+        if run_files.is_empty() && tui_files.is_empty() {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "left: {run_files:?} {tui_files:?}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
+    if !has_tmux() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it; `apt-get install tmux`)");
+        return;
+    }
+    let _serial = serial();
+    let c = certs();
+    let name = unique("refuse");
+    let out = c.dir.join("run");
+    let log = c.dir.join("run.log");
+    let mut run = spawn_run(&run_args(&name, &out, &c, 600, 5), &log);
+    wait_log(&log, "serving remote TUIs", Duration::from_secs(60));
+
+    // No client certificate, no password: refused before anything is sent.
+    let ca = c.dir.join("certs/ca.pem");
+    let bare = c.dir.join("bare.json5");
+    std::fs::write(
+        &bare,
+        format!(
+            "{{ mode: \"peer\", listen: {{ endpoints: [] }}, transport: {{ link: {{ tls: {{ root_ca_certificate: {:?} }} }} }} }}",
+            ca.display().to_string()
+        ),
+    )
+    .unwrap();
+    // The right certificate, the wrong password: refused by the run's host in the handshake.
+    let wrong = c.dir.join("wrong.json5");
+    let text = std::fs::read_to_string(&c.connect).unwrap();
+    let pw = text
+        .split("password: \"")
+        .nth(1)
+        .and_then(|r| r.split('"').next())
+        .unwrap()
+        .to_string();
+    std::fs::write(&wrong, text.replace(&pw, "not-the-password")).unwrap();
+
+    let dp = env!("CARGO_BIN_EXE_dp");
+    for (file, what) in [(&bare, "no credentials"), (&wrong, "a wrong password")] {
+        let tui = format!(
+            "{dp} tui {} --attach {name} --zenoh-connect {} --zenoh-config {}",
+            ss2().display(),
+            c.endpoint,
+            file.display()
+        );
+        let tmux = Tmux::start(
+            format!("dp-tui-refuse-{}", std::process::id()),
+            &format!("{tui}; echo TUI-EXIT=$?; sleep 60"),
+        );
+        let screen = tmux.wait_for("the refusal", Duration::from_secs(30), |s| {
+            s.contains("TUI-EXIT=").then(|| s.to_string())
+        });
+        assert!(screen.contains("TUI-EXIT=1"), "{what}:\n{screen}");
+        assert!(
+            screen.contains(&file.display().to_string()),
+            "{what}: the error names the config file:\n{screen}"
+        );
+        assert!(!screen.contains("link up"), "{what}:\n{screen}");
+    }
+    let text = wait_log(&log, "refused an incoming Zenoh connection", Duration::from_secs(10));
+    assert!(!text.contains("remote TUI dp tui on"), "no TUI attached:\n{text}");
+    kill(run.id(), libc::SIGINT);
+    let status = wait_timeout(&mut run, Duration::from_secs(30)).expect("dp run ends on SIGINT");
+    assert!(!status.success());
+    let t0 = Instant::now();
+    while !shm_files(&format!("dp_{name}.")).is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "left: {:?}", shm_files(&format!("dp_{name}.")));
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
