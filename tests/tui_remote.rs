@@ -358,7 +358,7 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
     std::fs::write(&wrong, text.replace(&pw, "not-the-password")).unwrap();
 
     let dp = env!("CARGO_BIN_EXE_dp");
-    for (file, what) in [(&bare, "no credentials"), (&wrong, "a wrong password")] {
+    for (i, (file, what)) in [(&bare, "no credentials"), (&wrong, "a wrong password")].into_iter().enumerate() {
         let tui = format!(
             "{dp} tui {} --attach {name} --zenoh-connect {} --zenoh-config {}",
             ss2().display(),
@@ -366,7 +366,7 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
             file.display()
         );
         let tmux = Tmux::start(
-            format!("dp-tui-refuse-{}", std::process::id()),
+            format!("dp-tui-refuse-{}-{i}", std::process::id()),
             &format!("{tui}; echo TUI-EXIT=$?; sleep 60"),
         );
         let screen = tmux.wait_for("the refusal", Duration::from_secs(30), |s| {

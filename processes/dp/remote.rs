@@ -114,13 +114,32 @@ pub fn serve(a: &ServeArgs, name: Option<&str>) -> Result<Option<Served>> {
     c.label = format!("dp run {name} on {}", dp_bridge::bridge::host_name());
     let stop = Arc::new(AtomicBool::new(false));
     let (flag, run) = (stop.clone(), name.to_string());
-    let thread = std::thread::Builder::new()
-        .name("dp-run-tui-bridge".into())
-        .spawn(move || serve_thread(c, &ipc, &run, &flag))?;
+    let thread = spawn_signals_blocked("dp-run-tui-bridge", move || serve_thread(c, &ipc, &run, &flag))?;
     Ok(Some(Served {
         stop,
         thread: Some(thread),
     }))
+}
+
+/// Spawns a thread with every signal blocked: the launcher reads SIGCHLD, SIGINT and SIGTERM
+/// from a `signalfd` and blocks them only in its own thread, so a thread that does not block
+/// them (this one, and Zenoh's runtime threads it starts, which inherit its mask) could take a
+/// SIGCHLD the launcher then never sees, or die of a SIGINT meant for it.
+fn spawn_signals_blocked(name: &str, f: impl FnOnce() + Send + 'static) -> Result<JoinHandle<()>> {
+    // SAFETY: sigfillset/pthread_sigmask on local, initialised sigset_t values.
+    let old = unsafe {
+        let mut all: libc::sigset_t = std::mem::zeroed();
+        let mut old: libc::sigset_t = std::mem::zeroed();
+        libc::sigfillset(&mut all);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &all, &mut old);
+        old
+    };
+    let r = std::thread::Builder::new().name(name.into()).spawn(f);
+    // SAFETY: restores this thread's mask saved above.
+    unsafe {
+        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+    }
+    Ok(r?)
 }
 
 fn launcher_alive(ipc: &RunIpc) -> bool {
