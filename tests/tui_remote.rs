@@ -244,7 +244,10 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
         s.contains("LINK DOWN").then(|| s.to_string())
     });
     let noticed = t0.elapsed();
-    eprintln!("the remote TUI showed the lost link {:.0} ms after SIGSTOP", noticed.as_secs_f64() * 1e3);
+    eprintln!(
+        "the remote TUI showed the lost link {:.0} ms after SIGSTOP",
+        noticed.as_secs_f64() * 1e3
+    );
     // The lease is 900 ms; the screen is redrawn at 25 Hz and read here every 25 ms.
     assert!(noticed < Duration::from_millis(1200), "noticed after {noticed:?}");
     assert!(
@@ -289,7 +292,11 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
         .arg(&reference)
         .output()
         .unwrap();
-    assert!(o.status.success(), "dp simulate: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "dp simulate: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let (header, rows) = read_csv(&out.join("timeseries.csv"));
     let (ref_header, ref_rows) = read_csv(&reference.join("timeseries.csv"));
     assert_eq!(header, ref_header);
@@ -302,7 +309,10 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
             assert_eq!(a[col], b[col], "row {i} {} before the change", header[col]);
         }
     }
-    assert_ne!(rows[k][x], ref_rows[k][x], "est_x at the acknowledged tick {k} uses the new gains");
+    assert_ne!(
+        rows[k][x], ref_rows[k][x],
+        "est_x at the acknowledged tick {k} uses the new gains"
+    );
 
     // Nothing left: neither the run's domain nor the TUI's.
     drop(tmux);
@@ -358,7 +368,10 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
     std::fs::write(&wrong, text.replace(&pw, "not-the-password")).unwrap();
 
     let dp = env!("CARGO_BIN_EXE_dp");
-    for (i, (file, what)) in [(&bare, "no credentials"), (&wrong, "a wrong password")].into_iter().enumerate() {
+    for (i, (file, what)) in [(&bare, "no credentials"), (&wrong, "a wrong password")]
+        .into_iter()
+        .enumerate()
+    {
         let tui = format!(
             "{dp} tui {} --attach {name} --zenoh-connect {} --zenoh-config {}",
             ss2().display(),
@@ -386,7 +399,11 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
     assert!(!status.success());
     let t0 = Instant::now();
     while !shm_files(&format!("dp_{name}.")).is_empty() {
-        assert!(t0.elapsed() < Duration::from_secs(10), "left: {:?}", shm_files(&format!("dp_{name}.")));
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "left: {:?}",
+            shm_files(&format!("dp_{name}."))
+        );
         std::thread::sleep(Duration::from_millis(200));
     }
 }

@@ -224,23 +224,25 @@ fn hold_services(ipc: &RunIpc) -> Result<(JoinHandle<()>, std::sync::mpsc::Sende
     let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel::<Result<()>>(1);
     let (stop_tx, stop_rx) = std::sync::mpsc::channel::<()>();
     let ipc = ipc.clone();
-    let t = std::thread::Builder::new().name("dp-tui-services".into()).spawn(move || {
-        let made = (|| -> Result<_> {
-            let n = node(&ipc, HOLDER, SignalHandlingMode::Disabled)?;
-            let s = Services::create(&n)?;
-            Ok((n, s))
-        })();
-        match made {
-            Ok(kept) => {
-                let _ = ready_tx.send(Ok(()));
-                let _ = stop_rx.recv();
-                drop(kept);
+    let t = std::thread::Builder::new()
+        .name("dp-tui-services".into())
+        .spawn(move || {
+            let made = (|| -> Result<_> {
+                let n = node(&ipc, HOLDER, SignalHandlingMode::Disabled)?;
+                let s = Services::create(&n)?;
+                Ok((n, s))
+            })();
+            match made {
+                Ok(kept) => {
+                    let _ = ready_tx.send(Ok(()));
+                    let _ = stop_rx.recv();
+                    drop(kept);
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                }
             }
-            Err(e) => {
-                let _ = ready_tx.send(Err(e));
-            }
-        }
-    })?;
+        })?;
     ready_rx
         .recv()
         .map_err(|_| anyhow!("the thread holding the TUI's services ended at start"))??;

@@ -59,7 +59,10 @@ pub enum Action {
     /// shadow observer's input.
     Rows(Vec<TickRow>),
     /// A remote TUI's link to its run changed: up (`text`: the peer), or down (`text`: why).
-    Link { up: bool, text: String },
+    Link {
+        up: bool,
+        text: String,
+    },
 }
 
 /// Something the loop must do.

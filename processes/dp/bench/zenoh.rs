@@ -62,7 +62,11 @@ impl Study {
             } else {
                 "**not met**"
             };
-            let bytes = if b.bytes == 0 { "—".to_string() } else { b.bytes.to_string() };
+            let bytes = if b.bytes == 0 {
+                "—".to_string()
+            } else {
+                b.bytes.to_string()
+            };
             let _ = writeln!(
                 s,
                 "| {} | {bytes} | {:.1} | {:.1} | {:.1} | {:.1} | {q50:.2} | {q99:.2} | {ok} |",
