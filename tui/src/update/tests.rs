@@ -585,3 +585,42 @@ fn replay_plays_pauses_and_seeks() {
     update(&mut a, Action::Tick { now_ms: 30_000 });
     assert_eq!(a.tuning.versions.last().map(|v| v.version), Some(1));
 }
+
+#[test]
+fn a_remote_link_that_is_down_refuses_gains_and_names_why_and_up_again_sends_them() {
+    let mut a = app();
+    select(&mut a, Field::OmegaC, 0);
+    update(&mut a, ch('+'));
+    update(
+        &mut a,
+        Action::Link {
+            up: false,
+            text: "the peer bridge dp run lab on vessel (abc) of run lab is gone".into(),
+        },
+    );
+    let m = a.message.clone().unwrap();
+    assert_eq!(m.level, Level::Error);
+    assert!(
+        m.text.contains("LINK DOWN") && m.text.contains("dp run lab on vessel"),
+        "{m:?}"
+    );
+    assert!(
+        update(&mut a, ch('a')).is_none(),
+        "nothing is published while the link is down"
+    );
+    let m = a.message.clone().unwrap();
+    assert!(m.text.starts_with("refused, not sent: the link to run"), "{m:?}");
+    assert!(a.editor.sent.is_empty(), "a refused set is not waiting for an ack");
+    assert!(a.known_pids().is_empty(), "a remote run's pids are not checked here");
+    update(
+        &mut a,
+        Action::Link {
+            up: true,
+            text: "dp run lab on vessel (abd)".into(),
+        },
+    );
+    let Some(Effect::PublishGains(msg)) = update(&mut a, ch('a')) else {
+        panic!("apply publishes once the link is back");
+    };
+    assert_eq!(msg.version, 1, "the refused apply used no version");
+}
