@@ -36,6 +36,9 @@ pub struct BenchOptions {
     pub warmup: usize,
     /// `tls/` with mutual TLS instead of `tcp/` with user/password.
     pub tls: bool,
+    /// The bridges write into iceoryx2 from Zenoh's callback ([`BridgeConfig::direct`]);
+    /// false: through the queue and the bridge's thread.
+    pub direct: bool,
 }
 
 impl Default for BenchOptions {
@@ -44,6 +47,7 @@ impl Default for BenchOptions {
             samples: 5000,
             warmup: 500,
             tls: false,
+            direct: true,
         }
     }
 }
@@ -203,11 +207,16 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         (&set.listen_tcp, &set.connect_tcp)
     };
     let link = format!(
-        "{proto}/127.0.0.1 ({})",
+        "{proto}/127.0.0.1 ({}; into iceoryx2 {})",
         if opts.tls {
             "mutual TLS + user/password"
         } else {
             "user/password"
+        },
+        if opts.direct {
+            "from Zenoh's callback"
+        } else {
+            "through the bridge's queue and thread"
         }
     );
 
@@ -223,10 +232,12 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     a.to_zenoh = vec![Channel::Truth];
     a.from_zenoh = vec![Channel::Ctl];
     a.label = "bench-a".into();
+    a.direct = opts.direct;
     let mut b = BridgeConfig::with_zenoh(&tag, pair.b.clone(), config_with(cfile, &[], &[ep])?, "connect");
     b.to_zenoh = vec![Channel::Ctl];
     b.from_zenoh = vec![Channel::Truth];
     b.label = "bench-b".into();
+    b.direct = opts.direct;
     let (ba, bb) = start_pair(a, b)?;
     let bridged = bridged_pingpong(&pair, opts)?;
     if let Some(f) = ba.health().fault.or(bb.health().fault) {

@@ -83,6 +83,12 @@ pub struct BridgeConfig {
     pub lease: Duration,
     /// This host's name in the peers' messages (default: the host name).
     pub label: String,
+    /// Zenoh → iceoryx2: write each sample into iceoryx2 from Zenoh's subscriber callback
+    /// (iceoryx2's thread-safe `ipc_threadsafe` ports, the same shared memory as the run's
+    /// `ipc` ones) instead of handing it to a thread of the bridge through a queue: one thread
+    /// wake-up less per sample (docs/benchmarks.md). A lossless sample then blocks Zenoh's
+    /// receive task while the local receiver is full, as the full queue did.
+    pub direct: bool,
 }
 
 impl BridgeConfig {
@@ -109,6 +115,7 @@ impl BridgeConfig {
             connect_timeout: Duration::from_secs(10),
             lease: Duration::from_millis(900),
             label: host_name(),
+            direct: true,
         }
     }
 }
@@ -325,7 +332,20 @@ impl Bridge {
                 .map_err(|_| anyhow!("the iceoryx2 → Zenoh thread ended at start"))??;
         }
         let (in_tx, in_rx) = sync_channel::<(usize, ZBytes)>(QUEUE);
-        if !config.from_zenoh.is_empty() {
+        let mut direct = None;
+        if !config.from_zenoh.is_empty() && config.direct {
+            match Direct::open(&config.ipc, &config.from_zenoh) {
+                Ok(d) => direct = Some(Arc::new(d)),
+                Err(e) => {
+                    shared.stop.store(true, Ordering::SeqCst);
+                    for t in threads {
+                        let _ = t.join();
+                    }
+                    let _ = config.ipc.remove_leftovers();
+                    return Err(e.context(format!("opening the run's services in {}", config.ipc.root().display())));
+                }
+            }
+        } else if !config.from_zenoh.is_empty() {
             let (ready_tx, ready_rx) = sync_channel::<Result<()>>(1);
             let (ipc, chans, sh) = (config.ipc.clone(), config.from_zenoh.clone(), shared.clone());
             threads.push(
@@ -366,7 +386,7 @@ impl Bridge {
             }
         };
         let zid = session.zid().to_string();
-        match Self::declare(&config, &session, &zid, &shared, in_tx) {
+        match Self::declare(&config, &session, &zid, &shared, in_tx, direct) {
             Ok((keep, publishers, monitor)) => {
                 threads.push(monitor);
                 let mut b = Bridge {
@@ -399,6 +419,7 @@ impl Bridge {
         zid: &str,
         shared: &Arc<Shared>,
         in_tx: SyncSender<(usize, ZBytes)>,
+        direct: Option<Arc<Direct>>,
     ) -> Result<(Kept, Vec<Publisher<'static>>, JoinHandle<()>)> {
         let zerr = |what: String| move |e: zenoh::Error| anyhow!("{what}: {e}");
         let mut keep: Kept = Vec::new();
@@ -408,9 +429,28 @@ impl Bridge {
             let tx = in_tx.clone();
             let sh = shared.clone();
             let lossless = ch.kind() == ChannelKind::Lossless;
+            let d = direct.clone();
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |sample| {
+                    if let Some(d) = &d {
+                        if sh.stop.load(Ordering::SeqCst) {
+                            return;
+                        }
+                        let b = sample.payload().to_bytes();
+                        match d.sinks[i].send_bytes(&b) {
+                            Ok(0) if lossless => {
+                                sh.undelivered.fetch_add(1, Ordering::Relaxed);
+                            }
+                            Ok(_) => {}
+                            Err((kind, msg)) => {
+                                sh.fault(kind, format!("Zenoh → iceoryx2: {msg}"));
+                                return;
+                            }
+                        }
+                        sh.received[i].fetch_add(1, Ordering::Relaxed);
+                        return;
+                    }
                     let item = (i, sample.payload().clone());
                     if lossless {
                         let _ = tx.send(item);
@@ -423,6 +463,9 @@ impl Bridge {
             keep.push(Box::new(sub));
         }
         drop(in_tx);
+        if let Some(d) = direct {
+            keep.push(Box::new(d));
+        }
         let mut publishers = Vec::new();
         for &ch in &config.to_zenoh {
             let key = keys::channel_key(&config.run, ch);
@@ -936,5 +979,106 @@ fn from_zenoh_thread(
             }
         }
         shared.received[i].fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// iceoryx2's thread-safe IPC service: the same shared-memory resources as `ipc::Service`
+/// (only the ports' internal locking differs), so its publishers reach the run's `ipc`
+/// subscribers, and its ports may be used from Zenoh's callback threads.
+type TsSvc = iceoryx2::service::ipc_threadsafe::Service;
+
+/// The Zenoh → iceoryx2 side written from Zenoh's callbacks ([`BridgeConfig::direct`]).
+struct Direct {
+    sinks: Vec<Box<dyn Target + Send + Sync>>,
+    _node: Node<TsSvc>,
+}
+
+impl Direct {
+    fn open(ipc: &RunIpc, channels: &[Channel]) -> Result<Self> {
+        let name = NodeName::new("dp-bridge-in").map_err(|e| anyhow!("node name: {e:?}"))?;
+        let node = NodeBuilder::new()
+            .config(&ipc.config()?)
+            .name(&name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<TsSvc>()
+            .map_err(|e| {
+                anyhow!(
+                    "creating the iceoryx2 node dp-bridge-in (prefix {}): {e:?}",
+                    ipc.prefix()
+                )
+            })?;
+        let mut sinks: Vec<Box<dyn Target + Send + Sync>> = Vec::new();
+        for &ch in channels {
+            sinks
+                .push(with_payload!(ch, T => Box::new(TsSink::<T>::open(&node, ch)?) as Box<dyn Target + Send + Sync>));
+        }
+        Ok(Self { sinks, _node: node })
+    }
+}
+
+/// [`Sink`] on [`TsSvc`] ports. The services are opened with the run's QoS
+/// (`dp_msgs::services::pubsub`/`event`, whose builders are typed to `ipc::Service`: the same
+/// settings are repeated here, and `open` fails on a mismatch).
+struct TsSink<T: Payload> {
+    check: WireCheck,
+    publisher: IoxPublisher<TsSvc, T, ()>,
+    notifier: Notifier<TsSvc>,
+    _services: (publish_subscribe::PortFactory<TsSvc, T, ()>, event::PortFactory<TsSvc>),
+}
+
+impl<T: Payload> TsSink<T> {
+    fn open(node: &Node<TsSvc>, ch: Channel) -> Result<Self> {
+        let ps = node
+            .service_builder(&ch.service_name())
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(ch.kind() == ChannelKind::Monitoring)
+            .subscriber_max_buffer_size(ch.recorder_buffer())
+            .history_size(0)
+            .max_publishers(services::MAX_PORTS)
+            .max_subscribers(services::MAX_PORTS)
+            .max_nodes(2 * services::MAX_PORTS)
+            .open()
+            .map_err(|e| anyhow!("opening the service {}: {e:?}", ch.name()))?;
+        let ev = node
+            .service_builder(&ch.service_name())
+            .event()
+            .max_notifiers(services::MAX_PORTS)
+            .max_listeners(services::MAX_PORTS)
+            .max_nodes(2 * services::MAX_PORTS)
+            .open()
+            .map_err(|e| anyhow!("opening the event service {}: {e:?}", ch.name()))?;
+        let publisher = ps
+            .publisher_builder()
+            .backpressure_strategy(services::backpressure(ch))
+            .create()
+            .map_err(|e| anyhow!("creating a publisher on {}: {e:?}", ch.name()))?;
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("creating a notifier on {}: {e:?}", ch.name()))?;
+        Ok(Self {
+            check: WireCheck::of(ch),
+            publisher,
+            notifier,
+            _services: (ps, ev),
+        })
+    }
+}
+
+impl<T: Payload> Target for TsSink<T> {
+    fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)> {
+        self.check.check(bytes).map_err(|e| (FaultKind::BadSample, e))?;
+        let name = self.check.channel.name();
+        let local = |what: &str, e: &dyn std::fmt::Debug| (FaultKind::Local, format!("{what} on {name}: {e:?}"));
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| local("loaning a sample", &e))?;
+        write_into(sample.payload_mut(), bytes);
+        // SAFETY: as in `Sink::send_bytes`: every byte written, every enum field checked.
+        let sample = unsafe { sample.assume_init() };
+        let n = sample.send().map_err(|e| local("sending", &e))?;
+        self.notifier.notify().map_err(|e| local("notifying", &e))?;
+        Ok(n)
     }
 }

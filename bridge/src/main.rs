@@ -103,6 +103,10 @@ struct BenchArgs {
     /// Over tls/ with mutual TLS (default tcp/ with user/password).
     #[arg(long)]
     tls: bool,
+    /// Zenoh → iceoryx2 through a queue and the bridge's own thread (the earlier design)
+    /// instead of from Zenoh's callback.
+    #[arg(long)]
+    queued: bool,
     /// Also write the figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -207,6 +211,7 @@ fn main() -> ExitCode {
                 samples: a.samples,
                 warmup: a.warmup,
                 tls: a.tls,
+                direct: !a.queued,
             };
             bench::run(&opts).and_then(|r| {
                 print!("{}", r.markdown());

@@ -24,6 +24,7 @@ pub fn study(samples: usize, tls: bool) -> Result<Study> {
         samples,
         warmup: (samples / 10).max(50),
         tls,
+        direct: true,
     };
     eprintln!(
         "dp bench: the Zenoh bridge, {} round trips over {} loopback",
