@@ -8,13 +8,16 @@
 //!
 //! - **iceoryx2 → Zenoh** (`to_zenoh`): a thread wakes on the channels' events, drains each
 //!   subscriber and puts each sample's bytes on `dp/<run>/<service>`;
-//! - **Zenoh → iceoryx2** (`from_zenoh`): the Zenoh subscribers hand the bytes to a thread that
-//!   checks them ([`crate::wire::WireCheck`]), writes them into a loaned iceoryx2 sample byte for
-//!   byte, sends it and notifies the channel's event (as `dp_transport::ports::Out` does).
+//! - **Zenoh → iceoryx2** (`from_zenoh`): each Zenoh subscriber's callback checks the bytes
+//!   ([`crate::wire::WireCheck`]), writes them into a loaned iceoryx2 sample byte for byte,
+//!   sends it and notifies the channel's event (as `dp_transport::ports::Out` does), through
+//!   iceoryx2's thread-safe ports ([`BridgeConfig::direct`]); or, with `direct` off, hands them
+//!   to a thread of the bridge that does the same (one thread wake-up more per sample).
 //!
 //! Lossless channels are put with blocking congestion control at real-time priority on Zenoh's
-//! reliable (default) transport, and handed on through a bounded queue that blocks when full:
-//! a slow receiver slows the sender down, nothing is dropped. Monitoring channels use
+//! reliable (default) transport, and written with a publisher that waits for a full receiver
+//! (or handed on through a bounded queue that blocks when full): a slow receiver slows the
+//! sender down, nothing is dropped. Monitoring channels use
 //! `CongestionControl::Drop` at low priority and are dropped (and counted) when the queue is full.
 //!
 //! A peer bridge's token disappearing (its process ended or was killed: the TCP connection
