@@ -8,13 +8,16 @@
 //!
 //! - **iceoryx2 → Zenoh** (`to_zenoh`): a thread wakes on the channels' events, drains each
 //!   subscriber and puts each sample's bytes on `dp/<run>/<service>`;
-//! - **Zenoh → iceoryx2** (`from_zenoh`): the Zenoh subscribers hand the bytes to a thread that
-//!   checks them ([`crate::wire::WireCheck`]), writes them into a loaned iceoryx2 sample byte for
-//!   byte, sends it and notifies the channel's event (as `dp_transport::ports::Out` does).
+//! - **Zenoh → iceoryx2** (`from_zenoh`): each Zenoh subscriber's callback checks the bytes
+//!   ([`crate::wire::WireCheck`]), writes them into a loaned iceoryx2 sample byte for byte,
+//!   sends it and notifies the channel's event (as `dp_transport::ports::Out` does), through
+//!   iceoryx2's thread-safe ports ([`BridgeConfig::direct`]); or, with `direct` off, hands them
+//!   to a thread of the bridge that does the same (one thread wake-up more per sample).
 //!
 //! Lossless channels are put with blocking congestion control at real-time priority on Zenoh's
-//! reliable (default) transport, and handed on through a bounded queue that blocks when full:
-//! a slow receiver slows the sender down, nothing is dropped. Monitoring channels use
+//! reliable (default) transport, and written with a publisher that waits for a full receiver
+//! (or handed on through a bounded queue that blocks when full): a slow receiver slows the
+//! sender down, nothing is dropped. Monitoring channels use
 //! `CongestionControl::Drop` at low priority and are dropped (and counted) when the queue is full.
 //!
 //! A peer bridge's token disappearing (its process ended or was killed: the TCP connection
@@ -72,7 +75,9 @@ pub struct BridgeConfig {
     pub connect: Vec<String>,
     pub to_zenoh: Vec<Channel>,
     pub from_zenoh: Vec<Channel>,
-    /// Peer bridges to wait for (and check) before forwarding.
+    /// Peer bridges to wait for (and check) before forwarding. `0` **serves**: forward at once,
+    /// check every peer that comes, and let peers leave without a fault (a run's side of its
+    /// remote TUIs, which come and go; [`Health::peers`] are the ones connected now).
     pub peers: usize,
     /// Longest wait for the connection, the peers and their subscribers.
     pub connect_timeout: Duration,
@@ -81,6 +86,12 @@ pub struct BridgeConfig {
     pub lease: Duration,
     /// This host's name in the peers' messages (default: the host name).
     pub label: String,
+    /// Zenoh → iceoryx2: write each sample into iceoryx2 from Zenoh's subscriber callback
+    /// (iceoryx2's thread-safe `ipc_threadsafe` ports, the same shared memory as the run's
+    /// `ipc` ones) instead of handing it to a thread of the bridge through a queue: one thread
+    /// wake-up less per sample (docs/benchmarks.md). A lossless sample then blocks Zenoh's
+    /// receive task while the local receiver is full, as the full queue did.
+    pub direct: bool,
 }
 
 impl BridgeConfig {
@@ -107,6 +118,7 @@ impl BridgeConfig {
             connect_timeout: Duration::from_secs(10),
             lease: Duration::from_millis(900),
             label: host_name(),
+            direct: true,
         }
     }
 }
@@ -292,9 +304,6 @@ impl Bridge {
                 c.name()
             );
         }
-        if config.peers == 0 {
-            bail!("a bridge needs at least one peer bridge");
-        }
         let (zconf, endpoints) = session_config(&config)?;
         let shared = Arc::new(Shared {
             started: Instant::now(),
@@ -326,7 +335,20 @@ impl Bridge {
                 .map_err(|_| anyhow!("the iceoryx2 → Zenoh thread ended at start"))??;
         }
         let (in_tx, in_rx) = sync_channel::<(usize, ZBytes)>(QUEUE);
-        if !config.from_zenoh.is_empty() {
+        let mut direct = None;
+        if !config.from_zenoh.is_empty() && config.direct {
+            match Direct::open(&config.ipc, &config.from_zenoh) {
+                Ok(d) => direct = Some(Arc::new(d)),
+                Err(e) => {
+                    shared.stop.store(true, Ordering::SeqCst);
+                    for t in threads {
+                        let _ = t.join();
+                    }
+                    let _ = config.ipc.remove_leftovers();
+                    return Err(e.context(format!("opening the run's services in {}", config.ipc.root().display())));
+                }
+            }
+        } else if !config.from_zenoh.is_empty() {
             let (ready_tx, ready_rx) = sync_channel::<Result<()>>(1);
             let (ipc, chans, sh) = (config.ipc.clone(), config.from_zenoh.clone(), shared.clone());
             threads.push(
@@ -367,7 +389,7 @@ impl Bridge {
             }
         };
         let zid = session.zid().to_string();
-        match Self::declare(&config, &session, &zid, &shared, in_tx) {
+        match Self::declare(&config, &session, &zid, &shared, in_tx, direct) {
             Ok((keep, publishers, monitor)) => {
                 threads.push(monitor);
                 let mut b = Bridge {
@@ -400,6 +422,7 @@ impl Bridge {
         zid: &str,
         shared: &Arc<Shared>,
         in_tx: SyncSender<(usize, ZBytes)>,
+        direct: Option<Arc<Direct>>,
     ) -> Result<(Kept, Vec<Publisher<'static>>, JoinHandle<()>)> {
         let zerr = |what: String| move |e: zenoh::Error| anyhow!("{what}: {e}");
         let mut keep: Kept = Vec::new();
@@ -409,9 +432,28 @@ impl Bridge {
             let tx = in_tx.clone();
             let sh = shared.clone();
             let lossless = ch.kind() == ChannelKind::Lossless;
+            let d = direct.clone();
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |sample| {
+                    if let Some(d) = &d {
+                        if sh.stop.load(Ordering::SeqCst) {
+                            return;
+                        }
+                        let b = sample.payload().to_bytes();
+                        match d.sinks[i].send_bytes(&b) {
+                            Ok(0) if lossless => {
+                                sh.undelivered.fetch_add(1, Ordering::Relaxed);
+                            }
+                            Ok(_) => {}
+                            Err((kind, msg)) => {
+                                sh.fault(kind, format!("Zenoh → iceoryx2: {msg}"));
+                                return;
+                            }
+                        }
+                        sh.received[i].fetch_add(1, Ordering::Relaxed);
+                        return;
+                    }
                     let item = (i, sample.payload().clone());
                     if lossless {
                         let _ = tx.send(item);
@@ -424,6 +466,9 @@ impl Bridge {
             keep.push(Box::new(sub));
         }
         drop(in_tx);
+        if let Some(d) = direct {
+            keep.push(Box::new(d));
+        }
         let mut publishers = Vec::new();
         for &ch in &config.to_zenoh {
             let key = keys::channel_key(&config.run, ch);
@@ -483,12 +528,13 @@ impl Bridge {
         let (sess, run, sh, me) = (session.clone(), config.run.clone(), shared.clone(), zid.to_string());
         let label = config.label.clone();
         let lease = config.lease;
+        let serve = config.peers == 0;
         let (to, from) = (config.to_zenoh.clone(), config.from_zenoh.clone());
         let monitor = std::thread::Builder::new()
             .name("dp-bridge-peers".into())
             .spawn(move || {
                 let mine = Advert::local(&me, &label, &to, &from);
-                peer_thread(sess, run, mine, lease, sh, ev_rx)
+                peer_thread(sess, run, mine, lease, serve, sh, ev_rx)
             })?;
         Ok((keep, publishers, monitor))
     }
@@ -497,6 +543,14 @@ impl Bridge {
     /// then lets the iceoryx2 → Zenoh thread go.
     fn connect(&mut self, publishers: Vec<Publisher<'static>>, go: SyncSender<Vec<Publisher<'static>>>) -> Result<()> {
         let deadline = Instant::now() + self.config.connect_timeout;
+        if self.config.peers == 0 {
+            // Serving: nobody to wait for; a lossless put without a subscriber goes nowhere.
+            if !self.config.to_zenoh.is_empty() {
+                go.send(publishers)
+                    .map_err(|_| anyhow!("the iceoryx2 → Zenoh thread ended before it could start"))?;
+            }
+            return Ok(());
+        }
         {
             let mut s = self.shared.state.lock().expect("bridge state");
             loop {
@@ -630,6 +684,7 @@ fn peer_thread(
     run: String,
     mine: Advert,
     lease: Duration,
+    serve: bool,
     shared: Arc<Shared>,
     events: Receiver<PeerEvent>,
 ) {
@@ -671,10 +726,18 @@ fn peer_thread(
                 }
             },
             PeerEvent::Down(zid) => {
-                let s = shared.state.lock().expect("bridge state");
+                let mut s = shared.state.lock().expect("bridge state");
                 let Some(p) = s.peers.iter().find(|p| p.zid == zid).cloned() else {
                     continue;
                 };
+                if serve {
+                    // Serving: peers come and go.
+                    s.peers.retain(|q| q.zid != zid);
+                    drop(s);
+                    shared.changed.notify_all();
+                    eprintln!("dp-bridge: run {run}: peer bridge {} ({zid}) left", p.label);
+                    continue;
+                }
                 drop(s);
                 shared.fault(
                     FaultKind::PeerLost,
@@ -919,5 +982,106 @@ fn from_zenoh_thread(
             }
         }
         shared.received[i].fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// iceoryx2's thread-safe IPC service: the same shared-memory resources as `ipc::Service`
+/// (only the ports' internal locking differs), so its publishers reach the run's `ipc`
+/// subscribers, and its ports may be used from Zenoh's callback threads.
+type TsSvc = iceoryx2::service::ipc_threadsafe::Service;
+
+/// The Zenoh → iceoryx2 side written from Zenoh's callbacks ([`BridgeConfig::direct`]).
+struct Direct {
+    sinks: Vec<Box<dyn Target + Send + Sync>>,
+    _node: Node<TsSvc>,
+}
+
+impl Direct {
+    fn open(ipc: &RunIpc, channels: &[Channel]) -> Result<Self> {
+        let name = NodeName::new("dp-bridge-in").map_err(|e| anyhow!("node name: {e:?}"))?;
+        let node = NodeBuilder::new()
+            .config(&ipc.config()?)
+            .name(&name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<TsSvc>()
+            .map_err(|e| {
+                anyhow!(
+                    "creating the iceoryx2 node dp-bridge-in (prefix {}): {e:?}",
+                    ipc.prefix()
+                )
+            })?;
+        let mut sinks: Vec<Box<dyn Target + Send + Sync>> = Vec::new();
+        for &ch in channels {
+            sinks
+                .push(with_payload!(ch, T => Box::new(TsSink::<T>::open(&node, ch)?) as Box<dyn Target + Send + Sync>));
+        }
+        Ok(Self { sinks, _node: node })
+    }
+}
+
+/// [`Sink`] on [`TsSvc`] ports. The services are opened with the run's QoS
+/// (`dp_msgs::services::pubsub`/`event`, whose builders are typed to `ipc::Service`: the same
+/// settings are repeated here, and `open` fails on a mismatch).
+struct TsSink<T: Payload> {
+    check: WireCheck,
+    publisher: IoxPublisher<TsSvc, T, ()>,
+    notifier: Notifier<TsSvc>,
+    _services: (publish_subscribe::PortFactory<TsSvc, T, ()>, event::PortFactory<TsSvc>),
+}
+
+impl<T: Payload> TsSink<T> {
+    fn open(node: &Node<TsSvc>, ch: Channel) -> Result<Self> {
+        let ps = node
+            .service_builder(&ch.service_name())
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(ch.kind() == ChannelKind::Monitoring)
+            .subscriber_max_buffer_size(ch.recorder_buffer())
+            .history_size(0)
+            .max_publishers(services::MAX_PORTS)
+            .max_subscribers(services::MAX_PORTS)
+            .max_nodes(2 * services::MAX_PORTS)
+            .open()
+            .map_err(|e| anyhow!("opening the service {}: {e:?}", ch.name()))?;
+        let ev = node
+            .service_builder(&ch.service_name())
+            .event()
+            .max_notifiers(services::MAX_PORTS)
+            .max_listeners(services::MAX_PORTS)
+            .max_nodes(2 * services::MAX_PORTS)
+            .open()
+            .map_err(|e| anyhow!("opening the event service {}: {e:?}", ch.name()))?;
+        let publisher = ps
+            .publisher_builder()
+            .backpressure_strategy(services::backpressure(ch))
+            .create()
+            .map_err(|e| anyhow!("creating a publisher on {}: {e:?}", ch.name()))?;
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("creating a notifier on {}: {e:?}", ch.name()))?;
+        Ok(Self {
+            check: WireCheck::of(ch),
+            publisher,
+            notifier,
+            _services: (ps, ev),
+        })
+    }
+}
+
+impl<T: Payload> Target for TsSink<T> {
+    fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)> {
+        self.check.check(bytes).map_err(|e| (FaultKind::BadSample, e))?;
+        let name = self.check.channel.name();
+        let local = |what: &str, e: &dyn std::fmt::Debug| (FaultKind::Local, format!("{what} on {name}: {e:?}"));
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| local("loaning a sample", &e))?;
+        write_into(sample.payload_mut(), bytes);
+        // SAFETY: as in `Sink::send_bytes`: every byte written, every enum field checked.
+        let sample = unsafe { sample.assume_init() };
+        let n = sample.send().map_err(|e| local("sending", &e))?;
+        self.notifier.notify().map_err(|e| local("notifying", &e))?;
+        Ok(n)
     }
 }

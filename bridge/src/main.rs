@@ -64,7 +64,8 @@ struct RunArgs {
     /// Channels to carry from Zenoh into iceoryx2 here (same names).
     #[arg(long, default_value = "")]
     from_zenoh: String,
-    /// Peer bridges to wait for and check before forwarding.
+    /// Peer bridges to wait for and check before forwarding (0: serve peers that come and go,
+    /// e.g. remote TUIs; a peer leaving is then no fault).
     #[arg(long, default_value_t = 1)]
     peers: usize,
     /// Longest wait for the connection and the peers (s).
@@ -102,6 +103,10 @@ struct BenchArgs {
     /// Over tls/ with mutual TLS (default tcp/ with user/password).
     #[arg(long)]
     tls: bool,
+    /// Zenoh → iceoryx2 through a queue and the bridge's own thread (the earlier design)
+    /// instead of from Zenoh's callback.
+    #[arg(long)]
+    queued: bool,
     /// Also write the figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -206,6 +211,7 @@ fn main() -> ExitCode {
                 samples: a.samples,
                 warmup: a.warmup,
                 tls: a.tls,
+                direct: !a.queued,
             };
             bench::run(&opts).and_then(|r| {
                 print!("{}", r.markdown());
