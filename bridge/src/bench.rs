@@ -194,6 +194,9 @@ impl Drop for Dir {
     }
 }
 
+/// The bridges' link lease in the bench.
+const BENCH_LEASE: Duration = Duration::from_secs(5);
+
 /// Runs the benchmark (about `2 × samples` round trips).
 pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     crate::log::init();
@@ -238,6 +241,11 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     b.from_zenoh = vec![Channel::Truth];
     b.label = "bench-b".into();
     b.direct = opts.direct;
+    // The bench measures latency, not fault detection: a lease of seconds instead of the
+    // bridge's 900 ms, so that a keep-alive held up on a loaded machine does not end it
+    // (1 in 10 runs at load 6 lost the peer that way with 900 ms).
+    a.lease = BENCH_LEASE;
+    b.lease = BENCH_LEASE;
     let (ba, bb) = start_pair(a, b)?;
     let bridged = bridged_pingpong(&pair, opts)?;
     if let Some(f) = ba.health().fault.or(bb.health().fault) {
@@ -356,7 +364,7 @@ fn raw_pingpong(
     let prep = |mut z: zenoh::Config| -> Result<zenoh::Config> {
         for (k, v) in [
             ("scouting/multicast/enabled", "false"),
-            ("transport/link/tx/lease", "900"),
+            ("transport/link/tx/lease", &BENCH_LEASE.as_millis().to_string()),
             ("transport/link/tx/keep_alive", "4"),
         ] {
             z.insert_json5(k, v).map_err(|e| anyhow!("{e}"))?;
