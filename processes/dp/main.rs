@@ -9,6 +9,7 @@ mod protocol;
 mod run;
 mod scenarios;
 mod simulate;
+mod split;
 mod sweep;
 mod tui;
 
@@ -66,6 +67,9 @@ enum Command {
     /// Pack the observer as an FMI 2.0 co-simulation FMU (shared library, modelDescription.xml,
     /// the gain file's values and the vessel's observer model as parameter defaults).
     Fmu(fmu::Args),
+    /// Write a test CA, certificates, a user/password file and ready Zenoh configs for a split
+    /// run (`dp run --roles … --zenoh-config FILE`) into DIR; prints which file each host uses.
+    ZenohCerts(split::CertsArgs),
 }
 
 fn main() -> ExitCode {
@@ -81,6 +85,7 @@ fn main() -> ExitCode {
         Command::Scenarios(a) => scenarios::run(a),
         Command::Protocol(a) => protocol::run(a),
         Command::Fmu(a) => fmu::run(a),
+        Command::ZenohCerts(a) => split::certs(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

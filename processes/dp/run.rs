@@ -3,7 +3,7 @@
 
 use anyhow::{Result, anyhow, bail};
 use dp_msgs::Role;
-use dp_pipeline::launcher::{LaunchOptions, launch};
+use dp_pipeline::launcher::{LaunchOptions, launch, launch_split};
 use dp_pipeline::{Mode, Waiting};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -63,6 +63,8 @@ pub struct Args {
     /// supervised like the run's own processes (docs/protocol.md).
     #[arg(long = "exec", value_name = "ROLE=COMMAND")]
     exec: Vec<String>,
+    #[command(flatten)]
+    split: crate::split::SplitArgs,
     /// Test hook: make one process panic at a tick, e.g. observer:100.
     #[arg(long, hide = true)]
     fail_at_tick: Option<String>,
@@ -138,7 +140,19 @@ pub fn run(a: Args) -> Result<()> {
             pb.set_position((done as f64 / hz) as u64);
         }
     };
-    let outcome = launch(&opts, &mut progress);
+    let side = a.split.side(a.name.as_deref())?;
+    if let Some(side) = &side
+        && !side.plan.leader
+    {
+        if let Some(pb) = &pb {
+            pb.finish_and_clear();
+        }
+        return crate::split::follow(&opts, side);
+    }
+    let outcome = match &side {
+        Some(side) => launch_split(&opts, &side.plan, &mut |ipc, plan| side.start_link(ipc, plan), &mut progress),
+        None => launch(&opts, &mut progress),
+    };
     if let Some(pb) = pb {
         pb.finish_and_clear();
     }

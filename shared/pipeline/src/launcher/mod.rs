@@ -5,6 +5,7 @@
 //! run in order, and leaves no shared memory behind.
 
 mod spawn;
+pub mod split;
 mod supervise;
 
 pub use spawn::{BIN_DIR_ENV, bin_dir, parse_exec, role_key};
@@ -24,7 +25,7 @@ use dp_transport::ports::{Services, node};
 use dp_transport::stage::{Mode, Waiting};
 use dp_transport::sys::{SignalFd, trace};
 use iceoryx2::prelude::*;
-use spawn::{Proc, RunSpec, check_programs, reap_all, spawn};
+use spawn::{Proc, check_programs, reap_all, spawn};
 use std::path::PathBuf;
 use std::time::Duration;
 use supervise::{LauncherPorts, RunState, Supervisor};
@@ -94,10 +95,43 @@ pub struct Outcome {
 /// Runs a scenario in the four-process pipeline and writes its outputs into `opts.out`.
 /// `progress(rows, total)` is called about once per simulated second.
 pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Result<Outcome> {
-    // Before anything else (and before any thread exists): these signals now arrive only
-    // through the descriptor the WaitSet watches.
-    let sigfd = SignalFd::new(&[libc::SIGCHLD, libc::SIGINT, libc::SIGTERM]).context("creating a signalfd")?;
+    launch_inner(opts, None, progress)
+}
 
+/// The leading side of a split run (the side with the plant, [`split`]): like [`launch`] for
+/// `plan.local` only, with the link `start_link` makes once the services exist; the start-up
+/// barrier waits for the other side's `Ready`, and a failure there or of the link stops the run.
+pub fn launch_split(
+    opts: &LaunchOptions,
+    plan: &split::Plan,
+    start_link: &mut split::StartLink,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Outcome> {
+    if !plan.leader {
+        bail!("launch_split leads the side with the plant; the other side follows (split::follow)");
+    }
+    launch_inner(opts, Some((plan, start_link)), progress)
+}
+
+/// What both sides of a run set up before any service exists.
+pub(crate) struct Prepared {
+    pub bundle: ScenarioBundle,
+    pub design: Design,
+    pub info: RunInfo,
+    pub seed: u64,
+    pub ticks: u64,
+    pub n_units: usize,
+    pub bins: PathBuf,
+    pub scenario: PathBuf,
+    pub gains: Option<PathBuf>,
+    pub data_dir: Option<PathBuf>,
+    pub run_name: String,
+    pub ipc: RunIpc,
+}
+
+/// Loads and checks the scenario and the options, and claims the run's iceoryx2 domain
+/// (refused while a run of that name is active; an earlier run's leftovers removed).
+pub(crate) fn prepare(opts: &LaunchOptions) -> Result<Prepared> {
     trace("dp run", "start");
     let bundle = ScenarioBundle::load_with_gains(&opts.scenario, opts.gains.as_deref()).map_err(|e| anyhow!("{e}"))?;
     for w in bundle.gains.passivity_warnings() {
@@ -175,8 +209,41 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
     }
     ipc.remove_leftovers()
         .with_context(|| format!("removing what an earlier run named {run_name:?} left"))?;
-
     trace("dp run", "ipc checked");
+    Ok(Prepared {
+        bundle,
+        design,
+        info,
+        seed,
+        ticks: total,
+        n_units,
+        bins,
+        scenario: scenario_abs,
+        gains: gains_abs,
+        data_dir: data_abs,
+        run_name,
+        ipc,
+    })
+}
+
+fn launch_inner(
+    opts: &LaunchOptions,
+    mut split: Option<(&split::Plan, &mut split::StartLink)>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Outcome> {
+    // Before anything else (and before any thread exists): these signals now arrive only
+    // through the descriptor the WaitSet watches.
+    let sigfd = SignalFd::new(&[libc::SIGCHLD, libc::SIGINT, libc::SIGTERM]).context("creating a signalfd")?;
+    let prep = prepare(opts)?;
+    let Prepared {
+        info,
+        ticks: total,
+        n_units,
+        run_name,
+        ipc,
+        ..
+    } = &prep;
+    let (total, n_units) = (*total, *n_units);
     let mut rec = Recorder::create(&opts.out, n_units).map_err(|e| anyhow!("{}: {e}", opts.out.display()))?;
     let mut state = RunState::default();
     // The processes inherit the launcher's affinity. Polling processes on one CPU would take it
@@ -199,20 +266,18 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
         let ports = LauncherPorts::open(&node)?;
         let recorder = LiveRecorder::open(&node, &mut rec, opts.out.join("timeseries.csv"))?;
         trace("dp run", "services created");
-        let spec = RunSpec {
-            opts,
-            bundle: &bundle,
-            design: &design,
-            run_name: &run_name,
-            ipc: &ipc,
-            scenario: &scenario_abs,
-            gains: gains_abs.as_deref(),
-            data_dir: data_abs.as_deref(),
-            bins: &bins,
-            seed,
-            ticks: total,
+        // A split run: the link opens this domain's services and stands in for the other
+        // side's ports before any local role starts.
+        let link = match &mut split {
+            Some((plan, start)) => Some((*plan, start(ipc, plan)?)),
+            None => None,
         };
-        let spawned = Role::PIPELINE
+        let spec = split::spec(opts, &prep);
+        let local: Vec<Role> = match &link {
+            Some((plan, _)) => plan.local.clone(),
+            None => Role::PIPELINE.to_vec(),
+        };
+        let spawned = local
             .into_iter()
             .try_for_each(|role| spawn(role, &spec).map(|p| procs.push(p)));
         let nice = raise_nice(opts.recorder_nice);
@@ -231,17 +296,23 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             }
         }
         let r = match spawned {
-            Ok(()) => Supervisor::new(
-                opts,
-                &services,
-                &ports,
-                &mut procs,
-                recorder,
-                &mut state,
-                total,
-                info.control_hz,
-            )
-            .run(&sigfd, progress),
+            Ok(()) => {
+                let sup = Supervisor::new(
+                    opts,
+                    &services,
+                    &ports,
+                    &mut procs,
+                    recorder,
+                    &mut state,
+                    total,
+                    info.control_hz,
+                );
+                match &link {
+                    Some((plan, l)) => sup.with_link(plan, l.as_ref()),
+                    None => sup,
+                }
+                .run(&sigfd, progress)
+            }
             Err(e) => Err(e),
         };
         if let Some(old) = nice
@@ -251,6 +322,27 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
         }
         reap_all(&mut procs);
         trace("dp run", "children reaped");
+        if let Some((plan, l)) = link {
+            // The other side leaves once its roles got Stop: wait for it (its last reports
+            // cross meanwhile), then close the link.
+            if l.fault().is_none() && !l.wait_gone(STOP_GRACE * 2) {
+                eprintln!(
+                    "note: the other side of the split run did not leave within {} ms of Stop",
+                    (STOP_GRACE * 2).as_millis()
+                );
+            }
+            let summary = serde_json::json!({
+                "side": "leader",
+                "run": run_name,
+                "roles": plan.local.iter().map(|r| role_key(*r)).collect::<Vec<_>>(),
+                "to_link": plan.to_link.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                "from_link": plan.from_link.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                "link": l.summary(),
+            });
+            drop(l);
+            write_atomic(&opts.out.join("split.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))
+                .map_err(|e| anyhow!(e))?;
+        }
         drop(ports);
         drop(services);
         drop(node);
@@ -292,7 +384,7 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
             overruns: state.overruns,
         },
     };
-    let metrics = rec.finish(&opts.out, &info, end, opts.plots).map_err(|e| anyhow!(e))?;
+    let metrics = rec.finish(&opts.out, info, end, opts.plots).map_err(|e| anyhow!(e))?;
     write_atomic(
         &opts.out.join("latency.json"),
         &state.latency.to_json(opts.mode.name(), opts.waiting.name()),
@@ -302,7 +394,7 @@ pub fn launch(opts: &LaunchOptions, progress: &mut dyn FnMut(u64, u64)) -> Resul
         metrics,
         error,
         latency: std::mem::take(&mut state.latency),
-        run_name,
+        run_name: run_name.clone(),
         leftovers,
         attached,
     })

@@ -4,6 +4,7 @@
 
 use super::LaunchOptions;
 use super::spawn::Proc;
+use super::split::{Link, Plan, check_ports};
 use crate::gains::to_toml;
 use crate::recorder::{Batch, LiveRecorder};
 use anyhow::{Context, Result, anyhow, bail};
@@ -118,6 +119,12 @@ pub struct Supervisor<'a, 'r> {
     plant_done: bool,
     next_status: Instant,
     spawned_at: Instant,
+    /// A split run: this side's plan and the link to the other side.
+    split: Option<(&'a Plan, &'a dyn Link)>,
+    /// The other side reported its roles ready (and its ports checked).
+    remote_ready: bool,
+    /// The other side reported a failure (a role of its own died or failed, or it lost the link).
+    remote_failed: Option<String>,
 }
 
 impl<'a, 'r> Supervisor<'a, 'r> {
@@ -147,7 +154,28 @@ impl<'a, 'r> Supervisor<'a, 'r> {
             plant_done: false,
             next_status: Instant::now() + Duration::from_secs(1),
             spawned_at: Instant::now(),
+            split: None,
+            remote_ready: false,
+            remote_failed: None,
         }
+    }
+
+    /// The leading side of a split run: the barrier also waits for the other side's `Ready`
+    /// (a `Launcher` status from the other host), and its failure or the link's stops the run.
+    pub fn with_link(mut self, plan: &'a Plan, link: &'a dyn Link) -> Self {
+        self.split = Some((plan, link));
+        self
+    }
+
+    /// Why the other side of a split run or the link failed, if it did.
+    fn remote_fault(&self) -> Option<String> {
+        let (plan, link) = self.split?;
+        let remote: Vec<&str> = plan.remote().into_iter().map(super::role_key).collect();
+        if let Some(m) = &self.remote_failed {
+            return Some(format!("the other side of the split run ({}) failed: {m}", remote.join(", ")));
+        }
+        link.fault()
+            .map(|f| format!("lost the other side of the split run ({}): {f}", remote.join(", ")))
     }
 
     /// The supervision loop: barrier, recording, monitoring, stop. Returns Err only for
@@ -290,7 +318,20 @@ impl<'a, 'r> Supervisor<'a, 'r> {
     /// gain acknowledgements.
     fn read_monitoring(&mut self) -> Result<()> {
         let (procs, state, plant_done) = (&mut *self.procs, &mut *self.state, &mut self.plant_done);
+        let split = self.split.is_some();
+        let (remote_ready, remote_failed) = (&mut self.remote_ready, &mut self.remote_failed);
+        let me = std::process::id();
         self.ports.status.drain(|s| {
+            // The other side's launcher (this one never reports Ready, nor Failed before the end).
+            if split && s.role == Role::Launcher && s.pid != me {
+                match s.state {
+                    ProcessState::Ready => *remote_ready = true,
+                    ProcessState::Failed if remote_failed.is_none() => {
+                        *remote_failed = Some(s.message.as_str().to_string())
+                    }
+                    _ => {}
+                }
+            }
             if let Some(p) = procs.iter_mut().find(|p| p.role == s.role) {
                 match s.state {
                     ProcessState::Ready => p.ready = true,
@@ -396,7 +437,11 @@ impl<'a, 'r> Supervisor<'a, 'r> {
 
     /// The barrier: every process ready (then Start), one dead, or the timeout.
     fn check_start(&mut self) -> Result<()> {
-        if let Some(p) = self.procs.iter().find(|p| p.exit.is_some()) {
+        if let Some(msg) = self.remote_fault() {
+            eprintln!("dp run: {msg}");
+            self.state.fail(format!("{msg} during start-up"));
+            self.stop()?;
+        } else if let Some(p) = self.procs.iter().find(|p| p.exit.is_some()) {
             let why = p.failed.clone().map(|m| format!(": {m}")).unwrap_or_default();
             let msg = format!(
                 "{} {} during start-up{why}",
@@ -405,8 +450,11 @@ impl<'a, 'r> Supervisor<'a, 'r> {
             );
             self.state.fail(msg);
             self.stop()?;
-        } else if self.procs.iter().all(|p| p.ready) {
-            check_barrier(self.services)?;
+        } else if self.procs.iter().all(|p| p.ready) && (self.split.is_none() || self.remote_ready) {
+            match self.split {
+                Some((plan, _)) => check_ports(self.services, &plan.ports)?,
+                None => check_barrier(self.services)?,
+            }
             // Every subscriber exists now: connect and release tick 0.
             self.send_control(RunCommand::Start, 0.0)?;
             trace("dp run", "start sent");
@@ -414,7 +462,13 @@ impl<'a, 'r> Supervisor<'a, 'r> {
             self.state.started = Some(Instant::now());
             self.phase = Phase::Running;
         } else if self.spawned_at.elapsed() > READY_TIMEOUT {
-            let waiting: Vec<String> = self.procs.iter().filter(|p| !p.ready).map(Proc::name).collect();
+            let mut waiting: Vec<String> = self.procs.iter().filter(|p| !p.ready).map(Proc::name).collect();
+            if let Some((plan, _)) = self.split
+                && !self.remote_ready
+            {
+                let remote: Vec<&str> = plan.remote().into_iter().map(super::role_key).collect();
+                waiting.push(format!("the other side of the split run ({})", remote.join(", ")));
+            }
             self.state.fail(format!(
                 "start-up barrier: no ready report within {} s from {}",
                 READY_TIMEOUT.as_secs(),
@@ -434,7 +488,12 @@ impl<'a, 'r> Supervisor<'a, 'r> {
             progress(self.total, self.total);
             return self.stop();
         }
-        let msg = if let Some(p) = self.procs.iter().find(|p| p.exit.is_some()) {
+        let msg = if let Some(m) = self.remote_fault() {
+            format!(
+                "{m}; the run stopped during tick {rows}: rows of ticks 0 to {} are kept",
+                rows as i64 - 1
+            )
+        } else if let Some(p) = self.procs.iter().find(|p| p.exit.is_some()) {
             let why = p
                 .failed
                 .clone()

@@ -1,0 +1,463 @@
+//! The split run (issue 15): `dp run --roles plant,sensors` (host A, listens) and `dp run
+//! --roles observer,controller` (host B, connects) on one machine, in two iceoryx2 domains
+//! (two `--name`s, so two prefixes and two roots) joined only through Zenoh over loopback, with
+//! the credentials `dp zenoh-certs` writes: mutual TLS + user/password, or user/password over
+//! tcp/. Lockstep is byte-identical to `dp simulate`; paced 60 s at 10x overruns no more than
+//! the one-host run; host B killed is noticed by host A, which stops naming it and keeps its rows.
+//! A veth pair between two network namespaces: the byte-identity again, where the test may make
+//! one (root and `ip netns`), otherwise skipped with the reason printed.
+
+mod pipeline_support;
+
+use pipeline_support::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// A free TCP port on the loopback (bound and released: nothing else on the machine takes
+/// ports from this range in the tests).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The Zenoh configs `dp zenoh-certs DIR --address ADDR` writes: (listen, connect) for TLS and
+/// (listen, connect) for tcp/ with user/password.
+struct Certs {
+    tls: (PathBuf, PathBuf),
+    tcp: (PathBuf, PathBuf),
+}
+
+fn certs(dir: &Path, addr: &str) -> Certs {
+    let (o, _) = dp_cmd(&["zenoh-certs", dir.to_str().unwrap(), "--address", addr]);
+    assert_success(&o, "dp zenoh-certs");
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    let f = |n: &str| {
+        let p = dir.canonicalize().unwrap().join(n);
+        assert!(out.contains(&p.display().to_string()), "dp zenoh-certs does not name {n}:\n{out}");
+        assert!(p.is_file(), "{} missing", p.display());
+        p
+    };
+    Certs {
+        tls: (f("listen.json5"), f("connect.json5")),
+        tcp: (f("listen-tcp.json5"), f("connect-tcp.json5")),
+    }
+}
+
+fn simulate(out: &Path, duration: &str) {
+    let (o, _) = dp_cmd(&[
+        "simulate",
+        ss2().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        duration,
+        "--no-plots",
+    ]);
+    assert_success(&o, "dp simulate");
+}
+
+/// The two sides' command lines: A with the plant and sensors (records), B with the rest.
+struct Split {
+    a_name: String,
+    b_name: String,
+    link: String,
+    a_out: PathBuf,
+    b_out: PathBuf,
+}
+
+impl Split {
+    fn new(tmp: &Path, tag: &str) -> Self {
+        Split {
+            a_name: unique(&format!("{tag}-a")),
+            b_name: unique(&format!("{tag}-b")),
+            link: unique(tag),
+            a_out: tmp.join(format!("{tag}-a")),
+            b_out: tmp.join(format!("{tag}-b")),
+        }
+    }
+
+    fn args(&self, a: bool, config: &Path, endpoint: &str, extra: &[&str]) -> Vec<String> {
+        let (name, out, roles, flag) = if a {
+            (&self.a_name, &self.a_out, "plant,sensors", "--zenoh-listen")
+        } else {
+            (&self.b_name, &self.b_out, "observer,controller", "--zenoh-connect")
+        };
+        let mut v: Vec<String> = [
+            "run",
+            ss2().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-plots",
+            "--name",
+            name,
+            "--zenoh-run",
+            &self.link,
+            "--roles",
+            roles,
+            flag,
+            endpoint,
+            "--zenoh-config",
+            config.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    }
+
+    /// Starts A then B; returns both children.
+    fn start(&self, c: (&Path, &Path), endpoint: &str, extra: &[&str]) -> (std::process::Child, std::process::Child) {
+        let a_args = self.args(true, c.0, endpoint, extra);
+        let b_args = self.args(false, c.1, endpoint, extra);
+        let a = spawn_dp(&a_args.iter().map(String::as_str).collect::<Vec<_>>());
+        let b = spawn_dp(&b_args.iter().map(String::as_str).collect::<Vec<_>>());
+        (a, b)
+    }
+
+    /// Waits for both sides; their stderr.
+    fn finish(&self, mut a: std::process::Child, mut b: std::process::Child, timeout: Duration) -> (String, String) {
+        let sa = wait_timeout(&mut a, timeout);
+        let sb = wait_timeout(&mut b, Duration::from_secs(5));
+        let (ea, eb) = (read_stderr(&mut a), read_stderr(&mut b));
+        for (s, c, who) in [(sa, &mut a, "A"), (sb, &mut b, "B")] {
+            if s.is_none() {
+                let _ = c.kill();
+                let _ = c.wait();
+                panic!("side {who} did not end in time\nA:\n{ea}\nB:\n{eb}");
+            }
+        }
+        assert!(sa.unwrap().success(), "side A failed:\n{ea}\nB:\n{eb}");
+        assert!(sb.unwrap().success(), "side B failed:\n{eb}\nA:\n{ea}");
+        (ea, eb)
+    }
+
+    fn assert_clean(&self) {
+        assert_clean(&self.a_name);
+        assert_clean(&self.b_name);
+    }
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    let t = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&t).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// What both sides' split.json must say after a complete run of `ticks`.
+fn assert_split_files(s: &Split, ticks: u64) {
+    let a = json(&s.a_out.join("split.json"));
+    let b = json(&s.b_out.join("split.json"));
+    assert_eq!(a["side"], "leader", "{a}");
+    assert_eq!(b["side"], "follower", "{b}");
+    assert_eq!(b["error"], serde_json::Value::Null, "{b}");
+    assert_eq!(b["last_tick"].as_u64(), Some(ticks - 1), "{b}");
+    // Every tick's truth and measurement left A and reached B, every estimate and command the
+    // other way; no lossless sample reached an iceoryx2 domain without a subscriber.
+    for (side, dir, ch) in [
+        (&a, "to_zenoh", "dp/truth"),
+        (&a, "to_zenoh", "dp/measurement"),
+        (&b, "from_zenoh", "dp/truth"),
+        (&b, "to_zenoh", "dp/estimate"),
+        (&b, "to_zenoh", "dp/command"),
+        (&a, "from_zenoh", "dp/command"),
+    ] {
+        assert_eq!(side["link"][dir][ch].as_u64(), Some(ticks), "{dir} {ch}: {side}");
+    }
+    assert_eq!(a["link"]["lossless_undelivered"], 0, "{a}");
+    assert_eq!(b["link"]["lossless_undelivered"], 0, "{b}");
+}
+
+#[test]
+fn split_lockstep_run_over_mutual_tls_is_byte_identical_to_simulate() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let addr = format!("127.0.0.1:{}", free_port());
+    let c = certs(&tmp.path().join("certs"), &addr);
+    let sim = tmp.path().join("simulate");
+    simulate(&sim, "60");
+    let s = Split::new(tmp.path(), "ls");
+    let t0 = Instant::now();
+    let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("tls/{addr}"), &["--duration", "60"]);
+    let (ea, eb) = s.finish(a, b, Duration::from_secs(60));
+    eprintln!("split lockstep 60 s of SS2 over TLS: {:.2} s wall", t0.elapsed().as_secs_f64());
+    assert!(ea.contains("mutual TLS"), "A does not say how the link is authenticated:\n{ea}");
+    assert!(
+        csv_bytes(&s.a_out) == csv_bytes(&sim),
+        "the split run's timeseries.csv differs from dp simulate's"
+    );
+    assert_eq!(
+        metrics_text_without_wall_clock(&s.a_out),
+        metrics_text_without_wall_clock(&sim)
+    );
+    assert!(!s.b_out.join("timeseries.csv").exists(), "host B records nothing: {eb}");
+    assert_split_files(&s, 600);
+    s.assert_clean();
+}
+
+/// Overruns of the split run beyond the one-host run's: 1 % of the 600 ticks. At 10x a tick
+/// has 10 ms of wall time and the two Zenoh crossings per tick (truth + measurement out,
+/// estimate + command back) take well under 1 ms on loopback, so the link itself adds none;
+/// what it can add is a scheduling hiccup of the two extra bridge threads on this 2-core
+/// machine shared with builds — a handful of ticks, not the hundreds a link that could not
+/// keep up would cost.
+const EXTRA_OVERRUNS: u64 = 6;
+
+#[test]
+fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let addr = format!("127.0.0.1:{}", free_port());
+    let c = certs(&tmp.path().join("certs"), &addr);
+    let paced = ["--duration", "60", "--mode", "paced", "--speed", "10"];
+    let local = tmp.path().join("local");
+    let local_name = unique("pc-local");
+    let mut args = vec![
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        local.to_str().unwrap(),
+        "--no-plots",
+        "--name",
+        &local_name,
+    ];
+    args.extend(paced);
+    let (o, t_local) = dp_cmd(&args);
+    assert_success(&o, "the one-host paced run");
+    let local_overruns = metrics(&local)["wall_clock"]["overruns"].as_u64().unwrap();
+
+    let s = Split::new(tmp.path(), "pc");
+    let t0 = Instant::now();
+    let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("tls/{addr}"), &paced);
+    s.finish(a, b, Duration::from_secs(60));
+    let t_split = t0.elapsed();
+    let m = metrics(&s.a_out);
+    let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
+    eprintln!(
+        "paced 60 s at 10x: one host {:.2} s wall, {local_overruns} overruns; split {:.2} s wall, {overruns} overruns",
+        t_local.as_secs_f64(),
+        t_split.as_secs_f64()
+    );
+    assert_eq!(m["complete"], true, "{m}");
+    assert!(
+        overruns <= local_overruns + EXTRA_OVERRUNS,
+        "split {overruns} overruns, one host {local_overruns} (+{EXTRA_OVERRUNS} allowed)"
+    );
+    // Paced at 10x: 60 s simulated in about 6 s of the run (the split's start-up adds the
+    // Zenoh connection, at most a few s).
+    let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
+    assert!((5.9..7.0).contains(&run_s), "the paced split run took {run_s:.2} s, expected ~6 s");
+    // The same values as the one-host paced run (pacing changes when, not what).
+    assert!(csv_bytes(&s.a_out) == csv_bytes(&local), "paced split and one-host rows differ");
+    assert_split_files(&s, 600);
+    s.assert_clean();
+}
+
+#[test]
+fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let addr = format!("127.0.0.1:{}", free_port());
+    let c = certs(&tmp.path().join("certs"), &addr);
+    let reference = tmp.path().join("reference");
+    simulate(&reference, "60");
+    let s = Split::new(tmp.path(), "kb");
+    let (mut a, mut b) = s.start(
+        (&c.tcp.0, &c.tcp.1),
+        &format!("tcp/{addr}"),
+        &["--duration", "60", "--mode", "paced", "--speed", "10"],
+    );
+    wait_rows(&s.a_out, 50, Duration::from_secs(30));
+    let b_kids = children_of(b.id());
+    assert_eq!(
+        b_kids.iter().filter(|(_, n)| n.starts_with("dp-")).count(),
+        2,
+        "host B runs two roles: {b_kids:?}"
+    );
+    kill(b.id(), libc::SIGKILL);
+    let killed = Instant::now();
+    b.wait().unwrap();
+    let st = wait_timeout(&mut a, Duration::from_secs(10));
+    let took = killed.elapsed();
+    let err = read_stderr(&mut a);
+    let st = st.unwrap_or_else(|| panic!("host A did not stop after host B was killed:\n{err}"));
+    eprintln!("host B killed: host A stopped {:.0} ms later", took.as_secs_f64() * 1e3);
+    assert!(!st.success(), "host A must fail the run:\n{err}");
+    // Noticed (and the whole run stopped, files written) within 1 s: noticing comes first.
+    assert!(took < Duration::from_secs(1), "host A took {took:?} to stop:\n{err}");
+    assert!(
+        err.contains("lost the other side of the split run (observer, controller)")
+            && err.contains("observer,controller")
+            && err.contains("is gone"),
+        "host A does not name the lost peer:\n{err}"
+    );
+    // Every row written is kept: whole rows, consecutive ticks, the reference's values.
+    let n = assert_whole_rows(&s.a_out);
+    let (_, rows) = csv_lines(&s.a_out);
+    let (_, want) = csv_lines(&reference);
+    assert!(n >= 50 && n < want.len(), "{n} rows");
+    for (i, (r, w)) in rows.iter().zip(&want).enumerate() {
+        assert_eq!(r, w, "row {i} differs from dp simulate's");
+    }
+    let m = metrics(&s.a_out);
+    assert_eq!(m["complete"], false);
+    assert_eq!(m["last_tick"].as_u64(), Some(n as u64 - 1));
+    // Host B's roles died with its dp run; host A left nothing behind.
+    let t0 = Instant::now();
+    while b_kids.iter().any(|(p, _)| alive(*p)) {
+        assert!(t0.elapsed() < Duration::from_secs(2), "B's roles outlived it: {b_kids:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_clean(&s.a_name);
+    // A process killed with SIGKILL cleans nothing up: host B's next run of that name removes
+    // the stale files (as on one host, tests/pipeline_faults.rs), and leaves none itself.
+    let after = tmp.path().join("b-after");
+    let (o, _) = dp_cmd(&[
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        after.to_str().unwrap(),
+        "--duration",
+        "3",
+        "--no-plots",
+        "--name",
+        &s.b_name,
+    ]);
+    assert_success(&o, "host B's next run");
+    assert_clean(&s.b_name);
+}
+
+#[test]
+fn a_split_run_without_credentials_or_with_a_bad_role_list_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x");
+    let base = [
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--name",
+        "refused",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--roles", "plant,sensors", "--zenoh-listen", "tcp/127.0.0.1:7"]);
+    let (o, _) = dp_cmd(&args);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--zenoh-config"), "{}", stderr(&o));
+    let mut args = base.to_vec();
+    args.extend(["--roles", "plant,rudder", "--zenoh-config", "x.json5"]);
+    let (o, _) = dp_cmd(&args);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("unknown role \"rudder\""), "{}", stderr(&o));
+    // A Zenoh config without authentication: the bridge refuses to start.
+    let plain = tmp.path().join("plain.json5");
+    std::fs::write(&plain, "{ mode: \"peer\", listen: { endpoints: [\"tcp/127.0.0.1:0\"] } }\n").unwrap();
+    let mut args = base.to_vec();
+    args.extend(["--roles", "plant,sensors", "--zenoh-config", plain.to_str().unwrap()]);
+    let (o, _) = dp_cmd(&args);
+    assert!(!o.status.success());
+    assert!(stderr(&o).to_lowercase().contains("auth"), "{}", stderr(&o));
+    assert_clean("refused");
+}
+
+/// Runs `ip` (or another command); Err with its stderr.
+fn sh(cmd: &[&str]) -> Result<String, String> {
+    let o = Command::new(cmd[0]).args(&cmd[1..]).output().map_err(|e| format!("{cmd:?}: {e}"))?;
+    if o.status.success() {
+        Ok(String::from_utf8_lossy(&o.stdout).into_owned())
+    } else {
+        Err(format!("{cmd:?}: {}", String::from_utf8_lossy(&o.stderr).trim()))
+    }
+}
+
+/// Two network namespaces joined by a veth pair (10.77.x.1 and .2), removed on drop.
+struct Netns {
+    a: String,
+    b: String,
+}
+
+impl Netns {
+    fn new(tag: &str, subnet: u8) -> Result<Self, String> {
+        let (a, b) = (format!("dpa{tag}"), format!("dpb{tag}"));
+        let n = Netns { a: a.clone(), b: b.clone() };
+        sh(&["ip", "netns", "add", &a])?;
+        sh(&["ip", "netns", "add", &b])?;
+        let (va, vb) = (format!("va{tag}"), format!("vb{tag}"));
+        sh(&["ip", "link", "add", &va, "type", "veth", "peer", "name", &vb])?;
+        sh(&["ip", "link", "set", &va, "netns", &a])?;
+        sh(&["ip", "link", "set", &vb, "netns", &b])?;
+        let ipa = format!("10.77.{subnet}.1/24");
+        let ipb = format!("10.77.{subnet}.2/24");
+        sh(&["ip", "-n", &a, "addr", "add", &ipa, "dev", &va])?;
+        sh(&["ip", "-n", &b, "addr", "add", &ipb, "dev", &vb])?;
+        for (ns, v) in [(&a, &va), (&b, &vb)] {
+            sh(&["ip", "-n", ns, "link", "set", v, "up"])?;
+            sh(&["ip", "-n", ns, "link", "set", "lo", "up"])?;
+        }
+        Ok(n)
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = sh(&["ip", "netns", "del", &self.a]);
+        let _ = sh(&["ip", "netns", "del", &self.b]);
+    }
+}
+
+#[test]
+fn split_lockstep_run_across_a_veth_pair_between_two_namespaces_is_byte_identical() {
+    let _serial = serial();
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("SKIPPED: two network namespaces and a veth pair need root");
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 10000);
+    let ns = match Netns::new(&tag, (std::process::id() % 200) as u8 + 20) {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("SKIPPED: cannot make two network namespaces with a veth pair here: {e}");
+            return;
+        }
+    };
+    let subnet = (std::process::id() % 200) as u8 + 20;
+    let addr = format!("10.77.{subnet}.1:7447");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("certs");
+    let (o, _) = dp_cmd(&[
+        "zenoh-certs",
+        dir.to_str().unwrap(),
+        "--address",
+        &addr,
+        "--san",
+        &format!("10.77.{subnet}.1"),
+    ]);
+    assert_success(&o, "dp zenoh-certs");
+    let dir = dir.canonicalize().unwrap();
+    let sim = tmp.path().join("simulate");
+    simulate(&sim, "30");
+    let s = Split::new(tmp.path(), "ns");
+    let a_args = s.args(true, &dir.join("listen.json5"), &format!("tls/{addr}"), &["--duration", "30"]);
+    let b_args = s.args(false, &dir.join("connect.json5"), &format!("tls/{addr}"), &["--duration", "30"]);
+    let inside = |ns: &str, args: &[String]| {
+        Command::new("ip")
+            .args(["netns", "exec", ns, dp()])
+            .args(args)
+            .current_dir(workspace())
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("ip netns exec dp")
+    };
+    let a = inside(&ns.a, &a_args);
+    let b = inside(&ns.b, &b_args);
+    s.finish(a, b, Duration::from_secs(60));
+    assert!(csv_bytes(&s.a_out) == csv_bytes(&sim), "the split run across the veth pair differs from dp simulate");
+    assert_split_files(&s, 300);
+    s.assert_clean();
+}
