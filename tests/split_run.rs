@@ -37,7 +37,10 @@ fn certs(dir: &Path, addr: &str) -> Certs {
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
     let f = |n: &str| {
         let p = dir.canonicalize().unwrap().join(n);
-        assert!(out.contains(&p.display().to_string()), "dp zenoh-certs does not name {n}:\n{out}");
+        assert!(
+            out.contains(&p.display().to_string()),
+            "dp zenoh-certs does not name {n}:\n{out}"
+        );
         assert!(p.is_file(), "{} missing", p.display());
         p
     };
@@ -183,8 +186,14 @@ fn split_lockstep_run_over_mutual_tls_is_byte_identical_to_simulate() {
     let t0 = Instant::now();
     let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("tls/{addr}"), &["--duration", "60"]);
     let (ea, eb) = s.finish(a, b, Duration::from_secs(60));
-    eprintln!("split lockstep 60 s of SS2 over TLS: {:.2} s wall", t0.elapsed().as_secs_f64());
-    assert!(ea.contains("mutual TLS"), "A does not say how the link is authenticated:\n{ea}");
+    eprintln!(
+        "split lockstep 60 s of SS2 over TLS: {:.2} s wall",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(
+        ea.contains("mutual TLS"),
+        "A does not say how the link is authenticated:\n{ea}"
+    );
     assert!(
         csv_bytes(&s.a_out) == csv_bytes(&sim),
         "the split run's timeseries.csv differs from dp simulate's"
@@ -215,9 +224,10 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
     let paced = ["--duration", "60", "--mode", "paced", "--speed", "10"];
     let local = tmp.path().join("local");
     let local_name = unique("pc-local");
+    let scenario = ss2();
     let mut args = vec![
         "run",
-        ss2().to_str().unwrap(),
+        scenario.to_str().unwrap(),
         "--out",
         local.to_str().unwrap(),
         "--no-plots",
@@ -249,9 +259,15 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
     // Paced at 10x: 60 s simulated in about 6 s of the run (the split's start-up adds the
     // Zenoh connection, at most a few s).
     let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
-    assert!((5.9..7.0).contains(&run_s), "the paced split run took {run_s:.2} s, expected ~6 s");
+    assert!(
+        (5.9..7.0).contains(&run_s),
+        "the paced split run took {run_s:.2} s, expected ~6 s"
+    );
     // The same values as the one-host paced run (pacing changes when, not what).
-    assert!(csv_bytes(&s.a_out) == csv_bytes(&local), "paced split and one-host rows differ");
+    assert!(
+        csv_bytes(&s.a_out) == csv_bytes(&local),
+        "paced split and one-host rows differ"
+    );
     assert_split_files(&s, 600);
     s.assert_clean();
 }
@@ -308,7 +324,10 @@ fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows()
     // Host B's roles died with its dp run; host A left nothing behind.
     let t0 = Instant::now();
     while b_kids.iter().any(|(p, _)| alive(*p)) {
-        assert!(t0.elapsed() < Duration::from_secs(2), "B's roles outlived it: {b_kids:?}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(2),
+            "B's roles outlived it: {b_kids:?}"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     assert_clean(&s.a_name);
@@ -334,9 +353,10 @@ fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows()
 fn a_split_run_without_credentials_or_with_a_bad_role_list_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");
+    let scenario = ss2();
     let base = [
         "run",
-        ss2().to_str().unwrap(),
+        scenario.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
         "--name",
@@ -354,7 +374,11 @@ fn a_split_run_without_credentials_or_with_a_bad_role_list_is_refused() {
     assert!(stderr(&o).contains("unknown role \"rudder\""), "{}", stderr(&o));
     // A Zenoh config without authentication: the bridge refuses to start.
     let plain = tmp.path().join("plain.json5");
-    std::fs::write(&plain, "{ mode: \"peer\", listen: { endpoints: [\"tcp/127.0.0.1:0\"] } }\n").unwrap();
+    std::fs::write(
+        &plain,
+        "{ mode: \"peer\", listen: { endpoints: [\"tcp/127.0.0.1:0\"] } }\n",
+    )
+    .unwrap();
     let mut args = base.to_vec();
     args.extend(["--roles", "plant,sensors", "--zenoh-config", plain.to_str().unwrap()]);
     let (o, _) = dp_cmd(&args);
@@ -365,7 +389,10 @@ fn a_split_run_without_credentials_or_with_a_bad_role_list_is_refused() {
 
 /// Runs `ip` (or another command); Err with its stderr.
 fn sh(cmd: &[&str]) -> Result<String, String> {
-    let o = Command::new(cmd[0]).args(&cmd[1..]).output().map_err(|e| format!("{cmd:?}: {e}"))?;
+    let o = Command::new(cmd[0])
+        .args(&cmd[1..])
+        .output()
+        .map_err(|e| format!("{cmd:?}: {e}"))?;
     if o.status.success() {
         Ok(String::from_utf8_lossy(&o.stdout).into_owned())
     } else {
@@ -382,7 +409,10 @@ struct Netns {
 impl Netns {
     fn new(tag: &str, subnet: u8) -> Result<Self, String> {
         let (a, b) = (format!("dpa{tag}"), format!("dpb{tag}"));
-        let n = Netns { a: a.clone(), b: b.clone() };
+        let n = Netns {
+            a: a.clone(),
+            b: b.clone(),
+        };
         sh(&["ip", "netns", "add", &a])?;
         sh(&["ip", "netns", "add", &b])?;
         let (va, vb) = (format!("va{tag}"), format!("vb{tag}"));
@@ -441,8 +471,18 @@ fn split_lockstep_run_across_a_veth_pair_between_two_namespaces_is_byte_identica
     let sim = tmp.path().join("simulate");
     simulate(&sim, "30");
     let s = Split::new(tmp.path(), "ns");
-    let a_args = s.args(true, &dir.join("listen.json5"), &format!("tls/{addr}"), &["--duration", "30"]);
-    let b_args = s.args(false, &dir.join("connect.json5"), &format!("tls/{addr}"), &["--duration", "30"]);
+    let a_args = s.args(
+        true,
+        &dir.join("listen.json5"),
+        &format!("tls/{addr}"),
+        &["--duration", "30"],
+    );
+    let b_args = s.args(
+        false,
+        &dir.join("connect.json5"),
+        &format!("tls/{addr}"),
+        &["--duration", "30"],
+    );
     let inside = |ns: &str, args: &[String]| {
         Command::new("ip")
             .args(["netns", "exec", ns, dp()])
@@ -457,7 +497,10 @@ fn split_lockstep_run_across_a_veth_pair_between_two_namespaces_is_byte_identica
     let a = inside(&ns.a, &a_args);
     let b = inside(&ns.b, &b_args);
     s.finish(a, b, Duration::from_secs(60));
-    assert!(csv_bytes(&s.a_out) == csv_bytes(&sim), "the split run across the veth pair differs from dp simulate");
+    assert!(
+        csv_bytes(&s.a_out) == csv_bytes(&sim),
+        "the split run across the veth pair differs from dp simulate"
+    );
     assert_split_files(&s, 300);
     s.assert_clean();
 }

@@ -150,7 +150,12 @@ pub fn run(a: Args) -> Result<()> {
         return crate::split::follow(&opts, side);
     }
     let outcome = match &side {
-        Some(side) => launch_split(&opts, &side.plan, &mut |ipc, plan| side.start_link(ipc, plan), &mut progress),
+        Some(side) => launch_split(
+            &opts,
+            &side.plan,
+            &mut |ipc, plan| side.start_link(ipc, plan),
+            &mut progress,
+        ),
         None => launch(&opts, &mut progress),
     };
     if let Some(pb) = pb {

@@ -76,10 +76,16 @@ impl SplitArgs {
             })?;
         dp_bridge::keys::check_run_name(&zenoh_run).context("--zenoh-run")?;
         if !(self.zenoh_timeout_s > 0.0 && self.zenoh_timeout_s.is_finite()) {
-            bail!("--zenoh-timeout-s must be a positive number of seconds (got {})", self.zenoh_timeout_s);
+            bail!(
+                "--zenoh-timeout-s must be a positive number of seconds (got {})",
+                self.zenoh_timeout_s
+            );
         }
         if self.zenoh_lease_ms < 100 {
-            bail!("--zenoh-lease-ms {} is below 100 ms: keep-alives could not keep up", self.zenoh_lease_ms);
+            bail!(
+                "--zenoh-lease-ms {} is below 100 ms: keep-alives could not keep up",
+                self.zenoh_lease_ms
+            );
         }
         Ok(Some(Side {
             plan,
@@ -232,7 +238,11 @@ pub fn follow(opts: &LaunchOptions, side: &Side) -> Result<()> {
     if !o.leftovers.is_empty() {
         eprintln!(
             "warning: iceoryx2 files of the run remain: {}",
-            o.leftovers.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            o.leftovers
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         );
     }
     match o.error {

@@ -340,8 +340,11 @@ fn launch_inner(
                 "link": l.summary(),
             });
             drop(l);
-            write_atomic(&opts.out.join("split.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))
-                .map_err(|e| anyhow!(e))?;
+            write_atomic(
+                &opts.out.join("split.json"),
+                &(serde_json::to_string_pretty(&summary)? + "\n"),
+            )
+            .map_err(|e| anyhow!(e))?;
         }
         drop(ports);
         drop(services);

@@ -26,7 +26,11 @@ use std::time::{Duration, Instant};
 /// Who publishes each tick channel and which roles subscribe to it (docs/protocol.md); the
 /// recorder (on the leader) subscribes to all four.
 const TICK: [(Channel, Role, &[Role]); 4] = [
-    (Channel::Truth, Role::Plant, &[Role::Sensors, Role::Observer, Role::Controller]),
+    (
+        Channel::Truth,
+        Role::Plant,
+        &[Role::Sensors, Role::Observer, Role::Controller],
+    ),
     (Channel::Meas, Role::Sensors, &[Role::Observer]),
     (Channel::Est, Role::Observer, &[Role::Controller]),
     (Channel::Ctl, Role::Controller, &[Role::Plant, Role::Observer]),
@@ -58,7 +62,10 @@ impl Plan {
         let mut roles: Vec<Role> = Vec::new();
         for &r in local {
             if !Role::PIPELINE.contains(&r) {
-                bail!("--roles: {} is no pipeline role (plant, sensors, observer, controller)", r.name());
+                bail!(
+                    "--roles: {} is no pipeline role (plant, sensors, observer, controller)",
+                    r.name()
+                );
             }
             if roles.contains(&r) {
                 bail!("--roles: {} is given twice", super::role_key(r));
@@ -127,10 +134,7 @@ impl Plan {
 
     /// The roles on the other side.
     pub fn remote(&self) -> Vec<Role> {
-        Role::PIPELINE
-            .into_iter()
-            .filter(|r| !self.local.contains(r))
-            .collect()
+        Role::PIPELINE.into_iter().filter(|r| !self.local.contains(r)).collect()
     }
 }
 
@@ -450,11 +454,7 @@ impl Follower<'_> {
                     .clone()
                     .map(|m| format!(" after reporting: {m}"))
                     .unwrap_or_default();
-                let msg = format!(
-                    "{} {}{why}",
-                    p.name(),
-                    describe_exit(p.exit.as_ref().expect("exited"))
-                );
+                let msg = format!("{} {}{why}", p.name(), describe_exit(p.exit.as_ref().expect("exited")));
                 eprintln!("dp run: {msg}");
                 self.fail(msg)?;
             } else if let Some(f) = self.link.fault() {
@@ -534,11 +534,7 @@ mod tests {
     use super::*;
 
     fn find(p: &Plan, ch: Channel) -> (usize, usize) {
-        p.ports
-            .iter()
-            .find(|x| x.0 == ch)
-            .map(|x| (x.1, x.2))
-            .unwrap_or((0, 0))
+        p.ports.iter().find(|x| x.0 == ch).map(|x| (x.1, x.2)).unwrap_or((0, 0))
     }
 
     #[test]
@@ -547,10 +543,18 @@ mod tests {
         let b = Plan::of(&[Role::Observer, Role::Controller]).unwrap();
         assert!(a.leader && !b.leader);
         for ch in &a.to_link {
-            assert!(b.from_link.contains(ch), "{} leaves A but is not taken in by B", ch.name());
+            assert!(
+                b.from_link.contains(ch),
+                "{} leaves A but is not taken in by B",
+                ch.name()
+            );
         }
         for ch in &b.to_link {
-            assert!(a.from_link.contains(ch), "{} leaves B but is not taken in by A", ch.name());
+            assert!(
+                a.from_link.contains(ch),
+                "{} leaves B but is not taken in by A",
+                ch.name()
+            );
         }
         assert_eq!(a.to_link.len(), b.from_link.len());
         assert_eq!(b.to_link.len(), a.from_link.len());
@@ -567,7 +571,12 @@ mod tests {
         assert_eq!(find(&b, Channel::Control), (2, 3));
         // Each side's counts plus the other's, minus the link's stand-ins, are the one-host
         // barrier's (docs/protocol.md): truth 1/4, measurement 1/2, estimate 1/2, command 1/3.
-        for (ch, subs) in [(Channel::Truth, 4), (Channel::Meas, 2), (Channel::Est, 2), (Channel::Ctl, 3)] {
+        for (ch, subs) in [
+            (Channel::Truth, 4),
+            (Channel::Meas, 2),
+            (Channel::Est, 2),
+            (Channel::Ctl, 3),
+        ] {
             let (sa, sb) = (find(&a, ch).1, find(&b, ch).1);
             let stand_ins = usize::from(a.to_link.contains(&ch)) + usize::from(b.to_link.contains(&ch));
             assert_eq!(sa + sb - stand_ins, subs, "{}", ch.name());

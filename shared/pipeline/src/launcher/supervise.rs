@@ -172,7 +172,10 @@ impl<'a, 'r> Supervisor<'a, 'r> {
         let (plan, link) = self.split?;
         let remote: Vec<&str> = plan.remote().into_iter().map(super::role_key).collect();
         if let Some(m) = &self.remote_failed {
-            return Some(format!("the other side of the split run ({}) failed: {m}", remote.join(", ")));
+            return Some(format!(
+                "the other side of the split run ({}) failed: {m}",
+                remote.join(", ")
+            ));
         }
         link.fault()
             .map(|f| format!("lost the other side of the split run ({}): {f}", remote.join(", ")))
