@@ -261,7 +261,7 @@ fn launch_inner(
     }
     let mut procs: Vec<Proc> = Vec::new();
     let result = (|| -> Result<()> {
-        let node = node(&ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
+        let node = node(ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
         let services = Services::create(&node)?;
         let ports = LauncherPorts::open(&node)?;
         let recorder = LiveRecorder::open(&node, &mut rec, opts.out.join("timeseries.csv"))?;
