@@ -350,6 +350,41 @@ fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows()
 }
 
 #[test]
+fn a_role_failing_on_host_b_stops_host_a_naming_it() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let addr = format!("127.0.0.1:{}", free_port());
+    let c = certs(&tmp.path().join("certs"), &addr);
+    let s = Split::new(tmp.path(), "fb");
+    let a_args = s.args(true, &c.tcp.0, &format!("tcp/{addr}"), &["--duration", "60"]);
+    let b_args = s.args(
+        false,
+        &c.tcp.1,
+        &format!("tcp/{addr}"),
+        &["--duration", "60", "--fail-at-tick", "controller:100"],
+    );
+    let mut a = spawn_dp(&a_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut b = spawn_dp(&b_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let sa = wait_timeout(&mut a, Duration::from_secs(60)).expect("host A ends");
+    let sb = wait_timeout(&mut b, Duration::from_secs(10)).expect("host B ends");
+    let (ea, eb) = (read_stderr(&mut a), read_stderr(&mut b));
+    assert!(!sa.success() && !sb.success(), "both sides fail:\nA:\n{ea}\nB:\n{eb}");
+    assert!(
+        ea.contains("the other side of the split run (observer, controller) failed")
+            && ea.contains("dp-controller (pid"),
+        "host A does not name host B's failed role:\n{ea}\nB:\n{eb}"
+    );
+    // The controller panics in tick 100: tick 100's command never comes, rows 0..=99 are kept.
+    assert_eq!(assert_whole_rows(&s.a_out), 100, "A:\n{ea}");
+    let b_json = json(&s.b_out.join("split.json"));
+    assert!(
+        b_json["error"].as_str().unwrap_or("").contains("dp-controller"),
+        "{b_json}"
+    );
+    s.assert_clean();
+}
+
+#[test]
 fn a_split_run_without_credentials_or_with_a_bad_role_list_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");

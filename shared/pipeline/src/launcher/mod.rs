@@ -324,8 +324,9 @@ fn launch_inner(
         trace("dp run", "children reaped");
         if let Some((plan, l)) = link {
             // The other side leaves once its roles got Stop: wait for it (its last reports
-            // cross meanwhile), then close the link.
-            if l.fault().is_none() && !l.wait_gone(STOP_GRACE * 2) {
+            // cross meanwhile), then close the link. After a failure the other side waits for
+            // this one to leave instead.
+            if l.fault().is_none() && state.error.is_none() && !l.wait_gone(STOP_GRACE * 2) {
                 eprintln!(
                     "note: the other side of the split run did not leave within {} ms of Stop",
                     (STOP_GRACE * 2).as_millis()

@@ -243,6 +243,11 @@ pub fn follow(opts: &LaunchOptions, plan: &Plan, start_link: &mut StartLink) -> 
             next_ready: Instant::now(),
         };
         let r = f.run(&sigfd);
+        if f.error.is_some() {
+            // The `Failed` status naming the cause is on its way to the leader, which stops and
+            // leaves: wait for that (at most 1 s) so the link does not close before it crosses.
+            link.wait_gone(Duration::from_secs(1));
+        }
         last_tick = f.last_tick;
         let error = f.error.take();
         reap_all(&mut procs);
