@@ -17,8 +17,8 @@ use std::time::Duration;
 pub struct SplitArgs {
     /// Split run: the roles this host runs (comma-separated: plant, sensors, observer,
     /// controller); the other host runs the rest. The host with the plant records
-    /// timeseries.csv and starts and stops the run. Needs --zenoh-config and --zenoh-listen or
-    /// --zenoh-connect.
+    /// timeseries.csv and starts and stops the run. Needs --zenoh-config (its endpoints are used
+    /// unless --zenoh-listen / --zenoh-connect replace them).
     #[arg(long, value_name = "ROLES")]
     pub roles: Option<String>,
     /// Split run: a Zenoh endpoint to listen on, e.g. tls/0.0.0.0:7447 (repeatable; replaces the
@@ -196,7 +196,7 @@ pub fn certs(a: CertsArgs) -> Result<()> {
     let set = certs::write(&a.dir, &names, &a.address)?;
     println!(
         "wrote a test CA, server and client certificates and the user {user} to {dir}\n\
-         (test use only: see docs/architecture.md, \"Security\", for real certificates)\n\n\
+         (test use only: see docs/architecture.md, \"Security set-up\", for real certificates)\n\n\
          host with the plant (listens, mutual TLS + user/password):\n  \
          dp run SCENARIO --name NAME --roles plant,sensors --zenoh-config {listen}\n\
          other host (connects):\n  \
