@@ -3,7 +3,7 @@
 
 use anyhow::{Result, anyhow, bail};
 use dp_msgs::Role;
-use dp_pipeline::launcher::{LaunchOptions, launch};
+use dp_pipeline::launcher::{LaunchOptions, launch, launch_split};
 use dp_pipeline::{Mode, Waiting};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -65,6 +65,8 @@ pub struct Args {
     exec: Vec<String>,
     #[command(flatten)]
     tui_remote: crate::remote::ServeArgs,
+    #[command(flatten)]
+    split: crate::split::SplitArgs,
     /// Test hook: make one process panic at a tick, e.g. observer:100.
     #[arg(long, hide = true)]
     fail_at_tick: Option<String>,
@@ -140,8 +142,31 @@ pub fn run(a: Args) -> Result<()> {
             pb.set_position((done as f64 / hz) as u64);
         }
     };
+    let side = a.split.side(a.name.as_deref())?;
+    if let Some(side) = &side
+        && !side.plan.leader
+    {
+        if a.tui_remote.tui_zenoh_config.is_some() {
+            bail!(
+                "--tui-zenoh-config on the host without the plant: remote TUIs attach to the split \
+                 run's leader (--roles with plant), where the recorder and the telemetry are"
+            );
+        }
+        if let Some(pb) = &pb {
+            pb.finish_and_clear();
+        }
+        return crate::split::follow(&opts, side);
+    }
     let served = crate::remote::serve(&a.tui_remote, a.name.as_deref())?;
-    let outcome = launch(&opts, &mut progress);
+    let outcome = match &side {
+        Some(side) => launch_split(
+            &opts,
+            &side.plan,
+            &mut |ipc, plan| side.start_link(ipc, plan),
+            &mut progress,
+        ),
+        None => launch(&opts, &mut progress),
+    };
     // After the launcher's clean-up: the bridge, the run's last node, removes what is left.
     if let Some(s) = served {
         s.stop();
