@@ -3,81 +3,16 @@
 //! metrics.json and timeseries.csv) must show the change from the tick the TUI reported, and
 //! nothing of the run (processes, shared memory) may be left after `q`.
 
+mod tmux_support;
+
 use dp_transport::RunIpc;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::{Duration, Instant};
+use tmux_support::{Tmux, has_tmux, number_after};
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn has_tmux() -> bool {
-    Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-/// A tmux server of its own (socket `-L`), killed on drop.
-struct Tmux {
-    socket: String,
-}
-
-impl Tmux {
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .args(args)
-            .output()
-            .expect("running tmux")
-    }
-
-    fn capture(&self) -> String {
-        String::from_utf8_lossy(&self.run(&["capture-pane", "-p", "-t", "tui"]).stdout).into_owned()
-    }
-
-    fn keys(&self, keys: &[&str]) {
-        for k in keys {
-            let o = self.run(&["send-keys", "-t", "tui", k]);
-            assert!(
-                o.status.success(),
-                "send-keys {k}: {}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            // One key per read: crossterm then sees separate presses.
-            std::thread::sleep(Duration::from_millis(60));
-        }
-    }
-
-    /// Waits until the screen satisfies `f`, returning what `f` found.
-    fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&str) -> Option<T>) -> T {
-        let t0 = Instant::now();
-        loop {
-            let screen = self.capture();
-            if let Some(v) = f(&screen) {
-                return v;
-            }
-            if t0.elapsed() > timeout {
-                panic!("timed out after {timeout:?} waiting for {what}; the screen:\n{screen}");
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        self.run(&["kill-server"]);
-    }
-}
-
-/// The number after `prefix` on the screen.
-fn number_after(screen: &str, prefix: &str) -> Option<u64> {
-    let rest = &screen[screen.find(prefix)? + prefix.len()..];
-    let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
-    digits.parse().ok()
 }
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
@@ -127,24 +62,7 @@ fn tui_applies_a_gain_that_the_observer_adopts_at_the_reported_tick_and_leaves_n
         out.display(),
         saved.display()
     );
-    let tmux = Tmux {
-        socket: format!("dp-tui-e2e-{id}"),
-    };
-    let shell = format!("{tui}; echo TUI-EXIT=$?; sleep 120");
-    let o = tmux.run(&[
-        "new-session",
-        "-d",
-        "-s",
-        "tui",
-        "-x",
-        "160",
-        "-y",
-        "48",
-        "-c",
-        &workspace().display().to_string(),
-        &shell,
-    ]);
-    assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
+    let tmux = Tmux::start(format!("dp-tui-e2e-{id}"), 160, &tui);
 
     // The pipeline runs and its telemetry arrives.
     tmux.wait_for("telemetry", Duration::from_secs(60), |s| {
@@ -270,12 +188,7 @@ fn sigterm_to_the_tui_restores_the_terminal_and_stops_its_pipeline() {
         scenario.display(),
         out.display()
     );
-    let tmux = Tmux {
-        socket: format!("dp-tui-term-{id}"),
-    };
-    let shell = format!("{tui}; echo TUI-EXIT=$?; sleep 120");
-    let o = tmux.run(&["new-session", "-d", "-s", "tui", "-x", "160", "-y", "48", &shell]);
-    assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
+    let tmux = Tmux::start(format!("dp-tui-term-{id}"), 160, &tui);
     tmux.wait_for("telemetry", Duration::from_secs(60), |s| {
         number_after(s, "│ tick ").filter(|t| *t > 20).map(|_| ())
     });

@@ -8,92 +8,13 @@
 //! with a wrong password, is refused with an error that names its config file.
 
 mod pipeline_support;
+mod tmux_support;
 
 use pipeline_support::{kill, serial, shm_files, ss2, unique, wait_timeout, workspace};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn has_tmux() -> bool {
-    Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-/// A tmux server of its own (socket `-L`), killed on drop.
-struct Tmux {
-    socket: String,
-}
-
-impl Tmux {
-    fn start(socket: String, shell: &str) -> Tmux {
-        let t = Tmux { socket };
-        let o = t.run(&[
-            "new-session",
-            "-d",
-            "-s",
-            "tui",
-            "-x",
-            "170",
-            "-y",
-            "48",
-            "-c",
-            &workspace().display().to_string(),
-            shell,
-        ]);
-        assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
-        t
-    }
-
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .args(args)
-            .output()
-            .expect("running tmux")
-    }
-
-    /// The screen, wrapped lines joined.
-    fn capture(&self) -> String {
-        String::from_utf8_lossy(&self.run(&["capture-pane", "-p", "-J", "-t", "tui"]).stdout).into_owned()
-    }
-
-    fn keys(&self, keys: &[&str]) {
-        for k in keys {
-            let o = self.run(&["send-keys", "-t", "tui", k]);
-            assert!(o.status.success(), "send-keys {k}");
-            std::thread::sleep(Duration::from_millis(60));
-        }
-    }
-
-    fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&str) -> Option<T>) -> T {
-        let t0 = Instant::now();
-        loop {
-            let screen = self.capture();
-            if let Some(v) = f(&screen) {
-                return v;
-            }
-            if t0.elapsed() > timeout {
-                panic!("timed out after {timeout:?} waiting for {what}; the screen:\n{screen}");
-            }
-            std::thread::sleep(Duration::from_millis(25));
-        }
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        self.run(&["kill-server"]);
-    }
-}
-
-fn number_after(screen: &str, prefix: &str) -> Option<u64> {
-    let rest = &screen[screen.find(prefix)? + prefix.len()..];
-    let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
-    digits.parse().ok()
-}
+use tmux_support::{Tmux, has_tmux, number_after};
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -217,10 +138,9 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
         c.endpoint,
         c.connect.display()
     );
-    let tmux = Tmux::start(
-        format!("dp-tui-remote-{}", std::process::id()),
-        &format!("{tui}; echo TUI-EXIT=$?; sleep 120"),
-    );
+    let tmux = Tmux::start(format!("dp-tui-remote-{}", std::process::id()), 170, &tui)
+        .joined()
+        .polling(Duration::from_millis(25));
     tmux.wait_for("telemetry over Zenoh", Duration::from_secs(60), |s| {
         (s.contains("link up") && number_after(s, "│ tick ").is_some_and(|t| t > 0)).then_some(())
     });
@@ -378,10 +298,9 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
             c.endpoint,
             file.display()
         );
-        let tmux = Tmux::start(
-            format!("dp-tui-refuse-{}-{i}", std::process::id()),
-            &format!("{tui}; echo TUI-EXIT=$?; sleep 60"),
-        );
+        let tmux = Tmux::start(format!("dp-tui-refuse-{}-{i}", std::process::id()), 170, &tui)
+            .joined()
+            .polling(Duration::from_millis(25));
         let screen = tmux.wait_for("the refusal", Duration::from_secs(30), |s| {
             s.contains("TUI-EXIT=").then(|| s.to_string())
         });

@@ -5,104 +5,15 @@
 //! the same log with the same gains (the gains in use for the active observer, the edited
 //! draft for the shadow).
 
+mod tmux_support;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
+use tmux_support::{Tmux, has_tmux, number_after};
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn has_tmux() -> bool {
-    Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-/// A tmux server of its own (socket `-L`), killed on drop.
-struct Tmux {
-    socket: String,
-}
-
-impl Tmux {
-    fn start(tag: &str, command: &str) -> Self {
-        let t = Tmux {
-            socket: format!("dp-tui-shadow-{tag}-{}", std::process::id()),
-        };
-        let shell = format!("{command}; echo TUI-EXIT=$?; sleep 120");
-        let o = t.run(&[
-            "new-session",
-            "-d",
-            "-s",
-            "tui",
-            "-x",
-            "160",
-            "-y",
-            "48",
-            "-c",
-            &workspace().display().to_string(),
-            &shell,
-        ]);
-        assert!(o.status.success(), "tmux: {}", String::from_utf8_lossy(&o.stderr));
-        t
-    }
-
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .args(args)
-            .output()
-            .expect("running tmux")
-    }
-
-    fn capture(&self) -> String {
-        String::from_utf8_lossy(&self.run(&["capture-pane", "-p", "-t", "tui"]).stdout).into_owned()
-    }
-
-    fn keys(&self, keys: &[&str]) {
-        for k in keys {
-            let o = self.run(&["send-keys", "-t", "tui", k]);
-            assert!(o.status.success(), "send-keys {k}");
-            std::thread::sleep(Duration::from_millis(60));
-        }
-    }
-
-    fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&str) -> Option<T>) -> T {
-        let t0 = Instant::now();
-        loop {
-            let screen = self.capture();
-            if let Some(v) = f(&screen) {
-                return v;
-            }
-            if t0.elapsed() > timeout {
-                panic!("timed out after {timeout:?} waiting for {what}; the screen:\n{screen}");
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    fn quit(&self) {
-        self.keys(&["q"]);
-        let screen = self.wait_for("the TUI to exit", Duration::from_secs(60), |s| {
-            s.contains("TUI-EXIT=").then(|| s.to_string())
-        });
-        assert!(screen.contains("TUI-EXIT=0"), "{screen}");
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        self.run(&["kill-server"]);
-    }
-}
-
-/// The number after `prefix` on the screen.
-fn number_after(screen: &str, prefix: &str) -> Option<u64> {
-    let rest = &screen[screen.find(prefix)? + prefix.len()..];
-    let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
-    digits.parse().ok()
 }
 
 /// The quality row of `who` ("active N", "shadow E", …) on tab 4: signed mean error, RMSE,
@@ -129,7 +40,8 @@ fn an_edit_moves_the_shadow_first_and_applying_brings_the_active_to_it() {
     let dp = env!("CARGO_BIN_EXE_dp");
     let out = dir.path().join("run");
     let tmux = Tmux::start(
-        "live",
+        format!("dp-tui-shadow-live-{}", std::process::id()),
+        160,
         &format!(
             "{dp} tui config/scenarios/sea_state_2.toml --speed 20 --duration 1200 --name {name} --out {}",
             out.display()
@@ -277,7 +189,8 @@ fn replay_reaches_the_figures_of_dp_observe_on_the_same_log() {
     observe(&edited_file, &est_edited);
 
     let tmux = Tmux::start(
-        "replay",
+        format!("dp-tui-shadow-replay-{}", std::process::id()),
+        160,
         &format!(
             "{dp} tui config/scenarios/sea_state_2.toml --replay {} --speed 1024",
             sim.display()
@@ -367,7 +280,8 @@ fn a_suspended_tui_with_its_shadow_does_not_hold_the_run() {
         .spawn()
         .expect("dp run starts");
     let tmux = Tmux::start(
-        "suspend",
+        format!("dp-tui-shadow-suspend-{}", std::process::id()),
+        160,
         &format!("{dp} tui --attach {name} config/scenarios/sea_state_2.toml"),
     );
     tmux.wait_for("the shadow's rows", Duration::from_secs(60), |s| {
