@@ -877,12 +877,14 @@ fn to_zenoh_thread(
 }
 
 /// The sending side of a channel for bytes: the project's `Out` (publisher + notifier of the
-/// run's QoS), writing each checked sample into a loan byte for byte.
-struct Sink<T: Payload> {
+/// run's QoS), writing each checked sample into a loan byte for byte. `S` is the port flavour:
+/// [`Svc`] for the bridge's own thread, [`TsSvc`] for Zenoh's callback threads (the same
+/// shared memory).
+struct Sink<T: Payload, S: iceoryx2::service::Service = Svc> {
     check: WireCheck,
-    publisher: IoxPublisher<Svc, T, ()>,
-    notifier: Notifier<Svc>,
-    _services: (publish_subscribe::PortFactory<Svc, T, ()>, event::PortFactory<Svc>),
+    publisher: IoxPublisher<S, T, ()>,
+    notifier: Notifier<S>,
+    _services: (publish_subscribe::PortFactory<S, T, ()>, event::PortFactory<S>),
 }
 
 trait Target {
@@ -890,9 +892,9 @@ trait Target {
     fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)>;
 }
 
-impl<T: Payload> Sink<T> {
-    fn open(node: &Node<Svc>, ch: Channel) -> Result<Self> {
-        let ps = services::pubsub::<T>(node, ch)
+impl<T: Payload, S: iceoryx2::service::Service> Sink<T, S> {
+    fn open(node: &Node<S>, ch: Channel) -> Result<Self> {
+        let ps = services::pubsub_on::<T, S>(node, ch)
             .open()
             .map_err(|e| anyhow!("opening the service {}: {e:?}", ch.name()))?;
         let ev = services::event(node, ch)
@@ -916,7 +918,7 @@ impl<T: Payload> Sink<T> {
     }
 }
 
-impl<T: Payload> Target for Sink<T> {
+impl<T: Payload, S: iceoryx2::service::Service> Target for Sink<T, S> {
     fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)> {
         self.check.check(bytes).map_err(|e| (FaultKind::BadSample, e))?;
         let name = self.check.channel.name();
@@ -1012,76 +1014,10 @@ impl Direct {
             })?;
         let mut sinks: Vec<Box<dyn Target + Send + Sync>> = Vec::new();
         for &ch in channels {
-            sinks
-                .push(with_payload!(ch, T => Box::new(TsSink::<T>::open(&node, ch)?) as Box<dyn Target + Send + Sync>));
+            sinks.push(
+                with_payload!(ch, T => Box::new(Sink::<T, TsSvc>::open(&node, ch)?) as Box<dyn Target + Send + Sync>),
+            );
         }
         Ok(Self { sinks, _node: node })
-    }
-}
-
-/// [`Sink`] on [`TsSvc`] ports. The services are opened with the run's QoS
-/// (`dp_msgs::services::pubsub`/`event`, whose builders are typed to `ipc::Service`: the same
-/// settings are repeated here, and `open` fails on a mismatch).
-struct TsSink<T: Payload> {
-    check: WireCheck,
-    publisher: IoxPublisher<TsSvc, T, ()>,
-    notifier: Notifier<TsSvc>,
-    _services: (publish_subscribe::PortFactory<TsSvc, T, ()>, event::PortFactory<TsSvc>),
-}
-
-impl<T: Payload> TsSink<T> {
-    fn open(node: &Node<TsSvc>, ch: Channel) -> Result<Self> {
-        let ps = node
-            .service_builder(&ch.service_name())
-            .publish_subscribe::<T>()
-            .enable_safe_overflow(ch.kind() == ChannelKind::Monitoring)
-            .subscriber_max_buffer_size(ch.recorder_buffer())
-            .history_size(0)
-            .max_publishers(services::MAX_PORTS)
-            .max_subscribers(services::MAX_PORTS)
-            .max_nodes(2 * services::MAX_PORTS)
-            .open()
-            .map_err(|e| anyhow!("opening the service {}: {e:?}", ch.name()))?;
-        let ev = node
-            .service_builder(&ch.service_name())
-            .event()
-            .max_notifiers(services::MAX_PORTS)
-            .max_listeners(services::MAX_PORTS)
-            .max_nodes(2 * services::MAX_PORTS)
-            .open()
-            .map_err(|e| anyhow!("opening the event service {}: {e:?}", ch.name()))?;
-        let publisher = ps
-            .publisher_builder()
-            .backpressure_strategy(services::backpressure(ch))
-            .create()
-            .map_err(|e| anyhow!("creating a publisher on {}: {e:?}", ch.name()))?;
-        let notifier = ev
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("creating a notifier on {}: {e:?}", ch.name()))?;
-        Ok(Self {
-            check: WireCheck::of(ch),
-            publisher,
-            notifier,
-            _services: (ps, ev),
-        })
-    }
-}
-
-impl<T: Payload> Target for TsSink<T> {
-    fn send_bytes(&self, bytes: &[u8]) -> Result<usize, (FaultKind, String)> {
-        self.check.check(bytes).map_err(|e| (FaultKind::BadSample, e))?;
-        let name = self.check.channel.name();
-        let local = |what: &str, e: &dyn std::fmt::Debug| (FaultKind::Local, format!("{what} on {name}: {e:?}"));
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| local("loaning a sample", &e))?;
-        write_into(sample.payload_mut(), bytes);
-        // SAFETY: as in `Sink::send_bytes`: every byte written, every enum field checked.
-        let sample = unsafe { sample.assume_init() };
-        let n = sample.send().map_err(|e| local("sending", &e))?;
-        self.notifier.notify().map_err(|e| local("notifying", &e))?;
-        Ok(n)
     }
 }

@@ -63,6 +63,7 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
     const N: u64 = 20_000;
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+    let (attached_tx, attached_rx) = std::sync::mpsc::channel::<()>();
     let b_ipc = pair.b.clone();
     let receiver = std::thread::spawn(move || {
         let n = node(&b_ipc, "test-b", SignalHandlingMode::Disabled).unwrap();
@@ -77,6 +78,7 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         // publisher whose subscriber is not attached yet drops once that buffer is full).
         go_rx.recv().unwrap();
         assert!(truth.next().unwrap().is_none() && status.next().unwrap().is_none());
+        attached_tx.send(()).unwrap();
         std::thread::sleep(Duration::from_millis(200));
         let mut next = 0u64;
         let mut wrong = Vec::new();
@@ -125,6 +127,7 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         "attached to bridge A's publisher, nothing yet"
     );
     go_tx.send(()).unwrap();
+    attached_rx.recv().unwrap();
     // Bridge A's subscriber connects to this new publisher when it next receives or updates
     // its connections; until then the publisher drops what overflows its buffer. Send the
     // first truth alone and wait until bridge A has forwarded it (it is connected then).

@@ -136,6 +136,14 @@ pub fn pubsub<T: Debug + ZeroCopySend>(
     node: &Node<ipc::Service>,
     channel: Channel,
 ) -> PubSubBuilder<T, (), ipc::Service> {
+    pubsub_on(node, channel)
+}
+
+/// [`pubsub`] on a node of any port flavour (e.g. `ipc_threadsafe`, on the same shared memory).
+pub fn pubsub_on<T: Debug + ZeroCopySend, S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    channel: Channel,
+) -> PubSubBuilder<T, (), S> {
     node.service_builder(&channel.service_name())
         .publish_subscribe::<T>()
         .enable_safe_overflow(channel.kind() == ChannelKind::Monitoring)
@@ -147,7 +155,7 @@ pub fn pubsub<T: Debug + ZeroCopySend>(
 }
 
 /// The event builder paired with `channel`.
-pub fn event(node: &Node<ipc::Service>, channel: Channel) -> EventBuilder<ipc::Service> {
+pub fn event<S: iceoryx2::service::Service>(node: &Node<S>, channel: Channel) -> EventBuilder<S> {
     node.service_builder(&channel.service_name())
         .event()
         .max_notifiers(MAX_PORTS)
