@@ -3,7 +3,7 @@
 //! its environment and its stage set-up in a JSON file (docs/protocol.md). Every process is
 //! bound to the launcher (it dies with it) and reaped by it.
 
-use super::LaunchOptions;
+use super::{LaunchOptions, STOP_GRACE};
 use anyhow::{Context, Result, anyhow, bail};
 use dp_config::ScenarioBundle;
 use dp_model::stages::{Design, ObserverStage};
@@ -12,6 +12,7 @@ use dp_transport::RunIpc;
 use dp_transport::sys::{send_signal, spawn_bound_to_parent};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::Instant;
 
 /// Environment variable naming the folder of the pipeline binaries (default: next to `dp`).
 pub const BIN_DIR_ENV: &str = "DP_BIN_DIR";
@@ -57,6 +58,26 @@ pub struct Proc {
     pub ready: bool,
     /// Message of a `Failed` status.
     pub failed: Option<String>,
+}
+
+/// After Stop: true once every process has left; a process still there when `deadline` has
+/// passed is killed (SIGKILL, named on stderr) and the deadline moves on by [`STOP_GRACE`].
+pub fn stopping(procs: &[Proc], deadline: &mut Option<Instant>) -> bool {
+    if procs.iter().all(|p| p.exit.is_some()) {
+        return true;
+    }
+    if deadline.is_some_and(|d| Instant::now() > d) {
+        for p in procs.iter().filter(|p| p.exit.is_none()) {
+            eprintln!(
+                "dp run: {} did not leave within {} ms of Stop: killing it",
+                p.name(),
+                STOP_GRACE.as_millis()
+            );
+            send_signal(p.pid, libc::SIGKILL);
+        }
+        *deadline = Some(Instant::now() + STOP_GRACE);
+    }
+    false
 }
 
 /// Kills (SIGKILL) and reaps every process of the run that has not been reaped yet.

@@ -13,13 +13,13 @@
 //! [`Plan::of`] decides which channels cross and how many ports each domain must have at the
 //! barrier: the link's publishers and subscribers stand in for the remote side's.
 
-use super::spawn::{Proc, RunSpec, reap_all, spawn};
+use super::spawn::{Proc, RunSpec, reap_all, spawn, stopping};
 use super::{LaunchOptions, Prepared, STOP_GRACE, prepare};
 use anyhow::{Context, Result, anyhow, bail};
 use dp_msgs::{Channel, FixedText, ProcessState, Role, RunCommand, RunControl, Status};
 use dp_transport::RunIpc;
 use dp_transport::ports::{In, Out, Services, Svc, node};
-use dp_transport::sys::{SignalFd, describe_exit, send_signal, signal_name};
+use dp_transport::sys::{SignalFd, describe_exit, signal_name};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -506,19 +506,8 @@ impl Follower<'_> {
             }
             Phase::Running => {}
             Phase::Stopping => {
-                if self.procs.iter().all(|p| p.exit.is_some()) {
+                if stopping(self.procs, &mut self.stop_deadline) {
                     return Ok(true);
-                }
-                if self.stop_deadline.is_some_and(|d| Instant::now() > d) {
-                    for p in self.procs.iter().filter(|p| p.exit.is_none()) {
-                        eprintln!(
-                            "dp run: {} did not leave within {} ms of Stop: killing it",
-                            p.name(),
-                            STOP_GRACE.as_millis()
-                        );
-                        send_signal(p.pid, libc::SIGKILL);
-                    }
-                    self.stop_deadline = Some(Instant::now() + STOP_GRACE);
                 }
             }
         }

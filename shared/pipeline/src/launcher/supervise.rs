@@ -3,7 +3,7 @@
 //! one wait, and named), run control from outside (Stop, SetSpeed), and the stop.
 
 use super::LaunchOptions;
-use super::spawn::Proc;
+use super::spawn::{Proc, stopping};
 use super::split::{Link, Plan, check_ports};
 use crate::gains::to_toml;
 use crate::recorder::{Batch, LiveRecorder};
@@ -13,7 +13,7 @@ use dp_sim::run::GainChange;
 use dp_transport::latency::LatencyTotals;
 use dp_transport::ports::{In, Out, Services, Svc};
 use dp_transport::stage::Mode;
-use dp_transport::sys::{SignalFd, describe_exit, send_signal, signal_name, trace};
+use dp_transport::sys::{SignalFd, describe_exit, signal_name, trace};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -419,19 +419,8 @@ impl<'a, 'r> Supervisor<'a, 'r> {
             Phase::Starting => self.check_start()?,
             Phase::Running => self.check_running(progress)?,
             Phase::Stopping => {
-                if self.procs.iter().all(|p| p.exit.is_some()) {
+                if stopping(self.procs, &mut self.stop_deadline) {
                     return Ok(true);
-                }
-                if self.stop_deadline.is_some_and(|d| Instant::now() > d) {
-                    for p in self.procs.iter().filter(|p| p.exit.is_none()) {
-                        eprintln!(
-                            "dp run: {} did not leave within {} ms of Stop: killing it",
-                            p.name(),
-                            STOP_GRACE.as_millis()
-                        );
-                        send_signal(p.pid, libc::SIGKILL);
-                    }
-                    self.stop_deadline = Some(Instant::now() + STOP_GRACE);
                 }
             }
         }
