@@ -2,7 +2,8 @@
 //! writes it into bench.md (with the target column) and bench.json (`zenoh`): the three hops
 //! (Truth A → B, Command B → A, the round trip), bridged and raw Zenoh, each with finite,
 //! positive, ordered percentiles, the ratios their quotient, and no /dev/shm file left of the
-//! bench's domains. The 1.5× target is reported by the benchmark, never asserted here.
+//! bench's domains; the split run timed against the one-host run, host A's rows byte-identical
+//! to the one-host run's. The 1.5× target is reported by the benchmark, never asserted here.
 
 mod pipeline_support;
 
@@ -30,6 +31,8 @@ fn bench_zenoh_writes_the_bridged_and_raw_hops_with_the_target() {
         "--tls",
         "--zenoh-round-trips",
         "300",
+        "--zenoh-split-duration",
+        "20",
     ]);
     assert_success(&o, "dp bench --zenoh --tls");
     let md = std::fs::read_to_string(out.join("bench.md")).expect("bench.md");
@@ -65,6 +68,24 @@ fn bench_zenoh_writes_the_bridged_and_raw_hops_with_the_target() {
         );
     }
     assert!(z["loadavg_before"][0].as_f64().is_some(), "{z}");
+    // The split run against the one-host run: both ran the 20 s, host A recorded exactly what
+    // the one-host run recorded, and both take a positive time.
+    let sr = &z["split_run"];
+    assert_eq!(sr["simulated_s"].as_f64(), Some(20.0), "{sr}");
+    assert_eq!(sr["byte_identical"], true, "{sr}");
+    let (one, split) = (
+        sr["one_host_wall_s"].as_f64().unwrap(),
+        sr["split_wall_s"].as_f64().unwrap(),
+    );
+    assert!(
+        one > 0.0 && split > 0.0 && (sr["ratio"].as_f64().unwrap() - split / one).abs() < 1e-12,
+        "{sr}"
+    );
+    assert!(md.contains("Split / one host:"), "{md}");
+    for n in ["1h", "a", "b"] {
+        let left = shm_files(&format!("dp_{name}-{n}"));
+        assert!(left.is_empty(), "the split timing left files: {left:?}");
+    }
     let left = shm_files(&format!("dp_{name}"));
     assert!(left.is_empty(), "dp bench left files: {left:?}");
     let bz = shm_files("dp_bzb");

@@ -135,6 +135,10 @@ pub struct Args {
     /// With --zenoh: timed round trips of each ping-pong (bridged and raw).
     #[arg(long, default_value_t = 5000)]
     pub(super) zenoh_round_trips: usize,
+    /// With --zenoh: simulated seconds of the split run timed against the one-host run
+    /// (default: the scenario's duration, the whole scenario).
+    #[arg(long, requires = "zenoh")]
+    pub(super) zenoh_split_duration: Option<f64>,
 }
 
 /// The four hops: pipeline source and the payload that travels on it.
@@ -459,7 +463,18 @@ pub fn run(a: Args) -> Result<()> {
     let baseline: serde_json::Map<String, serde_json::Value> =
         pp.iter().map(|x| (x.payload.name().to_string(), pp_json(x))).collect();
     let zstudy = if a.zenoh {
-        Some(zenoh::study(a.zenoh_round_trips, a.tls)?)
+        dp_sim::run::check_duration("--zenoh-split-duration", a.zenoh_split_duration).map_err(|e| anyhow!(e))?;
+        let split_s = a.zenoh_split_duration.unwrap_or(bundle.scenario.duration_s);
+        Some(zenoh::study(
+            a.zenoh_round_trips,
+            a.tls,
+            &zenoh::SplitSpec {
+                scenario: &scenario,
+                duration_s: split_s,
+                out: &a.out.join("split"),
+                name: &name,
+            },
+        )?)
     } else {
         None
     };
