@@ -1,4 +1,4 @@
-//! `dp-bridge certs DIR` (later `dp zenoh-certs DIR`): a test certificate set and ready Zenoh
+//! `dp zenoh-certs DIR` and `dp-bridge certs DIR`: a test certificate set and ready Zenoh
 //! config files, so neither the tests nor a first-time user need an openssl recipe.
 //!
 //! Written into DIR:
