@@ -14,16 +14,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// A free TCP port on the loopback (bound and released: nothing else on the machine takes
-/// ports from this range in the tests).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// The Zenoh configs `dp zenoh-certs DIR --address ADDR` writes: (listen, connect) for TLS and
 /// (listen, connect) for tcp/ with user/password.
 struct Certs {
@@ -178,7 +168,7 @@ fn assert_split_files(s: &Split, ticks: u64) {
 fn split_lockstep_run_over_mutual_tls_is_byte_identical_to_simulate() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
-    let addr = format!("127.0.0.1:{}", free_port());
+    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
     let c = certs(&tmp.path().join("certs"), &addr);
     let sim = tmp.path().join("simulate");
     simulate(&sim, "60");
@@ -219,7 +209,7 @@ const EXTRA_OVERRUNS: u64 = 6;
 fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
-    let addr = format!("127.0.0.1:{}", free_port());
+    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
     let c = certs(&tmp.path().join("certs"), &addr);
     let paced = ["--duration", "60", "--mode", "paced", "--speed", "10"];
     let local = tmp.path().join("local");
@@ -276,7 +266,7 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
 fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
-    let addr = format!("127.0.0.1:{}", free_port());
+    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
     let c = certs(&tmp.path().join("certs"), &addr);
     let reference = tmp.path().join("reference");
     simulate(&reference, "60");
@@ -353,7 +343,7 @@ fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows()
 fn a_role_failing_on_host_b_stops_host_a_naming_it() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
-    let addr = format!("127.0.0.1:{}", free_port());
+    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
     let c = certs(&tmp.path().join("certs"), &addr);
     let s = Split::new(tmp.path(), "fb");
     let a_args = s.args(true, &c.tcp.0, &format!("tcp/{addr}"), &["--duration", "60"]);

@@ -24,14 +24,6 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     (header, rows)
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// `dp run` in the background, its stderr into `log`.
 fn spawn_run(args: &[String], log: &Path) -> Child {
     Command::new(env!("CARGO_BIN_EXE_dp"))
@@ -74,7 +66,7 @@ struct Certs {
 
 fn certs() -> Certs {
     let dir = tempfile::tempdir().unwrap();
-    let port = free_port();
+    let port = dp_bridge::bench::free_port().unwrap();
     let set = dp_bridge::certs::write(
         &dir.path().join("certs"),
         &dp_bridge::certs::default_names(),

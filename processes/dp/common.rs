@@ -1,5 +1,5 @@
 //! Options every scenario-running command shares (`simulate`, `run`, `estimators`, `sweep`), written
-//! once and flattened into each command's arguments.
+//! once and flattened into each command's arguments, and what their endings share.
 
 use std::path::PathBuf;
 
@@ -15,4 +15,16 @@ pub struct RunArgs {
     /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
+}
+
+/// The warning for iceoryx2 files a run left behind.
+pub fn warn_leftovers(files: &[PathBuf]) {
+    eprintln!(
+        "warning: iceoryx2 files of the run remain: {}",
+        files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
 }

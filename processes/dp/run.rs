@@ -197,14 +197,7 @@ pub fn run(a: Args) -> Result<()> {
         a.out.display()
     );
     if !o.leftovers.is_empty() && o.attached.is_empty() {
-        eprintln!(
-            "warning: iceoryx2 files of the run remain: {}",
-            o.leftovers
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+        crate::common::warn_leftovers(&o.leftovers);
     }
     match o.error {
         Some(e) => bail!(

@@ -236,14 +236,7 @@ pub fn follow(opts: &LaunchOptions, side: &Side) -> Result<()> {
         opts.out.join("split.json").display()
     );
     if !o.leftovers.is_empty() {
-        eprintln!(
-            "warning: iceoryx2 files of the run remain: {}",
-            o.leftovers
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+        crate::common::warn_leftovers(&o.leftovers);
     }
     match o.error {
         Some(e) => bail!("{e}"),

@@ -80,6 +80,20 @@ pub fn stopping(procs: &[Proc], deadline: &mut Option<Instant>) -> bool {
     false
 }
 
+/// Records the exit of every process that has ended since the last look (without waiting).
+pub fn reap_exited(procs: &mut [Proc]) -> Result<()> {
+    for p in procs.iter_mut().filter(|p| p.exit.is_none()) {
+        if let Some(st) = p
+            .child
+            .try_wait()
+            .with_context(|| format!("waiting for {}", p.name()))?
+        {
+            p.exit = Some(st);
+        }
+    }
+    Ok(())
+}
+
 /// Kills (SIGKILL) and reaps every process of the run that has not been reaped yet.
 pub fn reap_all(procs: &mut [Proc]) {
     for p in procs.iter_mut().filter(|p| p.exit.is_none()) {

@@ -13,7 +13,7 @@
 //! [`Plan::of`] decides which channels cross and how many ports each domain must have at the
 //! barrier: the link's publishers and subscribers stand in for the remote side's.
 
-use super::spawn::{Proc, RunSpec, reap_all, spawn, stopping};
+use super::spawn::{Proc, RunSpec, reap_all, reap_exited, spawn, stopping};
 use super::{LaunchOptions, Prepared, STOP_GRACE, prepare};
 use anyhow::{Context, Result, anyhow, bail};
 use dp_msgs::{Channel, FixedText, ProcessState, Role, RunCommand, RunControl, Status};
@@ -406,16 +406,7 @@ impl Follower<'_> {
     }
 
     fn reap(&mut self) -> Result<()> {
-        for p in self.procs.iter_mut().filter(|p| p.exit.is_none()) {
-            if let Some(st) = p
-                .child
-                .try_wait()
-                .with_context(|| format!("waiting for {}", p.name()))?
-            {
-                p.exit = Some(st);
-            }
-        }
-        Ok(())
+        reap_exited(self.procs)
     }
 
     fn read(&mut self) -> Result<()> {

@@ -3,11 +3,11 @@
 //! one wait, and named), run control from outside (Stop, SetSpeed), and the stop.
 
 use super::LaunchOptions;
-use super::spawn::{Proc, stopping};
+use super::spawn::{Proc, reap_exited, stopping};
 use super::split::{Link, Plan, check_ports};
 use crate::gains::to_toml;
 use crate::recorder::{Batch, LiveRecorder};
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use dp_msgs::{Channel, FixedText, GainAck, Latency, ProcessState, Role, RunCommand, RunControl, Status};
 use dp_sim::run::GainChange;
 use dp_transport::latency::LatencyTotals;
@@ -305,16 +305,7 @@ impl<'a, 'r> Supervisor<'a, 'r> {
         if !sigchld && self.phase != Phase::Stopping {
             return Ok(());
         }
-        for p in self.procs.iter_mut().filter(|p| p.exit.is_none()) {
-            if let Some(st) = p
-                .child
-                .try_wait()
-                .with_context(|| format!("waiting for {}", p.name()))?
-            {
-                p.exit = Some(st);
-            }
-        }
-        Ok(())
+        reap_exited(self.procs)
     }
 
     /// Status reports (ready, failed, the plant's overruns and end), latency histograms and
