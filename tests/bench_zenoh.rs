@@ -38,7 +38,7 @@ fn bench_zenoh_writes_the_bridged_and_raw_hops_with_the_target() {
     let md = std::fs::read_to_string(out.join("bench.md")).expect("bench.md");
     assert!(md.contains("## Across machines: the Zenoh bridge"), "{md}");
     assert!(md.contains("target ≤ 1.5×"), "{md}");
-    assert!(md.contains("tls/127.0.0.1 (mutual TLS"), "{md}");
+    assert!(md.contains("quic/127.0.0.1 (mutual TLS"), "{md}");
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("bench.json")).unwrap()).unwrap();
     let z = &v["zenoh"];
     assert_eq!(z["round_trips"].as_u64(), Some(300), "{z}");

@@ -4,14 +4,18 @@
 //! the credentials `dp zenoh-certs` writes: mutual TLS + user/password, or user/password over
 //! tcp/. Lockstep is byte-identical to `dp simulate`; paced 60 s at 10x overruns no more than
 //! the one-host run; host B killed is noticed by host A, which stops naming it and keeps its rows.
-//! A veth pair between two network namespaces: the byte-identity again, where the test may make
-//! one (root and `ip netns`), otherwise skipped with the reason printed.
+//! Host B interrupted (SIGTERM) stops both sides in order, named; host A killed is noticed by
+//! host B within 1 s. A veth pair between two network namespaces: the byte-identity again, and
+//! the pair cut mid-run (`ip link set down`) noticed on both sides within 1 s, where the test
+//! may make one (root and `ip netns`), otherwise skipped with the reason printed.
 
 mod pipeline_support;
 
 use pipeline_support::*;
+use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The Zenoh configs `dp zenoh-certs DIR --address ADDR` writes: (listen, connect) for TLS and
@@ -174,7 +178,7 @@ fn split_lockstep_run_over_mutual_tls_is_byte_identical_to_simulate() {
     simulate(&sim, "60");
     let s = Split::new(tmp.path(), "ls");
     let t0 = Instant::now();
-    let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("tls/{addr}"), &["--duration", "60"]);
+    let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("quic/{addr}"), &["--duration", "60"]);
     let (ea, eb) = s.finish(a, b, Duration::from_secs(60));
     eprintln!(
         "split lockstep 60 s of SS2 over TLS: {:.2} s wall",
@@ -231,7 +235,7 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
 
     let s = Split::new(tmp.path(), "pc");
     let t0 = Instant::now();
-    let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("tls/{addr}"), &paced);
+    let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("quic/{addr}"), &paced);
     s.finish(a, b, Duration::from_secs(60));
     let t_split = t0.elapsed();
     let m = metrics(&s.a_out);
@@ -301,25 +305,9 @@ fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows()
         "host A does not name the lost peer:\n{err}"
     );
     // Every row written is kept: whole rows, consecutive ticks, the reference's values.
-    let n = assert_whole_rows(&s.a_out);
-    let (_, rows) = csv_lines(&s.a_out);
-    let (_, want) = csv_lines(&reference);
-    assert!(n >= 50 && n < want.len(), "{n} rows");
-    for (i, (r, w)) in rows.iter().zip(&want).enumerate() {
-        assert_eq!(r, w, "row {i} differs from dp simulate's");
-    }
-    let m = metrics(&s.a_out);
-    assert_eq!(m["complete"], false);
-    assert_eq!(m["last_tick"].as_u64(), Some(n as u64 - 1));
+    assert_rows_kept(&s.a_out, &reference, 50);
     // Host B's roles died with its dp run; host A left nothing behind.
-    let t0 = Instant::now();
-    while b_kids.iter().any(|(p, _)| alive(*p)) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(2),
-            "B's roles outlived it: {b_kids:?}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    assert_gone(&b_kids, Duration::from_secs(2));
     assert_clean(&s.a_name);
     // A process killed with SIGKILL cleans nothing up: host B's next run of that name removes
     // the stale files (as on one host, tests/pipeline_faults.rs), and leaves none itself.
@@ -499,13 +487,13 @@ fn split_lockstep_run_across_a_veth_pair_between_two_namespaces_is_byte_identica
     let a_args = s.args(
         true,
         &dir.join("listen.json5"),
-        &format!("tls/{addr}"),
+        &format!("quic/{addr}"),
         &["--duration", "30"],
     );
     let b_args = s.args(
         false,
         &dir.join("connect.json5"),
-        &format!("tls/{addr}"),
+        &format!("quic/{addr}"),
         &["--duration", "30"],
     );
     let inside = |ns: &str, args: &[String]| {
@@ -527,5 +515,300 @@ fn split_lockstep_run_across_a_veth_pair_between_two_namespaces_is_byte_identica
         "the split run across the veth pair differs from dp simulate"
     );
     assert_split_files(&s, 300);
+    s.assert_clean();
+}
+
+/// A child's stderr read line by line as it comes (in a thread), each line stamped with the
+/// instant it arrived: the supervisors print the line naming a fault when they notice it, so
+/// the stamp tells when that was.
+struct Stamped(Arc<Mutex<Vec<(Instant, String)>>>);
+
+impl Stamped {
+    fn follow(c: &mut Child) -> Self {
+        let err = c.stderr.take().expect("stderr is piped");
+        let v = Arc::new(Mutex::new(Vec::new()));
+        let w = v.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(err).lines() {
+                let Ok(l) = line else { break };
+                w.lock().unwrap().push((Instant::now(), l));
+            }
+        });
+        Stamped(v)
+    }
+
+    /// When the first line containing `pat` arrived.
+    fn first(&self, pat: &str) -> Option<Instant> {
+        self.0
+            .lock()
+            .unwrap()
+            .iter()
+            .find(|(_, l)| l.contains(pat))
+            .map(|(t, _)| *t)
+    }
+
+    fn text(&self) -> String {
+        let v = self.0.lock().unwrap();
+        v.iter().map(|(_, l)| l.as_str()).collect::<Vec<_>>().join("\n")
+    }
+}
+
+/// The `dp-*` role processes of a `dp run`, once both exist.
+fn roles_of(pid: u32) -> Vec<(u32, String)> {
+    let t0 = Instant::now();
+    loop {
+        let kids: Vec<_> = children_of(pid)
+            .into_iter()
+            .filter(|(_, n)| n.starts_with("dp-"))
+            .collect();
+        if kids.len() == 2 {
+            return kids;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the roles of dp run {pid}: {kids:?}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn assert_gone(kids: &[(u32, String)], within: Duration) {
+    let t0 = Instant::now();
+    while kids.iter().any(|(p, _)| alive(*p)) {
+        assert!(t0.elapsed() < within, "roles outlived their dp run: {kids:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Host A's rows: whole, consecutive, dp simulate's values, at least `min`, not the whole run.
+fn assert_rows_kept(out: &Path, reference: &Path, min: usize) -> usize {
+    let n = assert_whole_rows(out);
+    let (_, rows) = csv_lines(out);
+    let (_, want) = csv_lines(reference);
+    assert!(n >= min && n < want.len(), "{n} rows");
+    for (i, (r, w)) in rows.iter().zip(&want).enumerate() {
+        assert_eq!(r, w, "row {i} differs from dp simulate's");
+    }
+    let m = metrics(out);
+    assert_eq!(m["complete"], false, "{m}");
+    assert_eq!(m["last_tick"].as_u64(), Some(n as u64 - 1), "{m}");
+    n
+}
+
+#[test]
+fn host_b_interrupted_stops_both_sides_in_order_naming_it() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
+    let c = certs(&tmp.path().join("certs"), &addr);
+    let reference = tmp.path().join("reference");
+    simulate(&reference, "60");
+    let s = Split::new(tmp.path(), "ib");
+    let (mut a, mut b) = s.start(
+        (&c.tls.0, &c.tls.1),
+        &format!("quic/{addr}"),
+        &["--duration", "60", "--mode", "paced", "--speed", "10"],
+    );
+    let (ea, eb) = (Stamped::follow(&mut a), Stamped::follow(&mut b));
+    wait_rows(&s.a_out, 50, Duration::from_secs(30));
+    let (a_kids, b_kids) = (roles_of(a.id()), roles_of(b.id()));
+    kill(b.id(), libc::SIGTERM);
+    let sent = Instant::now();
+    let sb = wait_timeout(&mut b, Duration::from_secs(5));
+    let sa = wait_timeout(&mut a, Duration::from_secs(5));
+    let took = sent.elapsed();
+    let (ta, tb) = (ea.text(), eb.text());
+    let (sa, sb) = (
+        sa.unwrap_or_else(|| panic!("host A did not stop:\nA:\n{ta}\nB:\n{tb}")),
+        sb.unwrap_or_else(|| panic!("host B did not stop on SIGTERM:\nB:\n{tb}")),
+    );
+    eprintln!(
+        "host B got SIGTERM: both sides stopped {:.0} ms later",
+        took.as_secs_f64() * 1e3
+    );
+    // An interrupted run is not a complete one: both exit non-zero, saying why.
+    assert!(!sa.success() && !sb.success(), "A:\n{ta}\nB:\n{tb}");
+    assert!(tb.contains("SIGTERM received: stopping this host's roles"), "B:\n{tb}");
+    assert!(
+        ta.contains("the other side of the split run (observer, controller) failed")
+            && ta.contains("interrupted by SIGTERM"),
+        "host A does not name host B's interruption:\n{ta}"
+    );
+    // B tells A at once (its Failed status crosses before its roles stop): both in order
+    // within the stop grace, far less than a lease.
+    assert!(took < Duration::from_secs(2), "{took:?}");
+    let b_json = json(&s.b_out.join("split.json"));
+    assert!(
+        b_json["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("interrupted by SIGTERM"),
+        "{b_json}"
+    );
+    assert_rows_kept(&s.a_out, &reference, 50);
+    assert_gone(&a_kids, Duration::from_secs(2));
+    assert_gone(&b_kids, Duration::from_secs(2));
+    // Both stopped in order: neither leaves anything in /dev/shm.
+    s.assert_clean();
+}
+
+#[test]
+fn host_a_killed_is_noticed_by_host_b_within_one_second() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
+    let c = certs(&tmp.path().join("certs"), &addr);
+    let s = Split::new(tmp.path(), "ka");
+    // Over quic/ (UDP): the killed process's kernel sends nothing, so this is the lease's case
+    // (over tcp/ the kernel's FIN tells at once: host_b_killed_… above).
+    let (mut a, mut b) = s.start(
+        (&c.tls.0, &c.tls.1),
+        &format!("quic/{addr}"),
+        &["--duration", "60", "--mode", "paced", "--speed", "10"],
+    );
+    let eb = Stamped::follow(&mut b);
+    wait_rows(&s.a_out, 50, Duration::from_secs(30));
+    let (a_kids, b_kids) = (roles_of(a.id()), roles_of(b.id()));
+    kill(a.id(), libc::SIGKILL);
+    let killed = Instant::now();
+    a.wait().unwrap();
+    let sb = wait_timeout(&mut b, Duration::from_secs(10));
+    let ended = killed.elapsed();
+    let tb = eb.text();
+    let sb = sb.unwrap_or_else(|| panic!("host B did not stop after host A was killed:\n{tb}"));
+    let noticed = eb
+        .first("the link to the leading host failed")
+        .unwrap_or_else(|| panic!("host B does not name the lost link:\n{tb}"))
+        - killed;
+    eprintln!(
+        "host A killed: host B noticed {:.0} ms later, stopped {:.0} ms later",
+        noticed.as_secs_f64() * 1e3,
+        ended.as_secs_f64() * 1e3
+    );
+    assert!(!sb.success(), "host B must fail:\n{tb}");
+    assert!(
+        noticed < Duration::from_secs(1),
+        "host B noticed after {noticed:?}:\n{tb}"
+    );
+    // and stopped soon after: its roles in order, no goodbye to wait for (the peer is gone).
+    assert!(ended < Duration::from_secs(2), "host B took {ended:?} to stop:\n{tb}");
+    assert!(tb.contains("is gone"), "host B does not say the peer is gone:\n{tb}");
+    let b_json = json(&s.b_out.join("split.json"));
+    assert!(
+        b_json["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("the link to the leading host failed"),
+        "{b_json}"
+    );
+    // B's roles stopped in order, A's died with it (the parent-death signal).
+    assert_gone(&b_kids, Duration::from_secs(2));
+    assert_gone(&a_kids, Duration::from_secs(2));
+    assert_clean(&s.b_name);
+    // Host A's rows so far are whole (the recorder writes whole lines).
+    assert!(assert_whole_rows(&s.a_out) >= 50);
+    // A killed with SIGKILL cleans nothing up: its next run of that name removes the stale files.
+    let after = tmp.path().join("a-after");
+    let (o, _) = dp_cmd(&[
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        after.to_str().unwrap(),
+        "--duration",
+        "3",
+        "--no-plots",
+        "--name",
+        &s.a_name,
+    ]);
+    assert_success(&o, "host A's next run");
+    assert_clean(&s.a_name);
+}
+
+#[test]
+fn a_veth_pair_cut_mid_run_is_noticed_on_both_sides_within_one_second() {
+    let _serial = serial();
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("SKIPPED: two network namespaces and a veth pair need root");
+        return;
+    }
+    let tag = format!("c{}", std::process::id() % 10000);
+    let subnet = (std::process::id() % 200) as u8 + 21;
+    let ns = match Netns::new(&tag, subnet) {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("SKIPPED: cannot make two network namespaces with a veth pair here: {e}");
+            return;
+        }
+    };
+    let addr = format!("10.77.{subnet}.1:7447");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("certs");
+    let (o, _) = dp_cmd(&[
+        "zenoh-certs",
+        dir.to_str().unwrap(),
+        "--address",
+        &addr,
+        "--san",
+        &format!("10.77.{subnet}.1"),
+    ]);
+    assert_success(&o, "dp zenoh-certs");
+    let dir = dir.canonicalize().unwrap();
+    let reference = tmp.path().join("reference");
+    simulate(&reference, "60");
+    let s = Split::new(tmp.path(), "cut");
+    let paced = ["--duration", "60", "--mode", "paced", "--speed", "10"];
+    let a_args = s.args(true, &dir.join("listen.json5"), &format!("quic/{addr}"), &paced);
+    let b_args = s.args(false, &dir.join("connect.json5"), &format!("quic/{addr}"), &paced);
+    let inside = |ns: &str, args: &[String]| {
+        Command::new("ip")
+            .args(["netns", "exec", ns, dp()])
+            .args(args)
+            .current_dir(workspace())
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("ip netns exec dp")
+    };
+    let mut a = inside(&ns.a, &a_args);
+    let mut b = inside(&ns.b, &b_args);
+    let (ea, eb) = (Stamped::follow(&mut a), Stamped::follow(&mut b));
+    wait_rows(&s.a_out, 50, Duration::from_secs(30));
+    // The cable cut: host A's end of the pair goes down; nothing more crosses, nothing closes.
+    sh(&["ip", "-n", &ns.a, "link", "set", &format!("va{tag}"), "down"]).expect("cutting the veth pair");
+    let cut = Instant::now();
+    let sa = wait_timeout(&mut a, Duration::from_secs(10));
+    let sb = wait_timeout(&mut b, Duration::from_secs(10));
+    let (ta, tb) = (ea.text(), eb.text());
+    let (sa, sb) = (
+        sa.unwrap_or_else(|| panic!("host A did not stop after the cut:\nA:\n{ta}\nB:\n{tb}")),
+        sb.unwrap_or_else(|| panic!("host B did not stop after the cut:\nB:\n{tb}\nA:\n{ta}")),
+    );
+    let seen_a = ea
+        .first("lost the other side of the split run (observer, controller)")
+        .unwrap_or_else(|| panic!("host A does not name the lost side:\n{ta}"))
+        - cut;
+    let seen_b = eb
+        .first("the link to the leading host failed")
+        .unwrap_or_else(|| panic!("host B does not name the lost link:\n{tb}"))
+        - cut;
+    eprintln!(
+        "veth pair cut: host A noticed {:.0} ms later, host B {:.0} ms later",
+        seen_a.as_secs_f64() * 1e3,
+        seen_b.as_secs_f64() * 1e3
+    );
+    assert!(!sa.success() && !sb.success(), "A:\n{ta}\nB:\n{tb}");
+    // The 800 ms lease: nothing heard for that long closes the link on each side.
+    assert!(
+        seen_a < Duration::from_secs(1),
+        "host A noticed after {seen_a:?}:\n{ta}"
+    );
+    assert!(
+        seen_b < Duration::from_secs(1),
+        "host B noticed after {seen_b:?}:\n{tb}"
+    );
+    assert_rows_kept(&s.a_out, &reference, 50);
+    // Each side stopped its own roles in order: nothing left in /dev/shm on either.
     s.assert_clean();
 }

@@ -70,14 +70,14 @@ fn certs() -> Certs {
     let set = dp_bridge::certs::write(
         &dir.path().join("certs"),
         &dp_bridge::certs::default_names(),
-        &format!("tls/127.0.0.1:{port}"),
+        &format!("quic/127.0.0.1:{port}"),
     )
     .unwrap();
     Certs {
         listen: set.listen,
         connect: set.connect,
         dir: dir.path().to_path_buf(),
-        endpoint: format!("tls/127.0.0.1:{port}"),
+        endpoint: format!("quic/127.0.0.1:{port}"),
         _dir: dir,
     }
 }
@@ -160,7 +160,7 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
         "the remote TUI showed the lost link {:.0} ms after SIGSTOP",
         noticed.as_secs_f64() * 1e3
     );
-    // The lease is 900 ms; the screen is redrawn at 25 Hz and read here every 25 ms.
+    // The lease is 800 ms; the screen is redrawn at 25 Hz and read here every 25 ms.
     assert!(noticed < Duration::from_millis(1200), "noticed after {noticed:?}");
     assert!(
         screen.contains(&format!("dp run {name} on")),

@@ -4,14 +4,21 @@
 //!
 //! | endpoint | accepted when the config has |
 //! |---|---|
-//! | listen `tls/…` | mutual TLS (`transport/link/tls/enable_mtls: true`, `root_ca_certificate`, `listen_certificate`, `listen_private_key`), or a user/password dictionary |
+//! | listen `quic/…` | mutual TLS (`transport/link/tls/enable_mtls: true`, `root_ca_certificate`, `listen_certificate`, `listen_private_key`), or a user/password dictionary |
 //! | listen `tcp/…` | a user/password dictionary (`transport/auth/usrpwd/dictionary_file`) |
-//! | connect `tls/…` | `root_ca_certificate` (the listener is checked) and a client certificate (`connect_certificate`, `connect_private_key`) or `usrpwd/user` + `password` |
+//! | connect `quic/…` | `root_ca_certificate` (the listener is checked) and a client certificate (`connect_certificate`, `connect_private_key`) or `usrpwd/user` + `password` |
 //! | connect `tcp/…` | `transport/auth/usrpwd/user` and `password` |
 //!
 //! Zenoh itself then refuses a peer that shows no or a wrong certificate or password; the
 //! bridge logs each refusal ([`crate::log`]). User/password over `tcp/` authenticates (a
 //! challenge on a nonce: the password never crosses the link) but does not encrypt.
+//!
+//! Zenoh's QUIC link is TLS 1.3 configured by the same `transport/link/tls` keys. Zenoh's
+//! `tls/` (TLS over TCP) link is refused: in zenoh-link-tls 1.10 the link's read and write
+//! tasks use one rustls connection at once without a lock (eclipse-zenoh/zenoh#2557, open); a
+//! write that meets a read in progress fails (`handshake not complete`) and the link closes,
+//! which in this project's loopback bench happened in 1 run of 30 within milliseconds of the
+//! link opening, and would stop a split run on DP.
 
 use anyhow::{Result, bail};
 use serde_json::Value;
@@ -61,12 +68,20 @@ pub fn require(z: &zenoh::Config, source: &str, listen: &[String], connect: &[St
     let mut how = Vec::new();
     for e in listen.iter().chain(connect) {
         let (proto, _) = e.split_once('/').unwrap_or((e.as_str(), ""));
-        if proto != "tcp" && proto != "tls" {
-            bail!("Zenoh config {source}: endpoint {e}: dp-bridge is built with tcp/ and tls/ only");
+        if proto == "tls" {
+            bail!(
+                "Zenoh config {source}: endpoint {e}: Zenoh's tls/ link is not used (zenoh-link-tls 1.10 shares one \
+                 TLS stream between its read and write tasks without a lock, eclipse-zenoh/zenoh#2557, and drops \
+                 the link at random); use quic/ (TLS 1.3 with the same transport/link/tls settings) or tcp/ with \
+                 user/password"
+            );
+        }
+        if proto != "tcp" && proto != "quic" {
+            bail!("Zenoh config {source}: endpoint {e}: dp-bridge is built with tcp/ and quic/ only");
         }
     }
     for e in listen {
-        if e.starts_with("tls/") {
+        if e.starts_with("quic/") {
             if !server_cert {
                 bail!("Zenoh config {source}: listening on {e} needs {tls}/listen_certificate and listen_private_key");
             }
@@ -85,12 +100,12 @@ pub fn require(z: &zenoh::Config, source: &str, listen: &[String], connect: &[St
         } else {
             bail!(
                 "Zenoh config {source}: listening on {e} (plain TCP) without authenticating the peers: set \
-                 transport/auth/usrpwd/dictionary_file, or listen on tls/ with {tls}/enable_mtls"
+                 transport/auth/usrpwd/dictionary_file, or listen on quic/ with {tls}/enable_mtls"
             );
         }
     }
     for e in connect {
-        if e.starts_with("tls/") {
+        if e.starts_with("quic/") {
             if !ca {
                 bail!("Zenoh config {source}: connecting to {e} needs {tls}/root_ca_certificate to check the listener");
             }
@@ -109,7 +124,7 @@ pub fn require(z: &zenoh::Config, source: &str, listen: &[String], connect: &[St
         } else {
             bail!(
                 "Zenoh config {source}: connecting to {e} (plain TCP) without credentials: set \
-                 transport/auth/usrpwd/user and password, or connect over tls/ with a client certificate"
+                 transport/auth/usrpwd/user and password, or connect over quic/ with a client certificate"
             );
         }
     }
@@ -135,7 +150,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("usrpwd/user"), "{e}");
-        let e = require(&none, "x.json5", &[], &["tls/127.0.0.1:7447".into()])
+        let e = require(&none, "x.json5", &[], &["quic/127.0.0.1:7447".into()])
             .unwrap_err()
             .to_string();
         assert!(e.contains("root_ca_certificate"), "{e}");
@@ -144,7 +159,7 @@ mod tests {
             require(&none, "x", &["udp/1.2.3.4:5".into()], &[])
                 .unwrap_err()
                 .to_string()
-                .contains("tcp/ and tls/")
+                .contains("tcp/ and quic/")
         );
     }
 
@@ -158,12 +173,20 @@ mod tests {
                listen_private_key: "/k", connect_certificate: "/c", connect_private_key: "/k",
                enable_mtls: true}}}}"#,
         );
-        let how = require(&tls, "x", &["tls/127.0.0.1:1".into()], &["tls/127.0.0.1:2".into()]).unwrap();
+        let how = require(&tls, "x", &["quic/127.0.0.1:1".into()], &["quic/127.0.0.1:2".into()]).unwrap();
         assert_eq!(how.matches("mutual TLS").count(), 2, "{how}");
+        // Even fully configured, Zenoh's tls/ link is refused, naming the reason and quic/.
+        let e = require(&tls, "x.json5", &["tls/127.0.0.1:1".into()], &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("x.json5") && e.contains("#2557") && e.contains("quic/"),
+            "{e}"
+        );
         // TLS without client certificates and without a dictionary: refused.
         let one_way = cfg(
             r#"{transport: {link: {tls: {root_ca_certificate: "/ca", listen_certificate: "/c", listen_private_key: "/k"}}}}"#,
         );
-        assert!(require(&one_way, "x", &["tls/127.0.0.1:1".into()], &[]).is_err());
+        assert!(require(&one_way, "x", &["quic/127.0.0.1:1".into()], &[]).is_err());
     }
 }

@@ -2,7 +2,7 @@
 //! payloads on the same link.
 //!
 //! Two iceoryx2 domains of one run on this machine (two roots, as on two hosts) and two bridges
-//! joined over loopback (`tcp/` with user/password, or `tls/` with mutual TLS: the same config
+//! joined over loopback (`tcp/` with user/password, or `quic/` with mutual TLS: the same config
 //! files `dp-bridge certs` writes). A process on domain A sends `Truth` (944 bytes) on
 //! `dp/truth`; bridge A carries it to Zenoh, bridge B into domain B, where an echo answers each
 //! with a `Command` (152 bytes) on `dp/command`, carried back the same way. Each hop is timed
@@ -34,7 +34,7 @@ pub struct BenchOptions {
     pub samples: usize,
     /// Untimed round trips first.
     pub warmup: usize,
-    /// `tls/` with mutual TLS instead of `tcp/` with user/password.
+    /// `quic/` with mutual TLS instead of `tcp/` with user/password.
     pub tls: bool,
     /// The bridges write into iceoryx2 from Zenoh's callback ([`BridgeConfig::direct`]);
     /// false: through the queue and the bridge's thread.
@@ -202,7 +202,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     crate::log::init();
     let tag = format!("bzb{}", std::process::id());
     let dir = Dir(std::env::temp_dir().join(format!("dp-bridge-bench-{}", std::process::id())));
-    let proto = if opts.tls { "tls" } else { "tcp" };
+    let proto = if opts.tls { "quic" } else { "tcp" };
     let set = certs::write(&dir.0, &certs::default_names(), &format!("{proto}/127.0.0.1:0"))?;
     let (lfile, cfile) = if opts.tls {
         (&set.listen, &set.connect)
@@ -242,8 +242,9 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     b.label = "bench-b".into();
     b.direct = opts.direct;
     // The bench measures latency, not fault detection: a lease of seconds instead of the
-    // bridge's 900 ms, so that a keep-alive held up on a loaded machine does not end it
-    // (1 in 10 runs at load 6 lost the peer that way with 900 ms).
+    // bridge's 800 ms, so that a keep-alive held up on a loaded machine cannot end it. (The
+    // peers lost in earlier loaded runs over tls/, 1 in 10 at load 6, were most likely Zenoh's
+    // tls/ race rather than the lease: see dp_bridge::auth.)
     a.lease = BENCH_LEASE;
     b.lease = BENCH_LEASE;
     let (ba, bb) = start_pair(a, b)?;

@@ -69,9 +69,9 @@ pub struct BridgeConfig {
     pub zenoh: zenoh::Config,
     /// Where [`BridgeConfig::zenoh`] came from, for messages.
     pub zenoh_source: String,
-    /// Endpoints to listen on (`tls/0.0.0.0:7447`), added to the file's.
+    /// Endpoints to listen on (`quic/0.0.0.0:7447`), added to the file's.
     pub listen: Vec<String>,
-    /// Endpoints to connect to (`tls/vessel-a:7447`), added to the file's.
+    /// Endpoints to connect to (`quic/vessel-a:7447`), added to the file's.
     pub connect: Vec<String>,
     pub to_zenoh: Vec<Channel>,
     pub from_zenoh: Vec<Channel>,
@@ -82,7 +82,7 @@ pub struct BridgeConfig {
     /// Longest wait for the connection, the peers and their subscribers.
     pub connect_timeout: Duration,
     /// Zenoh's link lease: a link silent for this long is closed, and its peer's token with it
-    /// (keep-alives every quarter of it). 900 ms notices a cut link within 1 s.
+    /// (keep-alives every quarter of it). 800 ms notices a cut link within 1 s (plus the keep-alive wake-up and the supervisor's poll).
     pub lease: Duration,
     /// This host's name in the peers' messages (default: the host name).
     pub label: String,
@@ -96,7 +96,7 @@ pub struct BridgeConfig {
 
 impl BridgeConfig {
     /// A bridge of `run` on `ipc`, with the Zenoh configuration file `zenoh_file` and defaults
-    /// for the rest (one peer, 10 s to connect, 900 ms lease, no channel yet).
+    /// for the rest (one peer, 10 s to connect, 800 ms lease, no channel yet).
     pub fn new(run: &str, ipc: RunIpc, zenoh_file: &Path) -> Result<Self> {
         let zenoh = zenoh::Config::from_file(zenoh_file)
             .map_err(|e| anyhow!("reading the Zenoh config {}: {e}", zenoh_file.display()))?;
@@ -116,7 +116,7 @@ impl BridgeConfig {
             from_zenoh: Vec::new(),
             peers: 1,
             connect_timeout: Duration::from_secs(10),
-            lease: Duration::from_millis(900),
+            lease: Duration::from_millis(800),
             label: host_name(),
             direct: true,
         }
@@ -237,7 +237,7 @@ pub struct Bridge {
 pub struct Endpoints {
     pub listen: Vec<String>,
     pub connect: Vec<String>,
-    /// e.g. `tls/0.0.0.0:7447: mutual TLS`.
+    /// e.g. `quic/0.0.0.0:7447: mutual TLS`.
     pub auth: String,
 }
 
@@ -657,7 +657,37 @@ impl Bridge {
         self.shared.stop.store(true, Ordering::SeqCst);
         self.shared.changed.notify_all();
         self._keep.clear();
-        let _ = self.session.close().wait();
+        // Zenoh's close flushes and says goodbye to the peers (over quic/ the peer learns of it
+        // only so: no FIN). Over quic/, with the peer closing at the same moment, it was seen to
+        // wait out its own timeout (10 s, settable only with Zenoh's unstable API): a run that
+        // ended on the other side's fault took 10 s to exit. The goodbye gets the lease — a peer
+        // that hears nothing for that long drops the link anyway — in a thread of its own.
+        let session = self.session.clone();
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        let closing = std::thread::Builder::new()
+            .name("dp-bridge-close".into())
+            .spawn(move || {
+                let _ = session.close().wait();
+                let _ = done_tx.send(());
+            });
+        // With the peer lost there is no one left to tell: a short wait only.
+        let peer_lost = matches!(
+            self.shared.state.lock().map(|s| s.fault.as_ref().map(|f| f.kind)),
+            Ok(Some(FaultKind::PeerLost))
+        );
+        let wait = if peer_lost {
+            Duration::from_millis(50)
+        } else {
+            self.config.lease
+        };
+        if closing.is_ok() && done_rx.recv_timeout(wait).is_err() && !peer_lost {
+            eprintln!(
+                "dp-bridge: run {}: leaving Zenoh without waiting further for the goodbye to the peers \
+                 (not done within the {} ms lease)",
+                self.config.run,
+                self.config.lease.as_millis()
+            );
+        }
         for t in self.threads.drain(..) {
             let _ = t.join();
         }

@@ -7,7 +7,7 @@
 //!   for the names given (default `localhost`, `127.0.0.1`, `::1`), signed by the CA;
 //! - `client.pem`, `client-key.pem`: the connecting host's certificate (client use);
 //! - `users.txt`: the user/password dictionary of the listener (`dp-bridge:<random>`);
-//! - `listen.json5`: Zenoh config of the listening host: `tls/` with mutual TLS (client
+//! - `listen.json5`: Zenoh config of the listening host: `quic/` with mutual TLS (client
 //!   certificates required) and the user/password dictionary;
 //! - `connect.json5`: Zenoh config of the connecting host: the CA, its client certificate and
 //!   the user/password;
@@ -31,9 +31,9 @@ pub const USER: &str = "dp-bridge";
 #[derive(Debug, Clone)]
 pub struct CertSet {
     pub dir: PathBuf,
-    /// Zenoh config of the listening side (`tls/`, mutual TLS + user/password).
+    /// Zenoh config of the listening side (`quic/`, mutual TLS + user/password).
     pub listen: PathBuf,
-    /// Zenoh config of the connecting side (`tls/`).
+    /// Zenoh config of the connecting side (`quic/`).
     pub connect: PathBuf,
     /// The same credentials over `tcp/` (user/password only).
     pub listen_tcp: PathBuf,
@@ -71,7 +71,7 @@ fn params(names: &[String], cn: &str) -> Result<CertificateParams> {
 
 /// Writes the set into `dir` (created if missing). `names` are the DNS names and IP addresses
 /// the server certificate is valid for; `listen` the endpoint of the listening host
-/// (`tls/127.0.0.1:7447`), whose address also goes into `connect.json5`.
+/// (`quic/127.0.0.1:7447`), whose address also goes into `connect.json5`.
 pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let dir = dir
@@ -122,7 +122,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 // and user/password (users.txt). Written by `dp-bridge certs`; Zenoh's own JSON5 format.
 {{
   mode: "peer",
-  listen: {{ endpoints: ["tls/{host_port}"] }},
+  listen: {{ endpoints: ["quic/{host_port}"] }},
   connect: {{ endpoints: [] }},
   scouting: {{ multicast: {{ enabled: false }} }},
   transport: {{
@@ -149,7 +149,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 // client certificate and the user/password. Written by `dp-bridge certs`; Zenoh's JSON5 format.
 {{
   mode: "peer",
-  connect: {{ endpoints: ["tls/{host_port}"] }},
+  connect: {{ endpoints: ["quic/{host_port}"] }},
   // No listening endpoint (Zenoh's default for a peer would be tcp/[::]:0 on every interface).
   listen: {{ endpoints: [] }},
   scouting: {{ multicast: {{ enabled: false }} }},

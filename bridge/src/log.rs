@@ -1,8 +1,8 @@
 //! Logging, and the record of refused peers.
 //!
-//! Zenoh logs through `tracing`, and logs a refused connection (a failed TLS handshake, a
-//! missing or wrong client certificate, a failed user/password challenge) only at `debug`
-//! level. [`init`] installs a subscriber that writes warnings and errors to stderr (more with
+//! Zenoh logs through `tracing`, and logs a refused connection (a failed user/password
+//! challenge) only at `debug` level, a failed QUIC/TLS handshake (a missing or wrong client
+//! certificate) as a warning of its QUIC acceptor. [`init`] installs a subscriber that writes warnings and errors to stderr (more with
 //! `RUST_LOG`, e.g. `RUST_LOG=zenoh=debug`) and, whatever `RUST_LOG` says, turns each of those
 //! refusals into a `dp-bridge: refused ...` line on stderr and an entry of [`refusals`]
 //! (which `Bridge::health` reports).
@@ -38,18 +38,18 @@ pub fn refusals() -> Vec<String> {
 fn is_refusal_target(target: &str) -> bool {
     target.starts_with("zenoh_transport::unicast::establishment::accept")
         || target.starts_with("zenoh_transport::unicast::manager")
-        || target.starts_with("zenoh_link_tls")
+        || target.starts_with("zenoh_link_commons::quic")
+        || target.starts_with("zenoh_link_quic")
 }
 
 /// Whether a zenoh log line says that an incoming connection was refused.
 fn is_refusal(target: &str, level: &Level, message: &str) -> bool {
-    if target.starts_with("zenoh_link_tls") {
-        // A failed handshake of an incoming link: `Can not accept TLS connection: …` (debug) or
-        // the error itself at warn (`peer sent no certificates`, `invalid peer certificate:
-        // BadSignature`, each followed by Zenoh's generic hint about the open file limit).
-        return message.starts_with("Can not accept TLS connection")
-            || message.contains("certificate")
-            || message.contains("Hint: increase the system open file limit");
+    if target.starts_with("zenoh_link_commons::quic") || target.starts_with("zenoh_link_quic") {
+        // A failed handshake of an incoming link, at warn: `QUIC acceptor failed:
+        // TransportError(… reason: "peer sent no certificates")` or `… "invalid peer
+        // certificate: BadSignature"`; a link that failed after the handshake: `Cannot accept
+        // QUIC connection: …` (error). Not the connecting side's own lines.
+        return message.starts_with("QUIC acceptor failed") || message.starts_with("Cannot accept QUIC connection");
     }
     if target.starts_with("zenoh_transport::unicast::manager") {
         return message.starts_with("Failed to accept link");
@@ -106,26 +106,24 @@ mod tests {
             &Level::DEBUG,
             "New transport link accepted from a to b"
         ));
+        let quic = "zenoh_link_commons::quic::unicast";
+        assert!(is_refusal_target(quic));
         assert!(is_refusal(
-            "zenoh_link_tls::unicast",
+            quic,
+            &Level::WARN,
+            "QUIC acceptor failed: TransportError(Error { code: Code::crypto(74), frame: None, reason: \"peer sent no certificates\" })"
+        ));
+        assert!(is_refusal(quic, &Level::ERROR, "Cannot accept QUIC connection: x"));
+        // Accepting, or the connecting side loading its own certificates, is no refusal.
+        assert!(!is_refusal(
+            "zenoh_link_quic::unicast",
             &Level::DEBUG,
-            "Can not accept TLS connection: x"
+            "Accepted QUIC connection on 127.0.0.1:1: 127.0.0.1:2. Common Name: dp-bridge client."
         ));
         assert!(!is_refusal(
-            "zenoh_link_tls::unicast",
+            quic,
             &Level::DEBUG,
-            "Accepted TLS connection on x"
-        ));
-        let tls = "zenoh_link_tls::unicast";
-        assert!(is_refusal(
-            tls,
-            &Level::WARN,
-            "peer sent no certificates. Hint: increase the system open file limit."
-        ));
-        assert!(is_refusal(
-            tls,
-            &Level::WARN,
-            "invalid peer certificate: BadSignature. Hint: …"
+            "Loading client authentication key and certificate..."
         ));
         assert!(!is_refusal_target("zenoh::net::routing"));
     }

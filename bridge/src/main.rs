@@ -51,10 +51,10 @@ struct RunArgs {
     /// user/password (`dp-bridge certs DIR` writes examples).
     #[arg(long)]
     zenoh_config: PathBuf,
-    /// An endpoint to listen on besides the file's (tls/0.0.0.0:7447); repeatable.
+    /// An endpoint to listen on besides the file's (quic/0.0.0.0:7447); repeatable.
     #[arg(long)]
     listen: Vec<String>,
-    /// An endpoint to connect to besides the file's (tls/HOST:7447); repeatable.
+    /// An endpoint to connect to besides the file's (quic/HOST:7447); repeatable.
     #[arg(long)]
     connect: Vec<String>,
     /// Channels to carry from iceoryx2 here to Zenoh: truth, measurement, estimate, command,
@@ -72,7 +72,7 @@ struct RunArgs {
     #[arg(long, default_value_t = 10.0)]
     connect_timeout_s: f64,
     /// Zenoh's link lease (ms): a cut link is noticed after this long.
-    #[arg(long, default_value_t = 900)]
+    #[arg(long, default_value_t = 800)]
     lease_ms: u64,
     /// This host's name in the peers' messages (default: the host name).
     #[arg(long)]
@@ -100,7 +100,7 @@ struct BenchArgs {
     /// Untimed round trips first.
     #[arg(long, default_value_t = 500)]
     warmup: usize,
-    /// Over tls/ with mutual TLS (default tcp/ with user/password).
+    /// Over quic/ with mutual TLS (default tcp/ with user/password).
     #[arg(long)]
     tls: bool,
     /// Zenoh → iceoryx2 through a queue and the bridge's own thread (the earlier design)

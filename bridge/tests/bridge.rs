@@ -263,7 +263,7 @@ fn a_layout_mismatch_is_refused() {
 
 /// Over tcp/ with user/password: a plain Zenoh session without credentials and a bridge with a
 /// wrong password are refused (and the refusals logged); the right credentials get through.
-/// Over tls/ with mutual TLS: a session without a client certificate is refused, the right set
+/// Over quic/ with mutual TLS: a session without a client certificate is refused, the right set
 /// gets through.
 #[test]
 fn peers_without_or_with_wrong_credentials_are_refused() {
@@ -286,7 +286,7 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
     for tls in [false, true] {
         let pair = Pair::new(&format!("za{}{}", std::process::id(), tls as u8)).unwrap();
         let ep = if tls {
-            format!("tls/127.0.0.1:{}", free_port().unwrap())
+            format!("quic/127.0.0.1:{}", free_port().unwrap())
         } else {
             tcp()
         };
@@ -301,7 +301,7 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
         let listener = std::thread::spawn(move || Bridge::start(a));
         std::thread::sleep(Duration::from_millis(300));
 
-        // No credentials at all over tcp/; over tls/ the CA (the server is trusted) and even the
+        // No credentials at all over tcp/; over quic/ the CA (the server is trusted) and even the
         // right password, but no client certificate: mutual TLS alone must refuse it.
         let none = if tls {
             let ca = serde_json::to_string(&set.dir.join("ca.pem")).unwrap();
@@ -324,7 +324,7 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
         );
 
         // A bridge with a wrong password (tcp/), or a client certificate of another CA with the
-        // right CA and password (tls/).
+        // right CA and password (quic/).
         let wrong_dir = tempfile::tempdir().unwrap();
         let other = certs::write(wrong_dir.path(), &certs::default_names(), "tcp/127.0.0.1:0").unwrap();
         let wrong = if tls {
@@ -360,8 +360,8 @@ fn peers_without_or_with_wrong_credentials_are_refused() {
     for why in [
         "UsrPwd extension - Recv InitSyn. Expected extension", // tcp/, no credentials
         "Invalid password",                                    // tcp/, wrong password
-        "peer sent no certificates",                           // tls/, no client certificate
-        "invalid peer certificate: BadSignature",              // tls/, another CA's certificate
+        "peer sent no certificates",                           // quic/, no client certificate
+        "invalid peer certificate: BadSignature",              // quic/, another CA's certificate
     ] {
         assert!(refused.contains(why), "no refusal {why:?} logged in:\n{refused}");
     }
@@ -437,7 +437,7 @@ fn fault_after(stop_signal: i32, lease_ms: u64) -> (FaultKind, String, Duration)
 #[test]
 fn a_killed_bridge_is_noticed_within_one_second() {
     let _g = serial();
-    let (kind, msg, dt) = fault_after(libc::SIGKILL, 900);
+    let (kind, msg, dt) = fault_after(libc::SIGKILL, 800);
     assert_eq!(kind, FaultKind::PeerLost, "{msg}");
     assert!(msg.contains("host-b") && msg.contains("is gone"), "{msg}");
     assert!(dt < Duration::from_secs(1), "noticed after {dt:?}");
@@ -446,11 +446,11 @@ fn a_killed_bridge_is_noticed_within_one_second() {
 
 /// A bridge that goes silent without closing its connection (SIGSTOP: what a cut cable or a
 /// hung host looks like from here) is noticed when Zenoh's lease expires: within 1 s with the
-/// 900 ms lease.
+/// 800 ms lease.
 #[test]
 fn a_silent_bridge_is_noticed_within_the_lease() {
     let _g = serial();
-    let (kind, msg, dt) = fault_after(libc::SIGSTOP, 900);
+    let (kind, msg, dt) = fault_after(libc::SIGSTOP, 800);
     assert_eq!(kind, FaultKind::PeerLost, "{msg}");
     assert!(msg.contains("host-b"), "{msg}");
     assert!(dt < Duration::from_secs(1), "noticed after {dt:?}");
@@ -469,7 +469,7 @@ fn the_other_side_exits_non_zero_naming_the_lost_peer() {
     a.to_zenoh = vec![Channel::Truth];
     let listener = std::thread::spawn(move || Bridge::start(a));
     std::thread::sleep(Duration::from_millis(200));
-    let mut child = spawn_bridge(&pair, &set.connect_tcp, 900);
+    let mut child = spawn_bridge(&pair, &set.connect_tcp, 800);
     let ba = started(listener.join().unwrap(), &mut child);
     std::thread::sleep(Duration::from_millis(300));
     let t0 = Instant::now();

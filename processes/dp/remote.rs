@@ -1,6 +1,6 @@
-//! The remote TUI over Zenoh (issue 15): `dp run … --name R --tui-listen tls/0.0.0.0:7448
+//! The remote TUI over Zenoh (issue 15): `dp run … --name R --tui-listen quic/0.0.0.0:7448
 //! --tui-zenoh-config listen.json5` on the run's host, `dp tui --attach R --zenoh-connect
-//! tls/HOST:7448 --zenoh-config connect.json5` on the engineer's laptop.
+//! quic/HOST:7448 --zenoh-config connect.json5` on the engineer's laptop.
 //!
 //! - **Run side** ([`serve`]): once the launcher has created the run's services, a
 //!   [`dp_bridge::Bridge`] in this process carries [`TO_TUI`] from the run's iceoryx2 domain to
@@ -11,7 +11,7 @@
 //!   same channels the other way; the TUI attaches to that domain as to a local run. The first
 //!   connection must succeed (a refused peer, a missing certificate, nobody listening: an error
 //!   before the screen opens, naming the config file); a link lost later is shown in the TUI
-//!   (named, within the 900 ms lease) and re-established every second, and gains typed while
+//!   (named, within the 800 ms lease) and re-established every second, and gains typed while
 //!   it is down are refused.
 //!
 //! docs/architecture.md ("The remote TUI") has the deployment.
@@ -54,7 +54,7 @@ const RETRY: Duration = Duration::from_secs(1);
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct ServeArgs {
     /// Serve remote TUIs (`dp tui --attach NAME --zenoh-connect …`) on this Zenoh endpoint,
-    /// e.g. tls/0.0.0.0:7448 (repeatable; needs --name and --tui-zenoh-config). An in-process
+    /// e.g. quic/0.0.0.0:7448 (repeatable; needs --name and --tui-zenoh-config). An in-process
     /// dp-bridge carries telemetry, status, latency, gain-ack and the taps out, gains and
     /// control in.
     #[arg(long, value_name = "ENDPOINT", requires = "tui_zenoh_config")]

@@ -21,11 +21,11 @@ pub struct SplitArgs {
     /// unless --zenoh-listen / --zenoh-connect replace them).
     #[arg(long, value_name = "ROLES")]
     pub roles: Option<String>,
-    /// Split run: a Zenoh endpoint to listen on, e.g. tls/0.0.0.0:7447 (repeatable; replaces the
+    /// Split run: a Zenoh endpoint to listen on, e.g. quic/0.0.0.0:7447 (repeatable; replaces the
     /// config file's listening endpoints).
     #[arg(long, value_name = "ENDPOINT", requires = "roles")]
     pub zenoh_listen: Vec<String>,
-    /// Split run: the other host's Zenoh endpoint, e.g. tls/vessel-a:7447 (repeatable; replaces
+    /// Split run: the other host's Zenoh endpoint, e.g. quic/vessel-a:7447 (repeatable; replaces
     /// the config file's connecting endpoints).
     #[arg(long, value_name = "ENDPOINT", requires = "roles")]
     pub zenoh_connect: Vec<String>,
@@ -42,7 +42,7 @@ pub struct SplitArgs {
     #[arg(long, default_value_t = 30.0, requires = "roles")]
     pub zenoh_timeout_s: f64,
     /// Split run: Zenoh's link lease (ms); a cut link is noticed after this long.
-    #[arg(long, default_value_t = 900, requires = "roles")]
+    #[arg(long, default_value_t = 800, requires = "roles")]
     pub zenoh_lease_ms: u64,
 }
 

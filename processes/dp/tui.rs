@@ -66,7 +66,7 @@ pub struct Args {
     #[arg(long, value_name = "RUN_DIR_OR_CSV", conflicts_with = "attach")]
     replay: Option<PathBuf>,
     /// With --attach: reach the run on another host over Zenoh at this endpoint, e.g.
-    /// tls/vessel:7448 (repeatable; added to the config file's). The run's host serves it with
+    /// quic/vessel:7448 (repeatable; added to the config file's). The run's host serves it with
     /// `dp run … --name RUN --tui-listen …`.
     #[arg(long, value_name = "ENDPOINT", requires = "zenoh_config")]
     zenoh_connect: Vec<String>,

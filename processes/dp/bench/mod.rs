@@ -128,7 +128,7 @@ pub struct Args {
     /// same payload on the same loopback link (a section of bench.md, `zenoh` in bench.json).
     #[arg(long)]
     pub(super) zenoh: bool,
-    /// With --zenoh: over tls/ with mutual TLS (+ user/password) instead of tcp/ with
+    /// With --zenoh: over quic/ with mutual TLS (+ user/password) instead of tcp/ with
     /// user/password.
     #[arg(long, requires = "zenoh")]
     pub(super) tls: bool,

@@ -1,7 +1,7 @@
 //! `dp bench --zenoh [--tls]`: the bridged hops (issue 15) against a raw Zenoh ping-pong of the
 //! same payloads on the same link, measured by [`dp_bridge::bench`]: two iceoryx2 domains of
 //! one run on this machine joined by two `dp-bridge`s over loopback (`tcp/` with user/password,
-//! or `tls/` with mutual TLS), Truth A → B and Command B → A one way, one sample in flight, and
+//! or `quic/` with mutual TLS), Truth A → B and Command B → A one way, one sample in flight, and
 //! the same exchange with two plain Zenoh sessions of the same config. The target is the
 //! pipeline's: every hop within [`super::TARGET_RATIO`] of the baseline, p50 and p99.
 
@@ -73,7 +73,7 @@ fn wait_ok(c: std::process::Child, what: &str) -> Result<()> {
 }
 
 fn split_timing(spec: &SplitSpec, tls: bool) -> Result<SplitTiming> {
-    let proto = if tls { "tls" } else { "tcp" };
+    let proto = if tls { "quic" } else { "tcp" };
     let port = dp_bridge::bench::free_port()?;
     let endpoint = format!("{proto}/127.0.0.1:{port}");
     let certs_dir = spec.out.join("certs");
@@ -162,7 +162,7 @@ pub fn study(samples: usize, tls: bool, split: &SplitSpec) -> Result<Study> {
     eprintln!(
         "dp bench: the Zenoh bridge, {} round trips over {} loopback",
         samples,
-        if tls { "tls/" } else { "tcp/" }
+        if tls { "quic/" } else { "tcp/" }
     );
     let report = dp_bridge::bench::run(&opts)?;
     let after = loadavg();

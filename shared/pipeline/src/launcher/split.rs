@@ -345,6 +345,12 @@ impl Follower<'_> {
         }
         loop {
             let mut signals = Vec::new();
+            // The link's fault is read on each turn (it wakes no listener): while the run goes,
+            // a turn every 10 ms keeps the cut link's notice at the lease + 10 ms.
+            let turn = match self.phase {
+                Phase::Running => Duration::from_millis(10),
+                _ => Duration::from_millis(50),
+            };
             ws.wait_and_process_once_with_timeout(
                 |id| {
                     if id.has_event_from(&sig_guard) {
@@ -357,7 +363,7 @@ impl Follower<'_> {
                     }
                     CallbackProgression::Continue
                 },
-                Duration::from_millis(50),
+                turn,
             )
             .map_err(|e| anyhow!("waiting in the launcher's WaitSet: {e:?}"))?;
             for &s in &signals {
