@@ -266,20 +266,52 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
     s.assert_clean();
 }
 
-#[test]
-fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows() {
-    let _serial = serial();
+/// A paced split run of 60 s at 10x on loopback (`quic/` with mutual TLS, or `tcp/` with
+/// user/password) just started, and the `dp simulate` run of the same 60 s to hold its rows to.
+struct PacedSplit {
+    tmp: tempfile::TempDir,
+    reference: PathBuf,
+    s: Split,
+    a: Child,
+    b: Child,
+}
+
+fn paced_split(tag: &str, quic: bool) -> PacedSplit {
     let tmp = tempfile::tempdir().unwrap();
     let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
     let c = certs(&tmp.path().join("certs"), &addr);
     let reference = tmp.path().join("reference");
     simulate(&reference, "60");
-    let s = Split::new(tmp.path(), "kb");
-    let (mut a, mut b) = s.start(
-        (&c.tcp.0, &c.tcp.1),
-        &format!("tcp/{addr}"),
+    let s = Split::new(tmp.path(), tag);
+    let (files, endpoint) = if quic {
+        (&c.tls, format!("quic/{addr}"))
+    } else {
+        (&c.tcp, format!("tcp/{addr}"))
+    };
+    let (a, b) = s.start(
+        (&files.0, &files.1),
+        &endpoint,
         &["--duration", "60", "--mode", "paced", "--speed", "10"],
     );
+    PacedSplit {
+        tmp,
+        reference,
+        s,
+        a,
+        b,
+    }
+}
+
+#[test]
+fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows() {
+    let _serial = serial();
+    let PacedSplit {
+        tmp,
+        reference,
+        s,
+        mut a,
+        mut b,
+    } = paced_split("kb", false);
     wait_rows(&s.a_out, 50, Duration::from_secs(30));
     let b_kids = children_of(b.id());
     assert_eq!(
@@ -311,20 +343,7 @@ fn host_b_killed_is_noticed_by_host_a_which_stops_naming_it_and_keeps_its_rows()
     assert_clean(&s.a_name);
     // A process killed with SIGKILL cleans nothing up: host B's next run of that name removes
     // the stale files (as on one host, tests/pipeline_faults.rs), and leaves none itself.
-    let after = tmp.path().join("b-after");
-    let (o, _) = dp_cmd(&[
-        "run",
-        ss2().to_str().unwrap(),
-        "--out",
-        after.to_str().unwrap(),
-        "--duration",
-        "3",
-        "--no-plots",
-        "--name",
-        &s.b_name,
-    ]);
-    assert_success(&o, "host B's next run");
-    assert_clean(&s.b_name);
+    next_run_cleans_up(tmp.path(), &s.b_name);
 }
 
 #[test]
@@ -444,6 +463,72 @@ impl Netns {
     }
 }
 
+/// Two namespaces with a veth pair, certificates for host A's address in `tmp/certs` (listen,
+/// connect), and A's `quic/` endpoint; None (with the reason printed) where the test may not
+/// make them (not root, no `ip netns`).
+struct NetnsSplit {
+    ns: Netns,
+    /// host A's end of the pair.
+    veth_a: String,
+    listen: PathBuf,
+    connect: PathBuf,
+    endpoint: String,
+}
+
+impl NetnsSplit {
+    fn new(tag: &str, subnet: u8, tmp: &Path) -> Option<Self> {
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            eprintln!("SKIPPED: two network namespaces and a veth pair need root");
+            return None;
+        }
+        let ns = match Netns::new(tag, subnet) {
+            Ok(n) => n,
+            Err(e) => {
+                eprintln!("SKIPPED: cannot make two network namespaces with a veth pair here: {e}");
+                return None;
+            }
+        };
+        let addr = format!("10.77.{subnet}.1:7447");
+        let dir = tmp.join("certs");
+        let (o, _) = dp_cmd(&[
+            "zenoh-certs",
+            dir.to_str().unwrap(),
+            "--address",
+            &addr,
+            "--san",
+            &format!("10.77.{subnet}.1"),
+        ]);
+        assert_success(&o, "dp zenoh-certs");
+        let dir = dir.canonicalize().unwrap();
+        Some(NetnsSplit {
+            ns,
+            veth_a: format!("va{tag}"),
+            listen: dir.join("listen.json5"),
+            connect: dir.join("connect.json5"),
+            endpoint: format!("quic/{addr}"),
+        })
+    }
+
+    /// Starts both sides of `s`, A in the first namespace, B in the second.
+    fn start(&self, s: &Split, extra: &[&str]) -> (Child, Child) {
+        let inside = |ns: &str, args: &[String]| {
+            Command::new("ip")
+                .args(["netns", "exec", ns, dp()])
+                .args(args)
+                .current_dir(workspace())
+                .stdin(std::process::Stdio::null())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("ip netns exec dp")
+        };
+        let a = inside(&self.ns.a, &s.args(true, &self.listen, &self.endpoint, extra));
+        let b = inside(&self.ns.b, &s.args(false, &self.connect, &self.endpoint, extra));
+        (a, b)
+    }
+}
+
 impl Drop for Netns {
     fn drop(&mut self) {
         let _ = sh(&["ip", "netns", "del", &self.a]);
@@ -454,61 +539,15 @@ impl Drop for Netns {
 #[test]
 fn split_lockstep_run_across_a_veth_pair_between_two_namespaces_is_byte_identical() {
     let _serial = serial();
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("SKIPPED: two network namespaces and a veth pair need root");
-        return;
-    }
-    let tag = format!("{}", std::process::id() % 10000);
-    let ns = match Netns::new(&tag, (std::process::id() % 200) as u8 + 20) {
-        Ok(n) => n,
-        Err(e) => {
-            eprintln!("SKIPPED: cannot make two network namespaces with a veth pair here: {e}");
-            return;
-        }
-    };
-    let subnet = (std::process::id() % 200) as u8 + 20;
-    let addr = format!("10.77.{subnet}.1:7447");
     let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("certs");
-    let (o, _) = dp_cmd(&[
-        "zenoh-certs",
-        dir.to_str().unwrap(),
-        "--address",
-        &addr,
-        "--san",
-        &format!("10.77.{subnet}.1"),
-    ]);
-    assert_success(&o, "dp zenoh-certs");
-    let dir = dir.canonicalize().unwrap();
+    let tag = format!("{}", std::process::id() % 10000);
+    let Some(net) = NetnsSplit::new(&tag, (std::process::id() % 200) as u8 + 20, tmp.path()) else {
+        return;
+    };
     let sim = tmp.path().join("simulate");
     simulate(&sim, "30");
     let s = Split::new(tmp.path(), "ns");
-    let a_args = s.args(
-        true,
-        &dir.join("listen.json5"),
-        &format!("quic/{addr}"),
-        &["--duration", "30"],
-    );
-    let b_args = s.args(
-        false,
-        &dir.join("connect.json5"),
-        &format!("quic/{addr}"),
-        &["--duration", "30"],
-    );
-    let inside = |ns: &str, args: &[String]| {
-        Command::new("ip")
-            .args(["netns", "exec", ns, dp()])
-            .args(args)
-            .current_dir(workspace())
-            .stdin(std::process::Stdio::null())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("ip netns exec dp")
-    };
-    let a = inside(&ns.a, &a_args);
-    let b = inside(&ns.b, &b_args);
+    let (a, b) = net.start(&s, &["--duration", "30"]);
     s.finish(a, b, Duration::from_secs(60));
     assert!(
         csv_bytes(&s.a_out) == csv_bytes(&sim),
@@ -551,6 +590,25 @@ impl Stamped {
         let v = self.0.lock().unwrap();
         v.iter().map(|(_, l)| l.as_str()).collect::<Vec<_>>().join("\n")
     }
+}
+
+/// A short one-host run of the name of a side killed with SIGKILL: it removes that side's stale
+/// files and leaves none itself.
+fn next_run_cleans_up(tmp: &Path, name: &str) {
+    let after = tmp.join(format!("{name}-after"));
+    let (o, _) = dp_cmd(&[
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        after.to_str().unwrap(),
+        "--duration",
+        "3",
+        "--no-plots",
+        "--name",
+        name,
+    ]);
+    assert_success(&o, &format!("the next run of {name}"));
+    assert_clean(name);
 }
 
 /// The `dp-*` role processes of a `dp run`, once both exist.
@@ -598,17 +656,14 @@ fn assert_rows_kept(out: &Path, reference: &Path, min: usize) -> usize {
 #[test]
 fn host_b_interrupted_stops_both_sides_in_order_naming_it() {
     let _serial = serial();
-    let tmp = tempfile::tempdir().unwrap();
-    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
-    let c = certs(&tmp.path().join("certs"), &addr);
-    let reference = tmp.path().join("reference");
-    simulate(&reference, "60");
-    let s = Split::new(tmp.path(), "ib");
-    let (mut a, mut b) = s.start(
-        (&c.tls.0, &c.tls.1),
-        &format!("quic/{addr}"),
-        &["--duration", "60", "--mode", "paced", "--speed", "10"],
-    );
+    // (`tmp` bound: a field left to `..` would drop the directory with the statement.)
+    let PacedSplit {
+        tmp: _tmp,
+        reference,
+        s,
+        mut a,
+        mut b,
+    } = paced_split("ib", true);
     let (ea, eb) = (Stamped::follow(&mut a), Stamped::follow(&mut b));
     wait_rows(&s.a_out, 50, Duration::from_secs(30));
     let (a_kids, b_kids) = (roles_of(a.id()), roles_of(b.id()));
@@ -655,17 +710,11 @@ fn host_b_interrupted_stops_both_sides_in_order_naming_it() {
 #[test]
 fn host_a_killed_is_noticed_by_host_b_within_one_second() {
     let _serial = serial();
-    let tmp = tempfile::tempdir().unwrap();
-    let addr = format!("127.0.0.1:{}", dp_bridge::bench::free_port().unwrap());
-    let c = certs(&tmp.path().join("certs"), &addr);
-    let s = Split::new(tmp.path(), "ka");
     // Over quic/ (UDP): the killed process's kernel sends nothing, so this is the lease's case
     // (over tcp/ the kernel's FIN tells at once: host_b_killed_… above).
-    let (mut a, mut b) = s.start(
-        (&c.tls.0, &c.tls.1),
-        &format!("quic/{addr}"),
-        &["--duration", "60", "--mode", "paced", "--speed", "10"],
-    );
+    let PacedSplit {
+        tmp, s, mut a, mut b, ..
+    } = paced_split("ka", true);
     let eb = Stamped::follow(&mut b);
     wait_rows(&s.a_out, 50, Duration::from_secs(30));
     let (a_kids, b_kids) = (roles_of(a.id()), roles_of(b.id()));
@@ -708,75 +757,25 @@ fn host_a_killed_is_noticed_by_host_b_within_one_second() {
     // Host A's rows so far are whole (the recorder writes whole lines).
     assert!(assert_whole_rows(&s.a_out) >= 50);
     // A killed with SIGKILL cleans nothing up: its next run of that name removes the stale files.
-    let after = tmp.path().join("a-after");
-    let (o, _) = dp_cmd(&[
-        "run",
-        ss2().to_str().unwrap(),
-        "--out",
-        after.to_str().unwrap(),
-        "--duration",
-        "3",
-        "--no-plots",
-        "--name",
-        &s.a_name,
-    ]);
-    assert_success(&o, "host A's next run");
-    assert_clean(&s.a_name);
+    next_run_cleans_up(tmp.path(), &s.a_name);
 }
 
 #[test]
 fn a_veth_pair_cut_mid_run_is_noticed_on_both_sides_within_one_second() {
     let _serial = serial();
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("SKIPPED: two network namespaces and a veth pair need root");
-        return;
-    }
-    let tag = format!("c{}", std::process::id() % 10000);
-    let subnet = (std::process::id() % 200) as u8 + 21;
-    let ns = match Netns::new(&tag, subnet) {
-        Ok(n) => n,
-        Err(e) => {
-            eprintln!("SKIPPED: cannot make two network namespaces with a veth pair here: {e}");
-            return;
-        }
-    };
-    let addr = format!("10.77.{subnet}.1:7447");
     let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("certs");
-    let (o, _) = dp_cmd(&[
-        "zenoh-certs",
-        dir.to_str().unwrap(),
-        "--address",
-        &addr,
-        "--san",
-        &format!("10.77.{subnet}.1"),
-    ]);
-    assert_success(&o, "dp zenoh-certs");
-    let dir = dir.canonicalize().unwrap();
+    let tag = format!("c{}", std::process::id() % 10000);
+    let Some(net) = NetnsSplit::new(&tag, (std::process::id() % 200) as u8 + 21, tmp.path()) else {
+        return;
+    };
     let reference = tmp.path().join("reference");
     simulate(&reference, "60");
     let s = Split::new(tmp.path(), "cut");
-    let paced = ["--duration", "60", "--mode", "paced", "--speed", "10"];
-    let a_args = s.args(true, &dir.join("listen.json5"), &format!("quic/{addr}"), &paced);
-    let b_args = s.args(false, &dir.join("connect.json5"), &format!("quic/{addr}"), &paced);
-    let inside = |ns: &str, args: &[String]| {
-        Command::new("ip")
-            .args(["netns", "exec", ns, dp()])
-            .args(args)
-            .current_dir(workspace())
-            .stdin(std::process::Stdio::null())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("ip netns exec dp")
-    };
-    let mut a = inside(&ns.a, &a_args);
-    let mut b = inside(&ns.b, &b_args);
+    let (mut a, mut b) = net.start(&s, &["--duration", "60", "--mode", "paced", "--speed", "10"]);
     let (ea, eb) = (Stamped::follow(&mut a), Stamped::follow(&mut b));
     wait_rows(&s.a_out, 50, Duration::from_secs(30));
     // The cable cut: host A's end of the pair goes down; nothing more crosses, nothing closes.
-    sh(&["ip", "-n", &ns.a, "link", "set", &format!("va{tag}"), "down"]).expect("cutting the veth pair");
+    sh(&["ip", "-n", &net.ns.a, "link", "set", &net.veth_a, "down"]).expect("cutting the veth pair");
     let cut = Instant::now();
     let sa = wait_timeout(&mut a, Duration::from_secs(10));
     let sb = wait_timeout(&mut b, Duration::from_secs(10));
