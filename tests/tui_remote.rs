@@ -14,15 +14,7 @@ use pipeline_support::{kill, serial, shm_files, ss2, unique, wait_timeout, works
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use tmux_support::{Tmux, has_tmux, number_after};
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header = lines.next().expect("a header").split(',').map(String::from).collect();
-    let rows = lines.map(|l| l.split(',').map(String::from).collect()).collect();
-    (header, rows)
-}
+use tmux_support::{Tmux, has_tmux, number_after, read_csv};
 
 /// `dp run` in the background, its stderr into `log`.
 fn spawn_run(args: &[String], log: &Path) -> Child {
