@@ -16,6 +16,40 @@ use pipeline_support::*;
 /// that could not keep up at 10x would overrun on most ticks, far above this bound.
 const MAX_OVERRUNS_AT_10X: u64 = 30;
 
+/// `dp run` of SS2 paced at `speed` for `duration` simulated seconds (plus `extra` flags) into
+/// `out` under the run name `name`: its output, wall time and metrics.json, checked to succeed
+/// and to leave nothing in /dev/shm.
+fn paced_run(
+    out: &std::path::Path,
+    name: &str,
+    duration: &str,
+    speed: &str,
+    extra: &[&str],
+) -> (std::process::Output, std::time::Duration, serde_json::Value) {
+    let scenario = ss2();
+    let mut args = vec![
+        "run",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        duration,
+        "--no-plots",
+        "--name",
+        name,
+        "--mode",
+        "paced",
+        "--speed",
+        speed,
+    ];
+    args.extend_from_slice(extra);
+    let (o, wall) = dp_cmd(&args);
+    assert_success(&o, &format!("dp run paced at {speed}x {extra:?}"));
+    assert_clean(name);
+    let m = metrics(out);
+    (o, wall, m)
+}
+
 #[test]
 fn paced_run_keeps_pace_and_gives_the_lockstep_values() {
     let _serial = serial();
@@ -36,24 +70,7 @@ fn paced_run_keeps_pace_and_gives_the_lockstep_values() {
         &name,
     ]);
     assert_success(&o, "dp run lockstep");
-    let (o, wall) = dp_cmd(&[
-        "run",
-        scenario,
-        "--out",
-        paced.to_str().unwrap(),
-        "--duration",
-        "60",
-        "--no-plots",
-        "--name",
-        &name,
-        "--mode",
-        "paced",
-        "--speed",
-        "10",
-    ]);
-    assert_success(&o, "dp run paced");
-    assert_clean(&name);
-    let m = metrics(&paced);
+    let (o, wall, m) = paced_run(&paced, &name, "60", "10", &[]);
     let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
     let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
     eprintln!(
@@ -90,24 +107,7 @@ fn a_speed_the_pipeline_cannot_follow_counts_overruns() {
     let out = tmp.path().join("fast");
     let name = unique("overrun");
     // 5000x: 20 µs per tick, less than the pipeline's round trip of a tick.
-    let (o, _) = dp_cmd(&[
-        "run",
-        ss2().to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--duration",
-        "20",
-        "--no-plots",
-        "--name",
-        &name,
-        "--mode",
-        "paced",
-        "--speed",
-        "5000",
-    ]);
-    assert_success(&o, "dp run paced 5000x");
-    assert_clean(&name);
-    let m = metrics(&out);
+    let (o, _, m) = paced_run(&out, &name, "20", "5000", &[]);
     let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
     assert!(overruns > 20, "only {overruns} overruns of 200 ticks at 5000x");
     let err = stderr(&o);
@@ -139,26 +139,7 @@ fn anticipation_and_the_warm_up_step_change_no_value() {
     ]);
     assert_success(&o, "dp simulate");
     let name = unique("anticipate");
-    let (o, _) = dp_cmd(&[
-        "run",
-        scenario,
-        "--out",
-        paced.to_str().unwrap(),
-        "--duration",
-        "30",
-        "--no-plots",
-        "--name",
-        &name,
-        "--mode",
-        "paced",
-        "--speed",
-        "10",
-        "--anticipate-us",
-        "2000",
-    ]);
-    assert_success(&o, "dp run paced with anticipation");
-    assert_clean(&name);
-    let m = metrics(&paced);
+    let (_, _, m) = paced_run(&paced, &name, "30", "10", &["--anticipate-us", "2000"]);
     let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
     let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
     eprintln!("paced 30 s at 10x with 2 ms anticipation: {run_s:.3} s, {overruns} overruns");
