@@ -197,12 +197,13 @@ pub fn certs(a: CertsArgs) -> Result<()> {
     println!(
         "wrote a test CA, server and client certificates and the user {user} to {dir}\n\
          (test use only: see docs/architecture.md, \"Security set-up\", for real certificates)\n\n\
-         host with the plant (listens, mutual TLS + user/password):\n  \
+         host with the plant (listens on quic/, UDP: mutual TLS + user/password):\n  \
          dp run SCENARIO --name NAME --roles plant,sensors --zenoh-config {listen}\n\
          other host (connects):\n  \
          dp run SCENARIO --name NAME --roles observer,controller --zenoh-config {connect}\n\n\
          over plain tcp/ with user/password only (trusted link): {listen_tcp} and {connect_tcp}\n\
-         (the configs listen on and connect to {addr}; --zenoh-listen / --zenoh-connect replace that)",
+         (the configs listen on and connect to {addr}, UDP for quic/ and TCP for tcp/; \
+         --zenoh-listen / --zenoh-connect replace that)",
         user = certs::USER,
         dir = set.dir.display(),
         listen = set.listen.display(),
