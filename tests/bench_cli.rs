@@ -98,9 +98,22 @@ fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
     let tmp = tempfile::tempdir().unwrap();
     let name = unique("bb");
     let out = tmp.path().join("bench");
-    let v = bench("blocking", &name, &out, &["--throughput", "--throughput-duration", "5"]);
+    let v = bench(
+        "blocking",
+        &name,
+        &out,
+        &["--throughput", "--throughput-duration", "5", "--pingpong-work-kb", "64"],
+    );
     check_common(&v, 50);
     assert_eq!(v["waiting"], "block");
+    // The experiment's ping-pongs with a step's worth of memory traffic on each side: one per
+    // payload, beside the baseline (which they do not change).
+    let dx = v["diagnostics"].as_array().expect("diagnostics");
+    assert_eq!(dx.len(), 4, "{dx:?}");
+    for d in dx {
+        assert_eq!(d["extra"]["work"]["kb"], 64, "{d}");
+        assert!(d["echo_delivery_stamp"]["p50_ns"].as_u64().unwrap() > 0, "{d}");
+    }
     let tp = v["throughput"].as_array().expect("throughput");
     let runners: Vec<&str> = tp.iter().map(|t| t["runner"].as_str().unwrap()).collect();
     assert_eq!(runners, ["dp simulate", "dp run"]);
@@ -110,6 +123,7 @@ fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
     }
     let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
     assert!(md.contains("Whole-scenario throughput"), "{md}");
+    assert!(md.contains("+ 64 KB touched by each side before its send"), "{md}");
 }
 
 #[test]

@@ -6,6 +6,7 @@ use super::{Hop, TARGET_RATIO, Throughput, us};
 use dp_msgs::LatencySource;
 use dp_pipeline::bench::Stats;
 use dp_transport::latency::{ALL_SOURCES, source_key, source_meaning};
+use hdrhistogram::Histogram;
 use std::path::Path;
 
 pub(super) fn summary(hops: &[Hop]) -> String {
@@ -148,26 +149,31 @@ pub(super) fn markdown(i: &MdInput) -> String {
     if !i.dx.is_empty() {
         s.push_str(
             "\n## Diagnostic ping-pongs (µs): the baseline plus what a pipeline hop also has\n\n\
-             | variant | forward p50 | forward p99 | RTT/2 p50 | plain baseline: forward p50, RTT/2 p50 | pipeline hop p50 |\n|---|---|---|---|---|---|\n",
+             | variant | echo delivery p50 / p99 | forward p50 / p99 | RTT/2 p50 / p99 | plain baseline RTT/2 p50 / p99 | pipeline hop p50 / p99 |\n|---|---|---|---|---|---|\n\
+             (echo delivery: the echo's send stamp to the receive here, the pipeline's method and \
+             free of the echo's own work; forward and RTT/2 include the work of a `+ … KB` variant.)\n\n",
         );
+        let pq = |h: &Histogram<u64>| {
+            format!(
+                "{:.1} / {:.1}",
+                us(h.value_at_quantile(0.5)),
+                us(h.value_at_quantile(0.99))
+            )
+        };
         for x in i.dx {
-            let fw = Stats::of(&x.forward);
             let base = i.hops.iter().find(|h| h.payload == x.payload);
             let plain = i.pp.iter().find(|p| p.payload == x.payload);
             s.push_str(&format!(
-                "| {} | {:.1} | {:.1} | {:.1} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} |\n",
                 x.label(),
-                us(fw.p50_ns),
-                us(fw.p99_ns),
-                us(x.one_way.value_at_quantile(0.5)),
-                plain.map_or("-".into(), |p| format!(
-                    "{:.1}, {:.1}",
-                    us(p.forward.value_at_quantile(0.5)),
-                    us(p.one_way.value_at_quantile(0.5))
-                )),
+                pq(&x.delivery),
+                pq(&x.forward),
+                pq(&x.one_way),
+                plain.map_or("-".into(), |p| pq(&p.one_way)),
                 base.map_or("-".into(), |h| format!(
-                    "{:.1} ({})",
+                    "{:.1} / {:.1} ({})",
                     us(h.pipe.p50_ns),
+                    us(h.pipe.p99_ns),
                     source_key(h.source)
                 )),
             ));

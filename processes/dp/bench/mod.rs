@@ -101,6 +101,11 @@ pub struct Args {
     /// processes while it supervises (0: as `dp run`).
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pub(super) recorder_nice: i32,
+    /// Experiment: also a ping-pong of every payload in which each side touches this many KB
+    /// of its own memory before each send, as a stage's step does (0: none). Its one-way
+    /// figures go beside the baseline in "Diagnostic ping-pongs".
+    #[arg(long, default_value_t = 0)]
+    pub(super) pingpong_work_kb: usize,
     /// Skip latency.png.
     #[arg(long)]
     pub(super) no_plots: bool,
@@ -317,6 +322,17 @@ pub fn run(a: Args) -> Result<()> {
     if !dx.is_empty() {
         eprintln!("dp bench: ping-pongs with 2 idle pollers ({first} round trips each) ...");
         ping_all(&a, &name, first, &mut dx)?;
+    }
+    // And, asked for: the ping-pong with a step's worth of memory traffic on each side.
+    if a.pingpong_work_kb > 0 {
+        let kb = a.pingpong_work_kb;
+        let mut wx: Vec<PpAcc> = Payload::ALL
+            .iter()
+            .map(|&p| PpAcc::new(p, Extra::Work { kb }))
+            .collect();
+        eprintln!("dp bench: ping-pongs with {kb} KB touched per turn ({first} round trips each) ...");
+        ping_all(&a, &name, first, &mut wx)?;
+        dx.extend(wx);
     }
     let load_after = loadavg();
     let bench_s = t_start.elapsed().as_secs_f64();

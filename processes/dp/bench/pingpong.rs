@@ -78,6 +78,7 @@ impl PpAcc {
         match self.extra {
             Extra::None => format!("baseline {p}"),
             Extra::IdlePollers { n } => format!("{p} + {n} idle pollers"),
+            Extra::Work { kb } => format!("{p} + {kb} KB touched by each side before its send"),
         }
     }
 }

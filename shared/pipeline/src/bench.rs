@@ -13,6 +13,9 @@
 //!
 //! A variant adds idle pollers ([`Extra`]): processes that busy-poll an input that stays empty,
 //! as the pipeline's four polling processes do while one of them has work, on two CPUs.
+//! Another gives each side work between its receive and its send ([`Extra::Work`]): a pass
+//! over a buffer of its own, as a stage's step pulls its state into the cache and evicts the
+//! other processes' (the wake-up path of the next receiver among them).
 
 use anyhow::{Context, Result, anyhow, bail};
 use dp_msgs::services::{self, Channel};
@@ -49,6 +52,27 @@ pub enum Extra {
     None,
     /// `n` processes that poll (with the ping-pong's waiting mode) an input that stays empty.
     IdlePollers { n: usize },
+    /// Each side touches `kb` KB of its own memory before each send ([`Work`]).
+    Work { kb: usize },
+}
+
+/// A stage's step as the caches see it: a read-modify-write of one word in every 64-byte line
+/// of `kb` KB of this process's memory. Done before the send stamp, so its time is not in the
+/// measured hop; what it leaves in the caches (and evicts from them) is.
+pub struct Work(Vec<u64>);
+
+impl Work {
+    pub fn new(kb: usize) -> Self {
+        Work(vec![1; kb * 1024 / 8])
+    }
+
+    #[inline(never)]
+    pub fn touch(&mut self) {
+        for w in self.0.iter_mut().step_by(8) {
+            *w = w.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+        }
+        std::hint::black_box(&mut self.0);
+    }
 }
 
 /// Which part a `dp-pingpong` process plays.
@@ -209,6 +233,11 @@ fn run_ping<T: Probe + Stamped>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) 
     let inp = In::<T>::open(&node, REPLY, true)?;
     let stop = Out::<T>::open(&node, IDLE)?;
     let total = o.warmup + o.round_trips;
+    let work_kb = match o.extra {
+        Extra::Work { kb } => kb,
+        _ => 0,
+    };
+    let mut work = Work::new(work_kb);
     let spawn = |role: PeerRole| -> Result<std::process::Child> {
         let mut cmd = Command::new(peer);
         cmd.arg("--ipc-prefix")
@@ -225,6 +254,8 @@ fn run_ping<T: Probe + Stamped>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) 
             .arg(o.waiting.name())
             .arg("--spin-us")
             .arg(o.spin_us.to_string())
+            .arg("--work-kb")
+            .arg(work_kb.to_string())
             .stdin(Stdio::null());
         spawn_bound_to_parent(&mut cmd).with_context(|| format!("starting {}", peer.display()))
     };
@@ -274,6 +305,7 @@ fn run_ping<T: Probe + Stamped>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) 
             if i == o.warmup {
                 measured_from = Instant::now();
             }
+            work.touch();
             let sent = out.send_stamped(T::probe(i))?;
             let mut waited = Duration::ZERO;
             let (received, stamp) = 'reply: loop {
@@ -357,6 +389,9 @@ pub struct PeerArgs {
     pub waiting: Waiting,
     #[arg(long, default_value_t = 50)]
     pub spin_us: u64,
+    /// KB of its own memory the echo touches before each reply ([`Work`]).
+    #[arg(long, default_value_t = 0)]
+    pub work_kb: usize,
 }
 
 /// The `main` of `dp-pingpong`.
@@ -397,6 +432,7 @@ fn echo<T: Probe + Stamped>(a: &PeerArgs) -> Result<()> {
     let att = Attached::new(&ws, &[inp.listener().expect("wakes")])?;
     let poll = Poll::of(a.waiting, a.spin_us);
     let count = if a.role == PeerRole::Idle { 1 } else { a.count };
+    let mut work = Work::new(a.work_kb);
     let mut k = 0u64;
     let mut idle = Duration::ZERO;
     while k < count {
@@ -406,6 +442,7 @@ fn echo<T: Probe + Stamped>(a: &PeerArgs) -> Result<()> {
                 bail!("expected sample {k}, received {}", m.tick());
             }
             if let Some(out) = &out {
+                work.touch();
                 out.send_stamped(m)?;
             }
             k += 1;
