@@ -17,6 +17,20 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     (header, rows)
 }
 
+/// Waits (10 s at most, looking every 200 ms) until `left()` finds nothing of a run that ended
+/// — processes, shared-memory files — and fails the test naming what is still there.
+pub fn wait_until_nothing_left(mut left: impl FnMut() -> Vec<String>) {
+    let t0 = Instant::now();
+    loop {
+        let l = left();
+        if l.is_empty() {
+            return;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "left after quitting: {l:?}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
 pub fn has_tmux() -> bool {
     Command::new("tmux")
         .arg("-V")

@@ -9,7 +9,7 @@ use dp_transport::RunIpc;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
-use tmux_support::{Tmux, has_tmux, number_after, read_csv};
+use tmux_support::{Tmux, has_tmux, number_after, read_csv, wait_until_nothing_left};
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -147,20 +147,12 @@ fn tui_applies_a_gain_that_the_observer_adopts_at_the_reported_tick_and_leaves_n
     // Nothing of the run is left: no process, no shared memory, no iceoryx2 root. (The pane's
     // shell mentions the name too: end tmux first.)
     drop(tmux);
-    let t0 = Instant::now();
     let ipc = RunIpc::for_run(&name).unwrap();
-    loop {
-        let procs = processes_mentioning(&name);
-        let files = ipc.leftovers();
-        if procs.is_empty() && files.is_empty() {
-            break;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(10),
-            "left after quitting: {procs:?} {files:?}"
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    wait_until_nothing_left(|| {
+        let mut left = processes_mentioning(&name);
+        left.extend(ipc.leftovers().iter().map(|f| f.display().to_string()));
+        left
+    });
 }
 
 #[test]

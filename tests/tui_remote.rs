@@ -14,7 +14,7 @@ use pipeline_support::{kill, serial, shm_files, ss2, unique, wait_timeout, works
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use tmux_support::{Tmux, has_tmux, number_after, read_csv};
+use tmux_support::{Tmux, has_tmux, number_after, read_csv, wait_until_nothing_left};
 
 /// `dp run` in the background, its stderr into `log`.
 fn spawn_run(args: &[String], log: &Path) -> Child {
@@ -220,19 +220,11 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
 
     // Nothing left: neither the run's domain nor the TUI's.
     drop(tmux);
-    let t0 = Instant::now();
-    loop {
-        let run_files = shm_files(&format!("dp_{name}."));
-        let tui_files: Vec<String> = tui_domains().into_iter().filter(|f| !before.contains(f)).collect();
-        if run_files.is_empty() && tui_files.is_empty() {
-            break;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(10),
-            "left: {run_files:?} {tui_files:?}"
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    wait_until_nothing_left(|| {
+        let mut left = shm_files(&format!("dp_{name}."));
+        left.extend(tui_domains().into_iter().filter(|f| !before.contains(f)));
+        left
+    });
 }
 
 #[test]
