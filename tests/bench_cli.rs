@@ -102,7 +102,14 @@ fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
         "blocking",
         &name,
         &out,
-        &["--throughput", "--throughput-duration", "5", "--pingpong-work-kb", "64"],
+        &[
+            "--throughput",
+            "--throughput-duration",
+            "5",
+            "--pingpong-work-kb",
+            "64",
+            "--steps",
+        ],
     );
     check_common(&v, 50);
     assert_eq!(v["waiting"], "block");
@@ -120,9 +127,29 @@ fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
     for t in tp {
         assert_eq!(t["simulated_s"].as_f64(), Some(5.0), "{t}");
         assert!(t["simulated_s_per_wall_s"].as_f64().unwrap() > 0.0, "{t}");
+        // Each runner is printed against its target (issue 18), whether it meets it or not.
+        assert!(t["within_target"].is_boolean(), "{t}");
     }
+    assert_eq!(tp[0]["target"], "≥ 4000× real time", "{tp:?}");
+    assert!(
+        tp[1]["target"].as_str().unwrap().ends_with("dp simulate (≤ 1.3×)"),
+        "{tp:?}"
+    );
     let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
     assert!(md.contains("Whole-scenario throughput"), "{md}");
+    assert!(md.contains("| target (issue 18) | met? |"), "{md}");
+    // --steps: both steps timed in every round, each against its target.
+    for (part, target) in [("plant", 1500.0), ("observer", 45.0)] {
+        let st = &v["steps"][part];
+        let rounds = st["rounds_ns_per_step"].as_array().expect("rounds");
+        assert!(
+            rounds.len() >= 10 && rounds.iter().all(|r| r.as_f64().unwrap() > 0.0),
+            "{st}"
+        );
+        assert_eq!(st["target_median_ns"].as_f64(), Some(target), "{st}");
+        assert!(st["within_target"].is_boolean(), "{st}");
+    }
+    assert!(md.contains("## Plant and observer step (`--steps`)"), "{md}");
     assert!(md.contains("+ 64 KB touched by each side before its send"), "{md}");
 }
 

@@ -201,16 +201,18 @@ pub(super) fn markdown(i: &MdInput) -> String {
     }
     if !i.throughput.is_empty() {
         s.push_str(
-            "\n## Whole-scenario throughput\n\n| runner | simulated | wall (whole call) | loop | simulated s per wall-clock s |\n|---|---|---|---|---|\n",
+            "\n## Whole-scenario throughput\n\n| runner | simulated | wall (whole call) | loop | simulated s per wall-clock s | target (issue 18) | met? |\n|---|---|---|---|---|---|---|\n",
         );
         for t in i.throughput {
+            let (target, met) = t.against_target(i.throughput);
             s.push_str(&format!(
-                "| {} | {:.0} s | {:.2} s | {:.2} s | {:.0} |\n",
+                "| {} | {:.0} s | {:.2} s | {:.2} s | {:.0} | {target} | {} |\n",
                 t.runner,
                 t.simulated_s,
                 t.wall_s,
                 t.loop_s,
-                t.factor()
+                t.factor(),
+                if met { "yes" } else { "no" }
             ));
         }
         s.push_str("\nBoth runs wrote the same timeseries.csv (compared byte for byte).\n");

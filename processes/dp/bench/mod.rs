@@ -19,6 +19,7 @@ mod markdown;
 mod paced;
 mod pingpong;
 mod plot;
+mod steps;
 mod zenoh;
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -106,6 +107,10 @@ pub struct Args {
     /// figures go beside the baseline in "Diagnostic ping-pongs".
     #[arg(long, default_value_t = 0)]
     pub(super) pingpong_work_kb: usize,
+    /// Also the plant step and the observer step of the scenario, warm, against their
+    /// targets (a section of bench.md, `steps` in bench.json).
+    #[arg(long)]
+    pub(super) steps: bool,
     /// Skip latency.png.
     #[arg(long)]
     pub(super) no_plots: bool,
@@ -249,9 +254,34 @@ pub(super) struct Throughput {
     pub(super) loop_s: f64,
 }
 
+/// Targets of issue 18 for the whole scenario: `dp simulate` at least this many simulated
+/// seconds per wall-clock second, `dp run` (lockstep) within this factor of `dp simulate`'s wall
+/// time. Printed against the figures, never asserted.
+pub(super) const TARGET_SIMULATE_FACTOR: f64 = 4000.0;
+pub(super) const TARGET_RUN_RATIO: f64 = 1.3;
+
 impl Throughput {
     pub(super) fn factor(&self) -> f64 {
         self.simulated_s / self.wall_s
+    }
+
+    /// This runner's figure against its target: (text, met).
+    pub(super) fn against_target(&self, all: &[Throughput]) -> (String, bool) {
+        let sim = all.iter().find(|t| t.runner == "dp simulate");
+        match (self.runner, sim) {
+            ("dp simulate", _) => (
+                format!("≥ {TARGET_SIMULATE_FACTOR:.0}× real time"),
+                self.factor() >= TARGET_SIMULATE_FACTOR,
+            ),
+            (_, Some(s)) => {
+                let r = self.wall_s / s.wall_s;
+                (
+                    format!("{r:.2}× dp simulate (≤ {TARGET_RUN_RATIO}×)"),
+                    r <= TARGET_RUN_RATIO,
+                )
+            }
+            (_, None) => ("—".into(), true),
+        }
     }
 }
 
@@ -280,6 +310,14 @@ pub fn run(a: Args) -> Result<()> {
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // The step study first, in this process alone, before any other process of the bench runs.
+    let step_study = match a.steps {
+        true => {
+            eprintln!("dp bench: the plant step and the observer step, warm ...");
+            Some(steps::study(&bundle, &data)?)
+        }
+        false => None,
+    };
     let (w, spin_us) = waiting(a.mode, a.spin_us);
     let pinned = a.pin == Pin::On && w == Waiting::Block;
 
@@ -552,11 +590,16 @@ pub fn run(a: Args) -> Result<()> {
             "wall_s": t.wall_s,
             "loop_s": t.loop_s,
             "simulated_s_per_wall_s": t.factor(),
+            "target": t.against_target(&throughput).0,
+            "within_target": t.against_target(&throughput).1,
         })).collect::<Vec<_>>(),
         "bench_seconds": bench_s,
     });
     if let Some(z) = &zstudy {
         v["zenoh"] = z.json();
+    }
+    if let Some(st) = &step_study {
+        v["steps"] = st.json();
     }
     if !a.no_plots {
         let all: Vec<&PpAcc> = pp.iter().chain(&dx).collect();
@@ -574,8 +617,24 @@ pub fn run(a: Args) -> Result<()> {
         Some(z) => md + "\n" + &z.markdown(),
         None => md,
     };
+    let md = match &step_study {
+        Some(st) => md + &st.markdown(),
+        None => md,
+    };
     dp_sim::run::write_atomic(&a.out.join("bench.md"), &md).map_err(|e| anyhow!(e))?;
     eprint!("{}", summary(&hops));
+    if let Some(st) = &step_study {
+        eprint!("{}", st.summary());
+    }
+    for t in &throughput {
+        let (text, met) = t.against_target(&throughput);
+        eprintln!(
+            "  {:<15} {:>8.0} simulated s per wall s, {text}{}",
+            t.runner,
+            t.factor(),
+            if met { "" } else { "  (target missed)" }
+        );
+    }
     eprintln!("dp bench: {:.1} s -> {}", bench_s, a.out.join("bench.md").display());
     Ok(())
 }

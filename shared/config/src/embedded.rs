@@ -59,6 +59,8 @@ pub static CONFIG_FILES: &[EmbeddedFile] = embed!("config":
     "scenarios/feedforward/c_feedforward.toml",
     "scenarios/feedforward/d_feedforward_full.toml",
     "scenarios/feedforward/e_feedforward_full_all_dofs.toml",
+    "scenarios/accuracy/ss2_steady_wind_100hz.toml",
+    "scenarios/accuracy/ss2_steady_wind_200hz.toml",
     "vessels/s175.toml",
     "gains/default.toml",
     "gains/paper.toml",

@@ -20,28 +20,17 @@ mod warm;
 
 use dp_model::observer::Observer;
 use dp_model::plant::Plant;
-use std::hint::black_box;
 
+/// The library's replays (`dp_model::warm::Warm::replay_*`, `#[inline(never)]`), under names
+/// callgrind can be told to count alone.
 #[inline(never)]
 fn replay_plant(plant: &mut Plant, w: &warm::Warm, steps: usize) {
-    let n = w.demands.len() * w.substeps;
-    for i in 0..steps {
-        let k = i % n;
-        plant.step(black_box(&w.demands[k / w.substeps]));
-    }
+    w.replay_plant(plant, steps);
 }
 
 #[inline(never)]
 fn replay_observer(obs: &mut Observer, w: &warm::Warm, steps: usize) -> f64 {
-    let mut acc = 0.0;
-    for i in 0..steps {
-        let k = i % w.meas.len();
-        let e = obs
-            .step(black_box(&w.meas[k]), black_box(&w.tau_prev[k]), w.control_dt)
-            .expect("bounded");
-        acc += e.eta[0];
-    }
-    acc
+    w.replay_observer(obs, steps).expect("bounded")
 }
 
 /// FNV-1a over the bits of a sequence of numbers: equal digests, equal bits.

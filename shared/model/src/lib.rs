@@ -23,6 +23,7 @@ pub mod stages;
 pub mod test_support;
 pub mod tuning;
 pub mod vessel;
+pub mod warm;
 pub mod waves;
 pub mod wind;
 

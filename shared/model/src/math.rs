@@ -10,12 +10,13 @@ pub type Vec6 = Vector6<f64>;
 pub type Mat3 = Matrix3<f64>;
 pub type Mat6 = Matrix6<f64>;
 
-/// Whether the CPU runs AVX: the plant's derivative and wave sums then run in builds for it
-/// (the same operations, so the same bits; see `Plant::derivative`).
-pub fn has_avx() -> bool {
+/// Whether the CPU runs AVX and FMA: the wave sums then run in a build for it with hardware
+/// fused multiply-adds (the same operations as the portable build's correctly rounded libm
+/// `fma`, so the same bits; see `waves::StagePass`).
+pub fn has_avx_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx")
+        std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("fma")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -44,10 +45,10 @@ pub fn rot_nb(phi: f64, theta: f64, psi: f64) -> Mat3 {
     Attitude::new(phi, theta, psi).rot_nb()
 }
 
-/// The sines and cosines of the Euler angles (φ, θ, ψ) of one pose, taken once (one `sin_cos`
-/// each) and shared by every rotation the plant's derivative builds from that pose: R_nb
-/// (eq. 2.18), R(ψ), T(Θ) and the tilted buoyancy. The matrices are the same expressions as
-/// [`rot_nb`] and [`rot_z`], so the same bits.
+/// The sines and cosines of the Euler angles (φ, θ, ψ) of one pose, taken once and shared by
+/// every rotation the plant's derivative builds from that pose: R_nb (eq. 2.18), R(ψ), T(Θ) and
+/// the tilted buoyancy. Roll and pitch, small on a ship, by [`small_sin_cos`] (within an ulp of
+/// libm; libm's beyond 0.1 rad), the heading by libm's `sin_cos` (docs/model.md §8).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Attitude {
     /// (sin φ, cos φ), (sin θ, cos θ), (sin ψ, cos ψ).
@@ -61,8 +62,8 @@ impl Attitude {
     #[inline]
     pub fn new(phi: f64, theta: f64, psi: f64) -> Self {
         Self {
-            phi: phi.sin_cos(),
-            theta: theta.sin_cos(),
+            phi: small_sin_cos(phi),
+            theta: small_sin_cos(theta),
             psi: psi.sin_cos(),
         }
     }
@@ -137,27 +138,29 @@ pub fn rot_yx_small(phi: f64, theta: f64) -> Mat3 {
 
 /// Euler-angle rate transform T(Θ): Θ̇ = T(Θ) ω (Fossen 2021, eq. 2.29); singular at θ = ±π/2.
 pub fn euler_rate(phi: f64, theta: f64) -> Mat3 {
-    euler_rate_sc(phi.sin_cos(), theta)
+    euler_rate_sc(small_sin_cos(phi), small_sin_cos(theta))
 }
 
-/// T(Θ) from (sin φ, cos φ) and θ (its cosine and tangent are taken here, as in
-/// [`euler_rate`]).
+/// T(Θ) from (sin φ, cos φ) and (sin θ, cos θ): tan θ = sin θ · (1/cos θ) and the third row
+/// φ̇ terms sin φ / cos θ, cos φ / cos θ with the one reciprocal (eq. 2.29; each entry within
+/// two ulps of the libm tan / division form).
 #[inline]
-pub fn euler_rate_sc((sf, cf): (f64, f64), theta: f64) -> Mat3 {
-    let (ct, tt) = (theta.cos(), theta.tan());
-    Mat3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
+pub fn euler_rate_sc((sf, cf): (f64, f64), (st, ct): (f64, f64)) -> Mat3 {
+    let ict = 1.0 / ct;
+    let tt = st * ict;
+    Mat3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf * ict, cf * ict)
 }
 
 /// 6-DOF kinematics η̇ = J(η) ν (eq. 2): η = [x, y, z, φ, θ, ψ] (m, rad), ν = [u, v, w, p, q, r].
 pub fn eta_dot(eta: &Vec6, nu: &Vec6) -> Vec6 {
     let att = Attitude::of(eta);
-    eta_dot_with(eta, nu, &att, &att.rot_nb())
+    eta_dot_with(nu, &att, &att.rot_nb())
 }
 
 /// [`eta_dot`] with the pose's attitude and its R_nb already at hand (the same bits).
 #[inline]
-pub fn eta_dot_with(eta: &Vec6, nu: &Vec6, att: &Attitude, r: &Mat3) -> Vec6 {
-    let t = euler_rate_sc(att.phi, eta[4]);
+pub fn eta_dot_with(nu: &Vec6, att: &Attitude, r: &Mat3) -> Vec6 {
+    let t = euler_rate_sc(att.phi, att.theta);
     let p = r * Vec3::new(nu[0], nu[1], nu[2]);
     let a = t * Vec3::new(nu[3], nu[4], nu[5]);
     Vec6::new(p.x, p.y, p.z, a.x, a.y, a.z)

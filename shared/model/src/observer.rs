@@ -198,6 +198,10 @@ struct Matrices {
     /// [K1; K2; K3; K4; K5] (K3, K4 as applied): each row's product with ỹ is summed in the
     /// same order as the separate products', so one 18 × 3 product gives the same bits.
     stacked: Mat183,
+    /// The stacked gains' entries (i, i mod 3) when every other entry is zero (the gain sets
+    /// are diagonal blocks: eqs. 57–64 and every gain file): then row i of the product is the
+    /// one multiply, the same value up to the sign of an exact zero.
+    diagonal: Option<SVector<f64, 18>>,
 }
 
 #[derive(Debug, Clone)]
@@ -246,6 +250,9 @@ impl Matrices {
             12..15 => k4[(i - 12, j)],
             _ => k5[(i - 15, j)],
         });
+        let diagonal = (0..18)
+            .all(|i| (0..3).all(|j| j == i % 3 || stacked[(i, j)] == 0.0))
+            .then(|| SVector::<f64, 18>::from_fn(|i, _| stacked[(i, i % 3)]));
         Self {
             aw_stiffness: Vec3::from(stiffness),
             aw_damping: Vec3::from(damping),
@@ -260,6 +267,7 @@ impl Matrices {
             tip: g.tip_correction,
             attitude_tc: g.attitude_lowpass_s,
             stacked,
+            diagonal,
         }
     }
 }
@@ -456,7 +464,10 @@ impl Observer {
             self.attitude = [y.roll, y.pitch];
         }
         // Every gain's product with ỹ at once: K1 ỹ, K2 ỹ, K3 ỹ, K4 ỹ, K5 ỹ.
-        let g = self.mat.stacked * innovation;
+        let g = match &self.mat.diagonal {
+            Some(d) => SVector::<f64, 18>::from_fn(|i, _| d[i] * innovation[i % 3]),
+            None => self.mat.stacked * innovation,
+        };
         let k1_y = g.fixed_rows::<6>(0).into_owned();
         let (k2_y, k3_y) = (g.fixed_rows::<3>(6).into_owned(), g.fixed_rows::<3>(9).into_owned());
         let (k4_y, k5_y) = (g.fixed_rows::<3>(12).into_owned(), g.fixed_rows::<3>(15).into_owned());
@@ -641,6 +652,41 @@ mod tests {
         assert!(
             (c.y - 79.282 * 0.002).abs() < 1e-3 && (c.z - c.y / -115.0).abs() < 1e-12,
             "{c:?}"
+        );
+    }
+
+    #[test]
+    fn diagonal_gains_take_the_short_product_and_give_the_dense_products_values() {
+        let (m, d) = model();
+        let crane = paper_crane();
+        let mut fast = Observer::new(&paper(Scaling::MassScaled), m, d, Vec3::zeros(), Some(crane)).unwrap();
+        assert!(fast.mat.diagonal.is_some(), "the paper's gains are diagonal blocks");
+        let mut dense = fast.clone();
+        dense.mat.diagonal = None;
+        for k in 0..3000 {
+            let t = k as f64 * 0.1;
+            let y = crate::test_support::meas(
+                0.3 * (0.05 * t).sin(),
+                -0.2 * (0.031 * t).cos(),
+                0.01 * (0.02 * t).sin(),
+                0.002 * (0.9 * t).sin(),
+                0.011 + 0.001 * (0.7 * t).cos(),
+                4.9e6 * (1.0 + 0.01 * (0.1 * t).sin()),
+            );
+            let tau = Vec3::new(1e5, -2e4, 3e6);
+            let (a, b) = (fast.step(&y, &tau, 0.1).unwrap(), dense.step(&y, &tau, 0.1).unwrap());
+            // `==` on the values: equal numbers, an exact zero of either sign.
+            assert_eq!(a, b, "step {k}");
+        }
+        // A gain with an off-diagonal entry takes the full product.
+        let mut g = paper(Scaling::MassScaled);
+        g.k2[0][1] = 1e-3;
+        assert!(
+            Observer::new(&g, m, d, Vec3::zeros(), Some(crane))
+                .unwrap()
+                .mat
+                .diagonal
+                .is_none()
         );
     }
 

@@ -15,6 +15,9 @@ pub struct Oscillators {
     phase: Vec<f64>,
     rot_half: Vec<(f64, f64)>,
     rot_full: Vec<(f64, f64)>,
+    /// sin and cos of the whole-step rotation as two arrays, for `advance`'s loop.
+    full_sin: Vec<f64>,
+    full_cos: Vec<f64>,
     /// cos and sin at the current time.
     pub cos: Vec<f64>,
     pub sin: Vec<f64>,
@@ -28,6 +31,8 @@ impl Oscillators {
         let mut s = Self {
             rot_half: omega.iter().map(|w| (w * 0.5 * dt).sin_cos()).collect(),
             rot_full: omega.iter().map(|w| (w * dt).sin_cos()).collect(),
+            full_sin: omega.iter().map(|w| (w * dt).sin_cos().0).collect(),
+            full_cos: omega.iter().map(|w| (w * dt).sin_cos().1).collect(),
             omega,
             phase,
             cos: vec![0.0; n],
@@ -103,11 +108,13 @@ impl Oscillators {
             self.resync();
             return;
         }
-        for k in 0..self.omega.len() {
-            let (s, c) = self.rot_full[k];
-            let (ck, sk) = (self.cos[k], self.sin[k]);
-            self.cos[k] = ck * c - sk * s;
-            self.sin[k] = sk * c + ck * s;
+        // Zipped slices of one length: no bounds checks, so the loop runs in SIMD lanes (the
+        // same products per component).
+        let rot = self.full_sin.iter().zip(&self.full_cos);
+        for ((ck, sk), (&s, &c)) in self.cos.iter_mut().zip(self.sin.iter_mut()).zip(rot) {
+            let (c0, s0) = (*ck, *sk);
+            *ck = c0 * c - s0 * s;
+            *sk = s0 * c + c0 * s;
         }
     }
 

@@ -12,7 +12,7 @@ use crate::propulsion::{Propulsion, UNIT_STATES, UnitOutput};
 use crate::rng::{Stream, stream};
 use crate::vessel::VesselModel;
 use crate::waves::{Jonswap, WaveComponents, WaveLoads};
-use crate::wind::{WindField, WindLoadModel, relative_wind, relative_wind_with};
+use crate::wind::{WindField, WindLoadModel, relative_wind, relative_wind_velocity};
 use dp_config::data::{DataDir, HydroData, RaoTable, WindCoefficients};
 use dp_config::scenario::ObserverSetup;
 use dp_config::{ConfigError, Scenario, Vessel};
@@ -364,7 +364,7 @@ impl Plant {
         // load, wind, crane, buoyancy): the same expressions as before, so the same bits.
         let att = Attitude::of(&eta);
         let r_nb = att.rot_nb();
-        dx[0..6].copy_from_slice(eta_dot_with(&eta, &nu, &att, &r_nb).as_slice());
+        dx[0..6].copy_from_slice(eta_dot_with(&nu, &att, &r_nb).as_slice());
         let nu_c = match self.current {
             Some(_) => {
                 // flow_velocity_body: R_nbᵀ v_c,NED.
@@ -391,8 +391,8 @@ impl Plant {
             loads.current = self.vessel.current_force(&nu, &nu_r);
         }
         if self.wind.is_some() {
-            let (v_rw, gamma) = relative_wind_with(&self.step_wind_ned, nu[0], nu[1], &att.rot_z());
-            loads.wind = self.wind_model.load(v_rw, gamma);
+            let rw = relative_wind_velocity(&self.step_wind_ned, nu[0], nu[1], &att.rot_z());
+            loads.wind = self.wind_model.load_relative(rw);
         }
         if let Some(w) = &self.waves {
             loads.wave1 = self.stage_wave[stage];

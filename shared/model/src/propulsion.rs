@@ -40,21 +40,26 @@ pub struct Propulsion {
     k_tb: f64,
     k_qa: f64,
     k_qb: f64,
-    eta_r: f64,
-    wake: f64,
     /// Rated engine torque (N m) and power (W), rated engine speed (rev/s).
     torque_rated: f64,
     power_rated: f64,
     engine_speed_rated: f64,
     gear_ratio: f64,
-    eta_trm: f64,
-    inertia: f64,
     gov_kp: f64,
     gov_ki: f64,
     /// Fuel per cylinder and cycle at rated torque (kg).
     pub fuel_rated: f64,
     /// Propeller speed at rated engine speed (rev/s).
     pub prop_speed_rated: f64,
+    /// Constants of the derivative, formed once: ρ D⁴ (thrust), ρ D⁵ / η_R (torque), (1 − w) / D
+    /// (advance ratio per inflow speed and speed), η_trm r_gear (shaft torque per engine torque),
+    /// 1 / (2π I) and 1 / n_rated.
+    thrust_k: f64,
+    torque_k: f64,
+    advance_k: f64,
+    shaft_k: f64,
+    inv_inertia: f64,
+    inv_speed_rated: f64,
     /// Delay in plant steps and the ring buffer of demands (one row per step).
     delay_steps: usize,
     ring: Vec<f64>,
@@ -103,18 +108,20 @@ impl Propulsion {
             k_tb: p.k_tb,
             k_qa: p.k_qa,
             k_qb: p.k_qb,
-            eta_r: p.relative_rotative_efficiency,
-            wake: p.wake_fraction,
             torque_rated,
             power_rated,
             engine_speed_rated,
             gear_ratio: e.gear_ratio,
-            eta_trm: e.transmission_efficiency,
-            inertia: e.inertia_kg_m2,
             gov_kp: e.governor_kp,
             gov_ki: e.governor_ki,
             fuel_rated,
             prop_speed_rated: engine_speed_rated / e.gear_ratio,
+            thrust_k: cfg.water_density_kg_m3 * p.diameter_m.powi(4),
+            torque_k: cfg.water_density_kg_m3 * p.diameter_m.powi(5) / p.relative_rotative_efficiency,
+            advance_k: (1.0 - p.wake_fraction) / p.diameter_m,
+            shaft_k: e.transmission_efficiency * e.gear_ratio,
+            inv_inertia: 1.0 / (TAU * e.inertia_kg_m2),
+            inv_speed_rated: e.gear_ratio / engine_speed_rated,
             delay_steps,
             ring: vec![0.0; n * (delay_steps + 1)],
             head: 0,
@@ -158,21 +165,19 @@ impl Propulsion {
     /// Thrust (N) and propeller torque (N m) at speed n (rev/s) with inflow speed `v_in` (m/s)
     /// along the thrust axis.
     #[inline]
+    /// (Eqs. 7–8 with J = (1 − w) V_A / (|n| D) clamped to [0, J_max]: T = ρ D⁴ K_T n|n|,
+    /// Q = ρ D⁵ K_Q n|n| / η_R, with the constants formed once.)
     pub fn thrust_torque(&self, n: f64, v_in: f64) -> (f64, f64) {
         let an = n.abs();
         let j = if an > 1e-6 {
-            (n.signum() * (1.0 - self.wake) * v_in / (an * self.diameter)).clamp(0.0, J_MAX)
+            (n.signum() * self.advance_k * v_in / an).clamp(0.0, J_MAX)
         } else {
             0.0
         };
         let kt = self.k_ta * j + self.k_tb;
         let kq = self.k_qa * j + self.k_qb;
         let nn = n * an;
-        let d4 = self.diameter.powi(4);
-        (
-            self.rho * nn * d4 * kt,
-            self.rho * nn * d4 * self.diameter * kq / self.eta_r,
-        )
+        (self.thrust_k * nn * kt, self.torque_k * nn * kq)
     }
 
     /// Engine torque (N m) for fuel index u at engine speed n_e (rev/s): eq. 11 with m_f = |u|
@@ -224,7 +229,7 @@ impl Propulsion {
         for i in 0..self.len() {
             let (n, integ) = (x[2 * i], x[2 * i + 1]);
             let n_ref = n_ref[i];
-            let e = (n_ref - n) / self.prop_speed_rated;
+            let e = (n_ref - n) * self.inv_speed_rated;
             let raw = self.gov_kp * e + self.gov_ki * integ;
             let u = raw.clamp(-1.0, 1.0);
             // Anti-windup: stop integrating when saturated and the error pushes further out.
@@ -232,7 +237,7 @@ impl Propulsion {
             let n_e = n * self.gear_ratio;
             let m_b = self.engine_torque(u, n_e);
             let (thrust, m_p) = self.thrust_torque(n, self.inflow(i, nu));
-            dx[2 * i] = (m_b * self.eta_trm * self.gear_ratio - m_p) / (TAU * self.inertia);
+            dx[2 * i] = (m_b * self.shaft_k - m_p) * self.inv_inertia;
             dx[2 * i + 1] = if windup { 0.0 } else { e };
             let p = &self.units[i].position;
             let f = match self.units[i].kind {

@@ -34,6 +34,8 @@ struct MemoryBlock {
 pub struct FluidMemory {
     blocks: Vec<MemoryBlock>,
     n_states: usize,
+    /// The CPU has AVX and FMA (`math::has_avx_fma`).
+    fma: bool,
 }
 
 impl FluidMemory {
@@ -74,6 +76,7 @@ impl FluidMemory {
         Ok(Self {
             blocks,
             n_states: offset,
+            fma: crate::math::has_avx_fma(),
         })
     }
 
@@ -87,14 +90,21 @@ impl FluidMemory {
     }
 
     /// Writes ẋ for states `x` driven by ν and returns μ (N, N m): per block
-    /// ẋ_r = A_r x_r + B_r ν_j and μ_i += C_r x_r.
+    /// ẋ_r = A_r x_r + B_r ν_j and μ_i += C_r x_r (Cummins' convolution as a state-space
+    /// approximation, Fossen 2021 §5.4), each row and the output formed with fused multiply-adds:
+    /// in 256-bit vectors where the CPU has AVX and FMA, else the portable build's `mul_add`
+    /// (the correctly rounded libm `fma`), so the same bits either way.
     #[inline(always)]
     pub fn derivative(&self, x: &[f64], nu: &Vec6, dx: &mut [f64]) -> Vec6 {
+        #[cfg(target_arch = "x86_64")]
+        if self.fma {
+            // SAFETY: `fma` is true only if the CPU reported AVX and FMA (`math::has_avx_fma`).
+            return unsafe { memory_avx::derivative(&self.blocks, x, nu, dx) };
+        }
         let mut mu = Vec6::zeros();
         for b in &self.blocks {
             // The order of every block is known at compile time inside `block::<N>` (the
-            // data set's are 3 and 4), so its loops unroll; the sums are formed in the same
-            // order for every N, hence the same bits.
+            // data set's are 3 and 4), so its loops unroll.
             let out = match b.n {
                 0 => 0.0,
                 1 => block::<1>(b, x, nu, dx),
@@ -110,15 +120,13 @@ impl FluidMemory {
 }
 
 /// One fluid-memory block of order N: writes ẋ_r = A_r x_r + B_r ν_j into `dx` and returns
-/// C_r x_r (s = B_r,i ν_j, then + A_r,ij x_j for j = 0, 1, …; the output summed over i in order).
+/// C_r x_r: row i is s_i = B_r,i ν_j, then s_i ← A_r,ij x_j + s_i (fused) for j = 0, 1, …; the
+/// output o ← C_r,i x_i + o (fused) for i = 0, 1, ….
 #[inline(always)]
 fn block<const N: usize>(b: &MemoryBlock, x: &[f64], nu: &Vec6, dx: &mut [f64]) -> f64 {
     let xs: &[f64; N] = x[b.offset..b.offset + N].try_into().expect("block states");
     let dxs: &mut [f64; N] = (&mut dx[b.offset..b.offset + N]).try_into().expect("block derivatives");
     let u = nu[b.col];
-    // Row i: s_i = B_r,i ν_j, then s_i += A_r,ij x_j for j = 0, 1, …: the rows side by side,
-    // over all four (zero-padded) rows so that they fill one 256-bit or two 128-bit vectors;
-    // rows N.. are dropped.
     let mut s = [0.0; 4];
     for i in 0..4 {
         s[i] = b.br[i] * u;
@@ -126,15 +134,67 @@ fn block<const N: usize>(b: &MemoryBlock, x: &[f64], nu: &Vec6, dx: &mut [f64]) 
     for j in 0..N {
         let (col, xj) = (&b.ar_cols[j], xs[j]);
         for i in 0..4 {
-            s[i] += col[i] * xj;
+            s[i] = col[i].mul_add(xj, s[i]);
         }
     }
     dxs.copy_from_slice(&s[..N]);
     let mut out = 0.0;
     for i in 0..N {
-        out += b.cr[i] * xs[i];
+        out = b.cr[i].mul_add(xs[i], out);
     }
     out
+}
+
+/// [`block`] with the four rows of a block in one 256-bit vector (each lane the portable
+/// build's operation).
+#[cfg(target_arch = "x86_64")]
+mod memory_avx {
+    use super::MemoryBlock;
+    use crate::math::Vec6;
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    unsafe fn block<const N: usize>(b: &MemoryBlock, x: &[f64], u: f64, dx: &mut [f64]) -> f64 {
+        let xs: &[f64; N] = x[b.offset..b.offset + N].try_into().expect("block states");
+        let dxs: &mut [f64; N] = (&mut dx[b.offset..b.offset + N]).try_into().expect("block derivatives");
+        // SAFETY: AVX and FMA are enabled in the caller; every load and store is of a
+        // [f64; 4] in a row.
+        unsafe {
+            let mut s = _mm256_mul_pd(_mm256_loadu_pd(b.br.as_ptr()), _mm256_set1_pd(u));
+            for j in 0..N {
+                s = _mm256_fmadd_pd(_mm256_loadu_pd(b.ar_cols[j].as_ptr()), _mm256_set1_pd(xs[j]), s);
+            }
+            let mut rows = [0.0; 4];
+            _mm256_storeu_pd(rows.as_mut_ptr(), s);
+            dxs.copy_from_slice(&rows[..N]);
+        }
+        let mut out = 0.0;
+        for i in 0..N {
+            out = b.cr[i].mul_add(xs[i], out);
+        }
+        out
+    }
+
+    #[target_feature(enable = "avx,fma")]
+    pub(super) fn derivative(blocks: &[MemoryBlock], x: &[f64], nu: &Vec6, dx: &mut [f64]) -> Vec6 {
+        let mut mu = Vec6::zeros();
+        for b in blocks {
+            let u = nu[b.col];
+            // SAFETY: AVX and FMA are enabled here.
+            let out = unsafe {
+                match b.n {
+                    0 => 0.0,
+                    1 => block::<1>(b, x, u, dx),
+                    2 => block::<2>(b, x, u, dx),
+                    3 => block::<3>(b, x, u, dx),
+                    4 => block::<4>(b, x, u, dx),
+                    n => unreachable!("fluid-memory block of order {n}: FluidMemory::new allows 0 to 4"),
+                }
+            };
+            mu[b.row] += out;
+        }
+        mu
+    }
 }
 
 /// The vessel's rigid-body and hydrodynamic matrices for one radiation model.
@@ -155,6 +215,8 @@ pub struct VesselModel {
     pub d_potential: Mat6,
     /// Linear viscous damping acting on ν: B_v at the lowest frequency.
     pub d_viscous: Mat6,
+    /// D_p + D_v: the linear damping the derivative applies to ν in one product.
+    d_linear: Mat6,
     /// Quadratic hull drag acting on ν_r (N, N m).
     pub drag: HullDrag,
     /// Hydrostatic restoring G (N/m, N m/rad).
@@ -236,6 +298,7 @@ impl VesselModel {
             m_inv,
             d_potential,
             d_viscous,
+            d_linear: d_potential + d_viscous,
             drag: HullDrag::new(data.rho, data.lpp, data.beam, data.draught, data.wetted_surface),
             g_restoring,
             memory,
@@ -307,13 +370,14 @@ impl VesselModel {
     /// [`VesselModel::hydro_force`] with the pose's sines and cosines at hand (same bits).
     #[inline]
     pub fn hydro_force_with(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6, att: &Attitude) -> Vec6 {
-        -crate::math::coriolis_force(&self.mrb, nu)
-            - crate::math::coriolis_force(&self.ma, nu_r)
-            - self.d_potential * nu
-            - self.d_viscous * nu
-            - mu
-            + self.drag.force(nu_r)
-            + self.restoring_force_with(eta, att)
+        // C(ν)ν is linear in the inertia matrix (Fossen 2021, Thm 3.2): in still water (ν_r =
+        // ν) C_RB(ν)ν + C_A(ν)ν is the one product C_{RB+A}(ν)ν.
+        let coriolis = if nu_r == nu {
+            crate::math::coriolis_force(&self.m, nu)
+        } else {
+            crate::math::coriolis_force(&self.mrb, nu) + crate::math::coriolis_force(&self.ma, nu_r)
+        };
+        -coriolis - self.d_linear * nu - mu + self.drag.force(nu_r) + self.restoring_force_with(eta, att)
     }
 
     /// The part of the hydrodynamic force that is due to the current (N, N m): the difference
@@ -322,5 +386,74 @@ impl VesselModel {
     pub fn current_force(&self, nu: &Vec6, nu_r: &Vec6) -> Vec6 {
         crate::math::coriolis_force(&self.ma, nu) - crate::math::coriolis_force(&self.ma, nu_r) + self.drag.force(nu_r)
             - self.drag.force(nu)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Blocks of every order 1–4 with stable-looking but arbitrary coefficients.
+    fn memory(fma: bool) -> FluidMemory {
+        let mut blocks = Vec::new();
+        let mut offset = 0;
+        for (k, n) in [3usize, 4, 1, 2, 4, 3].into_iter().enumerate() {
+            let f = |i: usize, j: usize| ((k * 7 + i * 3 + j) as f64 * 0.37).sin() * 10f64.powi(k as i32 - 2);
+            let mut ar_cols = [[0.0; 4]; 4];
+            let (mut br, mut cr) = ([0.0; 4], [0.0; 4]);
+            for i in 0..n {
+                for j in 0..n {
+                    ar_cols[j][i] = f(i, j) - if i == j { 2.0 } else { 0.0 };
+                }
+                br[i] = f(i, 9) * 1e5;
+                cr[i] = f(9, i) * 1e3;
+            }
+            blocks.push(MemoryBlock {
+                row: k % 6,
+                col: (k * 5) % 6,
+                n,
+                offset,
+                ar_cols,
+                br,
+                cr,
+            });
+            offset += n;
+        }
+        FluidMemory {
+            blocks,
+            n_states: offset,
+            fma,
+        }
+    }
+
+    #[test]
+    fn fluid_memory_has_the_same_bits_with_and_without_avx() {
+        let (fast, portable) = (memory(crate::math::has_avx_fma()), memory(false));
+        let n = portable.len();
+        for step in 0..200 {
+            let x: Vec<f64> = (0..n).map(|i| ((step * 31 + i) as f64 * 0.113).cos() * 1e-3).collect();
+            let nu = Vec6::from_fn(|i, _| ((step + i) as f64 * 0.7).sin());
+            let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
+            let m1 = fast.derivative(&x, &nu, &mut d1);
+            let m2 = portable.derivative(&x, &nu, &mut d2);
+            assert!(
+                m1.iter().zip(m2.iter()).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "μ, step {step}"
+            );
+            assert!(
+                d1.iter().zip(&d2).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "ẋ, step {step}"
+            );
+            // And the portable rows are A x + B u to rounding.
+            let mut dx = 0.0f64;
+            for b in &portable.blocks {
+                for i in 0..b.n {
+                    let want: f64 =
+                        b.br[i] * nu[b.col] + (0..b.n).map(|j| b.ar_cols[j][i] * x[b.offset + j]).sum::<f64>();
+                    dx = dx.max((d2[b.offset + i] - want).abs() / want.abs().max(1e-300));
+                }
+            }
+            assert!(dx < 1e-12, "relative deviation {dx:e}");
+        }
     }
 }

@@ -114,7 +114,7 @@ impl WaveComponents {
 #[derive(Debug, Clone)]
 pub struct WaveLoads {
     n: usize,
-    /// Phasors of the components, stepped with the plant.
+    /// Phasors of the components, stepped with the plant, padded to whole blocks of [`LANES`].
     osc: Oscillators,
     /// Quantised relative heading the coefficients were last interpolated at.
     beta_set: i64,
@@ -128,11 +128,13 @@ pub struct WaveLoads {
     drift: Vec<[f64; 3]>,
     first_order: bool,
     drift_on: bool,
-    /// Coefficients interpolated at the current relative heading, one row per component:
-    /// Re(c_k,0..6) in [0..6], Im(c_k,0..6) in [8..14], zeros in 6, 7, 14, 15 (padding to two
-    /// 256-bit vectors each), so the DOF of a component are summed side by side (in SIMD lanes)
-    /// and each DOF's sum still runs over k in order.
-    cur: Vec<[f64; ROW]>,
+    /// Coefficients interpolated at the current relative heading, one block per [`LANES`]
+    /// components k = LANES j .. LANES j + LANES − 1: rows 0..6 Re(c_k,dof), rows 6..12
+    /// −Im(c_k,dof), the components side by side in the lanes (zeros past the last component).
+    cur: Vec<Block>,
+    /// The rotations e^{iω_k dt/2} and e^{iω_k dt} in the same blocks: sin, cos of the half
+    /// step, sin, cos of the whole step (the bits of `Oscillators::rotations`; pads 0, 1).
+    rot: Vec<[Lanes; 4]>,
     cur_drift: [f64; 3],
     /// The phasors one step ahead, computed with the stage loads (as `Oscillators::ahead(1.0)`
     /// does) and swapped in by [`WaveLoads::advance`]; valid for the oscillator step in
@@ -142,72 +144,217 @@ pub struct WaveLoads {
     next_for: Option<u64>,
     /// Stage loads last computed: (oscillator step, quantised heading, loads).
     stages: Option<(u64, i64, [Vec6; 3])>,
-    /// The CPU has AVX: the stage pass runs with 256-bit vectors (the same bits).
-    avx: bool,
+    /// The CPU has AVX and FMA: the sums run with 256-bit fused multiply-adds (the same bits
+    /// as the portable build, whose `mul_add` is the correctly rounded libm `fma`).
+    fma: bool,
 }
 
-/// Length of a coefficient row and the offset of its imaginary parts.
-const ROW: usize = 16;
-const IM: usize = 8;
+/// Components summed side by side: component k adds to lane k mod `LANES` of each sum.
+const LANES: usize = 4;
+type Lanes = [f64; LANES];
+/// Re of the six DOF, then −Im of the six DOF, of `LANES` components.
+type Block = [Lanes; 12];
 
 /// The inputs of one pass over the wave components for the stage loads at t + dt/2 and t + dt.
 struct StagePass<'a> {
-    cur: &'a [[f64; ROW]],
+    cur: &'a [Block],
+    rot: &'a [[Lanes; 4]],
     cos: &'a [f64],
     sin: &'a [f64],
-    rot_half: &'a [(f64, f64)],
-    rot_full: &'a [(f64, f64)],
+}
+
+/// Adds the share Re(c_k,dof) cos θ_k − Im(c_k,dof) sin θ_k of one block of components to the
+/// lanes of the six sums (eq. 6, first order): the term as one product and one fused
+/// multiply-add, Re·cos + (−Im·sin), then added to its lane. Two roundings at the term's
+/// magnitude and one at the sum's, where the plain form `acc + (Re·cos − Im·sin)` has three
+/// at the term's and one at the sum's.
+#[inline(always)]
+fn add_block(acc: &mut [Lanes; 6], b: &Block, c: &Lanes, s: &Lanes) {
+    for d in 0..6 {
+        for l in 0..LANES {
+            acc[d][l] += b[d][l].mul_add(c[l], b[6 + d][l] * s[l]);
+        }
+    }
+}
+
+/// The six loads from their lane sums, always in the order (l0 + l1) + (l2 + l3).
+#[inline(always)]
+fn reduce(acc: &[Lanes; 6]) -> [f64; 6] {
+    let mut out = [0.0; 6];
+    for d in 0..6 {
+        out[d] = (acc[d][0] + acc[d][1]) + (acc[d][2] + acc[d][3]);
+    }
+    out
+}
+
+/// The phasors p e^{iα} lane by lane from (cos, sin) of p and (sin, cos) of α: the products of
+/// `Oscillators::ahead` (multiplies and an add, never fused), so the same bits.
+#[inline(always)]
+fn rotate(c: &Lanes, s: &Lanes, sa: &Lanes, ca: &Lanes) -> (Lanes, Lanes) {
+    let (mut rc, mut rs) = ([0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        rc[l] = c[l] * ca[l] - s[l] * sa[l];
+        rs[l] = s[l] * ca[l] + c[l] * sa[l];
+    }
+    (rc, rs)
+}
+
+/// Block `j` of a phasor array (its length is a whole number of blocks).
+#[inline(always)]
+fn lanes(v: &[f64], j: usize) -> Lanes {
+    v[j * LANES..(j + 1) * LANES].try_into().expect("whole blocks")
+}
+
+/// Σ_k over the components of one set of phasors (`first_order`'s sum), portable build.
+fn sum_portable(cur: &[Block], cos: &[f64], sin: &[f64]) -> [f64; 6] {
+    let mut acc = [[0.0; LANES]; 6];
+    for (j, b) in cur.iter().enumerate() {
+        add_block(&mut acc, b, &lanes(cos, j), &lanes(sin, j));
+    }
+    reduce(&acc)
+}
+
+/// The same sums with AVX and FMA: each lane of each 256-bit operation is the portable build's
+/// scalar operation (`mul_add` is the correctly rounded fused multiply-add in both).
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::{Block, LANES, Lanes, reduce};
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    unsafe fn load(v: &Lanes) -> __m256d {
+        // SAFETY: a `Lanes` is four f64 in a row.
+        unsafe { _mm256_loadu_pd(v.as_ptr()) }
+    }
+
+    #[inline(always)]
+    unsafe fn at(v: &[f64], j: usize) -> __m256d {
+        assert!((j + 1) * LANES <= v.len());
+        // SAFETY: the four values j·LANES.. are inside `v` (asserted).
+        unsafe { _mm256_loadu_pd(v.as_ptr().add(j * LANES)) }
+    }
+
+    #[inline(always)]
+    unsafe fn add_block(acc: &mut [__m256d; 6], b: &Block, c: __m256d, s: __m256d) {
+        for d in 0..6 {
+            // SAFETY: AVX and FMA are enabled in every caller.
+            unsafe {
+                let t = _mm256_fmadd_pd(load(&b[d]), c, _mm256_mul_pd(load(&b[6 + d]), s));
+                acc[d] = _mm256_add_pd(acc[d], t);
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn rotate(c: __m256d, s: __m256d, sa: &Lanes, ca: &Lanes) -> (__m256d, __m256d) {
+        // SAFETY: AVX is enabled in every caller.
+        unsafe {
+            let (sa, ca) = (load(sa), load(ca));
+            (
+                _mm256_sub_pd(_mm256_mul_pd(c, ca), _mm256_mul_pd(s, sa)),
+                _mm256_add_pd(_mm256_mul_pd(s, ca), _mm256_mul_pd(c, sa)),
+            )
+        }
+    }
+
+    #[inline(always)]
+    fn lanes_of(acc: &[__m256d; 6]) -> [Lanes; 6] {
+        let mut out = [[0.0; LANES]; 6];
+        for d in 0..6 {
+            // SAFETY: `out[d]` is four f64 in a row; AVX is enabled in every caller.
+            unsafe { _mm256_storeu_pd(out[d].as_mut_ptr(), acc[d]) };
+        }
+        out
+    }
+
+    #[target_feature(enable = "avx,fma")]
+    pub(super) fn sum(cur: &[Block], cos: &[f64], sin: &[f64]) -> [f64; 6] {
+        let mut acc = [_mm256_setzero_pd(); 6];
+        for (j, b) in cur.iter().enumerate() {
+            // SAFETY: AVX and FMA are enabled here; `at` checks its bounds.
+            unsafe { add_block(&mut acc, b, at(cos, j), at(sin, j)) };
+        }
+        reduce(&lanes_of(&acc))
+    }
+
+    #[target_feature(enable = "avx,fma")]
+    pub(super) fn pass(
+        cur: &[Block],
+        rot: &[[Lanes; 4]],
+        cos: &[f64],
+        sin: &[f64],
+        next_cos: &mut [f64],
+        next_sin: &mut [f64],
+    ) -> ([f64; 6], [f64; 6]) {
+        let mut half = [_mm256_setzero_pd(); 6];
+        for (j, (b, r)) in cur.iter().zip(rot).enumerate() {
+            // SAFETY: AVX and FMA are enabled here; `at` checks its bounds.
+            unsafe {
+                let (hc, hs) = rotate(at(cos, j), at(sin, j), &r[0], &r[1]);
+                add_block(&mut half, b, hc, hs);
+            }
+        }
+        let mut full = [_mm256_setzero_pd(); 6];
+        for (j, (b, r)) in cur.iter().zip(rot).enumerate() {
+            let (nc, ns) = (
+                &mut next_cos[j * LANES..(j + 1) * LANES],
+                &mut next_sin[j * LANES..(j + 1) * LANES],
+            );
+            // SAFETY: AVX and FMA are enabled here; `at` checks its bounds, the stores go to
+            // the four-value slices just taken.
+            unsafe {
+                let (fc, fs) = rotate(at(cos, j), at(sin, j), &r[2], &r[3]);
+                _mm256_storeu_pd(nc.as_mut_ptr(), fc);
+                _mm256_storeu_pd(ns.as_mut_ptr(), fs);
+                add_block(&mut full, b, fc, fs);
+            }
+        }
+        (reduce(&lanes_of(&half)), reduce(&lanes_of(&full)))
+    }
+}
+
+/// [`sum_portable`] with AVX and FMA where the CPU has them (the same bits either way).
+fn sum(cur: &[Block], cos: &[f64], sin: &[f64], fma: bool) -> [f64; 6] {
+    #[cfg(target_arch = "x86_64")]
+    if fma {
+        // SAFETY: `fma` is true only if the CPU reported AVX and FMA (`math::has_avx_fma`).
+        return unsafe { avx::sum(cur, cos, sin) };
+    }
+    let _ = fma;
+    sum_portable(cur, cos, sin)
 }
 
 impl StagePass<'_> {
-    /// Runs the pass with 256-bit vectors where the CPU has AVX (`avx`, detected once when the
-    /// loads are built), else with the baseline's. The two give the same bits: the same
-    /// element-wise products, differences and sums in the same order, only more DOF per
-    /// instruction (Rust never fuses a multiply and an add on its own).
-    fn run(&self, next_cos: &mut [f64], next_sin: &mut [f64], avx: bool) -> ([f64; 6], [f64; 6]) {
+    /// Runs the pass with 256-bit fused multiply-adds where the CPU has AVX and FMA, else with
+    /// the portable build's `mul_add` (libm's correctly rounded `fma`): the same operations in
+    /// the same order, so the same bits.
+    fn run(&self, next_cos: &mut [f64], next_sin: &mut [f64], fma: bool) -> ([f64; 6], [f64; 6]) {
         #[cfg(target_arch = "x86_64")]
-        if avx {
-            // SAFETY: `avx` is true only if `is_x86_feature_detected!("avx")` said so.
-            return unsafe { self.run_avx(next_cos, next_sin) };
+        if fma {
+            // SAFETY: `fma` is true only if the CPU reported AVX and FMA (`math::has_avx_fma`).
+            return unsafe { avx::pass(self.cur, self.rot, self.cos, self.sin, next_cos, next_sin) };
         }
-        let _ = avx;
-        self.run_generic::<6>(next_cos, next_sin)
+        let _ = fma;
+        self.run_portable(next_cos, next_sin)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    fn run_avx(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
-        // Eight lanes (the six DOF and two zero pads): two whole 256-bit vectors per stage.
-        self.run_generic::<IM>(next_cos, next_sin)
-    }
-
-    /// For each component k: the phasor a half and a whole step ahead (the products of
-    /// `Oscillators::ahead`), the latter written to `next_cos`, `next_sin`; and its share
-    /// Re(c_ik) cos θ_k − Im(c_ik) sin θ_k added to the loads of both stages, DOF by DOF, over
-    /// the first `L` lanes of the row (6, or 8 with the zero pads, which stay zero).
-    #[inline(always)]
-    fn run_generic<const L: usize>(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
-        // Two passes, one per stage, so that each runs its L lanes in whole vectors.
-        let mut half = [0.0; L];
-        let phasors = self.cos.iter().zip(self.sin).zip(self.rot_half);
-        for (((&c, &s), &(sh, ch)), row) in phasors.zip(self.cur) {
-            let (hc, hs) = (c * ch - s * sh, s * ch + c * sh);
-            for d in 0..L {
-                half[d] += row[d] * hc - row[IM + d] * hs;
-            }
+    /// For each block of components: the phasors a half and a whole step ahead (the products
+    /// of `Oscillators::ahead`, lane by lane, so the same bits), the latter written to
+    /// `next_cos`, `next_sin`; and their shares added to the lane sums of both stages.
+    fn run_portable(&self, next_cos: &mut [f64], next_sin: &mut [f64]) -> ([f64; 6], [f64; 6]) {
+        let mut half = [[0.0; LANES]; 6];
+        for (j, (b, r)) in self.cur.iter().zip(self.rot).enumerate() {
+            let (hc, hs) = rotate(&lanes(self.cos, j), &lanes(self.sin, j), &r[0], &r[1]);
+            add_block(&mut half, b, &hc, &hs);
         }
-        let mut full = [0.0; L];
-        let phasors = self.cos.iter().zip(self.sin).zip(self.rot_full);
-        let next = next_cos.iter_mut().zip(next_sin.iter_mut());
-        for ((((&c, &s), &(sf, cf)), row), (nc, ns)) in phasors.zip(self.cur).zip(next) {
-            let (fc, fs) = (c * cf - s * sf, s * cf + c * sf);
-            *nc = fc;
-            *ns = fs;
-            for d in 0..L {
-                full[d] += row[d] * fc - row[IM + d] * fs;
-            }
+        let mut full = [[0.0; LANES]; 6];
+        for (j, (b, r)) in self.cur.iter().zip(self.rot).enumerate() {
+            let (fc, fs) = rotate(&lanes(self.cos, j), &lanes(self.sin, j), &r[2], &r[3]);
+            next_cos[j * LANES..(j + 1) * LANES].copy_from_slice(&fc);
+            next_sin[j * LANES..(j + 1) * LANES].copy_from_slice(&fs);
+            add_block(&mut full, b, &fc, &fs);
         }
-        (std::array::from_fn(|d| half[d]), std::array::from_fn(|d| full[d]))
+        (reduce(&half), reduce(&full))
     }
 }
 
@@ -305,9 +452,27 @@ impl WaveLoads {
                 }
             }
         }
+        // The bank is padded to whole blocks with components of frequency and phase zero
+        // (cos 1, sin 0 for ever), whose coefficients stay zero.
+        let np = n.div_ceil(LANES) * LANES;
+        let pad = |v: &[f64]| {
+            v.iter()
+                .copied()
+                .chain(std::iter::repeat(0.0))
+                .take(np)
+                .collect::<Vec<_>>()
+        };
+        let osc = Oscillators::new(pad(&comps.omega), pad(&comps.phase), dt);
+        let mut rot = vec![[[0.0; LANES]; 4]; np / LANES];
+        let (rot_half, rot_full) = osc.rotations();
+        for (k, (&(sh, ch), &(sf, cf))) in rot_half.iter().zip(rot_full).enumerate() {
+            let r = &mut rot[k / LANES];
+            let l = k % LANES;
+            (r[0][l], r[1][l], r[2][l], r[3][l]) = (sh, ch, sf, cf);
+        }
         let mut s = Self {
             n,
-            osc: Oscillators::new(comps.omega.clone(), comps.phase.clone(), dt),
+            osc,
             beta_set: i64::MIN,
             d_heading,
             n_heading: nh,
@@ -316,13 +481,14 @@ impl WaveLoads {
             drift,
             first_order,
             drift_on,
-            cur: vec![[0.0; ROW]; n],
+            cur: vec![[[0.0; LANES]; 12]; np / LANES],
+            rot,
             cur_drift: [0.0; 3],
-            next_cos: vec![0.0; n],
-            next_sin: vec![0.0; n],
+            next_cos: vec![0.0; np],
+            next_sin: vec![0.0; np],
             next_for: None,
             stages: None,
-            avx: crate::math::has_avx(),
+            fma: crate::math::has_avx_fma(),
         };
         s.set_heading(0.0);
         Ok(s)
@@ -349,9 +515,11 @@ impl WaveLoads {
         for dof in 0..6 {
             let a = (h0 * 6 + dof) * n;
             let b = (h1 * 6 + dof) * n;
-            for (k, row) in self.cur.iter_mut().enumerate() {
-                row[dof] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
-                row[IM + dof] = self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w;
+            for k in 0..n {
+                let blk = &mut self.cur[k / LANES];
+                let l = k % LANES;
+                blk[dof][l] = self.c_re[a + k] * (1.0 - w) + self.c_re[b + k] * w;
+                blk[6 + dof][l] = -(self.c_im[a + k] * (1.0 - w) + self.c_im[b + k] * w);
             }
         }
         for i in 0..3 {
@@ -367,9 +535,10 @@ impl WaveLoads {
     /// t + dt is kept as the next step's load at t when the heading stays and the next step is
     /// not an exact re-evaluation of the phasors (where the recurrence's rounding is dropped).
     /// A second call at the same step and heading (the plant's output, then its step) returns
-    /// the loads already computed. Every load is the sum Σ_k over the components in the order
-    /// k = 0, 1, …, exactly as [`WaveLoads::load_now`] forms it, so the result has the same bits
-    /// as evaluating each stage on its own.
+    /// the loads already computed. Every load is formed exactly as [`WaveLoads::load_now`] forms
+    /// it (component k into lane k mod 4 in the order of k, fused multiply-adds, the lanes summed
+    /// as (l0 + l1) + (l2 + l3)), so the result has the same bits as evaluating each stage on
+    /// its own.
     pub fn stage_loads(&mut self) -> [Vec6; 3] {
         let step = self.osc.steps();
         let q = self.beta_set;
@@ -381,15 +550,13 @@ impl WaveLoads {
             Some((s, h, loads)) if s + 1 == step && h == q && !step.is_multiple_of(RESYNC) => loads[2],
             _ => self.load_now(),
         };
-        let (rot_half, rot_full) = self.osc.rotations();
         let pass = StagePass {
             cur: &self.cur,
+            rot: &self.rot,
             cos: &self.osc.cos,
             sin: &self.osc.sin,
-            rot_half,
-            rot_full,
         };
-        let (half, full) = pass.run(&mut self.next_cos, &mut self.next_sin, self.avx);
+        let (half, full) = pass.run(&mut self.next_cos, &mut self.next_sin, self.fma);
         self.next_for = Some(step);
         let loads = [now, Vec6::from(half), Vec6::from(full)];
         self.stages = Some((step, q, loads));
@@ -415,16 +582,10 @@ impl WaveLoads {
     /// First-order wave load (body axes, N and N m) for the given phasors, at the heading last
     /// set: τ_i = Σ_k Re(c_ik) cos θ_k − Im(c_ik) sin θ_k.
     fn first_order(&self, cos: &[f64], sin: &[f64]) -> Vec6 {
-        let mut tau = [0.0; 6];
         if !self.first_order {
             return Vec6::zeros();
         }
-        for ((row, &c), &s) in self.cur.iter().zip(cos).zip(sin) {
-            for d in 0..6 {
-                tau[d] += row[d] * c - row[IM + d] * s;
-            }
-        }
-        Vec6::from(tau)
+        Vec6::from(sum(&self.cur, cos, sin, self.fma))
     }
 
     /// Mean drift load (body axes: surge N, sway N, yaw N m) at the heading last set.
@@ -460,19 +621,28 @@ mod tests {
         }
     }
 
+    /// Re and Im of coefficient (component k, DOF d) at the heading last set.
+    fn coef(w: &WaveLoads, k: usize, d: usize) -> (f64, f64) {
+        let b = &w.cur[k / LANES];
+        (b[d][k % LANES], -b[6 + d][k % LANES])
+    }
+
     /// The loads at t, t + dt/2 and t + dt the straightforward way: each stage's phasors by
-    /// `Oscillators::ahead`, each DOF summed over the components in order (as before issue 18).
+    /// `Oscillators::ahead`, each DOF's sum written out component by component (component k
+    /// into lane k mod 4, in the order of k, with `mul_add`), one stage at a time.
     fn plain(w: &WaveLoads) -> [Vec6; 3] {
         let sum = |cos: &[f64], sin: &[f64]| {
             Vec6::from_fn(|d, _| {
-                let mut s = 0.0;
+                let mut lane = [0.0; 4];
                 for k in 0..w.n {
-                    s += w.cur[k][d] * cos[k] - w.cur[k][IM + d] * sin[k];
+                    let (re, im) = coef(w, k, d);
+                    lane[k % 4] += re.mul_add(cos[k], -im * sin[k]);
                 }
-                s
+                (lane[0] + lane[1]) + (lane[2] + lane[3])
             })
         };
-        let (mut c, mut s) = (vec![0.0; w.n], vec![0.0; w.n]);
+        let np = w.osc.len();
+        let (mut c, mut s) = (vec![0.0; np], vec![0.0; np]);
         let now = sum(&w.osc.cos, &w.osc.sin);
         w.osc.ahead(0.5, &mut c, &mut s);
         let half = sum(&c, &s);
@@ -486,15 +656,22 @@ mod tests {
 
     #[test]
     fn stage_loads_and_advance_give_the_bits_of_the_plain_evaluation() {
+        // 120 components (whole lanes) and 118 (the bank padded with two).
+        for n in [120, 118] {
+            stage_loads_match_the_plain_evaluation(n);
+        }
+    }
+
+    fn stage_loads_match_the_plain_evaluation(n: usize) {
         let spec = Jonswap {
             hs: 2.0,
             omega_p: 0.7,
             gamma: 3.3,
         };
-        let comps = WaveComponents::realise(&spec, 120, 0.25, 3.0, &mut stream(7, Stream::Waves));
+        let comps = WaveComponents::realise(&spec, n, 0.25, 3.0, &mut stream(7, Stream::Waves));
         let mut fast = WaveLoads::new(&comps, 0.01, &table(6, true), &table(3, false), true, true).unwrap();
         let mut baseline_isa = fast.clone();
-        baseline_isa.avx = false;
+        baseline_isa.fma = false;
         let mut reference = fast.clone();
         let mut reused = 0;
         // Across three re-evaluations of the phasors, with the heading held for 37 steps at a
@@ -535,5 +712,69 @@ mod tests {
             }
         }
         assert!(reused > 250, "the end-of-step load was reused {reused} times");
+    }
+
+    /// The sum of exactly representable pieces to within an ulp (Neumaier's compensated sum).
+    fn exact_sum(terms: impl Iterator<Item = f64>) -> f64 {
+        let (mut s, mut comp) = (0.0f64, 0.0f64);
+        let mut add = |x: f64| {
+            let t = s + x;
+            comp += if s.abs() >= x.abs() { (s - t) + x } else { (x - t) + s };
+            s = t;
+        };
+        terms.for_each(&mut add);
+        s + comp
+    }
+
+    #[test]
+    fn fused_lane_sums_are_closer_to_the_exact_load_than_the_sequential_sum() {
+        // The pass of before issue 18's third round summed τ_d = Σ_k Re c_kd cos θ_k − Im c_kd
+        // sin θ_k in one sequential chain, the term with three roundings; the fused lane sums
+        // round the term twice and spread the chain over four lanes. Against the sum formed
+        // to within an ulp, over 1000 steps at three headings of a 120-component sea, both
+        // errors are rounding noise (below 1e-15 of the loads) and the fused one is the smaller
+        // (measured: fused/sequential 0.89, 0.85, 0.66, 0.71 for seeds 11–14; over 300 steps
+        // at one heading the two are within 5 % either way: the terms are of the size of the
+        // sum, so one rounding per term at the sum's magnitude dominates both).
+        let spec = Jonswap {
+            hs: 2.0,
+            omega_p: 0.7,
+            gamma: 3.3,
+        };
+        let comps = WaveComponents::realise(&spec, 120, 0.25, 3.0, &mut stream(11, Stream::Waves));
+        let mut w = WaveLoads::new(&comps, 0.01, &table(6, true), &table(3, false), true, true).unwrap();
+        let (mut err_fused, mut err_seq, mut scale) = (0.0, 0.0, 0.0);
+        for step in 0..3000 {
+            w.set_heading([0.4, 2.3, 4.0][step / 1000]);
+            let fused = w.load_now();
+            for d in 0..6 {
+                let terms = || (0..w.n).map(|k| (coef(&w, k, d), w.osc.cos[k], w.osc.sin[k]));
+                let mut seq = 0.0;
+                for ((re, im), c, s) in terms() {
+                    seq += re * c - im * s;
+                }
+                // Each term split into exactly representable pieces: re·c = p1 + e1 exactly.
+                let pieces = terms().flat_map(|((re, im), c, s)| {
+                    let p1 = re * c;
+                    let e1 = re.mul_add(c, -p1);
+                    let p2 = -(im * s);
+                    let e2 = (-im).mul_add(s, -p2);
+                    [p1, e1, p2, e2]
+                });
+                let exact = exact_sum(pieces);
+                err_fused += (fused[d] - exact).abs();
+                err_seq += (seq - exact).abs();
+                scale += exact.abs();
+            }
+            w.osc.advance();
+        }
+        assert!(
+            err_fused <= err_seq,
+            "fused {err_fused:e} against sequential {err_seq:e}"
+        );
+        assert!(
+            err_fused < 1e-15 * scale,
+            "fused error {err_fused:e} of loads summing to {scale:e}"
+        );
     }
 }

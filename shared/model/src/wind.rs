@@ -34,20 +34,30 @@ impl WindLoadModel {
     /// sign of γ re-applied to C_Y, C_K, C_N (Blendermann's C_N form holds for γ in [0, π]).
     #[inline]
     pub fn coefficients(&self, gamma: f64) -> WindCoefs {
-        let b = &self.coeff.blendermann;
-        let a = &self.areas;
         let g = if gamma.abs() <= std::f64::consts::PI {
             gamma
         } else {
             crate::math::ssa(gamma)
         };
-        let sign = if g < 0.0 { -1.0 } else { 1.0 };
-        let g = g.abs();
+        let (s, c) = g.sin_cos();
+        self.coefficients_sc(g, s.abs(), c)
+    }
+
+    /// [`WindLoadModel::coefficients`] at γ in [−π, π] with sin |γ| ≥ 0 and cos γ at hand
+    /// (sin 2|γ| = 2 sin|γ| cos γ): the relative wind's direction cosines, so the plant's
+    /// derivative takes no sine or cosine of γ (docs/model.md §8).
+    #[inline]
+    pub fn coefficients_sc(&self, gamma: f64, sin_abs: f64, cos: f64) -> WindCoefs {
+        let b = &self.coeff.blendermann;
+        let a = &self.areas;
+        let sign = if gamma < 0.0 { -1.0 } else { 1.0 };
+        let g = gamma.abs();
         let cdl_af = if g <= FRAC_PI_2 { b.cd_l_af_bow } else { b.cd_l_af_stern };
         let cdl = cdl_af * a.frontal_area_m2 / a.lateral_area_m2;
-        let den = 1.0 - 0.5 * b.delta * (1.0 - cdl / b.cd_t) * (2.0 * g).sin().powi(2);
-        let cx = -cdl_af * g.cos() / den;
-        let cy = b.cd_t * g.sin() / den;
+        let s2 = 2.0 * sin_abs * cos;
+        let den = 1.0 - 0.5 * b.delta * (1.0 - cdl / b.cd_t) * (s2 * s2);
+        let cx = -cdl_af * cos / den;
+        let cy = b.cd_t * sin_abs / den;
         let h_m = a.lateral_area_m2 / a.length_overall_m;
         let ck = b.kappa * (a.centroid_height_m / h_m) * cy;
         let cn = (a.centroid_x_m / a.length_overall_m - 0.18 * (g - FRAC_PI_2)) * cy;
@@ -64,7 +74,25 @@ impl WindLoadModel {
     /// gives no heave or pitch coefficient.
     #[inline]
     pub fn load(&self, v_rw: f64, gamma: f64) -> Vec6 {
-        let c = self.coefficients(gamma);
+        self.load_with(v_rw, &self.coefficients(gamma))
+    }
+
+    /// [`WindLoadModel::load`] for the relative wind (u_rw, v_rw) (m/s, body axes) of
+    /// [`relative_wind_with`]: V_rw = √(u² + v²), γ = −atan2(v, u), cos γ = u / V, sin |γ| =
+    /// |v| / V (eq. 5 and Fossen 2021, eq. 10.7). No load in still air.
+    #[inline]
+    pub fn load_relative(&self, (u_rw, v_rw): (f64, f64)) -> Vec6 {
+        let v = (u_rw * u_rw + v_rw * v_rw).sqrt();
+        if v == 0.0 {
+            return Vec6::zeros();
+        }
+        let inv = 1.0 / v;
+        let gamma = -v_rw.atan2(u_rw);
+        self.load_with(v, &self.coefficients_sc(gamma, v_rw.abs() * inv, u_rw * inv))
+    }
+
+    #[inline]
+    fn load_with(&self, v_rw: f64, c: &WindCoefs) -> Vec6 {
         let a = &self.areas;
         let q = 0.5 * self.coeff.rho_air * v_rw * v_rw;
         let h_m = a.lateral_area_m2 / a.length_overall_m;
@@ -90,10 +118,16 @@ pub fn relative_wind(speed: f64, from_rad: f64, u: f64, v: f64, psi: f64) -> (f6
 /// R(ψ) at hand (the same bits).
 #[inline]
 pub fn relative_wind_with(wind_ned: &Vec3, u: f64, v: f64, rz: &Mat3) -> (f64, f64) {
-    let w = rz.transpose() * wind_ned;
-    let u_rw = u - w.x;
-    let v_rw = v - w.y;
+    let (u_rw, v_rw) = relative_wind_velocity(wind_ned, u, v, rz);
     ((u_rw * u_rw + v_rw * v_rw).sqrt(), -v_rw.atan2(u_rw))
+}
+
+/// The relative wind's body-axes velocity (u_rw, v_rw) = (u, v) − R(ψ)ᵀ v_w,NED (m/s) for the
+/// wind's NED velocity and R(ψ) (Fossen 2021, eq. 10.7).
+#[inline]
+pub fn relative_wind_velocity(wind_ned: &Vec3, u: f64, v: f64, rz: &Mat3) -> (f64, f64) {
+    let w = rz.transpose() * wind_ned;
+    (u - w.x, v - w.y)
 }
 
 /// One first-order Gauss–Markov process ẋ = −x/T + w with stationary standard deviation σ,
