@@ -157,16 +157,28 @@ mod memory_avx {
     unsafe fn block<const N: usize>(b: &MemoryBlock, x: &[f64], u: f64, dx: &mut [f64]) -> f64 {
         let xs: &[f64; N] = x[b.offset..b.offset + N].try_into().expect("block states");
         let dxs: &mut [f64; N] = (&mut dx[b.offset..b.offset + N]).try_into().expect("block derivatives");
-        // SAFETY: AVX and FMA are enabled in the caller; every load and store is of a
-        // [f64; 4] in a row.
+        // SAFETY: AVX and FMA are enabled in the caller; every load is of a [f64; 4] in a row,
+        // every store inside the N values of `dxs` (N = 4: four, N = 3: two and one).
         unsafe {
             let mut s = _mm256_mul_pd(_mm256_loadu_pd(b.br.as_ptr()), _mm256_set1_pd(u));
             for j in 0..N {
                 s = _mm256_fmadd_pd(_mm256_loadu_pd(b.ar_cols[j].as_ptr()), _mm256_set1_pd(xs[j]), s);
             }
-            let mut rows = [0.0; 4];
-            _mm256_storeu_pd(rows.as_mut_ptr(), s);
-            dxs.copy_from_slice(&rows[..N]);
+            // The rows straight into ẋ (through a [f64; 4] the three loads would wait on the
+            // 256-bit store: 6 % of the plant step for the order-3 blocks).
+            let dst = dxs.as_mut_ptr();
+            match N {
+                4 => _mm256_storeu_pd(dst, s),
+                3 => {
+                    _mm_storeu_pd(dst, _mm256_castpd256_pd128(s));
+                    _mm_store_sd(dst.add(2), _mm256_extractf128_pd::<1>(s));
+                }
+                _ => {
+                    let mut rows = [0.0; 4];
+                    _mm256_storeu_pd(rows.as_mut_ptr(), s);
+                    dxs.copy_from_slice(&rows[..N]);
+                }
+            }
         }
         let mut out = 0.0;
         for i in 0..N {
