@@ -307,6 +307,30 @@ mod tests {
     }
 
     #[test]
+    fn euler_rate_is_the_libm_form_to_rounding() {
+        // T(Θ) with one reciprocal of cos θ (issue 18) against libm's tan θ and the divisions,
+        // over roll and pitch to ±1.2 rad: every entry within 8e-16 of its size, four ulps at
+        // most (the series' sin/cos within one, the reciprocal and the product one each,
+        // against libm's tan and one division), and exactly the unit and zero entries.
+        for i in -60..=60 {
+            for j in -60..=60 {
+                let (phi, theta) = (0.02 * i as f64, 0.02 * j as f64 + 0.001);
+                let t = euler_rate(phi, theta);
+                let (sf, cf) = phi.sin_cos();
+                let (ct, tt) = (theta.cos(), theta.tan());
+                let want = Mat3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct);
+                for k in 0..9 {
+                    let (a, b) = (t[k], want[k]);
+                    assert!(
+                        (a - b).abs() <= 8e-16 * b.abs(),
+                        "φ {phi} θ {theta} entry {k}: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn small_sin_cos_is_libm_to_an_ulp() {
         let ulp = |v: f64| f64::from_bits(v.abs().to_bits() + 1) - v.abs();
         let n = 100_000;

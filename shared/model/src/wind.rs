@@ -45,7 +45,7 @@ impl WindLoadModel {
 
     /// [`WindLoadModel::coefficients`] at γ in [−π, π] with sin |γ| ≥ 0 and cos γ at hand
     /// (sin 2|γ| = 2 sin|γ| cos γ): the relative wind's direction cosines, so the plant's
-    /// derivative takes no sine or cosine of γ (docs/model.md §8).
+    /// derivative takes no sine or cosine of γ (docs/model.md §2, "Numerical formulation").
     #[inline]
     pub fn coefficients_sc(&self, gamma: f64, sin_abs: f64, cos: f64) -> WindCoefs {
         let b = &self.coeff.blendermann;
@@ -289,6 +289,27 @@ mod tests {
         assert!((g + FRAC_PI_2).abs() < 1e-12);
         let t = m.load(v, g);
         assert!(t[1] < 0.0, "starboard wind: {t:?}");
+    }
+
+    #[test]
+    fn the_load_from_direction_cosines_is_the_load_from_the_angle() {
+        // The plant's form (issue 18) against the angle form, all round the compass, to
+        // rounding: within 1e-12 of the largest component.
+        let m = container_ship();
+        for k in 0..360 {
+            let a = (k as f64 + 0.37).to_radians();
+            for speed in [0.3, 2.5, 17.0] {
+                let (u, v) = (speed * a.cos(), speed * a.sin());
+                let from_angle = m.load((u * u + v * v).sqrt(), -v.atan2(u));
+                let from_cosines = m.load_relative((u, v));
+                let scale = from_angle.amax();
+                assert!(
+                    (from_angle - from_cosines).amax() <= 1e-12 * scale,
+                    "{k} deg, {speed} m/s: {from_angle:?} vs {from_cosines:?}"
+                );
+            }
+        }
+        assert_eq!(m.load_relative((0.0, 0.0)), Vec6::zeros(), "still air");
     }
 
     #[test]
