@@ -31,8 +31,8 @@ impl Oscillators {
         let mut s = Self {
             rot_half: omega.iter().map(|w| (w * 0.5 * dt).sin_cos()).collect(),
             rot_full: omega.iter().map(|w| (w * dt).sin_cos()).collect(),
-            full_sin: omega.iter().map(|w| (w * dt).sin_cos().0).collect(),
-            full_cos: omega.iter().map(|w| (w * dt).sin_cos().1).collect(),
+            full_sin: Vec::new(),
+            full_cos: Vec::new(),
             omega,
             phase,
             cos: vec![0.0; n],
@@ -40,6 +40,8 @@ impl Oscillators {
             dt,
             step: 0,
         };
+        // The same rotation as two arrays for `advance` (copied, not recomputed).
+        (s.full_sin, s.full_cos) = s.rot_full.iter().copied().unzip();
         s.resync();
         s
     }

@@ -20,7 +20,6 @@ pub struct Warm {
     pub observer: Observer,
     pub pid: Pid,
     pub allocation: Allocation,
-    pub design: Design,
     pub control_dt: f64,
     pub substeps: usize,
     /// Per tick after the warm time: the measurement and the previous command (the observer's
@@ -81,7 +80,6 @@ pub fn warm_with(
         observer,
         pid,
         allocation: controller.allocation,
-        design,
         control_dt: dt,
         substeps: plant.substeps(),
         meas: rec_meas,
