@@ -209,6 +209,23 @@ fn bench_paced_runs_the_real_time_study_in_four_configurations() {
         let cpu = c["cpu_percent_of_one_cpu"].as_f64().unwrap();
         assert!(cpu > 0.0 && cpu < 100.0, "{c}");
     }
+    // The floor beside them: the cold ping-pong, unpinned, on one CPU and polling, every round trip
+    // (3 s at 100 ms) timed, each hop shorter than the tick it slept.
+    let floors = v["cold_ping_pong"]["placements"].as_array().expect("cold_ping_pong");
+    let placements: Vec<&str> = floors.iter().map(|f| f["placement"].as_str().unwrap()).collect();
+    assert_eq!(placements, ["unpinned", "one CPU", "unpinned, polling"]);
+    for f in floors {
+        assert_eq!(f["round_trips"].as_u64(), Some(30), "{f}");
+        let fw = &f["forward_us"];
+        let (p50, p99, max) = (
+            fw["p50"].as_f64().unwrap(),
+            fw["p99"].as_f64().unwrap(),
+            fw["max"].as_f64().unwrap(),
+        );
+        assert!(p50 > 0.0 && p50 <= p99 && p99 <= max && max < 100e3, "{f}");
+        assert_eq!(f["four_hops_p50_us"].as_f64().unwrap(), 4.0 * p50, "{f}");
+    }
     let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
     assert!(md.contains("Real-time latency: paced at 1x"), "{md}");
+    assert!(md.contains("| one CPU ("), "{md}");
 }

@@ -79,6 +79,7 @@ impl PpAcc {
             Extra::None => format!("baseline {p}"),
             Extra::IdlePollers { n } => format!("{p} + {n} idle pollers"),
             Extra::Work { kb } => format!("{p} + {kb} KB touched by each side before its send"),
+            Extra::Cold { interval_ms } => format!("{p}, {interval_ms} ms asleep before each send"),
         }
     }
 }

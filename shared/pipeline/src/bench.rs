@@ -15,7 +15,8 @@
 //! as the pipeline's four polling processes do while one of them has work, on two CPUs.
 //! Another gives each side work between its receive and its send ([`Extra::Work`]): a pass
 //! over a buffer of its own, as a stage's step pulls its state into the cache and evicts the
-//! other processes' (the wake-up path of the next receiver among them).
+//! other processes' (the wake-up path of the next receiver among them). A third sleeps a tick
+//! before each send ([`Extra::Cold`]): one hop of a paced run at 1x, nothing else running.
 
 use anyhow::{Context, Result, anyhow, bail};
 use dp_msgs::services::{self, Channel};
@@ -54,6 +55,10 @@ pub enum Extra {
     IdlePollers { n: usize },
     /// Each side touches `kb` KB of its own memory before each send ([`Work`]).
     Work { kb: usize },
+    /// The ping side sleeps `interval_ms` before each send, as a paced tick's hops come after
+    /// the receiver slept a whole tick on a CPU that may have gone idle: the floor of one hop
+    /// of a paced run, with cold caches, for the real-time study.
+    Cold { interval_ms: u64 },
 }
 
 /// A stage's step as the caches see it: a read-modify-write of one word in every 64-byte line
@@ -304,6 +309,9 @@ fn run_ping<T: Probe + Stamped>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) 
         for i in 0..total {
             if i == o.warmup {
                 measured_from = Instant::now();
+            }
+            if let Extra::Cold { interval_ms } = o.extra {
+                std::thread::sleep(Duration::from_millis(interval_ms));
             }
             work.touch();
             let sent = out.send_stamped(T::probe(i))?;
