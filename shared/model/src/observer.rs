@@ -15,7 +15,7 @@
 //!   k′(I + diag(K5 ỹ)) (eq. 42).
 //! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
 
-use crate::math::{Mat3, Vec3, rot_yx_small, ssa};
+use crate::math::{Mat3, Vec3, rot_yx_small, small_sin_cos, ssa};
 use crate::sensors::Measurement;
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use nalgebra::{SMatrix, SVector};
@@ -193,6 +193,9 @@ struct Matrices {
     k5: Mat3,
     k5_form: K5Form,
     q: Mat3,
+    /// q's diagonal when its other entries are zero (every gain file's q): q c by the three
+    /// multiplies, the same values up to the sign of an exact zero.
+    q_diagonal: Option<Vec3>,
     tip: TipCorrection,
     attitude_tc: f64,
     /// [K1; K2; K3; K4; K5] (K3, K4 as applied): each row's product with ỹ is summed in the
@@ -220,6 +223,9 @@ pub struct Observer {
     crane: Option<CraneGeometry>,
     /// R_ct of the crane (`CraneGeometry::radius`), taken once.
     crane_radius: f64,
+    /// 1 / x of the crane's tip (1/m) for the rotation's yaw equivalent, taken once (0 for a
+    /// tip within 1 m of the origin along x).
+    tip_inv_x: f64,
     xi: Vec6,
     eta: Vec3,
     bias: Vec3,
@@ -228,6 +234,12 @@ pub struct Observer {
     /// The attitude filter's weight for ((dt, time constant) as bits): `lowpass_weight`, kept.
     lowpass: Option<((u64, u64), f64)>,
     started: bool,
+}
+
+/// 1 / x of a crane tip r (1/m), the yaw equivalent's factor of a lateral tip shift; 0 when the
+/// tip is within 1 m of the body origin along x (no yaw lever).
+fn tip_inv_x(r: &Vec3) -> f64 {
+    if r.x.abs() > 1.0 { 1.0 / r.x } else { 0.0 }
 }
 
 fn m3(a: &[[f64; 3]; 3]) -> Mat3 {
@@ -264,6 +276,9 @@ impl Matrices {
             k5,
             k5_form: g.k5_form,
             q: m3(&g.q),
+            q_diagonal: (0..3)
+                .all(|i| (0..3).all(|j| i == j || g.q[i][j] == 0.0))
+                .then(|| Vec3::new(g.q[0][0], g.q[1][1], g.q[2][2])),
             tip: g.tip_correction,
             attitude_tc: g.attitude_lowpass_s,
             stacked,
@@ -296,6 +311,7 @@ impl Observer {
             eta_ref,
             crane,
             crane_radius: crane.map_or(0.0, |c| c.radius()),
+            tip_inv_x: crane.map_or(0.0, |c| tip_inv_x(&c.tip)),
             xi: Vec6::zeros(),
             eta: Vec3::zeros(),
             bias: Vec3::zeros(),
@@ -354,7 +370,7 @@ impl Observer {
     #[inline]
     pub fn tip_shift(&self, crane: &CraneGeometry, phi: f64, theta: f64) -> Vec3 {
         let r = crane.tip;
-        let inv_x = if r.x.abs() > 1.0 { 1.0 / r.x } else { 0.0 };
+        let inv_x = tip_inv_x(&r);
         let yaw_equiv = |dy: f64| dy * inv_x;
         match self.mat.tip {
             TipCorrection::None => Vec3::zeros(),
@@ -371,6 +387,30 @@ impl Observer {
                     -(lateral / x).asin(),
                 )
             }
+        }
+    }
+
+    /// q c (eq. 41) for the observer's own crane `c`: [`Self::tip_shift`] with 1/x of the tip
+    /// taken once, the rotation R_y(θ)R_x(φ) r − r written out without its zero entry, and a
+    /// diagonal q applied by its diagonal (the same sums in the same order as the matrix
+    /// products', up to the sign of an exact zero).
+    #[inline(always)]
+    fn setpoint_shift(&self, c: &CraneGeometry, phi: f64, theta: f64) -> Vec3 {
+        let shift = match self.mat.tip {
+            TipCorrection::Rotation => {
+                let r = c.tip;
+                let (sf, cf) = small_sin_cos(phi);
+                let (st, ct) = small_sin_cos(theta);
+                // rot_yx_small(φ, θ)'s rows [ct, st sf, cf st] and [0, cf, −sf] applied to r.
+                let dx = ct * r.x + (st * sf) * r.y + (cf * st) * r.z - r.x;
+                let dy = cf * r.y + (-sf) * r.z - r.y;
+                Vec3::new(dx, dy, dy * self.tip_inv_x)
+            }
+            _ => self.tip_shift(c, phi, theta),
+        };
+        match &self.mat.q_diagonal {
+            Some(q) => q.component_mul(&shift),
+            None => self.mat.q * shift,
         }
     }
 
@@ -412,7 +452,7 @@ impl Observer {
         };
         let mut off = eta - self.eta_ref;
         off[2] = ssa(off[2]);
-        let shift = self.mat.q * self.tip_shift(c, attitude[0], attitude[1]);
+        let shift = self.setpoint_shift(c, attitude[0], attitude[1]);
         // The additive k̂ has the zeros of k′ off the diagonal: its products without them.
         let apply = |v: &Vec3| match self.mat.k5_form {
             K5Form::Additive => Vec3::new(
@@ -635,6 +675,34 @@ mod tests {
             );
             assert_eq!(ct.k0, k0);
             assert_eq!(ct.at_setpoint, Vec3::zeros());
+        }
+    }
+
+    #[test]
+    fn the_written_out_tip_shift_is_the_matrix_products() {
+        let (m, d) = model();
+        let crane = paper_crane();
+        // Every reading of eq. 41, the paper's q (diagonal) and a q with off-diagonal entries.
+        for tip in [TipCorrection::Rotation, TipCorrection::Printed, TipCorrection::None] {
+            for q in [
+                [[0.1, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.01]],
+                [[1.0, 0.2, 0.0], [-0.1, 1.0, 0.0], [0.0, 0.3, 0.5]],
+            ] {
+                let mut g = paper(Scaling::MassScaled);
+                g.tip_correction = tip;
+                g.q = q;
+                let o = Observer::new(&g, m, d, Vec3::zeros(), Some(crane)).unwrap();
+                assert_eq!(o.mat.q_diagonal.is_some(), q[0][1] == 0.0, "{q:?}");
+                for k in 0..2000 {
+                    let t = k as f64 * 0.37;
+                    // Roll and pitch over ±0.15 rad: the series and libm's sin/cos both.
+                    let (phi, theta) = (0.15 * (0.9 * t).sin(), 0.15 * (0.31 * t).cos());
+                    let fast = o.setpoint_shift(&crane, phi, theta);
+                    let dense = o.mat.q * o.tip_shift(&crane, phi, theta);
+                    // `==` on the values: equal numbers, an exact zero of either sign.
+                    assert_eq!(fast, dense, "{tip:?}, q {q:?}, φ {phi}, θ {theta}");
+                }
+            }
         }
     }
 
