@@ -310,6 +310,7 @@ pub fn run(a: Args) -> Result<()> {
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let t_bench = Instant::now();
     // The step study first, in this process alone, before any other process of the bench runs.
     let step_study = match a.steps {
         true => {
@@ -635,6 +636,10 @@ pub fn run(a: Args) -> Result<()> {
             if met { "" } else { "  (target missed)" }
         );
     }
-    eprintln!("dp bench: {:.1} s -> {}", bench_s, a.out.join("bench.md").display());
+    eprintln!(
+        "dp bench: {:.1} s (the latency part {bench_s:.1} s) -> {}",
+        t_bench.elapsed().as_secs_f64(),
+        a.out.join("bench.md").display()
+    );
     Ok(())
 }

@@ -247,10 +247,13 @@ fn launch_inner(
     let mut rec = Recorder::create(&opts.out, n_units).map_err(|e| anyhow!("{}: {e}", opts.out.display()))?;
     let mut state = RunState::default();
     // The processes inherit the launcher's affinity. Polling processes on one CPU would take it
-    // from the one that has work: spin-then-block runs unpinned.
+    // from the one that has work: spin-then-block and spin run unpinned.
     let pin = opts.pin && opts.waiting == Waiting::Block;
     if opts.pin && !pin {
-        eprintln!("note: --waiting spin-then-block runs without --pin (pollers on one CPU starve each other)");
+        eprintln!(
+            "note: --waiting {} runs without --pin (pollers on one CPU starve each other)",
+            opts.waiting.name()
+        );
     }
     let allowed = dp_transport::sys::allowed_cpus();
     if pin && let Some(&cpu) = allowed.last() {
