@@ -201,12 +201,74 @@ fn split_lockstep_run_over_mutual_tls_is_byte_identical_to_simulate() {
     s.assert_clean();
 }
 
+/// Time the machine itself stood still while a run went on, which no link can be blamed for:
+/// the hypervisor's steal time (/proc/stat, both CPUs) and the gaps of a thread that sleeps 1 ms
+/// at a time (a stall of the whole guest — a vCPU pause, a host-side throttle — shows there
+/// whether or not the guest's kernel counts it as steal).
+struct StallWatch {
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    thread: std::thread::JoinHandle<(Duration, Duration)>,
+    steal0: u64,
+}
+
+/// Steal time of all CPUs so far (USER_HZ ticks, 10 ms each); 0 where /proc/stat has none.
+fn steal_ticks() -> u64 {
+    std::fs::read_to_string("/proc/stat")
+        .ok()
+        .and_then(|t| t.lines().next().map(str::to_owned))
+        .and_then(|l| l.split_whitespace().nth(8).and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// A wake-up later than this after its 1 ms sleep counts as a stall (the scheduler's ordinary
+/// latency on a busy 2-core machine is well under it).
+const STALL_GAP: Duration = Duration::from_millis(5);
+
+impl StallWatch {
+    fn start() -> Self {
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let (mut stalled, mut longest) = (Duration::ZERO, Duration::ZERO);
+            let mut last = Instant::now();
+            while !flag.load(std::sync::atomic::Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(1));
+                let now = Instant::now();
+                let gap = now - last;
+                if gap > STALL_GAP {
+                    stalled += gap;
+                    longest = longest.max(gap);
+                }
+                last = now;
+            }
+            (stalled, longest)
+        });
+        Self {
+            stop,
+            thread,
+            steal0: steal_ticks(),
+        }
+    }
+
+    /// (the watcher's stalls summed, its longest, the steal time) since the start.
+    fn finish(self) -> (Duration, Duration, Duration) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let (stalled, longest) = self.thread.join().unwrap();
+        let steal = Duration::from_millis(10 * steal_ticks().saturating_sub(self.steal0));
+        (stalled, longest, steal)
+    }
+}
+
 /// Overruns of the split run beyond the one-host run's: 1 % of the 600 ticks. At 10x a tick
 /// has 10 ms of wall time and the two Zenoh crossings per tick (truth + measurement out,
 /// estimate + command back) take well under 1 ms on loopback, so the link itself adds none;
 /// what it can add is a scheduling hiccup of the two extra bridge threads on this 2-core
 /// machine shared with builds — a handful of ticks, not the hundreds a link that could not
-/// keep up would cost.
+/// keep up would cost. On top of them, the ticks the machine's own stalls during the split run
+/// can explain ([`StallWatch`]): on the absolute release grid a stall of S late-releases the
+/// next S / period ticks, so each period of stolen or stalled time allows one more overrun (a CI
+/// run once had 280 with 5 on the one host: a stall of ~2.8 s, the whole guest's or the link's —
+/// this tells which).
 const EXTRA_OVERRUNS: u64 = 6;
 
 #[test]
@@ -232,23 +294,40 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
     let (o, t_local) = dp_cmd(&args);
     assert_success(&o, "the one-host paced run");
     let local_overruns = metrics(&local)["wall_clock"]["overruns"].as_u64().unwrap();
+    let local_lines = overrun_lines(&stderr(&o));
 
     let s = Split::new(tmp.path(), "pc");
     let t0 = Instant::now();
+    let watch = StallWatch::start();
     let (a, b) = s.start((&c.tls.0, &c.tls.1), &format!("quic/{addr}"), &paced);
-    s.finish(a, b, Duration::from_secs(60));
+    let (ea, eb) = s.finish(a, b, Duration::from_secs(60));
+    let (stalled, longest, steal) = watch.finish();
     let t_split = t0.elapsed();
     let m = metrics(&s.a_out);
     let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
+    // 10x: a tick's wall period is 10 ms.
+    let period = Duration::from_millis(10);
+    let machine = ((stalled + steal).as_nanos() / period.as_nanos()) as u64;
     eprintln!(
-        "paced 60 s at 10x: one host {:.2} s wall, {local_overruns} overruns; split {:.2} s wall, {overruns} overruns",
+        "paced 60 s at 10x: one host {:.2} s wall, {local_overruns} overruns; split {:.2} s wall, {overruns} overruns; \
+         the machine stood still {:.0} ms (stalls of a 1 ms sleeper, longest {:.0} ms) + {:.0} ms stolen",
         t_local.as_secs_f64(),
-        t_split.as_secs_f64()
+        t_split.as_secs_f64(),
+        stalled.as_secs_f64() * 1e3,
+        longest.as_secs_f64() * 1e3,
+        steal.as_secs_f64() * 1e3
     );
     assert_eq!(m["complete"], true, "{m}");
     assert!(
-        overruns <= local_overruns + EXTRA_OVERRUNS,
-        "split {overruns} overruns, one host {local_overruns} (+{EXTRA_OVERRUNS} allowed)"
+        overruns <= local_overruns + EXTRA_OVERRUNS + machine,
+        "split {overruns} overruns, one host {local_overruns} (+{EXTRA_OVERRUNS} allowed, +{machine} for the \
+         machine's {:.0} ms of stalls and steal)\n\
+         the split's first overruns (A):\n{}\nthe one host's:\n{local_lines}\n\
+         A's split.json: {}\nB's split.json: {}\nB's stderr:\n{eb}",
+        (stalled + steal).as_secs_f64() * 1e3,
+        overrun_lines(&ea),
+        std::fs::read_to_string(s.a_out.join("split.json")).unwrap_or_default(),
+        std::fs::read_to_string(s.b_out.join("split.json")).unwrap_or_default(),
     );
     // Paced at 10x: 60 s simulated in about 6 s of the run (the split's start-up adds the
     // Zenoh connection, at most a few s).
@@ -264,6 +343,16 @@ fn split_paced_run_at_10x_overruns_no_more_than_the_one_host_run() {
     );
     assert_split_files(&s, 600);
     s.assert_clean();
+}
+
+/// The pacer's overrun lines of a run's stderr (the first ten, each with how late its tick was
+/// released): a stall shows as consecutive ticks ever later, a slow link as scattered ones.
+fn overrun_lines(stderr: &str) -> String {
+    stderr
+        .lines()
+        .filter(|l| l.contains(": overrun "))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// A paced split run of 60 s at 10x on loopback (`quic/` with mutual TLS, or `tcp/` with
