@@ -2,6 +2,7 @@
 attached at to the last, and each carries the values `dp run` wrote into timeseries.csv."""
 
 import csv
+import gc
 import os
 import subprocess
 import tempfile
@@ -36,11 +37,17 @@ def test_telemetry_of_a_paced_run_arrives_complete(dp):
         while time.monotonic() < deadline and not (samples and samples[-1].tick == last_tick):
             tel.wait(0.2)
             samples.extend(tel.drain())
+        # Leave before the run ends, as a well-behaved client does: the run then removes its
+        # shared memory with nothing of this process's node left in it.
+        del tel, client
+        gc.collect()
         _, err = run.communicate(timeout=30)
         assert run.returncode == 0, err
     finally:
         if run.poll() is None:
             run.kill()
+    left = [f for f in os.listdir("/dev/shm") if f.startswith(f"dp_{name}.")]
+    assert not left, f"shared memory left behind in /dev/shm: {left}"
     ticks = [s.tick for s in samples]
     assert ticks, "no telemetry received"
     assert ticks[-1] == last_tick, f"the last tick received is {ticks[-1]}"
