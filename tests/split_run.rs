@@ -220,8 +220,10 @@ fn steal_ticks() -> u64 {
         .unwrap_or(0)
 }
 
-/// A wake-up later than this after its 1 ms sleep counts as a stall (the scheduler's ordinary
-/// latency on a busy 2-core machine is well under it).
+/// The watcher's sleep.
+const SLEEP: Duration = Duration::from_millis(1);
+/// A wake-up later than this after its sleep counts as a stall (a timer wake-up on these guests is
+/// late by 0.1–0.3 ms at worst in a quiet run).
 const STALL_GAP: Duration = Duration::from_millis(5);
 
 impl StallWatch {
@@ -232,9 +234,10 @@ impl StallWatch {
             let (mut stalled, mut longest) = (Duration::ZERO, Duration::ZERO);
             let mut last = Instant::now();
             while !flag.load(std::sync::atomic::Ordering::Relaxed) {
-                std::thread::sleep(Duration::from_millis(1));
+                std::thread::sleep(SLEEP);
                 let now = Instant::now();
-                let gap = now - last;
+                // What the wake-up came later than the sleep asked.
+                let gap = (now - last).saturating_sub(SLEEP);
                 if gap > STALL_GAP {
                     stalled += gap;
                     longest = longest.max(gap);
@@ -250,7 +253,8 @@ impl StallWatch {
         }
     }
 
-    /// (the watcher's stalls summed, its longest, the steal time) since the start.
+    /// (the watcher's stalls summed, its longest — each beyond the sleep it asked — and the steal
+    /// time) since the start.
     fn finish(self) -> (Duration, Duration, Duration) {
         self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
         let (stalled, longest) = self.thread.join().unwrap();
