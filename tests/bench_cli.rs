@@ -178,6 +178,12 @@ fn bench_refuses_a_name_too_long_for_its_prefixes() {
     assert!(stderr(&o).contains("at most 15 characters"), "{}", stderr(&o));
 }
 
+/// A paced.json latency's (p50, p99, max) in µs.
+fn p50_p99_max(v: &serde_json::Value) -> (f64, f64, f64) {
+    let get = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("no {k} in {v}"));
+    (get("p50"), get("p99"), get("max"))
+}
+
 #[test]
 fn bench_paced_runs_the_real_time_study_in_four_configurations() {
     let _serial = serial();
@@ -197,12 +203,7 @@ fn bench_paced_runs_the_real_time_study_in_four_configurations() {
     );
     for c in configs {
         // 3 s at 10 Hz, paced at 1x: every tick's round trip is timed, each within the run.
-        let e = &c["end_to_end_us"];
-        let (p50, p99, max) = (
-            e["p50"].as_f64().unwrap(),
-            e["p99"].as_f64().unwrap(),
-            e["max"].as_f64().unwrap(),
-        );
+        let (p50, p99, max) = p50_p99_max(&c["end_to_end_us"]);
         assert!(p50 > 0.0 && p50 <= p99 && p99 <= max && max < 3e6, "{c}");
         assert!(c["observer_step_us"]["p50"].as_f64().unwrap() > 0.0, "{c}");
         // A paced run at 1x sleeps most of the time: its processes use far less than a CPU.
@@ -216,12 +217,7 @@ fn bench_paced_runs_the_real_time_study_in_four_configurations() {
     assert_eq!(placements, ["unpinned", "one CPU", "unpinned, polling"]);
     for f in floors {
         assert_eq!(f["round_trips"].as_u64(), Some(30), "{f}");
-        let fw = &f["forward_us"];
-        let (p50, p99, max) = (
-            fw["p50"].as_f64().unwrap(),
-            fw["p99"].as_f64().unwrap(),
-            fw["max"].as_f64().unwrap(),
-        );
+        let (p50, p99, max) = p50_p99_max(&f["forward_us"]);
         assert!(p50 > 0.0 && p50 <= p99 && p99 <= max && max < 100e3, "{f}");
         assert_eq!(f["four_hops_p50_us"].as_f64().unwrap(), 4.0 * p50, "{f}");
     }

@@ -15,6 +15,7 @@ use pipeline_support::*;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -206,7 +207,7 @@ fn split_lockstep_run_over_mutual_tls_is_byte_identical_to_simulate() {
 /// at a time (a stall of the whole guest — a vCPU pause, a host-side throttle — shows there
 /// whether or not the guest's kernel counts it as steal).
 struct StallWatch {
-    stop: Arc<std::sync::atomic::AtomicBool>,
+    stop: Arc<AtomicBool>,
     thread: std::thread::JoinHandle<(Duration, Duration)>,
     steal0: u64,
 }
@@ -228,12 +229,12 @@ const STALL_GAP: Duration = Duration::from_millis(5);
 
 impl StallWatch {
     fn start() -> Self {
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let thread = std::thread::spawn(move || {
             let (mut stalled, mut longest) = (Duration::ZERO, Duration::ZERO);
             let mut last = Instant::now();
-            while !flag.load(std::sync::atomic::Ordering::Relaxed) {
+            while !flag.load(Ordering::Relaxed) {
                 std::thread::sleep(SLEEP);
                 let now = Instant::now();
                 // What the wake-up came later than the sleep asked.
@@ -256,7 +257,7 @@ impl StallWatch {
     /// (the watcher's stalls summed, its longest — each beyond the sleep it asked — and the steal
     /// time) since the start.
     fn finish(self) -> (Duration, Duration, Duration) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.stop.store(true, Ordering::Relaxed);
         let (stalled, longest) = self.thread.join().unwrap();
         let steal = Duration::from_millis(10 * steal_ticks().saturating_sub(self.steal0));
         (stalled, longest, steal)
