@@ -93,7 +93,7 @@ fn check_common(v: &serde_json::Value, ticks: u64) {
 }
 
 #[test]
-fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
+fn bench_blocking_reports_every_source_a_baseline_throughput_and_the_floor() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     let name = unique("bb");
@@ -138,6 +138,12 @@ fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
     let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
     assert!(md.contains("Whole-scenario throughput"), "{md}");
     assert!(md.contains("| target (issue 18) | met? |"), "{md}");
+    check_run_floor(&v, "futex", &md);
+    assert!(
+        v["run_floor"]["ring"]["cpu"].is_u64(),
+        "pinned like the run: {}",
+        v["run_floor"]
+    );
     // --steps: both steps timed in every round, each against its target.
     for (part, target) in [("plant", 1500.0), ("observer", 45.0)] {
         let st = &v["steps"][part];
@@ -153,16 +159,56 @@ fn bench_blocking_reports_every_source_a_baseline_and_throughput() {
     assert!(md.contains("+ 64 KB touched by each side before its send"), "{md}");
 }
 
+/// The floor under dp run / dp simulate (with --throughput): the ring of four processes waited
+/// as the pipeline does, and both floors follow from the figures beside them (a lower bound:
+/// more than dp simulate alone).
+fn check_run_floor(v: &serde_json::Value, wait: &str, md: &str) {
+    let f = &v["run_floor"];
+    let ring = &f["ring"];
+    assert_eq!(ring["processes"].as_f64(), Some(4.0), "{f}");
+    assert_eq!(ring["wait"], wait, "{f}");
+    assert_eq!(ring["rounds"].as_u64(), Some(ROUND_TRIPS), "{f}");
+    let hop = ring["hop_p50_ns"].as_f64().unwrap();
+    assert!(hop > 0.0 && ring["hop_max_ns"].as_f64().unwrap() >= hop, "{f}");
+    let sim = &v["throughput"][0];
+    let sim_wall = sim["wall_s"].as_f64().unwrap();
+    assert_eq!(f["simulate_wall_s"].as_f64(), Some(sim_wall), "{f}");
+    assert_eq!(f["ticks"].as_f64(), Some(50.0), "5 s at 10 Hz: {f}");
+    let base: f64 = PAYLOADS
+        .iter()
+        .map(|p| {
+            v["baseline"]["payloads"][p]["one_way_rtt_half"]["p50_ns"]
+                .as_f64()
+                .unwrap()
+        })
+        .sum();
+    assert_eq!(f["transport_hops_ns"].as_f64(), Some(base), "{f}");
+    for (hops, key) in [(base, &f["transport_ratio_floor"]), (4.0 * hop, &ring["ratio_floor"])] {
+        let want = (sim_wall + 50.0 * hops * 1e-9) / sim_wall;
+        let got = key.as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-9 * want && got > 1.0, "{got} vs {want}: {f}");
+    }
+    assert!(md.contains("### The floor under dp run / dp simulate"), "{md}");
+    assert!(md.contains("a ring of 4 processes passing a token"), "{md}");
+}
+
 #[test]
-fn bench_spin_reports_every_source_a_baseline_and_idle_poller_variants() {
+fn bench_spin_reports_every_source_a_baseline_idle_poller_variants_and_the_floor() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     let name = unique("bs");
     let out = tmp.path().join("bench");
-    let v = bench("spin", &name, &out, &[]);
+    let v = bench("spin", &name, &out, &["--throughput", "--throughput-duration", "5"]);
     check_common(&v, 50);
     assert_eq!(v["waiting"], "spin");
     assert_eq!(v["pinned"], false);
+    let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
+    check_run_floor(&v, "yield", &md);
+    assert!(
+        v["run_floor"]["ring"]["cpu"].is_null(),
+        "unpinned like the run: {}",
+        v["run_floor"]
+    );
     let dx = v["diagnostics"].as_array().expect("diagnostics");
     assert_eq!(dx.len(), 4);
     for d in dx {

@@ -50,6 +50,7 @@ pub(super) struct MdInput<'a> {
     /// CPU per tick (ns): the launcher, the four processes.
     pub(super) cpu_tick: (u64, u64),
     pub(super) throughput: &'a [Throughput],
+    pub(super) run_floor: Option<&'a super::floor::RunFloor>,
     pub(super) plot: bool,
     pub(super) bench_s: f64,
     /// `--exec` roles, and the hops nobody measured (received by an outside stage).
@@ -216,6 +217,9 @@ pub(super) fn markdown(i: &MdInput) -> String {
             ));
         }
         s.push_str("\nBoth runs wrote the same timeseries.csv (compared byte for byte).\n");
+        if let Some(f) = i.run_floor {
+            s.push_str(&f.markdown());
+        }
     }
     if i.plot {
         s.push_str("\n![latency distributions](latency.png)\n");

@@ -14,6 +14,7 @@
 //! Writes bench.md, bench.json and latency.png into `--out` (the pipeline's own files go to
 //! `<out>/pipeline/`, the throughput runs' to `<out>/throughput/`).
 
+mod floor;
 mod machine;
 mod markdown;
 mod paced;
@@ -377,6 +378,7 @@ pub fn run(a: Args) -> Result<()> {
     let bench_s = t_start.elapsed().as_secs_f64();
 
     let mut throughput = Vec::new();
+    let mut run_floor = None;
     if a.throughput {
         let td = a.throughput_duration.unwrap_or(bundle.scenario.duration_s);
         eprintln!("dp bench: throughput, dp simulate, {td} s simulated ...");
@@ -419,6 +421,13 @@ pub fn run(a: Args) -> Result<()> {
         if !same {
             bail!("the throughput runs' timeseries.csv differ (dp run must equal dp simulate in lockstep)");
         }
+        let base: Vec<u64> = pp.iter().map(|x| Stats::of(&x.one_way).p50_ns).collect();
+        run_floor = Some(floor::RunFloor::measure(
+            &a,
+            &base,
+            &throughput[0],
+            bundle.scenario.rates.control_hz,
+        )?);
     }
 
     // Results.
@@ -484,6 +493,7 @@ pub fn run(a: Args) -> Result<()> {
         dx: &dx,
         cpu_tick: (launcher_cpu_tick, procs_cpu_tick),
         throughput: &throughput,
+        run_floor: run_floor.as_ref(),
         plot: !a.no_plots,
         bench_s,
         exec: &a.exec,
@@ -594,6 +604,7 @@ pub fn run(a: Args) -> Result<()> {
             "target": t.against_target(&throughput).0,
             "within_target": t.against_target(&throughput).1,
         })).collect::<Vec<_>>(),
+        "run_floor": run_floor.as_ref().map(floor::RunFloor::json),
         "bench_seconds": bench_s,
     });
     if let Some(z) = &zstudy {
@@ -635,6 +646,9 @@ pub fn run(a: Args) -> Result<()> {
             t.factor(),
             if met { "" } else { "  (target missed)" }
         );
+    }
+    if let Some(f) = &run_floor {
+        eprint!("{}", f.summary());
     }
     eprintln!(
         "dp bench: {:.1} s (the latency part {bench_s:.1} s) -> {}",
