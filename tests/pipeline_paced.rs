@@ -123,6 +123,21 @@ fn a_speed_the_pipeline_cannot_follow_counts_overruns() {
 /// estimate by one step).
 #[test]
 fn anticipation_and_the_warm_up_step_change_no_value() {
+    anticipated_run_matches_simulate("2000");
+}
+
+/// An anticipation shorter than a timer's lateness: most inputs arrive before their process's
+/// poll begins, or after it gave up. Each must still wake its process at once, and the times a
+/// process expects its inputs at must not drift: a wait that left the input's listener out
+/// (tried, to spare the sender's notification) made the plant sleep past each answer, its
+/// round-trip estimate grew by a timer's lateness every tick, and this run took 16 s with 292
+/// overruns instead of 3 s.
+#[test]
+fn an_anticipation_shorter_than_a_timer_still_wakes_for_every_input() {
+    anticipated_run_matches_simulate("1");
+}
+
+fn anticipated_run_matches_simulate(anticipate_us: &str) {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     let ss2 = ss2();
@@ -139,14 +154,17 @@ fn anticipation_and_the_warm_up_step_change_no_value() {
     ]);
     assert_success(&o, "dp simulate");
     let name = unique("anticipate");
-    let (_, _, m) = paced_run(&paced, &name, "30", "10", &["--anticipate-us", "2000"]);
+    let (o, _, m) = paced_run(&paced, &name, "30", "10", &["--anticipate-us", anticipate_us]);
     let run_s = m["wall_clock"]["seconds"].as_f64().unwrap();
     let overruns = m["wall_clock"]["overruns"].as_u64().unwrap();
-    eprintln!("paced 30 s at 10x with 2 ms anticipation: {run_s:.3} s, {overruns} overruns");
+    eprintln!("paced 30 s at 10x with {anticipate_us} µs anticipation: {run_s:.3} s, {overruns} overruns");
     assert!((3.0..3.5).contains(&run_s), "the run took {run_s} s");
     assert!(overruns <= MAX_OVERRUNS_AT_10X / 2, "{overruns} overruns at 10x");
     assert!(
         csv_bytes(&sim) == csv_bytes(&paced),
         "anticipation or the warm-up step changed a value"
     );
+    // Pollers on one CPU would take it from the one with work: the run is not pinned.
+    let err = stderr(&o);
+    assert!(err.contains("note: --anticipate-us runs without --pin"), "{err}");
 }

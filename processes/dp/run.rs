@@ -43,7 +43,8 @@ pub struct Args {
     spin_us: u64,
     /// on: run dp run and the four processes on one CPU (the last allowed); off: let the
     /// scheduler place them. The tick chain is sequential: on one CPU its hand-overs need no
-    /// wake-up of another (idle) CPU, which makes lockstep runs faster and steadier.
+    /// wake-up of another (idle) CPU, which makes lockstep runs faster and steadier. Only where
+    /// the processes block: polling (--waiting spin…, --anticipate-us) runs unpinned.
     #[arg(long, value_enum, default_value = "on")]
     pin: Pin,
     /// Real time: run every process under SCHED_FIFO (priority --rt-priority) with its memory

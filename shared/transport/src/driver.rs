@@ -181,6 +181,10 @@ pub fn drive<S: Stage>(
     // When the next input is expected (paced anticipation): a follower's last arrival and the
     // interval before it; the leader's last round trip.
     let anticipate = if paced { args.anticipate_us * 1000 } else { 0 };
+    // With anticipation the next stage polls when this one sends: give it the CPU between the
+    // sample and its notification (on the run's one CPU it would otherwise wait for the
+    // notification's system call and this process's bookkeeping; docs/benchmarks.md).
+    let hand_over = anticipate > 0;
     let (mut last_arrival, mut interval, mut round_trip) = (None::<u64>, None::<u64>, None::<u64>);
     // The tick whose input the stage last warmed up for.
     let mut warmed = None::<u64>;
@@ -213,6 +217,10 @@ pub fn drive<S: Stage>(
             let flow = stage.step(k, &x, &mut StepCx { lat: &mut mon.lat })?;
             match flow {
                 Flow::Publish(o) if leads => pending = (k + 1 < total).then_some(o),
+                Flow::Publish(o) if hand_over => {
+                    output.send_stamped_yielding(o)?;
+                    mon.tick = k;
+                }
                 Flow::Publish(o) => {
                     output.send_stamped(o)?;
                     mon.tick = k;
@@ -272,15 +280,21 @@ pub fn drive<S: Stage>(
                     Release::Now => {
                         args.fail_hook(c.role, k);
                         mon.tick = k;
-                        released = Some(output.send_stamped(o)?);
+                        released = Some(if hand_over {
+                            output.send_stamped_yielding(o)?
+                        } else {
+                            output.send_stamped(o)?
+                        });
                         pending = None;
                     }
                     // Anticipation: sleep until shortly before the due time, then spin to it
-                    // (a timer wake-up is tens of µs late, an idle CPU's more).
+                    // (a timer wake-up is tens of µs late, an idle CPU's more), giving the CPU
+                    // away between looks: the stages that wake for this tick meanwhile may
+                    // share it (SCHED_FIFO peers run only when the running one yields).
                     Release::In(d) if anticipate > 0 && d.as_nanos() as u64 <= anticipate => {
                         let due = now + d.as_nanos() as u64;
                         while dp_msgs::monotonic_ns() < due {
-                            std::hint::spin_loop();
+                            std::thread::yield_now();
                         }
                         continue;
                     }

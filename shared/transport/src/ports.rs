@@ -105,6 +105,20 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> Out<T> {
         Ok(())
     }
 
+    /// Like [`Out::send`], but gives the CPU away (`sched_yield`) between the sample and the
+    /// notification: a receiver that polls on this CPU takes the sample at once, instead of
+    /// after the notification's system call and whatever this process does next.
+    pub fn send_yielding(&self, value: T) -> Result<()> {
+        self.publisher
+            .send_copy(value)
+            .map_err(|e| anyhow!("sending on {}: {e:?}", self.channel.name()))?;
+        std::thread::yield_now();
+        self.notifier
+            .notify()
+            .map_err(|e| anyhow!("notifying {}: {e:?}", self.channel.name()))?;
+        Ok(())
+    }
+
     /// Connects to subscribers that appeared since the last send.
     pub fn update_connections(&self) -> Result<()> {
         self.publisher
@@ -124,6 +138,14 @@ impl<T: Stamped> Out<T> {
         let now = dp_msgs::monotonic_ns();
         value.set_stamp(now);
         self.send(value)?;
+        Ok(now)
+    }
+
+    /// [`Out::send_stamped`] with [`Out::send_yielding`]'s hand-over.
+    pub fn send_stamped_yielding(&self, mut value: T) -> Result<u64> {
+        let now = dp_msgs::monotonic_ns();
+        value.set_stamp(now);
+        self.send_yielding(value)?;
         Ok(now)
     }
 }

@@ -247,13 +247,17 @@ fn launch_inner(
     let mut rec = Recorder::create(&opts.out, n_units).map_err(|e| anyhow!("{}: {e}", opts.out.display()))?;
     let mut state = RunState::default();
     // The processes inherit the launcher's affinity. Polling processes on one CPU would take it
-    // from the one that has work: spin-then-block and spin run unpinned.
-    let pin = opts.pin && opts.waiting == Waiting::Block;
+    // from the one that has work: spin-then-block, spin and a paced run's anticipation (every
+    // stage of a tick polls in the same few ms) run unpinned (docs/benchmarks.md: on one CPU
+    // the plant takes its answer only after its own notification and bookkeeping).
+    let anticipating = opts.mode == Mode::Paced && opts.anticipate_us > 0;
+    let pin = opts.pin && opts.waiting == Waiting::Block && !anticipating;
     if opts.pin && !pin {
-        eprintln!(
-            "note: --waiting {} runs without --pin (pollers on one CPU starve each other)",
-            opts.waiting.name()
-        );
+        let what = match anticipating && opts.waiting == Waiting::Block {
+            true => "--anticipate-us".to_string(),
+            false => format!("--waiting {}", opts.waiting.name()),
+        };
+        eprintln!("note: {what} runs without --pin (pollers on one CPU take it from the one with work)");
     }
     let allowed = dp_transport::sys::allowed_cpus();
     if pin && let Some(&cpu) = allowed.last() {
