@@ -405,10 +405,6 @@ pub struct PeerArgs {
 /// The `main` of `dp-pingpong`.
 pub fn peer_main() -> ExitCode {
     use clap::Parser;
-    let mut args = std::env::args();
-    if std::env::args().nth(1).as_deref() == Some("ring") {
-        return crate::ring::peer_main(args.by_ref().skip(2));
-    }
     let a = PeerArgs::parse();
     let r = match a.payload {
         Payload::Truth => echo::<Truth>(&a),
