@@ -234,6 +234,7 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
         return;
     }
     let _serial = serial();
+    let before = tui_domains();
     let c = certs();
     let name = unique("refuse");
     let out = c.dir.join("run");
@@ -301,4 +302,7 @@ fn a_remote_tui_without_credentials_or_with_a_wrong_password_is_refused() {
         );
         std::thread::sleep(Duration::from_millis(200));
     }
+    // A refused TUI leaves nothing of its private domain either (its services' holder was
+    // once dropped without waiting for it, and the TUI exited before its node was gone).
+    wait_until_nothing_left(|| tui_domains().into_iter().filter(|f| !before.contains(f)).collect());
 }

@@ -272,7 +272,9 @@ impl TuiLink {
         let first = match Bridge::start(c.clone()) {
             Ok(b) => b,
             Err(e) => {
-                drop(holder);
+                // The holder's node must be gone before its files are removed: a refused TUI
+                // exits right after this, and a holder still alive kept its domain in /dev/shm.
+                release(holder);
                 let _ = ipc.remove_leftovers();
                 return Err(e).with_context(|| {
                     format!(
@@ -305,6 +307,12 @@ impl TuiLink {
             target,
         ))
     }
+}
+
+/// Ends the thread holding the private domain's services and waits until its node is gone.
+fn release((t, stop): (JoinHandle<()>, std::sync::mpsc::Sender<()>)) {
+    let _ = stop.send(());
+    let _ = t.join();
 }
 
 /// Watches the bridge; re-establishes a lost link every [`RETRY`].
@@ -353,9 +361,8 @@ impl Drop for TuiLink {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
-        if let Some((t, stop)) = self.holder.take() {
-            let _ = stop.send(());
-            let _ = t.join();
+        if let Some(h) = self.holder.take() {
+            release(h);
         }
         if let Err(e) = self.ipc.remove_leftovers() {
             eprintln!("dp tui: warning: removing the remote TUI's iceoryx2 files: {e:#}");
