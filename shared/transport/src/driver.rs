@@ -217,12 +217,8 @@ pub fn drive<S: Stage>(
             let flow = stage.step(k, &x, &mut StepCx { lat: &mut mon.lat })?;
             match flow {
                 Flow::Publish(o) if leads => pending = (k + 1 < total).then_some(o),
-                Flow::Publish(o) if hand_over => {
-                    output.send_stamped_yielding(o)?;
-                    mon.tick = k;
-                }
                 Flow::Publish(o) => {
-                    output.send_stamped(o)?;
+                    output.send_stamped_handing_over(o, hand_over)?;
                     mon.tick = k;
                 }
                 Flow::End {
@@ -280,11 +276,7 @@ pub fn drive<S: Stage>(
                     Release::Now => {
                         args.fail_hook(c.role, k);
                         mon.tick = k;
-                        released = Some(if hand_over {
-                            output.send_stamped_yielding(o)?
-                        } else {
-                            output.send_stamped(o)?
-                        });
+                        released = Some(output.send_stamped_handing_over(o, hand_over)?);
                         pending = None;
                     }
                     // Anticipation: sleep until shortly before the due time, then spin to it

@@ -96,23 +96,19 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> Out<T> {
 
     /// Sends a copy of `value` and wakes the channel's listeners.
     pub fn send(&self, value: T) -> Result<()> {
-        self.publisher
-            .send_copy(value)
-            .map_err(|e| anyhow!("sending on {}: {e:?}", self.channel.name()))?;
-        self.notifier
-            .notify()
-            .map_err(|e| anyhow!("notifying {}: {e:?}", self.channel.name()))?;
-        Ok(())
+        self.send_handing_over(value, false)
     }
 
-    /// Like [`Out::send`], but gives the CPU away (`sched_yield`) between the sample and the
-    /// notification: a receiver that polls on this CPU takes the sample at once, instead of
-    /// after the notification's system call and whatever this process does next.
-    pub fn send_yielding(&self, value: T) -> Result<()> {
+    /// [`Out::send`]; with `hand_over` it gives the CPU away (`sched_yield`) between the sample
+    /// and the notification: a receiver that polls on this CPU takes the sample at once, instead
+    /// of after the notification's system call and whatever this process does next.
+    pub fn send_handing_over(&self, value: T, hand_over: bool) -> Result<()> {
         self.publisher
             .send_copy(value)
             .map_err(|e| anyhow!("sending on {}: {e:?}", self.channel.name()))?;
-        std::thread::yield_now();
+        if hand_over {
+            std::thread::yield_now();
+        }
         self.notifier
             .notify()
             .map_err(|e| anyhow!("notifying {}: {e:?}", self.channel.name()))?;
@@ -134,18 +130,15 @@ impl<T: Copy + Debug + ZeroCopySend + 'static> Out<T> {
 
 impl<T: Stamped> Out<T> {
     /// Stamps `value` with `CLOCK_MONOTONIC` right before sending it. Returns the stamp.
-    pub fn send_stamped(&self, mut value: T) -> Result<u64> {
-        let now = dp_msgs::monotonic_ns();
-        value.set_stamp(now);
-        self.send(value)?;
-        Ok(now)
+    pub fn send_stamped(&self, value: T) -> Result<u64> {
+        self.send_stamped_handing_over(value, false)
     }
 
-    /// [`Out::send_stamped`] with [`Out::send_yielding`]'s hand-over.
-    pub fn send_stamped_yielding(&self, mut value: T) -> Result<u64> {
+    /// [`Out::send_stamped`] with [`Out::send_handing_over`]'s hand-over.
+    pub fn send_stamped_handing_over(&self, mut value: T, hand_over: bool) -> Result<u64> {
         let now = dp_msgs::monotonic_ns();
         value.set_stamp(now);
-        self.send_yielding(value)?;
+        self.send_handing_over(value, hand_over)?;
         Ok(now)
     }
 }
