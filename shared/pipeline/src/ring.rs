@@ -66,7 +66,6 @@ pub struct RingOptions {
 pub struct RingResult {
     /// One hop: a round / the ring's processes (ns).
     pub hop: Histogram<u64>,
-    pub seconds: f64,
 }
 
 /// How long one wait lasts before the waiter checks that the ring is still there.
@@ -276,11 +275,7 @@ pub fn run_ring(o: &RingOptions) -> Result<RingResult> {
 fn lead(shared: &Shared, o: &RingOptions, total: u64, children: &mut [Child]) -> Result<RingResult> {
     let (me, next) = (shared.word(0), shared.word(1));
     let mut hop = histogram();
-    let mut measured_from = Instant::now();
     for i in 0..total {
-        if i == o.warmup {
-            measured_from = Instant::now();
-        }
         let t0 = dp_msgs::monotonic_ns();
         hand_over(next, round(i), o.wait);
         let mut waited = Duration::ZERO;
@@ -300,10 +295,7 @@ fn lead(shared: &Shared, o: &RingOptions, total: u64, children: &mut [Child]) ->
             hop.saturating_record((t1.saturating_sub(t0) / o.ring as u64).max(1));
         }
     }
-    Ok(RingResult {
-        hop,
-        seconds: measured_from.elapsed().as_secs_f64(),
-    })
+    Ok(RingResult { hop })
 }
 
 /// A ring process's command line: `dp-pingpong ring ...` (given by `dp bench`).
