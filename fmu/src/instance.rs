@@ -314,7 +314,8 @@ impl Core {
             ));
         }
         let mut obs = Observer::new(&s.gains, s.m, s.d, s.eta_ref, s.crane_enabled.then_some(s.crane))
-            .or_else(|e| refuse(format!("fmi2ExitInitializationMode: {e}")))?;
+            .or_else(|e| refuse(format!("fmi2ExitInitializationMode: {e}")))?
+            .with_wind_model(s.wind.clone());
         obs.set_bias(s.bias0);
         self.observer = Some(obs);
         self.step = s.step;
@@ -350,6 +351,8 @@ impl Core {
             roll: v[V_MEAS + 3],
             pitch: v[V_MEAS + 4],
             tension: v[V_MEAS + 5],
+            wind_speed: v[V_WIND],
+            wind_from: v[V_WIND + 1],
         };
         let tau = Vec3::new(v[V_TAU], v[V_TAU + 1], v[V_TAU + 2]);
         let obs = self.observer.as_mut().expect("built in fmi2ExitInitializationMode");

@@ -23,7 +23,8 @@ use dp_model::vessel::VesselModel;
 impl Setup {
     /// The set-up `dp observe --gains … --vessel …` runs with (no scenario): the observer model
     /// and crane from the vessel file and the data directory, η_ref = 0, b̂(0) = 0, the crane
-    /// term on, and the observer step `step` (s).
+    /// term and the wind term (eq. 24, the vessel's wind coefficients) on, and the observer
+    /// step `step` (s).
     pub fn from_files(
         gains: &ResolvedGains,
         vessel: &dp_config::Vessel,
@@ -40,6 +41,7 @@ impl Setup {
             eta_ref: Vec3::zeros(),
             bias0: Vec3::zeros(),
             step,
+            wind: Some(dp_model::wind::WindLoadModel::of_vessel(vessel, dir).map_err(|e| e.to_string())?),
         })
     }
 }

@@ -7,7 +7,10 @@
 //! `gains.K1[i,j]` (1-based i, j) is `V_K1 + 3 (i − 1) + (j − 1)`.
 
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use dp_config::data::{Blendermann, WindCoefficients};
+use dp_config::vessel::WindAreas;
 use dp_model::observer::CraneGeometry;
+use dp_model::wind::WindLoadModel;
 use dp_model::{Mat3, Vec3};
 use std::sync::OnceLock;
 
@@ -178,8 +181,27 @@ pub const V_ETA_REF: usize = 120;
 pub const V_BIAS0: usize = 123;
 pub const V_SCALING: usize = 126;
 pub const V_K5_FORM: usize = 127;
+pub const V_WIND: usize = 128; // wind speed, wind from (inputs)
+pub const V_WIND_ON: usize = 130;
+pub const V_WIND_MODEL: usize = 131; // WIND_MODEL's eleven figures
 /// Number of variables.
-pub const N_VARS: usize = 128;
+pub const N_VARS: usize = 142;
+
+/// The wind term's parameters (eq. 24, τ_wind by eq. 5): Blendermann's coefficients of the
+/// ship type, the air density and the above-water areas, in this order from `V_WIND_MODEL`.
+const WIND_MODEL: [(&str, Dim, &str); 11] = [
+    ("wind.cd_t", Dim::ONE, "Blendermann transverse drag coefficient CDt"),
+    ("wind.cd_l_af_bow", Dim::ONE, "Blendermann longitudinal coefficient CDl_AF, wind from ahead"),
+    ("wind.cd_l_af_stern", Dim::ONE, "Blendermann longitudinal coefficient CDl_AF, wind from astern"),
+    ("wind.delta", Dim::ONE, "Blendermann cross-force parameter delta"),
+    ("wind.kappa", Dim::ONE, "Blendermann rolling-moment factor kappa"),
+    ("wind.rho_air", Dim::new(1, -3, 0, 0), "Air density"),
+    ("wind.frontal_area", Dim::new(0, 2, 0, 0), "Frontal projected area above the waterline A_Fw"),
+    ("wind.lateral_area", Dim::new(0, 2, 0, 0), "Lateral projected area above the waterline A_Lw"),
+    ("wind.centroid_height", Dim::M, "Height of the lateral area's centroid s_H"),
+    ("wind.centroid_x", Dim::M, "Longitudinal position of the lateral area's centroid s_L (forward +)"),
+    ("wind.length_overall", Dim::M, "Length over all L_oa"),
+];
 
 const DOF: [&str; 3] = ["surge", "sway", "yaw"];
 
@@ -450,6 +472,26 @@ pub fn build(scaling: Scaling, k5_form: K5Form) -> Vec<Var> {
         Dim::ONE,
         "Form of eq. 42 (fixed when packed: it decides the units of K5)".into(),
     );
+    b.at(V_WIND);
+    b.real("meas.wind_speed", Input, Dim::M.div(Dim::S), "Measured wind speed (wind sensor)");
+    b.real(
+        "meas.wind_from",
+        Input,
+        Dim::RAD,
+        "Measured direction the wind comes from (compass, earth frame)",
+    );
+    b.at(V_WIND_ON);
+    b.push(
+        "wind.enabled".into(),
+        Type::Boolean,
+        Parameter,
+        Dim::ONE,
+        "With the wind load as a known input (eq. 24; false: the bias takes it)".into(),
+    );
+    b.at(V_WIND_MODEL);
+    for (n, u, d) in WIND_MODEL {
+        b.real(n, Parameter, u, d);
+    }
     b.at(N_VARS);
     b.0
 }
@@ -481,6 +523,8 @@ pub struct Setup {
     pub bias0: Vec3,
     /// Observer step (s).
     pub step: f64,
+    /// The wind term's model (eq. 24), when on.
+    pub wind: Option<WindLoadModel>,
 }
 
 fn enum_code<T: PartialEq + Copy>(v: T, all: &[T]) -> f64 {
@@ -525,6 +569,23 @@ impl Setup {
         put3(&mut v, V_BIAS, self.bias0.into());
         v[V_SCALING] = enum_code(g.scaling, &SCALINGS);
         v[V_K5_FORM] = enum_code(g.k5_form, &K5_FORMS);
+        if let Some(w) = &self.wind {
+            v[V_WIND_ON] = 1.0;
+            let (b, a) = (&w.coeff.blendermann, &w.areas);
+            v[V_WIND_MODEL..V_WIND_MODEL + WIND_MODEL.len()].copy_from_slice(&[
+                b.cd_t,
+                b.cd_l_af_bow,
+                b.cd_l_af_stern,
+                b.delta,
+                b.kappa,
+                w.coeff.rho_air,
+                a.frontal_area_m2,
+                a.lateral_area_m2,
+                a.centroid_height_m,
+                a.centroid_x_m,
+                a.length_overall_m,
+            ]);
+        }
         v
     }
 
@@ -564,7 +625,32 @@ impl Setup {
             eta_ref: Vec3::from(get3(V_ETA_REF)),
             bias0: Vec3::from(get3(V_BIAS0)),
             step: v[V_STEP],
+            wind: (v[V_WIND_ON] != 0.0).then(|| wind_from_values(&v[V_WIND_MODEL..])),
         }
+    }
+}
+
+/// The wind model held in the eleven values from `V_WIND_MODEL`.
+fn wind_from_values(w: &[f64]) -> WindLoadModel {
+    WindLoadModel {
+        coeff: WindCoefficients {
+            blendermann: Blendermann {
+                cd_t: w[0],
+                cd_l_af_bow: w[1],
+                cd_l_af_stern: w[2],
+                delta: w[3],
+                kappa: w[4],
+            },
+            rho_air: w[5],
+        },
+        areas: WindAreas {
+            blendermann_type: String::new(),
+            frontal_area_m2: w[6],
+            lateral_area_m2: w[7],
+            centroid_height_m: w[8],
+            centroid_x_m: w[9],
+            length_overall_m: w[10],
+        },
     }
 }
 

@@ -31,7 +31,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-# FMU input <- log column (roll and pitch feed the tip correction).
+# FMU input <- log column (roll and pitch feed the tip correction, the wind sensor the wind term).
 MEAS = [
     ("meas.north", "meas_x"),
     ("meas.east", "meas_y"),
@@ -39,6 +39,8 @@ MEAS = [
     ("meas.roll", "meas_phi"),
     ("meas.pitch", "meas_theta"),
     ("meas.tension", "meas_tension"),
+    ("meas.wind_speed", "meas_wind_speed"),
+    ("meas.wind_from", "meas_wind_from"),
 ]
 # The command that acted over the step: the log's previous row (zero before the first), as
 # `dp observe` and the closed loop use it.

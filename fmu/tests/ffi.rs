@@ -305,6 +305,8 @@ fn meas(k: usize) -> (Measurement, Vec3) {
             roll: 0.02 * (0.7 * t).sin(),
             pitch: 0.01 * (0.6 * t).cos(),
             tension: 4.9e6 + 1.0e5 * (0.1 * t).sin(),
+            wind_speed: 2.5 + 0.3 * (0.01 * t).sin(),
+            wind_from: 3.665 + 0.05 * (0.003 * t).cos(),
         },
         Vec3::new(2.0e5 * (0.01 * t).sin(), -1.0e5, 3.0e6 * (0.02 * t).cos()),
     )
@@ -313,9 +315,13 @@ fn meas(k: usize) -> (Measurement, Vec3) {
 #[test]
 fn a_run_through_the_c_interface_is_the_observer_bit_for_bit() {
     let setup = dp_fmu::test_setup();
-    let mut obs = Observer::new(&setup.gains, setup.m, setup.d, setup.eta_ref, Some(setup.crane)).unwrap();
+    let mut obs = Observer::new(&setup.gains, setup.m, setup.d, setup.eta_ref, Some(setup.crane))
+        .unwrap()
+        .with_wind_model(setup.wind.clone());
+    assert!(setup.wind.is_some(), "the wind term is on by default");
     let f = Fmu::ready();
     let inputs = vrs(V_MEAS..V_TAU + 3);
+    let wind_inputs = vrs(V_WIND..V_WIND + 2);
     let outputs = vrs(V_ETA..V_K0 + 1);
     for k in 0..3000 {
         let (y, tau) = meas(k);
@@ -324,6 +330,7 @@ fn a_run_through_the_c_interface_is_the_observer_bit_for_bit() {
             y.north, y.east, y.heading, y.roll, y.pitch, y.tension, tau.x, tau.y, tau.z,
         ];
         assert_eq!(f.set(&inputs, &v), OK);
+        assert_eq!(f.set(&wind_inputs, &[y.wind_speed, y.wind_from]), OK);
         assert_eq!(fmi2DoStep(f.c, k as f64 * 0.1, 0.1, 0), OK);
         let want: Vec<f64> = [e.eta, e.nu, e.bias, e.crane]
             .iter()

@@ -17,6 +17,15 @@ pub struct RunArgs {
     pub data_dir: Option<PathBuf>,
 }
 
+/// `--plant NAME`: a radiation model by its vessel-file name.
+pub fn parse_plant(s: &str) -> Result<dp_config::vessel::Hydrodynamics, String> {
+    match s {
+        "paper_eq1" | "fixed_added_mass" => Ok(dp_config::vessel::Hydrodynamics::PaperEq1),
+        "fluid_memory" => Ok(dp_config::vessel::Hydrodynamics::FluidMemory),
+        other => Err(format!("unknown plant `{other}`; valid: paper_eq1, fluid_memory")),
+    }
+}
+
 /// The warning for iceoryx2 files a run left behind.
 pub fn warn_leftovers(files: &[PathBuf]) {
     eprintln!(

@@ -12,7 +12,8 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// Measurements: columns t, meas_x, meas_y, meas_psi, meas_tension, ctl_fx, ctl_fy, ctl_mz
-    /// (optionally meas_phi, meas_theta), e.g. a `dp simulate` timeseries.csv.
+    /// (optionally meas_phi, meas_theta, and the wind sensor's meas_wind_speed, meas_wind_from),
+    /// e.g. a `dp simulate` timeseries.csv.
     #[arg(long)]
     input: PathBuf,
     /// Observer gain file (TOML) or a built-in name (default, paper, …). Required unless
@@ -42,6 +43,10 @@ pub struct Args {
     /// Skip rows that are not usable (reported with their line numbers) instead of stopping.
     #[arg(long)]
     skip_bad_rows: bool,
+    /// Leave out the observer's wind term (eq. 24) even when the input has the wind sensor's
+    /// columns meas_wind_speed, meas_wind_from.
+    #[arg(long)]
+    no_wind_load: bool,
     /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
     #[arg(long)]
     data_dir: Option<PathBuf>,
@@ -90,6 +95,17 @@ pub fn run(a: Args) -> Result<()> {
     )
     .map_err(|e| anyhow!(e))?
     .with_gain_mass(mass);
+    let input = read_input(&a.input, a.skip_bad_rows).map_err(|e| anyhow!(e))?;
+    let use_wind = input.has_wind && obs_setup.wind_load && !a.no_wind_load;
+    if use_wind {
+        let wind = dp_model::wind::WindLoadModel::of_vessel(&vessel, &dir).map_err(|e| anyhow!("{e}"))?;
+        observer = observer.with_wind_model(Some(wind));
+    } else if !input.has_wind && !a.no_wind_load {
+        eprintln!(
+            "note: {} has no meas_wind_speed/meas_wind_from columns: the observer runs without its wind term (eq. 24)",
+            a.input.display()
+        );
+    }
     if let Some(b) = &a.initial_bias {
         observer.set_bias(Vec3::new(b[0], b[1], b[2]));
     } else if let Some(b) = &bundle
@@ -97,10 +113,12 @@ pub fn run(a: Args) -> Result<()> {
     {
         // The same initial bias as the closed loop: the mean environment at the start.
         let data = dp_model::plant::VesselData::load(&dir, &b.vessel).map_err(|e| anyhow!("{e}"))?;
-        let design = dp_model::stages::Design::new(b, &data, b.scenario.seed).map_err(|e| anyhow!(e))?;
+        let mut design = dp_model::stages::Design::new(b, &data, b.scenario.seed).map_err(|e| anyhow!(e))?;
+        if !use_wind {
+            design.wind = None;
+        }
         observer.set_bias(design.initial_bias());
     }
-    let input = read_input(&a.input, a.skip_bad_rows).map_err(|e| anyhow!(e))?;
     for b in &input.bad {
         eprintln!("skipped {}: {b}", a.input.display());
     }

@@ -28,6 +28,10 @@ pub struct Args {
     /// Observer gain file (or a built-in name: default, paper, …) instead of each scenario's own.
     #[arg(long)]
     gains: Option<PathBuf>,
+    /// Radiation model of the plant instead of the scenario's: paper_eq1 (the paper's eq. 1) or
+    /// fluid_memory (beyond the paper).
+    #[arg(long, value_parser = crate::common::parse_plant)]
+    plant: Option<dp_config::vessel::Hydrodynamics>,
     #[command(flatten)]
     run: crate::common::RunArgs,
     /// Skip the PNG/SVG plots.
@@ -66,7 +70,10 @@ fn progress_bar(name: &str) -> Option<ProgressBar> {
 }
 
 fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo, dp_sim::Metrics)> {
-    let (bundle, data) = load(scenario, args.gains.as_deref(), args.run.data_dir.as_deref())?;
+    let (mut bundle, data) = load(scenario, args.gains.as_deref(), args.run.data_dir.as_deref())?;
+    if let Some(h) = args.plant {
+        bundle.vessel.hydrodynamics = h;
+    }
     dp_sim::run::check_duration("--duration", args.run.duration).map_err(|e| anyhow!(e))?;
     let opts = RunOptions {
         out: out.to_path_buf(),

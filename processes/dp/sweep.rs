@@ -40,6 +40,10 @@ pub struct Args {
     /// scenario's own, in every run.
     #[arg(long)]
     gains: Option<PathBuf>,
+    /// Radiation model of the plant in every run instead of the scenario's: paper_eq1 (the
+    /// paper's eq. 1) or fluid_memory (beyond the paper).
+    #[arg(long, value_parser = crate::common::parse_plant)]
+    plant: Option<dp_config::vessel::Hydrodynamics>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
@@ -129,6 +133,10 @@ pub fn run(a: Args) -> Result<()> {
         .iter()
         .map(|p| {
             let prepared = Prepared::new(p, vary.clone()).map_err(|e| anyhow!(e))?;
+            let prepared = match a.plant {
+                Some(h) => prepared.with_plant(h),
+                None => prepared,
+            };
             match &gains {
                 Some(g) => prepared.with_gains(g).map_err(|e| anyhow!(e)),
                 None => Ok(prepared),
@@ -154,7 +162,7 @@ pub fn run(a: Args) -> Result<()> {
         seeds.push(s);
     }
     let files: Vec<String> = a.scenarios.iter().map(|p| p.display().to_string()).collect();
-    let command = command_line(
+    let mut command = command_line(
         &files,
         n_seeds,
         a.first_seed.or(a.run.seed),
@@ -162,6 +170,9 @@ pub fn run(a: Args) -> Result<()> {
         a.run.duration,
         a.gains.as_deref(),
     );
+    if let Some(h) = a.plant {
+        command.push_str(&format!(" --plant {}", h.name()));
+    }
     let plan = Plan::new(&prepared, &data, seeds, a.run.duration, command).map_err(|e| anyhow!(e))?;
     let part = shard.unwrap_or(Shard::WHOLE);
     let cells = part.cells(plan.len()).len();

@@ -116,7 +116,7 @@ mod tests {
         Meas {
             tick: k,
             stamp_ns: 0,
-            values: [k as f64, 0.0, 0.0, 0.0, 0.0, 1.0],
+            values: [k as f64, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         }
     }
 

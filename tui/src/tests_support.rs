@@ -165,6 +165,7 @@ pub fn tick_rows(
                 roll: 0.0,
                 pitch: 0.0,
                 tension: 0.0,
+                ..Default::default()
             };
             // The command of tick k−1 (zero at tick 0), a slow surge push.
             let ctl = if k == 0 {

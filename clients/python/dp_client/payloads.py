@@ -105,15 +105,17 @@ class Truth(_Payload):
         ("units", _arr(f64, MAX_UNITS, 4)),
         ("n_units", u64),
         ("ballast", f64 * 6),
+        ("wind", f64 * 2),
         ("step_ns", u64),
     ]
 
 
 class Meas(_Payload):
-    """dp/measurement: north, east (m), heading, roll, pitch (rad), tension (N)."""
+    """dp/measurement: north, east (m), heading, roll, pitch (rad), tension (N), wind speed (m/s),
+    the direction the wind comes from (rad)."""
 
     TYPE_NAME = "dp.v1.Measurement"
-    _fields_ = [("tick", u64), ("stamp_ns", u64), ("values", f64 * 6)]
+    _fields_ = [("tick", u64), ("stamp_ns", u64), ("values", f64 * 8)]
 
 
 class Est(_Payload):

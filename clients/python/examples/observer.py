@@ -62,6 +62,7 @@ class PassiveObserver:
         crane = spec.get("crane")
         self.tip = None if crane is None else np.array(crane["tip"], dtype=float)
         self.l0 = None if crane is None else float(crane["l0"])
+        self.wind = spec.get("wind")
         self.max_innovation = a("max_innovation")
         self.max_speed = a("max_speed")
         self.xi = np.zeros(6)
@@ -83,6 +84,40 @@ class PassiveObserver:
         lateral = z * math.sin(phi)
         return np.array([math.hypot(x, z) * math.cos(math.atan(z / x) - theta) - x, lateral, -math.asin(lateral / x)])
 
+    def wind_load(self, speed, wind_from, heading):
+        """tau_wind of eq. 24 (surge, sway, yaw) from the wind sensor: Blendermann's eq. 5 at the
+        wind relative to the estimated velocity (wind.rs, WindLoadModel::load_relative)."""
+        w = self.wind
+        if w is None:
+            return np.zeros(3)
+        # The wind blows towards from + pi; its NED velocity, then body axes less the estimate.
+        vn, ve = -speed * math.cos(wind_from), -speed * math.sin(wind_from)
+        c, s = math.cos(heading), math.sin(heading)
+        u_rw = self.nu[0] - (c * vn + s * ve)
+        v_rw = self.nu[1] - (-s * vn + c * ve)
+        v = math.hypot(u_rw, v_rw)
+        if v == 0.0:
+            return np.zeros(3)
+        gamma = -math.atan2(v_rw, u_rw)
+        g = abs(gamma)
+        sin_abs, cos = abs(v_rw) / v, u_rw / v
+        cdl_af = w["cd_l_af_bow"] if g <= math.pi / 2 else w["cd_l_af_stern"]
+        cdl = cdl_af * w["frontal_area_m2"] / w["lateral_area_m2"]
+        s2 = 2.0 * sin_abs * cos
+        den = 1.0 - 0.5 * w["delta"] * (1.0 - cdl / w["cd_t"]) * s2 * s2
+        cx = -cdl_af * cos / den
+        cy = w["cd_t"] * sin_abs / den
+        cn = (w["centroid_x_m"] / w["length_overall_m"] - 0.18 * (g - math.pi / 2)) * cy
+        sign = -1.0 if gamma < 0.0 else 1.0
+        q = 0.5 * w["rho_air"] * v * v
+        return np.array(
+            [
+                q * cx * w["frontal_area_m2"],
+                q * sign * cy * w["lateral_area_m2"],
+                q * sign * cn * w["lateral_area_m2"] * w["length_overall_m"],
+            ]
+        )
+
     def crane_term(self, rt, tension, innovation):
         if self.tip is None:
             return np.zeros(3), np.zeros(3), 0.0
@@ -97,7 +132,8 @@ class PassiveObserver:
         return -(k_hat @ (rt @ off)) + at_setpoint, at_setpoint, k0
 
     def step(self, y, tau, dt):
-        """y = [north, east, heading, roll, pitch, tension]; tau = the command over the step."""
+        """y = [north, east, heading, roll, pitch, tension, wind speed, wind from]; tau = the
+        command over the step."""
         y3 = np.array(y[:3])
         if not self.started:
             self.eta = y3.copy()
@@ -117,7 +153,10 @@ class PassiveObserver:
         xi_dot = np.concatenate([xi2, self.aw_stiffness * xi1 + self.aw_damping * xi2]) + self.k1 @ innovation
         eta_dot = r @ self.nu + self.k2 @ innovation
         bias_dot = -self.bias * self.tb_inv + self.k3 @ innovation
-        nu_dot = self.m_inv @ (-self.d @ self.nu + rt @ self.bias + tau + rt @ (self.k4 @ innovation) + crane)
+        tau_wind = self.wind_load(y[6], y[7], y[2])
+        nu_dot = self.m_inv @ (
+            -self.d @ self.nu + rt @ self.bias + tau + tau_wind + rt @ (self.k4 @ innovation) + crane
+        )
         self.xi = self.xi + xi_dot * dt
         self.eta = self.eta + eta_dot * dt
         self.bias = self.bias + bias_dot * dt

@@ -56,7 +56,10 @@ impl ScenarioBundle {
     pub fn from_source(scenario_path: &Path, src: &str) -> Result<Self, ConfigErrors> {
         let scenario: Scenario = load::parse_validated(scenario_path, src)?;
         let vessel_path = relative_to(scenario_path, &scenario.vessel);
-        let vessel: Vessel = load::load_validated(&vessel_path)?;
+        let mut vessel: Vessel = load::load_validated(&vessel_path)?;
+        if let Some(h) = scenario.plant.hydrodynamics {
+            vessel.hydrodynamics = h;
+        }
         let gains_path = relative_to(scenario_path, &scenario.gains);
         let gains = Self::load_gains(&gains_path)?;
         let mut issues = Issues::default();

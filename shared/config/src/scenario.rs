@@ -39,21 +39,29 @@ pub struct Scenario {
     pub observer: ObserverSetup,
     #[serde(default)]
     pub ballast: BallastSwitch,
+    #[serde(default)]
+    pub plant: PlantSetup,
 }
 
 /// Whether the vessel's ballast levelling system runs in this scenario (it needs a `[ballast]`
-/// section in the vessel file).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+/// section in the vessel file). Off unless the scenario asks: the paper models no ballast
+/// ("The ballasting system on board is not modeled, thus the vessel would have a pitch angle
+/// when there's vertical crane load in the crane wires", §II); levelling is beyond the paper.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BallastSwitch {
-    #[serde(default = "yes")]
+    #[serde(default)]
     pub enabled: bool,
 }
 
-impl Default for BallastSwitch {
-    fn default() -> Self {
-        Self { enabled: true }
-    }
+/// The plant's model choices a scenario may override (`[plant]`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSetup {
+    /// Radiation model instead of the vessel file's `hydrodynamics` (`paper_eq1` or
+    /// `fluid_memory`).
+    #[serde(default)]
+    pub hydrodynamics: Option<crate::vessel::Hydrodynamics>,
 }
 
 fn default_vessel() -> PathBuf {
@@ -269,6 +277,10 @@ pub struct Sensors {
     pub tension_noise_fraction: f64,
     #[serde(default = "default_noise_shape")]
     pub tension_noise: NoiseShape,
+    /// Standard deviation of the wind sensor's speed (m/s) and direction (rad) noise
+    /// (assumptions: an ultrasonic anemometer's ±0.1 m/s and ±2°; the paper gives none).
+    #[serde(default = "default_wind_sigma")]
+    pub wind_sigma: [f64; 2],
 }
 
 fn default_pos_sigma() -> [f64; 3] {
@@ -283,6 +295,9 @@ fn default_tension_fraction() -> f64 {
 fn default_noise_shape() -> NoiseShape {
     NoiseShape::Uniform
 }
+fn default_wind_sigma() -> [f64; 2] {
+    [0.1, 2.0 * std::f64::consts::PI / 180.0]
+}
 
 impl Default for Sensors {
     fn default() -> Self {
@@ -291,6 +306,7 @@ impl Default for Sensors {
             attitude_sigma_rad: default_att_sigma(),
             tension_noise_fraction: default_tension_fraction(),
             tension_noise: default_noise_shape(),
+            wind_sigma: default_wind_sigma(),
         }
     }
 }
@@ -431,6 +447,10 @@ pub struct ObserverSetup {
     /// Start the bias estimate at the initial mean environmental force (current scenario).
     #[serde(default)]
     pub initialise_bias: bool,
+    /// The wind load as a known input of the observer's model (eq. 24), from the wind sensor
+    /// and the vessel's wind coefficients; `false` leaves it to the bias, to compare.
+    #[serde(default = "yes")]
+    pub wind_load: bool,
 }
 
 impl Default for ObserverSetup {
@@ -440,6 +460,7 @@ impl Default for ObserverSetup {
             mass_scale: 1.0,
             damping_scale: 1.0,
             initialise_bias: false,
+            wind_load: true,
         }
     }
 }
@@ -550,6 +571,8 @@ impl Validate for Scenario {
         for (i, v) in s.attitude_sigma_rad.iter().enumerate() {
             is.non_negative(&format!("sensors.attitude_sigma_rad[{i}]"), *v, ">= 0 rad");
         }
+        is.non_negative("sensors.wind_sigma[0]", s.wind_sigma[0], ">= 0 m/s");
+        is.range("sensors.wind_sigma[1]", s.wind_sigma[1], 0.0, 0.5, "0 to 0.5 rad");
         is.range(
             "sensors.tension_noise_fraction",
             s.tension_noise_fraction,

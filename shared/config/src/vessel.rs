@@ -72,10 +72,37 @@ pub struct DataFiles {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Hydrodynamics {
-    /// M = M_RB + A(∞), D = B(∞) + B_v, fluid memory μ from the data set's state-space fits.
+    /// Beyond the paper: the Cummins form. M = M_RB + A(∞), D = B(∞) + B_v acting on ν, fluid
+    /// memory μ from the data set's state-space fits, and the current through quadratic hull
+    /// drag (ITTC 1957, Hoerner cross-flow) and the Munk term on ν_r.
     FluidMemory,
-    /// M = M_RB + A(ω_i), D = B(ω_i) + B_v with one fixed frequency per DOF (see docs/model.md).
-    FixedAddedMass,
+    /// The paper's eq. 1 (Assumption 1): (M_RB + M_A) ν̇ + C(ν_r) ν_r + D_s ν_r = τ, with
+    /// M_A = A(ω_i) and D_s = B(ω_i) + B_v at one fixed frequency per DOF (docs/model.md §2),
+    /// no fluid memory and no quadratic drag: the current enters through D_s ν_r and C(ν_r) ν_r.
+    #[serde(alias = "fixed_added_mass")]
+    PaperEq1,
+}
+
+impl Hydrodynamics {
+    /// The name used in the vessel file and in report headers.
+    pub fn name(self) -> &'static str {
+        match self {
+            Hydrodynamics::FluidMemory => "fluid_memory",
+            Hydrodynamics::PaperEq1 => "paper_eq1",
+        }
+    }
+
+    /// One line for report headers: which plant model a run used.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Hydrodynamics::FluidMemory => {
+                "fluid_memory (beyond the paper: Cummins form, A(inf), fluid memory, quadratic current drag)"
+            }
+            Hydrodynamics::PaperEq1 => {
+                "paper_eq1 (the paper's eq. 1: constant added mass, linear damping D_s on nu_r, no fluid memory)"
+            }
+        }
+    }
 }
 
 /// Above-water areas for the Blendermann (1994) wind coefficients (eq. 5).
@@ -139,6 +166,14 @@ pub struct Winch {
     pub kp: f64,
     /// Integral gain K_hi of the torque PI (eq. 10), in Q units per N m s.
     pub ki: f64,
+    /// Line speed at which the winch hauls in a slack wire before it controls tension (m/s):
+    /// slack take-up, as winches do before a lift (an assumption: the paper gives none).
+    #[serde(default = "default_take_up")]
+    pub take_up_speed_m_s: f64,
+}
+
+fn default_take_up() -> f64 {
+    0.02
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
@@ -252,6 +287,7 @@ impl Validate for Vessel {
         is.positive("crane.winch.displacement_unit_m3", h.displacement_unit_m3, "> 0 m³");
         is.positive("crane.winch.kp", h.kp, "> 0");
         is.non_negative("crane.winch.ki", h.ki, ">= 0");
+        is.positive("crane.winch.take_up_speed_m_s", h.take_up_speed_m_s, "> 0 m/s");
         let p = &self.propulsion;
         is.range(
             "propulsion.water_density_kg_m3",

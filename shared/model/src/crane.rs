@@ -88,14 +88,20 @@ pub struct CraneModel {
     pub motor_gain: f64,
     pub kp: f64,
     pub ki: f64,
+    /// Drum speed of the slack take-up, v_take / r (rad/s, hauling in).
+    pub take_up_omega: f64,
     pub profile: LoadProfile,
 }
 
 /// Number of winch states: l_ini (m), drum speed ω (rad/s), ∫δT dt (N m s).
 pub const WINCH_STATES: usize = 3;
 
-/// Time constant with which the torque integral bleeds off while the winch is braked (s).
+/// Time constant with which the torque integral bleeds off while the winch is braked or takes
+/// up slack (s).
 const BRAKE_TIME_CONSTANT_S: f64 = 1.0;
+/// Time constant of the drum's speed loop while it takes up slack (s): an assumption, short
+/// against the take-up itself.
+const TAKE_UP_TIME_CONSTANT_S: f64 = 0.5;
 
 impl CraneModel {
     /// The crane of `vessel` with the wire attached below the tip at the nominal position
@@ -116,6 +122,7 @@ impl CraneModel {
             motor_gain: w.efficiency * w.pressure_pa * w.displacement_unit_m3 / std::f64::consts::TAU,
             kp: w.kp,
             ki: w.ki,
+            take_up_omega: w.take_up_speed_m_s / w.drum_radius_m,
             profile: LoadProfile::new(load, g),
         }
     }
@@ -192,10 +199,16 @@ impl CraneModel {
         let wire = self.wire_with(eta, nu, l_ini, l_ini_rate, att, r);
         let demand = self.profile.demand(t);
         dx[0] = l_ini_rate;
-        if demand <= 0.0 && wire.tension <= 0.0 {
-            // Nothing to hold and a slack wire: the winch is braked (no motor torque) and the
-            // integrator bleeds off, so a slack wire is never hauled in and snatched taut.
-            dx[1] = -self.drum_friction * omega / self.drum_inertia;
+        if wire.tension <= 0.0 {
+            // A slack wire. With nothing to hold the winch is braked (no motor torque); with a
+            // demand it takes up the slack at the creep speed under speed control. Either way
+            // the torque integral bleeds off: a slack wire gives the PI no tension to act on,
+            // and an integral wound up while slack would snatch the wire taut.
+            dx[1] = if demand <= 0.0 {
+                -self.drum_friction * omega / self.drum_inertia
+            } else {
+                (self.take_up_omega - omega) / TAKE_UP_TIME_CONSTANT_S
+            };
             dx[2] = -integ / BRAKE_TIME_CONSTANT_S;
             return wire;
         }
@@ -243,6 +256,7 @@ mod tests {
                 displacement_unit_m3: 1e-7,
                 kp: 3.927,
                 ki: 0.393,
+                take_up_speed_m_s: 0.02,
             },
         };
         let load = CraneLoad {

@@ -15,8 +15,10 @@
 //!   k′(I + diag(K5 ỹ)) (eq. 42).
 //! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
 
-use crate::math::{Mat3, Vec3, rot_yx_small, small_sin_cos, ssa};
+use crate::math::{Mat3, Vec3, rot_yx_small, rot_z, small_sin_cos, ssa};
 use crate::sensors::Measurement;
+use crate::env::flow_velocity_ned;
+use crate::wind::{WindLoadModel, relative_wind_velocity};
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use nalgebra::{SMatrix, SVector};
 
@@ -233,6 +235,9 @@ pub struct Observer {
     attitude: [f64; 2],
     /// The attitude filter's weight for ((dt, time constant) as bits): `lowpass_weight`, kept.
     lowpass: Option<((u64, u64), f64)>,
+    /// The wind load model the designer knows (the vessel's coefficients and areas): τ_wind of
+    /// eq. 24 from the wind sensor; `None` leaves the wind to the bias.
+    wind: Option<WindLoadModel>,
     started: bool,
 }
 
@@ -318,8 +323,31 @@ impl Observer {
             nu: Vec3::zeros(),
             attitude: [0.0; 2],
             lowpass: None,
+            wind: None,
             started: false,
         })
+    }
+
+    /// Adds the known wind load τ_wind of eq. 24, computed each step from the measured wind and
+    /// the estimated velocity with the vessel's wind coefficients (`None`: no wind term).
+    pub fn with_wind_model(mut self, wind: Option<WindLoadModel>) -> Self {
+        self.wind = wind;
+        self
+    }
+
+    /// The wind load the observer's model takes as known (surge, sway (N), yaw (N m); body
+    /// axes), eq. 24: τ_wind(V_rw, γ_rw) of eq. 5 for the measured wind (speed, from) relative
+    /// to the estimated velocity ν̂ at the measured heading. Zero without a wind model.
+    pub fn wind_load(&self, y: &Measurement) -> Vec3 {
+        match &self.wind {
+            Some(w) => {
+                let wind_ned = flow_velocity_ned(y.wind_speed, y.wind_from);
+                let rw = relative_wind_velocity(&wind_ned, self.nu[0], self.nu[1], &rot_z(y.heading));
+                let t = w.load_relative(rw);
+                Vec3::new(t[0], t[1], t[5])
+            }
+            None => Vec3::zeros(),
+        }
     }
 
     pub fn gains(&self) -> &ResolvedGains {
@@ -335,6 +363,11 @@ impl Observer {
         self.gain_mass = nominal;
         self.mat = Matrices::new(&self.gains, &nominal);
         self
+    }
+
+    /// The wind load model of the wind term (eq. 24), if the observer has it.
+    pub fn wind_model(&self) -> Option<&WindLoadModel> {
+        self.wind.as_ref()
     }
 
     /// The gains' matrices as the observer applies them (K3, K4 after scaling).
@@ -521,7 +554,9 @@ impl Observer {
         let xi_dot = aw_xi + k1_y;
         let eta_dot = r.apply(&self.nu) + k2_y;
         let bias_dot = -self.bias.component_mul(&mat.tb_inv) + k3_y;
-        let nu_dot = self.m_inv * (self.neg_d * self.nu + r.apply_t(&self.bias) + tau_ctl + r.apply_t(&k4_y) + crane);
+        let tau_wind = self.wind_load(y);
+        let nu_dot =
+            self.m_inv * (self.neg_d * self.nu + r.apply_t(&self.bias) + tau_ctl + tau_wind + r.apply_t(&k4_y) + crane);
         self.xi += xi_dot * dt;
         self.eta += eta_dot * dt;
         self.bias += bias_dot * dt;

@@ -92,6 +92,9 @@ pub struct PlantOutput {
     pub n_units: usize,
     /// The ballast levelling system (zeros without one).
     pub ballast: BallastOutput,
+    /// The true wind at the ship: speed (m/s) and the compass direction it comes from (rad);
+    /// zeros without wind.
+    pub wind: (f64, f64),
 }
 
 /// Offsets of the parts of the state vector.
@@ -528,6 +531,26 @@ impl Plant {
             units,
             n_units: n,
             ballast,
+            wind: self.step_wind,
+        }
+    }
+
+    /// The vessel's wind load model: the coefficients and areas its designer knows.
+    pub fn wind_model(&self) -> &WindLoadModel {
+        &self.wind_model
+    }
+
+    /// The mean wind load at the current pose with the vessel at rest (body axes; zero without
+    /// wind).
+    pub fn mean_wind_load(&mut self) -> Vec6 {
+        self.prepare();
+        match &self.wind {
+            Some(f) => {
+                let (speed, from) = f.mean();
+                let (v_rw, gamma) = relative_wind(speed, from, 0.0, 0.0, self.x[5]);
+                self.wind_model.load(v_rw, gamma)
+            }
+            None => Vec6::zeros(),
         }
     }
 
@@ -537,12 +560,7 @@ impl Plant {
     pub fn mean_environment_load(&mut self) -> Vec6 {
         self.prepare();
         let eta = self.eta();
-        let mut tau = Vec6::zeros();
-        if let Some(f) = &self.wind {
-            let (speed, from) = f.mean();
-            let (v_rw, gamma) = relative_wind(speed, from, 0.0, 0.0, eta[5]);
-            tau += self.wind_model.load(v_rw, gamma);
-        }
+        let mut tau = self.mean_wind_load();
         if let Some(w) = &self.waves {
             tau += w.drift();
         }

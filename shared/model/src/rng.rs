@@ -16,6 +16,8 @@ pub enum Stream {
     Gusts = 3,
     /// Position and tension measurement noise (sensors, every tick).
     Sensors = 10,
+    /// Wind sensor noise, speed and direction (sensors, every tick).
+    WindSensor = 11,
 }
 
 /// The random stream for `purpose` under `seed`.

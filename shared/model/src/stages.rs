@@ -19,6 +19,7 @@ use crate::math::{dp3, initial_bias};
 use crate::observer::{CraneGeometry, Divergence, Estimate, Observer};
 use crate::plant::{MAX_UNITS, Plant, PlantOutput, VesselData};
 use crate::sensors::{Measurement, Sensors};
+use crate::wind::WindLoadModel;
 use crate::{Mat3, Vec6};
 use dp_config::ScenarioBundle;
 use dp_config::scenario::{Feedback, FeedforwardMode};
@@ -41,6 +42,11 @@ pub struct Design {
     /// Mean wind, wave-drift and current load at the set-point, vessel at rest (body axes:
     /// N, N, N, N m, N m, N m).
     pub mean_environment: Vec6,
+    /// Its wind part (body axes, N and N m).
+    pub mean_wind: Vec6,
+    /// The wind load model the observer takes τ_wind from (eq. 24), when the scenario's
+    /// observer has the wind term.
+    pub wind: Option<WindLoadModel>,
     /// Set-point [N (m), E (m), ψ (rad)].
     pub setpoint: Vec3,
     /// Control step (s).
@@ -66,15 +72,22 @@ impl Design {
             nominal_m: plant.nominal_observer_mass(),
             crane: plant.crane_geometry(),
             mean_environment: plant.mean_environment_load(),
+            mean_wind: plant.mean_wind_load(),
+            wind: s.observer.wind_load.then(|| plant.wind_model().clone()),
             setpoint: Vec3::from(s.controller.setpoint),
             control_dt: s.rates.control_dt(),
         }
     }
 
     /// The bias that balances the mean environment, in the earth frame at the set-point heading
-    /// (N, N, N m): the observer's b̂(0) when the scenario initialises it.
+    /// (N, N, N m): the observer's b̂(0) when the scenario initialises it. With the wind term
+    /// the observer knows the wind load, so the bias holds only the rest (drift, current).
     pub fn initial_bias(&self) -> Vec3 {
-        initial_bias(&self.mean_environment, self.setpoint[2])
+        let unknown = match self.wind {
+            Some(_) => self.mean_environment - self.mean_wind,
+            None => self.mean_environment,
+        };
+        initial_bias(&unknown, self.setpoint[2])
     }
 }
 
@@ -136,7 +149,7 @@ impl SensorStage {
     /// The measurement of a truth (eqs. 25–26).
     pub fn step(&mut self, truth: &PlantOutput) -> Measurement {
         let e = &truth.eta;
-        self.sensors.sample(e[0], e[1], e[5], e[3], e[4], truth.tension)
+        self.sensors.sample(e[0], e[1], e[5], e[3], e[4], truth.tension, truth.wind)
     }
 }
 
@@ -195,7 +208,8 @@ impl ObserverStage {
             design.setpoint,
             design.crane,
         )?
-        .with_gain_mass(design.nominal_m);
+        .with_gain_mass(design.nominal_m)
+        .with_wind_model(design.wind.clone());
         if s.observer.initialise_bias {
             observer.set_bias(design.initial_bias());
         }

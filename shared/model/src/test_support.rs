@@ -52,5 +52,6 @@ pub fn meas(north: f64, east: f64, heading: f64, roll: f64, pitch: f64, tension:
         roll,
         pitch,
         tension,
+        ..Measurement::default()
     }
 }

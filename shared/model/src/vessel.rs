@@ -1,14 +1,17 @@
-//! Vessel hydrodynamics (eq. 1 and the Cummins form, Fossen 2021 ch. 5–6): inertia, damping,
-//! restoring and fluid memory of the S-175 data set, and the 6-DOF acceleration
+//! Vessel hydrodynamics (Fossen 2021 ch. 5–6): inertia, damping, restoring and fluid memory of
+//! the S-175 data set, and the 6-DOF acceleration, in one of two radiation models:
 //!
-//! (M_RB + M_A) ν̇ + C_RB(ν) ν + C_A(ν_r) ν_r + D_p ν + D_v ν + μ + G η = τ + τ_drag(ν_r)
+//! - `paper_eq1`, the paper's eq. 1: (M_RB + M_A) ν̇ + C(ν_r) ν_r + D_s ν_r + g(η) = τ, with
+//!   constant M_A = A(ω_i) and D_s = B(ω_i) + B_v at one frequency per DOF; the current enters
+//!   through ν_r = ν − ν_c in the damping and Coriolis terms;
+//! - `fluid_memory` (beyond the paper), the Cummins form
+//!   (M_RB + M_A) ν̇ + C_RB(ν) ν + C_A(ν_r) ν_r + D_p ν + D_v ν + μ + g(η) = τ + τ_drag(ν_r),
+//!   where D_p is potential (radiation) damping, D_v the data set's linear viscous damping and μ
+//!   the fluid memory, all driven by the body's own motion ν, and τ_drag the quadratic hull drag
+//!   on ν_r (ITTC-57 friction in surge, Hoerner cross-flow drag in sway and yaw;
+//!   [`crate::hull_drag`]), which carries the steady current load.
 //!
-//! where D_p is potential (radiation) damping, D_v the data set's linear viscous damping and μ
-//! the fluid memory, all driven by the body's own motion ν (linear low-frequency damping about a
-//! mean position), and τ_drag the quadratic hull drag on the velocity relative to the water
-//! ν_r = ν − ν_c (ITTC-57 friction in surge, Hoerner cross-flow drag in sway and yaw;
-//! [`crate::hull_drag`]), which carries the steady current load. Which added mass and damping
-//! each radiation model uses is listed in `docs/model.md`.
+//! Which added mass and damping each model uses is listed in `docs/model.md` §2.
 
 use crate::hull_drag::HullDrag;
 use crate::math::{Attitude, Mat3, Mat6, Vec6, bracket, dp_block, mat6};
@@ -229,8 +232,9 @@ pub struct VesselModel {
     pub d_viscous: Mat6,
     /// D_p + D_v: the linear damping the derivative applies to ν in one product.
     d_linear: Mat6,
-    /// Quadratic hull drag acting on ν_r (N, N m).
-    pub drag: HullDrag,
+    /// Quadratic hull drag acting on ν_r (N, N m): the fluid-memory model only; the paper's
+    /// eq. 1 has none (its current enters through D_s ν_r).
+    pub drag: Option<HullDrag>,
     /// Hydrostatic restoring G (N/m, N m/rad).
     pub g_restoring: Mat6,
     /// Fluid memory (fluid-memory model only).
@@ -282,7 +286,7 @@ impl VesselModel {
                 mat6(&data.b[last]),
                 Some(FluidMemory::new(data)?),
             ),
-            Hydrodynamics::FixedAddedMass => {
+            Hydrodynamics::PaperEq1 => {
                 for i in [2, 3, 4] {
                     fixed_frequencies[i] = natural_frequency(data, i);
                 }
@@ -311,7 +315,8 @@ impl VesselModel {
             d_potential,
             d_viscous,
             d_linear: d_potential + d_viscous,
-            drag: HullDrag::new(data.rho, data.lpp, data.beam, data.draught, data.wetted_surface),
+            drag: (hydrodynamics == Hydrodynamics::FluidMemory)
+                .then(|| HullDrag::new(data.rho, data.lpp, data.beam, data.draught, data.wetted_surface)),
             g_restoring,
             memory,
             fixed_frequencies,
@@ -372,9 +377,11 @@ impl VesselModel {
     }
 
     /// Hydrodynamic and hydrostatic force on the vessel (body axes, N and N m), the right-hand
-    /// side of eq. 1 without external loads: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν − μ +
-    /// τ_drag(ν_r) + g, with g the restoring force of [`VesselModel::restoring_force`] and
-    /// τ_drag the quadratic hull drag. `mu` is the fluid-memory output (zero for the fixed model).
+    /// side of eq. 1 without external loads, with g the restoring force of
+    /// [`VesselModel::restoring_force`]. `mu` is the fluid-memory output (zero for eq. 1).
+    /// - `fluid_memory`: −C_RB(ν)ν − C_A(ν_r)ν_r − D_p ν − D_v ν − μ + τ_drag(ν_r) + g, τ_drag the
+    ///   quadratic hull drag;
+    /// - `paper_eq1` (eq. 1 as printed): −C(ν_r)ν_r − D_s ν_r + g, C = C_RB + C_A of M.
     pub fn hydro_force(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6) -> Vec6 {
         self.hydro_force_with(eta, nu, nu_r, mu, &Attitude::of(eta))
     }
@@ -382,6 +389,17 @@ impl VesselModel {
     /// [`VesselModel::hydro_force`] with the pose's sines and cosines at hand (same bits).
     #[inline]
     pub fn hydro_force_with(&self, eta: &Vec6, nu: &Vec6, nu_r: &Vec6, mu: &Vec6, att: &Attitude) -> Vec6 {
+        self.motion_force(nu, nu_r) - mu + self.restoring_force_with(eta, att)
+    }
+
+    /// The velocity-dependent part of [`VesselModel::hydro_force`]: Coriolis, linear damping
+    /// and quadratic drag (N, N m).
+    #[inline]
+    fn motion_force(&self, nu: &Vec6, nu_r: &Vec6) -> Vec6 {
+        let Some(drag) = &self.drag else {
+            // Eq. 1: everything on the velocity through the water.
+            return -crate::math::coriolis_force(&self.m, nu_r) - self.d_linear * nu_r;
+        };
         // C(ν)ν is linear in the inertia matrix (Fossen 2021, Thm 3.2): in still water (ν_r =
         // ν) C_RB(ν)ν + C_A(ν)ν is the one product C_{RB+A}(ν)ν.
         let coriolis = if nu_r == nu {
@@ -389,15 +407,20 @@ impl VesselModel {
         } else {
             crate::math::coriolis_force(&self.mrb, nu) + crate::math::coriolis_force(&self.ma, nu_r)
         };
-        -coriolis - self.d_linear * nu - mu + self.drag.force(nu_r) + self.restoring_force_with(eta, att)
+        -coriolis - self.d_linear * nu + drag.force(nu_r)
     }
 
-    /// The part of the hydrodynamic force that is due to the current (N, N m): the difference
-    /// between the force at ν_r and the force the same motion would meet in still water — the
-    /// quadratic drag τ_drag(ν_r) − τ_drag(ν) and the Munk term C_A(ν)ν − C_A(ν_r)ν_r.
+    /// The part of the hydrodynamic force that is due to the current (N, N m): the force at ν_r
+    /// less the force the same motion would meet in still water. Fluid memory: the quadratic
+    /// drag τ_drag(ν_r) − τ_drag(ν) and the Munk term C_A(ν)ν − C_A(ν_r)ν_r. Eq. 1:
+    /// D_s (ν − ν_r) = D_s ν_c and C(ν)ν − C(ν_r)ν_r.
     pub fn current_force(&self, nu: &Vec6, nu_r: &Vec6) -> Vec6 {
-        crate::math::coriolis_force(&self.ma, nu) - crate::math::coriolis_force(&self.ma, nu_r) + self.drag.force(nu_r)
-            - self.drag.force(nu)
+        self.motion_force(nu, nu_r) - self.motion_force(nu, nu)
+    }
+
+    /// The linear damping matrix D_p + D_v (N s/m, N s, N m s): D_s of eq. 1 for `paper_eq1`.
+    pub fn linear_damping(&self) -> &Mat6 {
+        &self.d_linear
     }
 }
 

@@ -13,7 +13,7 @@ use rand_distr::{Distribution, StandardNormal};
 use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// Wind load model of one vessel: coefficients and areas.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct WindLoadModel {
     pub coeff: WindCoefficients,
     pub areas: WindAreas,
@@ -29,6 +29,18 @@ pub struct WindCoefs {
 }
 
 impl WindLoadModel {
+    /// The wind load model of a vessel file, its coefficients read from the data directory.
+    pub fn of_vessel(
+        vessel: &dp_config::Vessel,
+        dir: &dp_config::data::DataDir,
+    ) -> Result<Self, dp_config::ConfigError> {
+        let coeff = WindCoefficients::load(&dir.file(&vessel.data.wind_coefficients), &vessel.wind.blendermann_type)?;
+        Ok(Self {
+            coeff,
+            areas: vessel.wind.clone(),
+        })
+    }
+
     /// Blendermann coefficients at the relative-wind angle γ (rad, Fossen sign: 0 head wind,
     /// −π/2 from starboard). The C_N form holds for γ in [0, π]; it is evaluated at |γ| and the
     /// sign of γ re-applied to C_Y, C_K, C_N (Blendermann's C_N form holds for γ in [0, π]).

@@ -58,6 +58,7 @@ fn compare(k5_form: K5Form, tip: TipCorrection) {
             roll: 0.002 * (0.7 * t).sin(),
             pitch: 0.011 + 0.001 * (0.9 * t).sin(),
             tension: 4.905e6 * (1.0 + 4e-4 * n()),
+            ..Measurement::default()
         };
         let tau = Vec3::new(-2.0e5 + 1e4 * n(), 5.0e4, -1.0e6);
         let a = fixed.step(&y, &tau, dt).unwrap();

@@ -36,7 +36,7 @@ prop_compose! {
     /// to 0.05 rad, tension up to 1.2e7 N.
     fn measurement()(n in -5.0..5.0f64, e in -5.0..5.0f64, h in -0.2..0.2f64,
                      r in -0.05..0.05f64, p in -0.05..0.05f64, f in 0.0..1.2e7f64) -> Measurement {
-        Measurement { north: n, east: e, heading: h, roll: r, pitch: p, tension: f }
+        Measurement { north: n, east: e, heading: h, roll: r, pitch: p, tension: f, ..Measurement::default() }
     }
 }
 
@@ -67,7 +67,7 @@ proptest! {
     ) {
         let mut o = observer("default.toml", 1.0);
         for (n, e, h, f) in &steps {
-            let m = Measurement { north: *n, east: *e, heading: *h, roll: 0.0, pitch: 0.0, tension: *f };
+            let m = Measurement { north: *n, east: *e, heading: *h, roll: 0.0, pitch: 0.0, tension: *f, ..Measurement::default() };
             match o.step(&m, &Vec3::zeros(), 0.1) {
                 Ok(est) => prop_assert!(est.eta.iter().chain(est.nu.iter()).chain(est.crane.iter()).all(|v| v.is_finite())),
                 Err(d) => { prop_assert!(!d.reason.is_empty()); break; }

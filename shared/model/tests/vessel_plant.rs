@@ -59,7 +59,7 @@ fn free_decay_natural_periods() {
     for (dof, offset, expected) in [(2, 0.5, 7.45), (3, 0.02, 18.2), (4, 0.005, 7.13)] {
         for hydro in [
             dp_config::vessel::Hydrodynamics::FluidMemory,
-            dp_config::vessel::Hydrodynamics::FixedAddedMass,
+            dp_config::vessel::Hydrodynamics::PaperEq1,
         ] {
             let mut v = b.vessel.clone();
             v.hydrodynamics = hydro;
@@ -114,8 +114,14 @@ fn static_equilibrium_under_a_500_t_tip_load() {
     assert!((th - 0.011).abs() < 0.0005, "restoring-equation pitch {th}");
     assert!((eta[2] / z - 1.0).abs() < 0.02, "heave {} vs {z}", eta[2]);
     assert!((eta[4] / th - 1.0).abs() < 0.02, "pitch {} vs {th}", eta[4]);
-    // The earth-vertical load does not push the vessel sideways or ahead.
-    assert!(eta[0].abs() < 0.01 && eta[1].abs() < 1e-6, "drift {:?}", eta);
+    // The earth-vertical load does not push the vessel sideways or ahead: no steady surge or
+    // sway speed is left. The sudden load's heave–pitch transient couples into surge through
+    // the added mass and damping (A15, B15), and with no surge restoring the vessel keeps what
+    // that transient moved it: 25 mm with eq. 1's A(ω), B(ω) (under 10 mm with fluid memory),
+    // small against the 0.87 m the pitch swings the tip.
+    let nu = p.nu();
+    assert!(nu[0].abs() < 1e-4 && nu[1].abs() < 1e-9, "speed {:?}", nu);
+    assert!(eta[0].abs() < 0.05 && eta[1].abs() < 1e-6, "drift {:?}", eta);
 }
 
 fn wave_loads(from_deg: f64, seed: u64) -> WaveLoads {
@@ -218,7 +224,9 @@ fn same_seed_same_bits_other_seed_other_waves() {
 
 #[test]
 fn current_pushes_the_vessel_downstream() {
+    // The fluid-memory plant: the current through the quadratic hull drag.
     let mut b = quiet_bundle();
+    b.vessel.hydrodynamics = dp_config::vessel::Hydrodynamics::FluidMemory;
     b.scenario.environment.current = Some(current(0.5, 0.0));
     let mut p = Plant::new(&b.scenario, &b.vessel, data()).unwrap();
     // At rest in a 0.5 m/s current from north (u_r = +0.5 m/s): the ITTC-57 friction load
@@ -269,6 +277,7 @@ fn current_load_at_two_directions_matches_the_quadratic_formulas() {
         (0.6, 90.0, 0.0, -231e3),
     ] {
         let mut b = quiet_bundle();
+        b.vessel.hydrodynamics = dp_config::vessel::Hydrodynamics::FluidMemory;
         b.scenario.environment.current = Some(current(speed, from));
         let mut p = Plant::new(&b.scenario, &b.vessel, data()).unwrap();
         let l = p.output().loads.current;
@@ -290,6 +299,42 @@ fn current_load_at_two_directions_matches_the_quadratic_formulas() {
         let env = p.mean_environment_load();
         assert!((env[1] / y - 1.0).abs() < 1e-6, "from {from}: mean Y {}", env[1]);
     }
+}
+
+#[test]
+fn eq1_current_load_is_the_linear_damping_on_the_relative_velocity() {
+    // The paper's eq. 1: the current enters through D_s ν_r and C(ν_r) ν_r. At rest (ν = 0) in
+    // a current ν_c: surge and sway are exactly (D_s ν_c), the Coriolis force rows vanish for a
+    // translation; yaw adds the Munk moment (M₁₁ − M₂₂) u_r v_r of C(ν_r) ν_r (Fossen 2021,
+    // Thm 3.2 with ν_r = −ν_c).
+    for (speed, from) in [(0.6, 210.0), (0.6, 90.0), (0.3, 0.0)] {
+        let mut b = quiet_bundle();
+        assert_eq!(b.vessel.hydrodynamics, dp_config::vessel::Hydrodynamics::PaperEq1);
+        b.scenario.environment.current = Some(current(speed, from));
+        let mut p = Plant::new(&b.scenario, &b.vessel, data()).unwrap();
+        let l = p.output().loads.current;
+        let f = f64::to_radians(from);
+        let (u_c, v_c) = (-speed * f.cos(), -speed * f.sin());
+        let nu_c = Vec6::new(u_c, v_c, 0.0, 0.0, 0.0, 0.0);
+        let want = p.vessel().linear_damping() * nu_c;
+        let m = &p.vessel().m;
+        let (u, v) = (-u_c, -v_c);
+        let munk = (m[(0, 0)] * u + m[(0, 1)] * v) * v - (m[(1, 0)] * u + m[(1, 1)] * v) * u;
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+        assert!(close(l[0], want[0]), "from {from}: X {} vs D_s ν_c {}", l[0], want[0]);
+        assert!(close(l[1], want[1]), "from {from}: Y {} vs D_s ν_c {}", l[1], want[1]);
+        assert!(close(l[5], want[5] + munk), "from {from}: N {} vs {}", l[5], want[5] + munk);
+        // The mean environment load (bias and DP start) is the same current load.
+        let env = p.mean_environment_load();
+        assert!(close(env[0], l[0]) && close(env[1], l[1]), "from {from}: mean {env:?}");
+    }
+    // The size the paper's plant gives the 0.6 m/s current from 210°: D(ω_min) ≈ diag(4.759e5,
+    // 3.588e5, …) N s/m (parameters of the data set) times (0.520, 0.300) m/s ≈ 247 kN, 108 kN.
+    let mut b = quiet_bundle();
+    b.scenario.environment.current = Some(current(0.6, 210.0));
+    let l = Plant::new(&b.scenario, &b.vessel, data()).unwrap().output().loads.current;
+    assert!((l[0] / 247.3e3 - 1.0).abs() < 0.02, "X {}", l[0]);
+    assert!((l[1] / 107.6e3 - 1.0).abs() < 0.03, "Y {}", l[1]);
 }
 
 #[test]

@@ -59,6 +59,7 @@ impl Truth {
                 o.ballast.trim_target_t,
                 o.ballast.heel_target_t,
             ],
+            wind: [o.wind.0, o.wind.1],
             step_ns,
         }
     }
@@ -104,6 +105,7 @@ impl Truth {
                 trim_target_t: self.ballast[4],
                 heel_target_t: self.ballast[5],
             },
+            wind: (self.wind[0], self.wind[1]),
         }
     }
 }
@@ -113,7 +115,16 @@ impl Meas {
         Self {
             tick,
             stamp_ns: 0,
-            values: [m.north, m.east, m.heading, m.roll, m.pitch, m.tension],
+            values: [
+                m.north,
+                m.east,
+                m.heading,
+                m.roll,
+                m.pitch,
+                m.tension,
+                m.wind_speed,
+                m.wind_from,
+            ],
         }
     }
 
@@ -126,6 +137,8 @@ impl Meas {
             roll: v[3],
             pitch: v[4],
             tension: v[5],
+            wind_speed: v[6],
+            wind_from: v[7],
         }
     }
 }
@@ -354,6 +367,7 @@ mod tests {
                 trim_target_t: odd(64),
                 heel_target_t: odd(65),
             },
+            wind: (odd(66), odd(67)),
         };
         o.loads.ballast = Vec6::from_fn(|i, _| odd(i + 70));
         o.loads.crane = Vec6::from_fn(|i, _| odd(i + 20));
@@ -389,6 +403,8 @@ mod tests {
             roll: odd(4),
             pitch: odd(5),
             tension: odd(6),
+            wind_speed: odd(7),
+            wind_from: odd(8),
         };
         assert_eq!(Meas::from_measurement(0, &m).to_measurement(), m);
         let g = ResolvedGains {

@@ -29,6 +29,8 @@ pub struct Truth {
     pub n_units: u64,
     /// Ballast levelling: trim and heel transfer (t), pump flows (t/h), targets (t).
     pub ballast: [f64; 6],
+    /// The true wind at the ship: speed (m/s) and the direction it comes from (rad).
+    pub wind: [f64; 2],
     /// Wall-clock time the plant needed for this tick's sub-steps (ns), for the latency panes.
     pub step_ns: u64,
 }
@@ -40,8 +42,9 @@ pub struct Truth {
 pub struct Meas {
     pub tick: u64,
     pub stamp_ns: u64,
-    /// North, east (m), heading, roll, pitch (rad), tension (N).
-    pub values: [f64; 6],
+    /// North, east (m), heading, roll, pitch (rad), tension (N), wind speed (m/s), the
+    /// direction the wind comes from (rad).
+    pub values: [f64; 8],
 }
 
 /// What an estimate message carries.

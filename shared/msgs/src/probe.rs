@@ -29,6 +29,7 @@ impl Probe for Truth {
             units: [[0.0; 4]; MAX_UNITS],
             n_units: 0,
             ballast: [0.0; 6],
+            wind: [0.0; 2],
             step_ns: 0,
         }
     }
@@ -39,7 +40,7 @@ impl Probe for Meas {
         Meas {
             tick,
             stamp_ns: 0,
-            values: [0.0; 6],
+            values: [0.0; 8],
         }
     }
 }

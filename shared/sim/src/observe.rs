@@ -24,6 +24,9 @@ pub const REQUIRED: [&str; 8] = [
 ];
 /// Optional input columns (roll and pitch for the tip correction; zero when absent).
 pub const OPTIONAL: [&str; 2] = ["meas_phi", "meas_theta"];
+/// Optional wind-sensor columns (speed m/s, direction from rad) for the observer's wind term
+/// (eq. 24); without them the observer runs without it.
+pub const WIND: [&str; 2] = ["meas_wind_speed", "meas_wind_from"];
 
 /// One good input row.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,6 +57,7 @@ pub struct Input {
     pub rows: Vec<InputRow>,
     pub bad: Vec<BadRow>,
     pub has_attitude: bool,
+    pub has_wind: bool,
 }
 
 /// Reads and checks the measurement CSV. With `skip_bad` false the first bad row is an error;
@@ -87,8 +91,13 @@ pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -
         (Some(a), Some(b)) => Some([a, b]),
         _ => None,
     };
+    let wind: Option<[usize; 2]> = match (find(WIND[0]), find(WIND[1])) {
+        (Some(a), Some(b)) => Some([a, b]),
+        _ => None,
+    };
     let mut input = Input {
         has_attitude: att.is_some(),
+        has_wind: wind.is_some(),
         ..Input::default()
     };
     let mut last_t = f64::NEG_INFINITY;
@@ -120,6 +129,10 @@ pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -
                 Some([a, b]) => (cell(a, OPTIONAL[0])?, cell(b, OPTIONAL[1])?),
                 None => (0.0, 0.0),
             };
+            let (wind_speed, wind_from) = match wind {
+                Some([a, b]) => (cell(a, WIND[0])?, cell(b, WIND[1])?),
+                None => (0.0, 0.0),
+            };
             if v[0] <= last_t {
                 return Err(BadRow {
                     line,
@@ -137,6 +150,8 @@ pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -
                     roll,
                     pitch,
                     tension: v[4],
+                    wind_speed,
+                    wind_from,
                 },
                 ctl: Vec3::new(v[5], v[6], v[7]),
             })

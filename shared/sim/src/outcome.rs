@@ -15,6 +15,12 @@ pub struct RunInfo {
     /// Requested run length (s).
     pub duration_s: f64,
     pub vessel_file: String,
+    /// The plant's radiation model (`paper_eq1` or `fluid_memory`, with what it means).
+    #[serde(default)]
+    pub plant: String,
+    /// Whether the ballast levelling (beyond the paper) ran.
+    #[serde(default)]
+    pub ballast: bool,
     pub gains_file: String,
     pub control_hz: f64,
     pub plant_hz: f64,
@@ -32,6 +38,8 @@ impl RunInfo {
             seed,
             duration_s,
             vessel_file: bundle.vessel_path.display().to_string(),
+            plant: bundle.vessel.hydrodynamics.describe().to_string(),
+            ballast: bundle.scenario.ballast.enabled && bundle.vessel.ballast.is_some(),
             gains_file: bundle.gains_path.display().to_string(),
             control_hz: s.rates.control_hz,
             plant_hz: s.rates.plant_hz,

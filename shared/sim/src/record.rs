@@ -57,6 +57,10 @@ fn truth_columns() -> Vec<(&'static str, Getter)> {
         ("q", |r| r.truth.nu[4]),
         ("r", |r| r.truth.nu[5]),
     ];
+    c.extend([
+        ("wind_speed", (|r: &TickRecord| r.truth.wind.0) as Getter),
+        ("wind_from", |r| r.truth.wind.1),
+    ]);
     c.extend(six!("wind", wind));
     c.extend(six!("wave1", wave1));
     c.extend(six!("wave2", wave2));
@@ -98,6 +102,8 @@ fn truth_columns() -> Vec<(&'static str, Getter)> {
         ("meas_phi", |r| r.meas.roll),
         ("meas_theta", |r| r.meas.pitch),
         ("meas_tension", |r| r.meas.tension),
+        ("meas_wind_speed", |r| r.meas.wind_speed),
+        ("meas_wind_from", |r| r.meas.wind_from),
     ]);
     c
 }

@@ -173,6 +173,12 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
     }
     let _ = writeln!(r, "| Status | {status} |");
     let _ = writeln!(r, "| Vessel file | `{}` |", cell(&info.vessel_file));
+    let _ = writeln!(r, "| Plant | {} |", cell(&info.plant));
+    let _ = writeln!(
+        r,
+        "| Ballast levelling | {} |",
+        if info.ballast { "on (beyond the paper)" } else { "off (as in the paper)" }
+    );
     let _ = writeln!(r, "| Gains file | `{}` |", cell(&info.gains_file));
     r.push('\n');
 
@@ -359,6 +365,34 @@ fn paper_table(
     r.push('\n');
 }
 
+/// The comparison with the paper of single runs: the informative cells and the counts
+/// (`crate::agreement`).
+fn agreement_section(r: &mut String, runs: &[(RunInfo, Metrics)]) {
+    let mut sorted: Vec<&(RunInfo, Metrics)> = runs.iter().collect();
+    sorted.sort_by_key(|(i, _)| PAPER_TABLE_I.iter().position(|p| p.scenario == i.scenario));
+    let rows: Vec<crate::agreement::OurRow> = sorted
+        .iter()
+        .filter_map(|(i, m)| {
+            Some(crate::agreement::OurRow {
+                scenario: &i.scenario,
+                what: format!("one run each, seed {}", i.seed),
+                values: [position_means(m)?, crane_means(m)?],
+                std: None,
+            })
+        })
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(r, "## Agreement with the paper
+");
+    let seeds: Vec<(&str, u64)> = sorted.iter().map(|(i, _)| (i.scenario.as_str(), i.seed)).collect();
+    if let Some(note) = crate::agreement::shared_seed_note(&seeds) {
+        let _ = writeln!(r, "{note}");
+    }
+    r.push_str(&crate::agreement::agreement_markdown(&rows).0);
+}
+
 /// The combined report of a set of runs: the paper's Tables I and II with our values, the
 /// scenarios the paper does not have, and RMSE and lag of every run with links to their
 /// reports (`<scenario>/report.md`, relative to the combined report's folder).
@@ -388,6 +422,8 @@ pub fn combined_report(runs: &[(RunInfo, Metrics)]) -> String {
         runs,
         crane_means,
     );
+
+    agreement_section(&mut r, runs);
 
     let known = |s: &str| PAPER_TABLE_I.iter().any(|p| p.scenario == s);
     let others: Vec<&(RunInfo, Metrics)> = runs.iter().filter(|(i, _)| !known(&i.scenario)).collect();
@@ -490,6 +526,8 @@ mod tests {
             seed: 7,
             duration_s: 100.0,
             vessel_file: "config/vessels/s175.toml".into(),
+            plant: "paper_eq1".into(),
+            ballast: false,
             gains_file: "config/gains/default.toml".into(),
             control_hz: 10.0,
             plant_hz: 100.0,

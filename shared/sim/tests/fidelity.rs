@@ -1,5 +1,5 @@
-//! Issue 13: the levelled vessel, its station keeping, the pump limit, and the uncertainty case
-//! against the seed spread.
+//! Beyond the paper: the levelled vessel (ballast on, fluid-memory plant: config/scenarios/beyond/),
+//! its station keeping and the pump limit; and the uncertainty case against the seed spread.
 
 use dp_config::ScenarioBundle;
 use dp_sim::record::TickRecord;
@@ -28,7 +28,7 @@ fn ballast_levels_the_vessel_under_500_t() {
     // Sea state 0, 500 t at the tip x = −115 m: unbalanced, 5.64e8 N m pitches the ship
     // 5.64e8 / C55 (5.03e10) = 0.0112 rad. The levelling system moves
     // 500 t · 115 m / 120 m = 479 t forward and keeps |θ| ≤ 1e-3 rad in the hold.
-    let on = scenario("sea_state_0");
+    let on = scenario("beyond/levelled_sea_state_0");
     let mut off = on.clone();
     off.scenario.ballast.enabled = false;
     let (r_on, r_off) = (records(&on), records(&off));
@@ -67,7 +67,7 @@ fn metrics(b: &ScenarioBundle, seed: u64) -> Metrics {
 
 #[test]
 fn levelled_sea_state_2_holds_settles_and_returns_to_the_set_point() {
-    let b = scenario("sea_state_2");
+    let b = scenario("beyond/levelled_sea_state_2");
     let rows = records(&b);
     let hor = |r: &TickRecord| r.truth.eta[0].hypot(r.truth.eta[1]);
     let during = peak_in(&rows, 50.0, 800.0, hor);
@@ -87,7 +87,7 @@ fn levelled_sea_state_2_holds_settles_and_returns_to_the_set_point() {
 fn the_pump_limit_shows_as_residual_trim_at_high_load() {
     // 1000 t at double rate: the feed-forward asks 958 t over the 750 s ramp ≈ 4600 t/h
     // against the 3000 t/h pumps: the pump runs at its limit and the trim lags.
-    let rows = records(&scenario("high_load"));
+    let rows = records(&scenario("beyond/levelled_high_load"));
     let saturated = rows
         .iter()
         .filter(|r| r.truth.t > 100.0 && r.truth.t < 400.0)
@@ -115,26 +115,4 @@ fn uncertainty_differs_from_sea_state_2_beyond_the_seed_spread() {
         assert!(fx(b) - fx(a) > 3.0 * 46.0, "surge crane RMSE {} vs {}", fx(b), fx(a));
         assert!(lag(a) - lag(b) > 3.0 * 0.03, "north lag {} vs {}", lag(b), lag(a));
     }
-}
-
-#[test]
-fn the_agreement_criterion_of_issue_13() {
-    use dp_sim::sweep::{Aggregate, agrees_with_paper};
-    let a = |mean: f64, std: f64| Aggregate {
-        n: 20,
-        mean,
-        std,
-        worst: mean,
-        worst_seed: 1,
-        min: mean - std,
-        max: mean + std,
-    };
-    // Same sign within 3×: agrees, whatever the spread.
-    assert!(agrees_with_paper(2.9e-3, &a(5.0, 0.0), 1e-3));
-    assert!(agrees_with_paper(0.34e-3, &a(5.0, 0.0), 1e-3));
-    // Outside 3× or of the other sign, and the paper outside mean ± 2 std: off.
-    assert!(!agrees_with_paper(3.1e-3, &a(5.0, 0.0), 1e-3));
-    assert!(!agrees_with_paper(-1e-3, &a(-1e-3, 0.5e-3), 1e-3));
-    // The paper's value inside our 20-seed mean ± 2 std: agrees.
-    assert!(agrees_with_paper(-1e-3, &a(-1e-3, 1.0e-3), 1e-3));
 }

@@ -362,6 +362,7 @@ mod shadow {
             roll: 0.0,
             pitch: 0.0,
             tension: 0.0,
+            ..Measurement::default()
         };
         let ctl = Vec3::new(1.0e4 * (t / 30.0).sin(), 0.0, 0.0);
         let e = active.step(&meas, &ctl, 0.1).unwrap();
@@ -519,6 +520,7 @@ fn the_sea_peak_becomes_a_draft_and_its_version_carries_it() {
             roll: 0.0,
             pitch: 0.0,
             tension: 0.0,
+            ..Default::default()
         },
         ctl_prev: dp_model::Vec3::zeros(),
         active: Some((e, msg.version)),

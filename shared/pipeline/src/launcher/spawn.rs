@@ -247,6 +247,18 @@ fn stage_setup(role: Role, run: &RunSpec) -> Result<serde_json::Value> {
         let stage = ObserverStage::build(run.bundle, run.design).map_err(|e| anyhow!(e))?;
         v["observer"] = stage.map_or(serde_json::Value::Null, |o| {
             let s = o.observer.spec();
+            // The wind term of eq. 24: Blendermann's coefficients, the areas and the air
+            // density, for τ_wind from the wind sensor (null: no wind term).
+            let wind = o.observer.wind_model().map(|w| {
+                let (b, a) = (&w.coeff.blendermann, &w.areas);
+                serde_json::json!({
+                    "cd_t": b.cd_t, "cd_l_af_bow": b.cd_l_af_bow, "cd_l_af_stern": b.cd_l_af_stern,
+                    "delta": b.delta, "kappa": b.kappa, "rho_air": w.coeff.rho_air,
+                    "frontal_area_m2": a.frontal_area_m2, "lateral_area_m2": a.lateral_area_m2,
+                    "centroid_height_m": a.centroid_height_m, "centroid_x_m": a.centroid_x_m,
+                    "length_overall_m": a.length_overall_m,
+                })
+            });
             serde_json::json!({
                 "m": s.m, "d": s.d, "omega_o": s.omega_o, "lambda": s.lambda,
                 "k1": s.k1, "k2": s.k2, "k3": s.k3, "k4": s.k4, "t_b": s.t_b,
@@ -254,6 +266,7 @@ fn stage_setup(role: Role, run: &RunSpec) -> Result<serde_json::Value> {
                 "attitude_lowpass_s": s.attitude_lowpass_s, "eta_ref": s.eta_ref,
                 "crane": s.crane.map(|(tip, l0)| serde_json::json!({"tip": tip, "l0": l0})),
                 "bias": s.bias,
+                "wind": wind,
                 "max_innovation": dp_model::observer::MAX_INNOVATION,
                 "max_speed": dp_model::observer::MAX_SPEED,
             })

@@ -66,59 +66,37 @@ fn paper_table(r: &mut String, title: &str, cols: [&str; 3], keys: [&str; 3], ro
     r.push('\n');
 }
 
-/// Issue 13's agreement of one cell with the paper: the first seed's value has the paper's sign
-/// and lies within 3× of it, or the paper's value lies within the seeds' mean ± 2 standard
-/// deviations.
-pub fn agrees_with_paper(first: f64, a: &Aggregate, paper: f64) -> bool {
-    let close = first * paper > 0.0 && first.abs() <= 3.0 * paper.abs() && first.abs() >= paper.abs() / 3.0;
-    close || (paper - a.mean).abs() <= 2.0 * a.std
-}
-
-/// Tables I and II as ratio (first seed / paper) and agreement per cell, with the count.
+/// Tables I and II against the paper with the seeds' means: the informative cells and the
+/// counts (`crate::agreement`).
 fn agreement_table(r: &mut String, all: &[&SweepResult]) {
-    let _ = writeln!(
-        r,
-        "### Agreement with the paper\n\n\
-         Each cell: the first seed's ē divided by the paper's, ✓ if it agrees (the first seed's value has the \
-         paper's sign and lies within 3× of it, or the paper's value lies within the seeds' mean ± 2 std).\n"
-    );
-    let _ = writeln!(r, "| Case | ē_x | ē_y | ē_ψ | ē_fx | ē_fy | ē_fψ |");
-    let _ = writeln!(r, "|---|---:|---:|---:|---:|---:|---:|");
-    let (mut agree, mut cells) = (0, 0);
-    for s in all {
-        let (Some(p1), Some(p2)) = (
-            paper_row(&PAPER_TABLE_I, &s.scenario),
-            paper_row(&PAPER_TABLE_II, &s.scenario),
-        ) else {
-            continue;
-        };
-        let Some(run) = s.runs.iter().find(|r| r.metrics.complete) else {
-            continue;
-        };
-        let mut first = std::collections::BTreeMap::new();
-        if let Ok(v) = serde_json::to_value(&run.metrics) {
-            super::flatten(&v, "", &mut first);
-        }
-        let _ = write!(r, "| {} (seed {}) |", p1.case, run.seed);
-        for (keys, paper) in [(POSITION_KEYS, p1.si()), (CRANE_KEYS, p2.si())] {
-            for (k, key) in keys.iter().enumerate() {
-                let name = format!("{key}.signed_mean");
-                match (first.get(&name), s.stats.get(&name)) {
-                    (Some(&v), Some(a)) => {
-                        let ok = agrees_with_paper(v, a, paper[k]);
-                        cells += 1;
-                        agree += usize::from(ok);
-                        let _ = write!(r, " {:.3}× {} |", v / paper[k], if ok { "✓" } else { "✗" });
-                    }
-                    _ => {
-                        let _ = write!(r, " {MISSING} |");
-                    }
+    let mean = |s: &SweepResult, key: &str| s.stats.get(&format!("{key}.signed_mean")).map(|a| (a.mean, a.std));
+    let rows: Vec<crate::agreement::OurRow> = all
+        .iter()
+        .filter_map(|s| {
+            let mut values = [[f64::NAN; 3]; 2];
+            let mut std = [[f64::NAN; 3]; 2];
+            for (t, keys) in [POSITION_KEYS, CRANE_KEYS].iter().enumerate() {
+                for (k, key) in keys.iter().enumerate() {
+                    (values[t][k], std[t][k]) = mean(s, key)?;
                 }
             }
-        }
-        r.push('\n');
+            Some(crate::agreement::OurRow {
+                scenario: &s.scenario,
+                what: format!("the mean over {} seeds", s.seeds.len()),
+                values,
+                std: Some(std),
+            })
+        })
+        .collect();
+    let _ = writeln!(r, "### Agreement with the paper\n");
+    let seeds: Vec<(&str, u64)> = all
+        .iter()
+        .map(|s| (s.scenario.as_str(), s.seeds.first().copied().unwrap_or(0)))
+        .collect();
+    if let Some(note) = crate::agreement::shared_seed_note(&seeds) {
+        let _ = writeln!(r, "{}", note.replace("Every row uses seed", "Every row's seeds start at seed"));
     }
-    let _ = writeln!(r, "\n**{agree} of {cells} cells agree.**\n");
+    r.push_str(&crate::agreement::agreement_markdown(&rows).0);
 }
 
 fn mean_std(a: Option<&Aggregate>) -> String {

@@ -25,7 +25,7 @@ pub mod vary;
 
 pub use files::{write_outputs, write_sweep};
 pub use grid::{GridRun, Identity, Plan, ScenarioId, command_line, run_cells, run_seed};
-pub use markdown::{agrees_with_paper, markdown, sort_paper_order, summary_markdown};
+pub use markdown::{markdown, sort_paper_order, summary_markdown};
 pub use plots::write_spread_plot;
 pub use shard::{Merged, Partial, Shard, merge, read_partials, run_shard, write_partial};
 pub use vary::{Prepared, Vary, draw};

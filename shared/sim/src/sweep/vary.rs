@@ -173,6 +173,8 @@ pub struct Prepared {
     pub integer: Vec<bool>,
     /// A gain file that replaces the scenario's own in every run (`dp sweep --gains`).
     pub gains: Option<(PathBuf, dp_config::gains::Gains)>,
+    /// A radiation model that replaces the scenario's in every run (`dp sweep --plant`).
+    pub plant: Option<dp_config::vessel::Hydrodynamics>,
 }
 
 /// Is `key` an integer in the scenario's types (defaults included)?
@@ -217,6 +219,7 @@ impl Prepared {
             vary,
             integer,
             gains: None,
+            plant: None,
         };
         let ends: Vec<[f64; 2]> = p
             .vary
@@ -250,13 +253,23 @@ impl Prepared {
         Ok(self)
     }
 
-    /// The bundle with the varied keys set to `values` (in `--vary` order) and the `--gains`
-    /// file, if any.
+    /// Every run uses the radiation model `h` instead of the scenario's (`dp sweep --plant`).
+    pub fn with_plant(mut self, h: dp_config::vessel::Hydrodynamics) -> Self {
+        self.base.vessel.hydrodynamics = h;
+        self.plant = Some(h);
+        self
+    }
+
+    /// The bundle with the varied keys set to `values` (in `--vary` order), the `--gains`
+    /// file and the `--plant` model, if any.
     pub fn bundle_with(&self, values: &[f64]) -> Result<ScenarioBundle, String> {
         let mut b = self.bundle_varied(values)?;
         if let Some((path, g)) = &self.gains {
             b.gains = g.clone();
             b.gains_path = path.clone();
+        }
+        if let Some(h) = self.plant {
+            b.vessel.hydrodynamics = h;
         }
         Ok(b)
     }
