@@ -22,11 +22,11 @@ fn records(b: &ScenarioBundle, d: &VesselData, seconds: f64) -> Vec<TickRecord> 
 
 #[test]
 fn calm_water_dp_on_the_truth_holds_the_vessel_reproducibly() {
-    // Issue 3, test 6: calm water, the 500 t profile, DP on the true position.
-    // The unlevelled case (ballast off): docs/model.md §10.
+    // Calm water, the 500 t profile, DP on the true position: the paper's unlevelled case
+    // (docs/model.md §10).
     let mut b = scenario("sea_state_0");
     b.scenario.controller.feedback = Feedback::Truth;
-    b.scenario.ballast.enabled = false;
+    assert!(!b.scenario.ballast.enabled);
     let d = data(&b);
     let rows = records(&b, &d, b.scenario.duration_s);
     let peak = |f: fn(&TickRecord) -> f64| rows.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
@@ -44,9 +44,15 @@ fn calm_water_dp_on_the_truth_holds_the_vessel_reproducibly() {
     // (7 kN/m) pulls the vessel ≈ 0.75 m forward at the end of loading.
     let theta = peak(|r| r.truth.eta[4]);
     assert!((theta - 0.011).abs() < 0.001, "peak pitch {theta}");
+    // While the load is on (up to the end of the hold, 1000 s): the vessel follows its tip.
+    let loading = rows
+        .iter()
+        .filter(|r| r.truth.t <= 1000.0)
+        .map(|r| r.truth.eta[0])
+        .fold(f64::NEG_INFINITY, f64::max);
     assert!(
-        (0.6..0.95).contains(&x),
-        "peak surge offset {x} m (one-DOF estimate ≈ 0.75 m)"
+        (0.6..0.95).contains(&loading),
+        "peak surge offset while loaded {loading} m (one-DOF estimate ≈ 0.79 m)"
     );
     let at_800 = &rows[8000];
     assert!(at_800.truth.eta[0] > 0.5, "the vessel is pulled forward during loading");
