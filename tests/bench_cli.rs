@@ -1,7 +1,8 @@
-//! `dp bench` through the real binary (issue 7): a short run in each waiting mode writes
-//! bench.md, bench.json and latency.png with every pipeline source, a positive ping-pong
-//! baseline for every hop, and leaves no /dev/shm files of any of its run prefixes. The timing
-//! targets are checked and reported by the benchmark itself, never asserted here.
+//! `dp bench` through the real binary: a short run in each waiting mode writes bench.md,
+//! bench.json and latency.png with every pipeline source, a positive ping-pong baseline for
+//! every hop, and leaves no /dev/shm files of any of its run prefixes. The timing targets are
+//! checked and reported by the benchmark itself, never asserted here. The lab's studies (the
+//! floors, the instrumented ping-pongs, the warm steps) are tested in lab/tests/lab_cli.rs.
 
 mod pipeline_support;
 
@@ -92,42 +93,15 @@ fn check_common(v: &serde_json::Value, ticks: u64) {
     assert!(v["machine"]["loadavg_before"][0].as_f64().is_some());
 }
 
-#[test]
-fn bench_blocking_reports_every_source_a_baseline_throughput_and_the_floor() {
-    let _serial = serial();
-    let tmp = tempfile::tempdir().unwrap();
-    let name = unique("bb");
-    let out = tmp.path().join("bench");
-    let v = bench(
-        "blocking",
-        &name,
-        &out,
-        &[
-            "--throughput",
-            "--throughput-duration",
-            "5",
-            "--pingpong-work-kb",
-            "64",
-            "--steps",
-        ],
-    );
-    check_common(&v, 50);
-    assert_eq!(v["waiting"], "block");
-    // The experiment's ping-pongs with a step's worth of memory traffic on each side: one per
-    // payload, beside the baseline (which they do not change).
-    let dx = v["diagnostics"].as_array().expect("diagnostics");
-    assert_eq!(dx.len(), 4, "{dx:?}");
-    for d in dx {
-        assert_eq!(d["extra"]["work"]["kb"], 64, "{d}");
-        assert!(d["echo_delivery_stamp"]["p50_ns"].as_u64().unwrap() > 0, "{d}");
-    }
+/// The whole-scenario throughput: dp simulate and dp run, each against its target.
+fn check_throughput(v: &serde_json::Value, md: &str) {
     let tp = v["throughput"].as_array().expect("throughput");
     let runners: Vec<&str> = tp.iter().map(|t| t["runner"].as_str().unwrap()).collect();
     assert_eq!(runners, ["dp simulate", "dp run"]);
     for t in tp {
         assert_eq!(t["simulated_s"].as_f64(), Some(5.0), "{t}");
         assert!(t["simulated_s_per_wall_s"].as_f64().unwrap() > 0.0, "{t}");
-        // Each runner is printed against its target (issue 18), whether it meets it or not.
+        // Each runner is printed against its target, whether it meets it or not.
         assert!(t["within_target"].is_boolean(), "{t}");
     }
     assert_eq!(tp[0]["target"], "≥ 4000× real time", "{tp:?}");
@@ -135,65 +109,26 @@ fn bench_blocking_reports_every_source_a_baseline_throughput_and_the_floor() {
         tp[1]["target"].as_str().unwrap().ends_with("dp simulate (≤ 1.3×)"),
         "{tp:?}"
     );
-    let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
     assert!(md.contains("Whole-scenario throughput"), "{md}");
-    assert!(md.contains("| target (issue 18) | met? |"), "{md}");
-    check_run_floor(&v, "futex", &md);
-    assert!(
-        v["run_floor"]["ring"]["cpu"].is_u64(),
-        "pinned like the run: {}",
-        v["run_floor"]
-    );
-    // --steps: both steps timed in every round, each against its target.
-    for (part, target) in [("plant", 1500.0), ("observer", 45.0)] {
-        let st = &v["steps"][part];
-        let rounds = st["rounds_ns_per_step"].as_array().expect("rounds");
-        assert!(
-            rounds.len() >= 10 && rounds.iter().all(|r| r.as_f64().unwrap() > 0.0),
-            "{st}"
-        );
-        assert_eq!(st["target_median_ns"].as_f64(), Some(target), "{st}");
-        assert!(st["within_target"].is_boolean(), "{st}");
-    }
-    assert!(md.contains("## Plant and observer step (`--steps`)"), "{md}");
-    assert!(md.contains("+ 64 KB touched by each side before its send"), "{md}");
-}
-
-/// The floor under dp run / dp simulate (with --throughput): the ring of four processes waited
-/// as the pipeline does, and both floors follow from the figures beside them (a lower bound:
-/// more than dp simulate alone).
-fn check_run_floor(v: &serde_json::Value, wait: &str, md: &str) {
-    let f = &v["run_floor"];
-    let ring = &f["ring"];
-    assert_eq!(ring["processes"].as_f64(), Some(4.0), "{f}");
-    assert_eq!(ring["wait"], wait, "{f}");
-    assert_eq!(ring["rounds"].as_u64(), Some(ROUND_TRIPS), "{f}");
-    let hop = ring["hop_p50_ns"].as_f64().unwrap();
-    assert!(hop > 0.0 && ring["hop_max_ns"].as_f64().unwrap() >= hop, "{f}");
-    let sim = &v["throughput"][0];
-    let sim_wall = sim["wall_s"].as_f64().unwrap();
-    assert_eq!(f["simulate_wall_s"].as_f64(), Some(sim_wall), "{f}");
-    assert_eq!(f["ticks"].as_f64(), Some(50.0), "5 s at 10 Hz: {f}");
-    let base: f64 = PAYLOADS
-        .iter()
-        .map(|p| {
-            v["baseline"]["payloads"][p]["one_way_rtt_half"]["p50_ns"]
-                .as_f64()
-                .unwrap()
-        })
-        .sum();
-    assert_eq!(f["transport_hops_ns"].as_f64(), Some(base), "{f}");
-    for (hops, key) in [(base, &f["transport_ratio_floor"]), (4.0 * hop, &ring["ratio_floor"])] {
-        let want = (sim_wall + 50.0 * hops * 1e-9) / sim_wall;
-        let got = key.as_f64().unwrap();
-        assert!((got - want).abs() <= 1e-9 * want && got > 1.0, "{got} vs {want}: {f}");
-    }
-    assert!(md.contains("### The floor under dp run / dp simulate"), "{md}");
-    assert!(md.contains("a ring of 4 processes passing a token"), "{md}");
+    assert!(md.contains("| target | met? |"), "{md}");
 }
 
 #[test]
-fn bench_spin_reports_every_source_a_baseline_idle_poller_variants_and_the_floor() {
+fn bench_blocking_reports_every_source_a_baseline_and_the_throughput() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let name = unique("bb");
+    let out = tmp.path().join("bench");
+    let v = bench("blocking", &name, &out, &["--throughput", "--throughput-duration", "5"]);
+    check_common(&v, 50);
+    assert_eq!(v["waiting"], "block");
+    assert_eq!(v["pinned"], true);
+    let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
+    check_throughput(&v, &md);
+}
+
+#[test]
+fn bench_spin_reports_every_source_a_baseline_and_the_throughput() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     let name = unique("bs");
@@ -203,17 +138,19 @@ fn bench_spin_reports_every_source_a_baseline_idle_poller_variants_and_the_floor
     assert_eq!(v["waiting"], "spin");
     assert_eq!(v["pinned"], false);
     let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
-    check_run_floor(&v, "yield", &md);
-    assert!(
-        v["run_floor"]["ring"]["cpu"].is_null(),
-        "unpinned like the run: {}",
-        v["run_floor"]
-    );
-    let dx = v["diagnostics"].as_array().expect("diagnostics");
-    assert_eq!(dx.len(), 4);
-    for d in dx {
-        assert!(d["one_way_rtt_half"]["p50_ns"].as_u64().unwrap() > 0, "{d}");
-        assert_eq!(d["extra"]["idle_pollers"]["n"], 2, "{d}");
+    check_throughput(&v, &md);
+}
+
+#[test]
+fn bench_has_no_lab_options() {
+    for opt in ["--steps", "--pingpong-work-kb", "--recorder-nice"] {
+        let (o, _) = dp_cmd(&["bench", opt, "1", "--out", "/nonexistent/x"]);
+        assert!(!o.status.success(), "dp bench took {opt}");
+        assert!(
+            stderr(&o).contains(&format!("unexpected argument '{opt}'")),
+            "{}",
+            stderr(&o)
+        );
     }
 }
 
@@ -256,18 +193,7 @@ fn bench_paced_runs_the_real_time_study_in_four_configurations() {
         let cpu = c["cpu_percent_of_one_cpu"].as_f64().unwrap();
         assert!(cpu > 0.0 && cpu < 100.0, "{c}");
     }
-    // The floor beside them: the cold ping-pong, unpinned, on one CPU and polling, every round trip
-    // (3 s at 100 ms) timed, each hop shorter than the tick it slept.
-    let floors = v["cold_ping_pong"]["placements"].as_array().expect("cold_ping_pong");
-    let placements: Vec<&str> = floors.iter().map(|f| f["placement"].as_str().unwrap()).collect();
-    assert_eq!(placements, ["unpinned", "one CPU", "unpinned, polling"]);
-    for f in floors {
-        assert_eq!(f["round_trips"].as_u64(), Some(30), "{f}");
-        let (p50, p99, max) = p50_p99_max(&f["forward_us"]);
-        assert!(p50 > 0.0 && p50 <= p99 && p99 <= max && max < 100e3, "{f}");
-        assert_eq!(f["four_hops_p50_us"].as_f64().unwrap(), 4.0 * p50, "{f}");
-    }
+    assert!(v.get("cold_ping_pong").is_none(), "the cold floor is the lab's: {v}");
     let md = std::fs::read_to_string(out.join("bench.md")).unwrap();
     assert!(md.contains("Real-time latency: paced at 1x"), "{md}");
-    assert!(md.contains("| one CPU ("), "{md}");
 }

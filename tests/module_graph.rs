@@ -238,3 +238,33 @@ fn the_roles_share_one_tick_loop() {
         assert!(driver.contains(s), "the stage driver has the loop ({s})");
     }
 }
+
+/// The workspace's packages other than the lab, from Cargo.toml's members.
+const PRODUCT: [&str; 10] = [
+    "dp-config",
+    "dp-model",
+    "dp-sim",
+    "dp-msgs",
+    "dp-transport",
+    "dp-pipeline",
+    "dp-processes",
+    "dp-tui",
+    "dp-fmu",
+    "dp-bridge",
+];
+
+#[test]
+fn no_product_crate_depends_on_the_lab_and_the_lab_has_no_import_circle() {
+    for p in PRODUCT {
+        let tree = dependency_tree(p);
+        assert!(!tree.contains("dp-lab"), "{p} depends on the lab (through its tree)");
+    }
+    // The check can fail: the lab does depend on the product.
+    assert!(dependency_tree("dp-lab").contains("dp-pipeline"));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let g = graph(&root.join("lab/src"));
+    assert!(g.len() > 1, "lab: no modules found");
+    if let Some(cy) = cycle(&g) {
+        panic!("lab: import circle {}", cy.join(" -> "));
+    }
+}

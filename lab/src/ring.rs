@@ -1,4 +1,4 @@
-//! The kernel's floor under a hand-over, beside `dp bench`'s iceoryx2 baseline: a ring of
+//! The kernel's floor under a hand-over, beside the iceoryx2 ping-pong baseline: a ring of
 //! processes (four, as `dp run`'s plant, sensors, observer and controller) that pass a token
 //! round and nothing else. Each process has a 32-bit word of its own in shared memory (its own
 //! cache line); it waits until its word holds the round, then stores the round into the next
@@ -12,10 +12,10 @@
 //!
 //! So a lockstep tick of four hops cannot cost less than one round of the ring.
 //!
-//! Process 0 (`dp bench`) creates the words in a `memfd` that its children inherit, spawns
-//! `dp-pingpong ring --fd N --index J --ring R --wait W --count C` for J = 1..R, and for round
+//! Process 0 (`dp-lab`) creates the words in a `memfd` that its children inherit, spawns
+//! `dp-lab ring-peer --fd N --index J --ring R --wait W --count C` for J = 1..R, and for round
 //! i stores i + 1 into process 1's word and waits for its own; one hop = round / R (with R = 2,
-//! round trip / 2, as in [`crate::bench`]).
+//! round trip / 2, as in the ping-pong).
 
 use anyhow::{Context, Result, bail};
 use dp_transport::latency::histogram;
@@ -23,8 +23,7 @@ use dp_transport::sys::{allowed_cpus, describe_exit, pin_self, spawn_bound_to_pa
 use hdrhistogram::Histogram;
 use std::io;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
-use std::path::PathBuf;
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
@@ -58,8 +57,6 @@ pub struct RingOptions {
     pub warmup: u64,
     /// Put every process of the ring on this CPU (as `dp run --pin on` does with its processes).
     pub cpu: Option<usize>,
-    /// Where `dp-pingpong` is (default: `$DP_BIN_DIR`, else next to this executable).
-    pub bin_dir: Option<PathBuf>,
 }
 
 /// What the ring measured.
@@ -68,6 +65,8 @@ pub struct RingResult {
     pub hop: Histogram<u64>,
 }
 
+/// How the ring's other processes are named in messages.
+const PEER: &str = "dp-lab ring-peer";
 /// How long one wait lasts before the waiter checks that the ring is still there.
 const SLICE: Duration = Duration::from_secs(1);
 /// Longest wait for one turn before the ring is declared broken.
@@ -218,14 +217,7 @@ pub fn run_ring(o: &RingOptions) -> Result<RingResult> {
     if !(2..=MAX_RING).contains(&o.ring) {
         bail!("a ring has 2 to {MAX_RING} processes (got {})", o.ring);
     }
-    let peer = crate::launcher::bin_dir(o.bin_dir.as_deref())?.join(crate::bench::PEER);
-    if !peer.is_file() {
-        bail!(
-            "cannot find {} (build it with `cargo build --bins`, or set ${})",
-            peer.display(),
-            crate::launcher::BIN_DIR_ENV
-        );
-    }
+    let peer = std::env::current_exe().context("finding this program (the ring's other processes)")?;
     let shared = Shared::create().context("creating the ring's shared page (memfd_create)")?;
     let saved = allowed_cpus();
     if let Some(cpu) = o.cpu {
@@ -236,7 +228,7 @@ pub fn run_ring(o: &RingOptions) -> Result<RingResult> {
     let r = (|| -> Result<RingResult> {
         for j in 1..o.ring {
             let mut cmd = Command::new(&peer);
-            cmd.arg("ring")
+            cmd.arg("ring-peer")
                 .arg("--fd")
                 .arg(shared.fd.as_raw_fd().to_string())
                 .arg("--index")
@@ -254,7 +246,7 @@ pub fn run_ring(o: &RingOptions) -> Result<RingResult> {
         for c in children.iter_mut() {
             let st = c.wait()?;
             if !st.success() {
-                bail!("{} ring {}", crate::bench::PEER, describe_exit(&st));
+                bail!("{} ring {}", PEER, describe_exit(&st));
             }
         }
         Ok(r)
@@ -283,7 +275,7 @@ fn lead(shared: &Shared, o: &RingOptions, total: u64, children: &mut [Child]) ->
             waited += SLICE;
             for c in children.iter_mut() {
                 if let Some(st) = c.try_wait()? {
-                    bail!("{} ring {} after {i} rounds", crate::bench::PEER, describe_exit(&st));
+                    bail!("{} ring {} after {i} rounds", PEER, describe_exit(&st));
                 }
             }
             if waited >= TURN_TIMEOUT {
@@ -298,14 +290,13 @@ fn lead(shared: &Shared, o: &RingOptions, total: u64, children: &mut [Child]) ->
     Ok(RingResult { hop })
 }
 
-/// A ring process's command line: `dp-pingpong ring ...` (given by `dp bench`).
-#[derive(clap::Parser, Debug)]
-#[command(about = "A process of `dp bench`'s hand-over ring; started by `dp bench`")]
+/// A ring process's command line: `dp-lab ring-peer ...` (given by [`run_ring`]).
+#[derive(clap::Args, Debug)]
 pub struct RingPeerArgs {
     /// The inherited descriptor of the shared page.
     #[arg(long)]
     pub fd: RawFd,
-    /// This process's place in the ring (1..ring; 0 is `dp bench`).
+    /// This process's place in the ring (1..ring; 0 is the process that started it).
     #[arg(long)]
     pub index: usize,
     /// Processes in the ring.
@@ -318,20 +309,8 @@ pub struct RingPeerArgs {
     pub count: u64,
 }
 
-/// The `main` of `dp-pingpong ring` (`args` without the program name and `ring`).
-pub fn peer_main(args: impl Iterator<Item = String>) -> ExitCode {
-    use clap::Parser;
-    let a = RingPeerArgs::parse_from(std::iter::once("dp-pingpong ring".to_string()).chain(args));
-    match pass_on(&a) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("{} ring: error: {e:#}", crate::bench::PEER);
-            ExitCode::FAILURE
-        }
-    }
-}
-
-fn pass_on(a: &RingPeerArgs) -> Result<()> {
+/// A process of the ring other than the first: passes every round on.
+pub fn pass_on(a: &RingPeerArgs) -> Result<()> {
     if !(2..=MAX_RING).contains(&a.ring) || a.index == 0 || a.index >= a.ring {
         bail!("--index {} does not fit a ring of {}", a.index, a.ring);
     }
@@ -401,7 +380,6 @@ mod tests {
                 rounds: 1,
                 warmup: 0,
                 cpu: None,
-                bin_dir: None,
             };
             let e = run_ring(&o).err().expect("refused").to_string();
             assert!(e.contains(&format!("2 to {MAX_RING} processes (got {ring})")), "{e}");

@@ -1,20 +1,58 @@
-//! `dp bench --steps` (issue 18): the plant step (RK4 over one plant step) and the observer step
-//! (eqs. 35–42) of the scenario, warm, against their targets. The scenario's roles run to a
+//! `dp-lab steps`: the plant step (RK4 over one plant step) and the observer step (eqs. 35–42)
+//! of the scenario, warm, against the targets set for them (plant ≤ 1.5 µs, observer ≤ 45 ns,
+//! medians). The scenario's roles run to a
 //! warm time (`dp_model::warm`, 800 s: in the shipped scenarios the crane load is on), then each
 //! step is replayed on a fresh copy of the warm state with the inputs the loop fed it, in
 //! rounds; the figure is the per-step time of each round, median and best over the rounds.
 //! Criterion (`cargo bench -p dp-model --bench steps`) gives the same figures with confidence
-//! intervals; this is the figure any `dp` binary can give. Printed, never asserted.
+//! intervals; this is the same figure from a built binary. Printed, never asserted.
 
+use crate::acc::{machine, machine_line};
+use crate::{scenario, write_study};
 use anyhow::{Result, anyhow};
 use dp_config::ScenarioBundle;
+use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
 use serde_json::{Value, json};
+use std::path::PathBuf;
 use std::time::Instant;
 
-/// Targets of issue 18 (ns per step, median).
-pub(super) const TARGET_PLANT_NS: f64 = 1500.0;
-pub(super) const TARGET_OBSERVER_NS: f64 = 45.0;
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (TOML); relative paths also resolve from the repository root.
+    #[arg(default_value = "sea_state_2")]
+    pub scenario: PathBuf,
+    /// S-175 data directory to use instead of the built-in data (default: $DP_DATA_DIR, else built in).
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out/lab")]
+    pub out: PathBuf,
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let bundle = ScenarioBundle::load(&scenario(&a.scenario)?).map_err(|e| anyhow!("{e}"))?;
+    let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
+    let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
+    eprintln!("dp-lab: the plant step and the observer step, warm ...");
+    let st = study(&bundle, &data)?;
+    let m = machine();
+    let md = format!(
+        "# Plant and observer step (dp-lab steps)
+
+{}{}",
+        machine_line(&m),
+        st.markdown()
+    );
+    let mut json = st.json();
+    json["machine"] = m;
+    eprint!("{}", st.summary());
+    write_study(&a.out, "steps", &md, &json)
+}
+
+/// The targets (ns per step, median).
+pub const TARGET_PLANT_NS: f64 = 1500.0;
+pub const TARGET_OBSERVER_NS: f64 = 45.0;
 
 const WARM_S: f64 = 800.0;
 const TICKS: usize = 2000;
@@ -23,7 +61,7 @@ const PLANT_STEPS: usize = 2000;
 const OBSERVER_STEPS: usize = 20_000;
 
 /// Per-step times (ns) of every round.
-pub(super) struct StepStudy {
+pub struct StepStudy {
     plant_ns: Vec<f64>,
     observer_ns: Vec<f64>,
 }
@@ -38,9 +76,9 @@ fn best(v: &[f64]) -> f64 {
     v.iter().copied().fold(f64::INFINITY, f64::min)
 }
 
-pub(super) fn study(bundle: &ScenarioBundle, data: &VesselData) -> Result<StepStudy> {
+pub fn study(bundle: &ScenarioBundle, data: &VesselData) -> Result<StepStudy> {
     let w = dp_model::warm::warm_with(bundle, data, WARM_S, TICKS, |_, _, _| {})
-        .map_err(|e| anyhow!("dp bench --steps: {e}"))?;
+        .map_err(|e| anyhow!("dp-lab steps: {e}"))?;
     let (mut plant_ns, mut observer_ns) = (Vec::with_capacity(ROUNDS), Vec::with_capacity(ROUNDS));
     let mut plant = w.plant.clone();
     let mut obs = w.observer.clone();
@@ -75,11 +113,11 @@ impl StepStudy {
         ]
     }
 
-    pub(super) fn markdown(&self) -> String {
+    pub fn markdown(&self) -> String {
         let mut s = format!(
-            "\n## Plant and observer step (`--steps`)\n\n{ROUNDS} rounds from the warm state ({WARM_S:.0} s of the \
+            "\n{ROUNDS} rounds from the warm state ({WARM_S:.0} s of the \
              scenario), each a fresh copy replaying the loop's inputs; per-step time of a round.\n\n\
-             | step | steps per round | median (ns) | best (ns) | target (issue 18) | met? |\n|---|---|---|---|---|---|\n"
+             | step | steps per round | median (ns) | best (ns) | target | met? |\n|---|---|---|---|---|---|\n"
         );
         for (name, v, target, n) in self.rows() {
             let m = median(v);
@@ -92,7 +130,7 @@ impl StepStudy {
         s
     }
 
-    pub(super) fn summary(&self) -> String {
+    pub fn summary(&self) -> String {
         let mut s = String::new();
         for (name, v, target, _) in self.rows() {
             let m = median(v);
@@ -105,7 +143,7 @@ impl StepStudy {
         s
     }
 
-    pub(super) fn json(&self) -> Value {
+    pub fn json(&self) -> Value {
         let one = |v: &Vec<f64>, target: f64, n: usize| {
             json!({
                 "steps_per_round": n,

@@ -114,7 +114,6 @@ pub fn run(a: Args) -> Result<()> {
         fail: a.fail_at_tick.as_deref().map(parse_fail).transpose()?,
         bin_dir: None,
         pin: a.pin == Pin::On,
-        recorder_nice: 0,
         rt_priority: if a.rt { a.rt_priority } else { 0 },
         anticipate_us: a.anticipate_us,
         exec: a

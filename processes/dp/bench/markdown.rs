@@ -6,7 +6,6 @@ use super::{Hop, TARGET_RATIO, Throughput, us};
 use dp_msgs::LatencySource;
 use dp_pipeline::bench::Stats;
 use dp_transport::latency::{ALL_SOURCES, source_key, source_meaning};
-use hdrhistogram::Histogram;
 use std::path::Path;
 
 pub(super) fn summary(hops: &[Hop]) -> String {
@@ -46,11 +45,9 @@ pub(super) struct MdInput<'a> {
     pub(super) hops: &'a [Hop],
     pub(super) lat: &'a dp_transport::latency::LatencyTotals,
     pub(super) pp: &'a [PpAcc],
-    pub(super) dx: &'a [PpAcc],
     /// CPU per tick (ns): the launcher, the four processes.
     pub(super) cpu_tick: (u64, u64),
     pub(super) throughput: &'a [Throughput],
-    pub(super) run_floor: Option<&'a super::floor::RunFloor>,
     pub(super) plot: bool,
     pub(super) bench_s: f64,
     /// `--exec` roles, and the hops nobody measured (received by an outside stage).
@@ -71,9 +68,23 @@ pub(super) fn row(name: &str, s: &Stats) -> String {
 }
 
 pub(super) fn markdown(i: &MdInput) -> String {
-    let l = |x: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", x[0], x[1], x[2]);
     let mut s = String::from("# Pipeline latency (dp bench)\n\n");
-    s.push_str(&format!(
+    s.push_str(&header(i));
+    s.push_str(&hop_table(i));
+    s.push_str(&distributions(i));
+    if !i.throughput.is_empty() {
+        s.push_str(&throughput(i.throughput));
+    }
+    if i.plot {
+        s.push_str("\n![latency distributions](latency.png)\n");
+    }
+    s
+}
+
+/// The date, machine, load, command and what was run.
+fn header(i: &MdInput) -> String {
+    let l = |x: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", x[0], x[1], x[2]);
+    format!(
         "- Date: {}\n- Machine: `{}`{}, {} cores (allowed CPUs {:?}), Linux {}\n\
          - Load average (1/5/15 min): {} before, {} before the pipeline run, {} after\n\
          - Command: `{}`\n- Waiting: {}\n\
@@ -103,12 +114,16 @@ pub(super) fn markdown(i: &MdInput) -> String {
         us(i.cpu_tick.1),
         i.round_trips,
         i.bench_s,
-    ));
-    s.push_str(&format!(
+    )
+}
+
+/// Each hop against its baseline, the outside stages and the end-to-end tick.
+fn hop_table(i: &MdInput) -> String {
+    let mut s = format!(
         "## Each hop against the ping-pong baseline (µs; target: within {TARGET_RATIO}×)\n\n\
          | hop | payload | pipeline p50 | baseline p50 | ratio p50 | pipeline p99 | baseline p99 | ratio p99 | within {TARGET_RATIO}× |\n\
          |---|---|---|---|---|---|---|---|---|\n"
-    ));
+    );
     for h in i.hops {
         let ok = |r: f64| if r <= TARGET_RATIO { "yes" } else { "no" };
         s.push_str(&format!(
@@ -147,39 +162,12 @@ pub(super) fn markdown(i: &MdInput) -> String {
             us(base_sum)
         ));
     }
-    if !i.dx.is_empty() {
-        s.push_str(
-            "\n## Diagnostic ping-pongs (µs): the baseline plus what a pipeline hop also has\n\n\
-             | variant | echo delivery p50 / p99 | forward p50 / p99 | RTT/2 p50 / p99 | plain baseline RTT/2 p50 / p99 | pipeline hop p50 / p99 |\n|---|---|---|---|---|---|\n\
-             (echo delivery: the echo's send stamp to the receive here, the pipeline's method and \
-             free of the echo's own work; forward and RTT/2 include the work of a `+ … KB` variant.)\n\n",
-        );
-        let pq = |h: &Histogram<u64>| {
-            format!(
-                "{:.1} / {:.1}",
-                us(h.value_at_quantile(0.5)),
-                us(h.value_at_quantile(0.99))
-            )
-        };
-        for x in i.dx {
-            let base = i.hops.iter().find(|h| h.payload == x.payload);
-            let plain = i.pp.iter().find(|p| p.payload == x.payload);
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} |\n",
-                x.label(),
-                pq(&x.delivery),
-                pq(&x.forward),
-                pq(&x.one_way),
-                plain.map_or("-".into(), |p| pq(&p.one_way)),
-                base.map_or("-".into(), |h| format!(
-                    "{:.1} / {:.1} ({})",
-                    us(h.pipe.p50_ns),
-                    us(h.pipe.p99_ns),
-                    source_key(h.source)
-                )),
-            ));
-        }
-    }
+    s
+}
+
+/// Every pipeline source and every ping-pong distribution.
+fn distributions(i: &MdInput) -> String {
+    let mut s = String::new();
     s.push_str("\n## Every distribution (µs)\n\n| source | count | p50 | p90 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n");
     for src in ALL_SOURCES {
         if let Some(h) = i.lat.histogram(src) {
@@ -189,7 +177,7 @@ pub(super) fn markdown(i: &MdInput) -> String {
             ));
         }
     }
-    for x in i.pp.iter().chain(i.dx) {
+    for x in i.pp {
         s.push_str(&row(&format!("{} — round trip / 2", x.label()), &Stats::of(&x.one_way)));
         s.push_str(&row(
             &format!("{} — forward, send stamp to the echo's send stamp", x.label()),
@@ -200,29 +188,29 @@ pub(super) fn markdown(i: &MdInput) -> String {
             &Stats::of(&x.delivery),
         ));
     }
-    if !i.throughput.is_empty() {
-        s.push_str(
-            "\n## Whole-scenario throughput\n\n| runner | simulated | wall (whole call) | loop | simulated s per wall-clock s | target (issue 18) | met? |\n|---|---|---|---|---|---|---|\n",
-        );
-        for t in i.throughput {
-            let (target, met) = t.against_target(i.throughput);
-            s.push_str(&format!(
-                "| {} | {:.0} s | {:.2} s | {:.2} s | {:.0} | {target} | {} |\n",
-                t.runner,
-                t.simulated_s,
-                t.wall_s,
-                t.loop_s,
-                t.factor(),
-                if met { "yes" } else { "no" }
-            ));
-        }
-        s.push_str("\nBoth runs wrote the same timeseries.csv (compared byte for byte).\n");
-        if let Some(f) = i.run_floor {
-            s.push_str(&f.markdown());
-        }
+    s
+}
+
+/// The whole-scenario runs against their targets.
+fn throughput(tp: &[Throughput]) -> String {
+    let mut s = String::from(
+        "\n## Whole-scenario throughput\n\n| runner | simulated | wall (whole call) | loop | simulated s per wall-clock s | target | met? |\n|---|---|---|---|---|---|---|\n",
+    );
+    for t in tp {
+        let (target, met) = t.against_target(tp);
+        s.push_str(&format!(
+            "| {} | {:.0} s | {:.2} s | {:.2} s | {:.0} | {target} | {} |\n",
+            t.runner,
+            t.simulated_s,
+            t.wall_s,
+            t.loop_s,
+            t.factor(),
+            if met { "yes" } else { "no" }
+        ));
     }
-    if i.plot {
-        s.push_str("\n![latency distributions](latency.png)\n");
-    }
+    s.push_str(
+        "\nBoth runs wrote the same timeseries.csv (compared byte for byte). \
+         `dp-lab floor` gives the floor under dp run / dp simulate on this machine.\n",
+    );
     s
 }

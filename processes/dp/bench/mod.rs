@@ -10,17 +10,20 @@
 //! 3. The second half of the ping-pong round trips (the two halves are merged, so a change of
 //!    the machine's load during the pipeline run affects both sides alike).
 //! 4. With `--throughput`: the whole scenario in `dp simulate` (in this process) and `dp run`.
+//! 5. With `--paced`: the pipeline paced at 1x in four real-time configurations; with
+//!    `--zenoh`: each bridged hop against a raw Zenoh ping-pong.
+//!
+//! The experiments that explain these figures (the floors, instrumented ping-pongs, the warm
+//! step replay) are the lab's: `dp-lab` (lab/).
 //!
 //! Writes bench.md, bench.json and latency.png into `--out` (the pipeline's own files go to
 //! `<out>/pipeline/`, the throughput runs' to `<out>/throughput/`).
 
-mod floor;
 mod machine;
 mod markdown;
 mod paced;
 mod pingpong;
 mod plot;
-mod steps;
 mod zenoh;
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -28,7 +31,7 @@ use dp_config::ScenarioBundle;
 use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
 use dp_msgs::LatencySource;
-use dp_pipeline::bench::{Extra, Payload, Stats};
+use dp_pipeline::bench::{Payload, Stats};
 use dp_pipeline::launcher::{LaunchOptions, launch};
 use dp_pipeline::{Mode, Waiting};
 use dp_transport::latency::{ALL_SOURCES, source_key, source_meaning};
@@ -99,19 +102,6 @@ pub struct Args {
     /// dp_<NAME>-tp. (throughput run); at most 15 characters. Default: bench<PID>.
     #[arg(long)]
     pub(super) name: Option<String>,
-    /// Experiment: run the launcher (the recorder) at this much higher nice value than the
-    /// processes while it supervises (0: as `dp run`).
-    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
-    pub(super) recorder_nice: i32,
-    /// Experiment: also a ping-pong of every payload in which each side touches this many KB
-    /// of its own memory before each send, as a stage's step does (0: none). Its one-way
-    /// figures go beside the baseline in "Diagnostic ping-pongs".
-    #[arg(long, default_value_t = 0)]
-    pub(super) pingpong_work_kb: usize,
-    /// Also the plant step and the observer step of the scenario, warm, against their
-    /// targets (a section of bench.md, `steps` in bench.json).
-    #[arg(long)]
-    pub(super) steps: bool,
     /// Skip latency.png.
     #[arg(long)]
     pub(super) no_plots: bool,
@@ -135,7 +125,7 @@ pub struct Args {
     /// The SCHED_FIFO priority of the paced study.
     #[arg(long, default_value_t = 50)]
     pub(super) rt_priority: i32,
-    /// Also the Zenoh bridge (issue 15): each bridged hop against a raw Zenoh ping-pong of the
+    /// Also the Zenoh bridge: each bridged hop against a raw Zenoh ping-pong of the
     /// same payload on the same loopback link (a section of bench.md, `zenoh` in bench.json).
     #[arg(long)]
     pub(super) zenoh: bool,
@@ -198,7 +188,6 @@ fn run_pipeline(
         fail: None,
         bin_dir: None,
         pin: a.pin == Pin::On,
-        recorder_nice: a.recorder_nice,
         rt_priority: 0,
         anticipate_us: 0,
         exec: a
@@ -255,7 +244,7 @@ pub(super) struct Throughput {
     pub(super) loop_s: f64,
 }
 
-/// Targets of issue 18 for the whole scenario: `dp simulate` at least this many simulated
+/// Targets for the whole scenario: `dp simulate` at least this many simulated
 /// seconds per wall-clock second, `dp run` (lockstep) within this factor of `dp simulate`'s wall
 /// time. Printed against the figures, never asserted.
 pub(super) const TARGET_SIMULATE_FACTOR: f64 = 4000.0;
@@ -286,11 +275,23 @@ impl Throughput {
     }
 }
 
-pub fn run(a: Args) -> Result<()> {
+/// What the bench runs on: the scenario, its data and the run name, all checked up front.
+struct Setup {
+    scenario: PathBuf,
+    bundle: ScenarioBundle,
+    data: VesselData,
+    name: String,
+}
+
+/// Checks every option and loads the scenario and the data before anything starts.
+fn prepare(a: &Args) -> Result<Setup> {
     let scenario = dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?;
     let bundle = ScenarioBundle::load(&scenario).map_err(|e| anyhow!("{e}"))?;
     dp_sim::run::check_duration("--duration", Some(a.duration)).map_err(|e| anyhow!(e))?;
     dp_sim::run::check_duration("--throughput-duration", a.throughput_duration).map_err(|e| anyhow!(e))?;
+    if a.zenoh {
+        dp_sim::run::check_duration("--zenoh-split-duration", a.zenoh_split_duration).map_err(|e| anyhow!(e))?;
+    }
     if a.round_trips < 2 {
         bail!("--round-trips must be at least 2");
     }
@@ -307,140 +308,120 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => format!("bench{}", std::process::id()),
     };
-    // Checks the data directory before anything starts.
     let dir = DataDir::resolve(a.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let data = VesselData::load(&dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let t_bench = Instant::now();
-    // The step study first, in this process alone, before any other process of the bench runs.
-    let step_study = match a.steps {
-        true => {
-            eprintln!("dp bench: the plant step and the observer step, warm ...");
-            Some(steps::study(&bundle, &data)?)
-        }
-        false => None,
-    };
-    let (w, spin_us) = waiting(a.mode, a.spin_us);
-    let pinned = a.pin == Pin::On && w == Waiting::Block;
+    Ok(Setup {
+        scenario,
+        bundle,
+        data,
+        name,
+    })
+}
 
+/// The latency part: the baseline's two halves around the lockstep pipeline run.
+struct LatencyPart {
+    date: String,
+    loads: [[f64; 3]; 3],
+    pp: Vec<PpAcc>,
+    outcome: dp_pipeline::Outcome,
+    pipe_wall: f64,
+    /// CPU per tick (ns): the launcher (this process during the run, with its set-up and the
+    /// evaluation at the end), the four processes together.
+    cpu_tick: (u64, u64),
+    /// Wall-clock seconds of the ping-pongs and the pipeline run.
+    seconds: f64,
+}
+
+fn latency_part(a: &Args, s: &Setup) -> Result<LatencyPart> {
+    let (w, _) = waiting(a.mode, a.spin_us);
     let date = utc_now();
-    let m = machine();
     let load_before = loadavg();
     let t_start = Instant::now();
-    let mut pp: Vec<PpAcc> = Payload::ALL.iter().map(|&p| PpAcc::new(p, Extra::None)).collect();
+    let mut pp: Vec<PpAcc> = Payload::ALL.iter().map(|&p| PpAcc::new(p)).collect();
     let first = a.round_trips / 2;
     eprintln!(
         "dp bench: ping-pong baseline ({} mode, {first} round trips per payload) ...",
         w.name()
     );
-    ping_all(&a, &name, first, &mut pp)?;
+    ping_all(a, &s.name, first, &mut pp)?;
     eprintln!("dp bench: pipeline, lockstep, {} s simulated ...", a.duration);
     let load_mid = loadavg();
     let cpu0 = cpu_ns();
-    let (outcome, pipe_wall) = run_pipeline(&scenario, &a.out.join("pipeline"), Some(a.duration), &a, &name)?;
+    let (outcome, pipe_wall) = run_pipeline(&s.scenario, &a.out.join("pipeline"), Some(a.duration), a, &s.name)?;
     let cpu1 = cpu_ns();
     let ticks = outcome.metrics.steps.max(1);
-    // CPU per tick: the launcher (this process during the run, with its set-up and the
-    // evaluation at the end) and the four processes together.
-    let launcher_cpu_tick = (cpu1.0 - cpu0.0) / ticks;
-    let procs_cpu_tick = (cpu1.1 - cpu0.1) / ticks;
     eprintln!(
         "dp bench: ping-pong baseline, second half ({} round trips per payload) ...",
         a.round_trips - first
     );
-    ping_all(&a, &name, a.round_trips - first, &mut pp)?;
-    // Diagnostic variants: what a hop has and the plain ping-pong has not.
-    // In spin mode: the ping-pong with two more processes polling (as the pipeline has four
-    // pollers on the machine's CPUs while one hop is under way).
-    let mut dx: Vec<PpAcc> = match w {
-        Waiting::Block => Vec::new(),
-        _ => Payload::ALL
-            .iter()
-            .map(|&p| PpAcc::new(p, Extra::IdlePollers { n: 2 }))
-            .collect(),
+    ping_all(a, &s.name, a.round_trips - first, &mut pp)?;
+    Ok(LatencyPart {
+        date,
+        loads: [load_before, load_mid, loadavg()],
+        pp,
+        outcome,
+        pipe_wall,
+        cpu_tick: ((cpu1.0 - cpu0.0) / ticks, (cpu1.1 - cpu0.1) / ticks),
+        seconds: t_start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The whole scenario in `dp simulate` (this process) and `dp run` (lockstep, this mode); both
+/// must write the same timeseries.csv.
+fn throughput(a: &Args, s: &Setup) -> Result<Vec<Throughput>> {
+    let td = a.throughput_duration.unwrap_or(s.bundle.scenario.duration_s);
+    let hz = s.bundle.scenario.rates.control_hz;
+    eprintln!("dp bench: throughput, dp simulate, {td} s simulated ...");
+    let sim_out = a.out.join("throughput/simulate");
+    let t0 = Instant::now();
+    let metrics = dp_sim::run::simulate(
+        &s.bundle,
+        &s.data,
+        &dp_sim::run::RunOptions {
+            out: sim_out.clone(),
+            seed: None,
+            duration: Some(td),
+            plots: false,
+        },
+        &mut |_, _| {},
+    )
+    .map_err(|e| anyhow!("dp simulate: {e}"))?;
+    let sim = Throughput {
+        runner: "dp simulate",
+        simulated_s: metrics.steps as f64 / hz,
+        wall_s: t0.elapsed().as_secs_f64(),
+        loop_s: metrics.wall_clock.seconds,
     };
-    if !dx.is_empty() {
-        eprintln!("dp bench: ping-pongs with 2 idle pollers ({first} round trips each) ...");
-        ping_all(&a, &name, first, &mut dx)?;
+    eprintln!(
+        "dp bench: throughput, dp run (lockstep, {}), {td} s simulated ...",
+        waiting(a.mode, a.spin_us).0.name()
+    );
+    let run_out = a.out.join("throughput/run");
+    let (o, wall) = run_pipeline(&s.scenario, &run_out, Some(td), a, &format!("{}-tp", s.name))?;
+    let run = Throughput {
+        runner: "dp run",
+        simulated_s: o.metrics.steps as f64 / hz,
+        wall_s: wall,
+        loop_s: o.metrics.wall_clock.seconds,
+    };
+    let same = std::fs::read(sim_out.join("timeseries.csv")).ok() == std::fs::read(run_out.join("timeseries.csv")).ok();
+    if !same {
+        bail!("the throughput runs' timeseries.csv differ (dp run must equal dp simulate in lockstep)");
     }
-    // And, asked for: the ping-pong with a step's worth of memory traffic on each side.
-    if a.pingpong_work_kb > 0 {
-        let kb = a.pingpong_work_kb;
-        let mut wx: Vec<PpAcc> = Payload::ALL
-            .iter()
-            .map(|&p| PpAcc::new(p, Extra::Work { kb }))
-            .collect();
-        eprintln!("dp bench: ping-pongs with {kb} KB touched per turn ({first} round trips each) ...");
-        ping_all(&a, &name, first, &mut wx)?;
-        dx.extend(wx);
-    }
-    let load_after = loadavg();
-    let bench_s = t_start.elapsed().as_secs_f64();
+    Ok(vec![sim, run])
+}
 
-    let mut throughput = Vec::new();
-    let mut run_floor = None;
-    if a.throughput {
-        let td = a.throughput_duration.unwrap_or(bundle.scenario.duration_s);
-        eprintln!("dp bench: throughput, dp simulate, {td} s simulated ...");
-        let sim_out = a.out.join("throughput/simulate");
-        let t0 = Instant::now();
-        let metrics = dp_sim::run::simulate(
-            &bundle,
-            &data,
-            &dp_sim::run::RunOptions {
-                out: sim_out.clone(),
-                seed: None,
-                duration: Some(td),
-                plots: false,
-            },
-            &mut |_, _| {},
-        )
-        .map_err(|e| anyhow!("dp simulate: {e}"))?;
-        let wall = t0.elapsed().as_secs_f64();
-        let simulated = metrics.steps as f64 / bundle.scenario.rates.control_hz;
-        throughput.push(Throughput {
-            runner: "dp simulate",
-            simulated_s: simulated,
-            wall_s: wall,
-            loop_s: metrics.wall_clock.seconds,
-        });
-        eprintln!(
-            "dp bench: throughput, dp run (lockstep, {}), {td} s simulated ...",
-            w.name()
-        );
-        let run_out = a.out.join("throughput/run");
-        let (o, wall) = run_pipeline(&scenario, &run_out, Some(td), &a, &format!("{name}-tp"))?;
-        throughput.push(Throughput {
-            runner: "dp run",
-            simulated_s: o.metrics.steps as f64 / bundle.scenario.rates.control_hz,
-            wall_s: wall,
-            loop_s: o.metrics.wall_clock.seconds,
-        });
-        let same =
-            std::fs::read(sim_out.join("timeseries.csv")).ok() == std::fs::read(run_out.join("timeseries.csv")).ok();
-        if !same {
-            bail!("the throughput runs' timeseries.csv differ (dp run must equal dp simulate in lockstep)");
-        }
-        let base: Vec<u64> = pp.iter().map(|x| Stats::of(&x.one_way).p50_ns).collect();
-        run_floor = Some(floor::RunFloor::measure(
-            &a,
-            &base,
-            &throughput[0],
-            bundle.scenario.rates.control_hz,
-        )?);
-    }
-
-    // Results.
-    let lat = &outcome.latency;
-    let pipe_stats = |s: LatencySource| lat.histogram(s).map(Stats::of);
+/// Each hop's pipeline figures against its baseline; the hops received by an outside stage
+/// that publishes no histograms are listed as unmeasured.
+fn hops(a: &Args, lat: &dp_transport::latency::LatencyTotals, pp: &[PpAcc]) -> Result<(Vec<Hop>, Vec<&'static str>)> {
     let mut hops = Vec::new();
     let mut unmeasured = Vec::new();
     for (s, p) in HOPS {
-        let Some(pipe) = pipe_stats(s) else {
+        let Some(pipe) = lat.histogram(s).map(Stats::of) else {
             if a.exec.is_empty() {
                 bail!("the pipeline reported no {} latency", source_key(s));
             }
-            // Its receiver is an outside stage that publishes no latency histograms.
             unmeasured.push(source_key(s));
             continue;
         };
@@ -452,207 +433,261 @@ pub fn run(a: Args) -> Result<()> {
             base: Stats::of(&acc.one_way),
         });
     }
-    let mode_text = match (a.mode, w) {
-        (BenchMode::Blocking, _) => format!(
-            "blocking (event + WaitSet), {}",
-            if pinned {
-                "pinned to one CPU (`--pin on`)"
-            } else {
-                "unpinned (`--pin off`)"
-            }
-        ),
+    Ok((hops, unmeasured))
+}
+
+/// The waiting mode and placement in words.
+fn mode_text(a: &Args) -> String {
+    let (w, spin_us) = waiting(a.mode, a.spin_us);
+    match (a.mode, w) {
+        (BenchMode::Blocking, _) if a.pin == Pin::On => {
+            "blocking (event + WaitSet), pinned to one CPU (`--pin on`)".to_string()
+        }
+        (BenchMode::Blocking, _) => "blocking (event + WaitSet), unpinned (`--pin off`)".to_string(),
         (BenchMode::Spin, Waiting::SpinThenBlock) => {
             format!("spin-then-block, {spin_us} µs poll before blocking, unpinned")
         }
         _ => "spin: busy-poll with sched_yield between polls, no budget (`--waiting spin`), unpinned".to_string(),
-    };
-    let mode_text = if a.recorder_nice != 0 {
-        format!(
-            "{mode_text}; the launcher at nice +{} while it supervises",
-            a.recorder_nice
-        )
-    } else {
-        mode_text
-    };
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let md = markdown(&MdInput {
-        date: &date,
-        m: &m,
-        loads: [load_before, load_mid, load_after],
-        command: &command,
-        mode_text: &mode_text,
-        scenario: &scenario,
-        duration: a.duration,
-        ticks: outcome.metrics.steps,
-        pipe_wall,
-        loop_s: outcome.metrics.wall_clock.seconds,
-        round_trips: a.round_trips,
-        hops: &hops,
-        lat,
-        pp: &pp,
-        dx: &dx,
-        cpu_tick: (launcher_cpu_tick, procs_cpu_tick),
-        throughput: &throughput,
-        run_floor: run_floor.as_ref(),
-        plot: !a.no_plots,
-        bench_s,
-        exec: &a.exec,
-        unmeasured: &unmeasured,
-    });
+    }
+}
+
+/// bench.json's machine section.
+fn machine_json(m: &machine::Machine, loads: &[[f64; 3]; 3]) -> serde_json::Value {
+    json!({
+        "cpu_model": m.cpu_model,
+        "cores": m.cores,
+        "allowed_cpus": m.allowed_cpus,
+        "cpu_mhz": m.mhz,
+        "kernel": m.kernel,
+        "loadavg_before": loads[0],
+        "loadavg_before_pipeline": loads[1],
+        "loadavg_after": loads[2],
+    })
+}
+
+/// bench.json's pipeline section: the run and every latency source it reported.
+fn pipeline_json(a: &Args, name: &str, l: &LatencyPart) -> serde_json::Value {
     let sources: serde_json::Map<String, serde_json::Value> = ALL_SOURCES
         .iter()
         .filter_map(|&s| {
-            pipe_stats(s).map(|st| {
+            l.outcome.latency.histogram(s).map(|h| {
                 (
                     source_key(s).to_string(),
-                    json!({ "meaning": source_meaning(s), "stats": st }),
+                    json!({ "meaning": source_meaning(s), "stats": Stats::of(h) }),
                 )
             })
         })
         .collect();
-    let pp_json = |x: &PpAcc| {
-        json!({
-            "label": x.label(),
-            "payload": x.payload.name(),
-            "payload_bytes": x.payload.bytes(),
-            "channel": x.payload.channel().name(),
-            "extra": x.extra,
-            "run_prefix": format!("dp_{name}-{}-{}.", x.tag(), x.payload.name()),
-            "cpu": x.cpu,
-            "measured_seconds": x.seconds,
-            "one_way_rtt_half": Stats::of(&x.one_way),
-            "echo_delivery_stamp": Stats::of(&x.delivery),
-            "forward_stamp": Stats::of(&x.forward),
+    json!({
+        "run_prefix": format!("dp_{name}."),
+        "simulated_s": a.duration,
+        "ticks": l.outcome.metrics.steps,
+        "wall_s": l.pipe_wall,
+        "loop_s": l.outcome.metrics.wall_clock.seconds,
+        "launcher_cpu_per_tick_ns": l.cpu_tick.0,
+        "processes_cpu_per_tick_ns": l.cpu_tick.1,
+        "sources": sources,
+    })
+}
+
+/// bench.json's baseline section.
+fn baseline_json(a: &Args, name: &str, pp: &[PpAcc]) -> serde_json::Value {
+    let payloads: serde_json::Map<String, serde_json::Value> = pp
+        .iter()
+        .map(|x| {
+            let v = json!({
+                "label": x.label(),
+                "payload": x.payload.name(),
+                "payload_bytes": x.payload.bytes(),
+                "channel": x.payload.channel().name(),
+                "run_prefix": format!("dp_{name}-pp-{}.", x.payload.name()),
+                "cpu": x.cpu,
+                "measured_seconds": x.seconds,
+                "one_way_rtt_half": Stats::of(&x.one_way),
+                "echo_delivery_stamp": Stats::of(&x.delivery),
+                "forward_stamp": Stats::of(&x.forward),
+            });
+            (x.payload.name().to_string(), v)
         })
-    };
-    let baseline: serde_json::Map<String, serde_json::Value> =
-        pp.iter().map(|x| (x.payload.name().to_string(), pp_json(x))).collect();
-    let zstudy = if a.zenoh {
-        dp_sim::run::check_duration("--zenoh-split-duration", a.zenoh_split_duration).map_err(|e| anyhow!(e))?;
-        let split_s = a.zenoh_split_duration.unwrap_or(bundle.scenario.duration_s);
-        Some(zenoh::study(
+        .collect();
+    json!({
+        "round_trips_per_payload": a.round_trips,
+        "method": "ping-pong between two processes, one-way = round trip / 2; halves before and after the pipeline run, merged",
+        "payloads": payloads,
+    })
+}
+
+/// bench.json's hops and throughput sections.
+fn results_json(hops: &[Hop], throughput: &[Throughput]) -> (serde_json::Value, serde_json::Value) {
+    let hops = hops
+        .iter()
+        .map(|h| {
+            json!({
+                "source": source_key(h.source),
+                "payload": h.payload.name(),
+                "payload_bytes": h.payload.bytes(),
+                "pipeline_p50_ns": h.pipe.p50_ns,
+                "pipeline_p99_ns": h.pipe.p99_ns,
+                "baseline_p50_ns": h.base.p50_ns,
+                "baseline_p99_ns": h.base.p99_ns,
+                "ratio_p50": h.r50(),
+                "ratio_p99": h.r99(),
+                "within_target_p50": h.r50() <= TARGET_RATIO,
+                "within_target_p99": h.r99() <= TARGET_RATIO,
+            })
+        })
+        .collect::<Vec<_>>();
+    let tp = throughput
+        .iter()
+        .map(|t| {
+            let (target, met) = t.against_target(throughput);
+            json!({
+                "runner": t.runner,
+                "simulated_s": t.simulated_s,
+                "wall_s": t.wall_s,
+                "loop_s": t.loop_s,
+                "simulated_s_per_wall_s": t.factor(),
+                "target": target,
+                "within_target": met,
+            })
+        })
+        .collect::<Vec<_>>();
+    (hops.into(), tp.into())
+}
+
+/// What the bench found, put together for bench.md, bench.json and the summary.
+struct Report<'a> {
+    a: &'a Args,
+    s: &'a Setup,
+    l: &'a LatencyPart,
+    m: machine::Machine,
+    hops: Vec<Hop>,
+    unmeasured: Vec<&'static str>,
+    throughput: Vec<Throughput>,
+    mode_text: String,
+    command: String,
+}
+
+impl Report<'_> {
+    fn json(&self, zenoh: Option<&zenoh::Study>) -> serde_json::Value {
+        let (a, l) = (self.a, self.l);
+        let (w, spin_us) = waiting(a.mode, a.spin_us);
+        let (hops, throughput) = results_json(&self.hops, &self.throughput);
+        let mut v = json!({
+            "date": l.date,
+            "command": self.command,
+            "machine": machine_json(&self.m, &l.loads),
+            "mode": match a.mode { BenchMode::Blocking => "blocking", BenchMode::Spin => "spin" },
+            "waiting": w.name(),
+            "spin_us": if w == Waiting::SpinThenBlock { Some(spin_us) } else { None },
+            "pinned": a.pin == Pin::On && w == Waiting::Block,
+            "unit": "ns",
+            "scenario": self.s.scenario.display().to_string(),
+            "pipeline": pipeline_json(a, &self.s.name, l),
+            "baseline": baseline_json(a, &self.s.name, &l.pp),
+            "hops": hops,
+            "target_ratio": TARGET_RATIO,
+            "exec": a.exec,
+            "unmeasured_hops": self.unmeasured,
+            "throughput": throughput,
+            "bench_seconds": l.seconds,
+        });
+        if let Some(z) = zenoh {
+            v["zenoh"] = z.json();
+        }
+        v
+    }
+
+    fn markdown(&self) -> String {
+        let (a, l) = (self.a, self.l);
+        markdown(&MdInput {
+            date: &l.date,
+            m: &self.m,
+            loads: l.loads,
+            command: &self.command,
+            mode_text: &self.mode_text,
+            scenario: &self.s.scenario,
+            duration: a.duration,
+            ticks: l.outcome.metrics.steps,
+            pipe_wall: l.pipe_wall,
+            loop_s: l.outcome.metrics.wall_clock.seconds,
+            round_trips: a.round_trips,
+            hops: &self.hops,
+            lat: &l.outcome.latency,
+            pp: &l.pp,
+            cpu_tick: l.cpu_tick,
+            throughput: &self.throughput,
+            plot: !a.no_plots,
+            bench_s: l.seconds,
+            exec: &a.exec,
+            unmeasured: &self.unmeasured,
+        })
+    }
+
+    /// The hops and the throughput against their targets, on stderr.
+    fn print_summary(&self) {
+        eprint!("{}", summary(&self.hops));
+        for t in &self.throughput {
+            let (text, met) = t.against_target(&self.throughput);
+            eprintln!(
+                "  {:<15} {:>8.0} simulated s per wall s, {text}{}",
+                t.runner,
+                t.factor(),
+                if met { "" } else { "  (target missed)" }
+            );
+        }
+    }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let t_bench = Instant::now();
+    let s = prepare(&a)?;
+    let l = latency_part(&a, &s)?;
+    let throughput = if a.throughput { throughput(&a, &s)? } else { Vec::new() };
+    let (hops, unmeasured) = hops(&a, &l.outcome.latency, &l.pp)?;
+    let zstudy = match a.zenoh {
+        true => Some(zenoh::study(
             a.zenoh_round_trips,
             a.tls,
             &zenoh::SplitSpec {
-                scenario: &scenario,
-                duration_s: split_s,
+                scenario: &s.scenario,
+                duration_s: a.zenoh_split_duration.unwrap_or(s.bundle.scenario.duration_s),
                 out: &a.out.join("split"),
-                name: &name,
+                name: &s.name,
             },
-        )?)
-    } else {
-        None
+        )?),
+        false => None,
     };
-    let mut v = json!({
-        "date": date,
-        "command": command,
-        "machine": {
-            "cpu_model": m.cpu_model,
-            "cores": m.cores,
-            "allowed_cpus": m.allowed_cpus,
-            "cpu_mhz": m.mhz,
-            "kernel": m.kernel,
-            "loadavg_before": load_before,
-            "loadavg_before_pipeline": load_mid,
-            "loadavg_after": load_after,
-        },
-        "mode": match a.mode { BenchMode::Blocking => "blocking", BenchMode::Spin => "spin" },
-        "waiting": w.name(),
-        "spin_us": if w == Waiting::SpinThenBlock { Some(spin_us) } else { None },
-        "pinned": pinned,
-        "recorder_nice": a.recorder_nice,
-        "unit": "ns",
-        "scenario": scenario.display().to_string(),
-        "pipeline": {
-            "run_prefix": format!("dp_{name}."),
-            "simulated_s": a.duration,
-            "ticks": outcome.metrics.steps,
-            "wall_s": pipe_wall,
-            "loop_s": outcome.metrics.wall_clock.seconds,
-            "launcher_cpu_per_tick_ns": launcher_cpu_tick,
-            "processes_cpu_per_tick_ns": procs_cpu_tick,
-            "sources": sources,
-        },
-        "baseline": {
-            "round_trips_per_payload": a.round_trips,
-            "method": "ping-pong between two processes, one-way = round trip / 2; halves before and after the pipeline run, merged",
-            "payloads": baseline,
-        },
-        "diagnostics": dx.iter().map(pp_json).collect::<Vec<_>>(),
-        "hops": hops.iter().map(|h| json!({
-            "source": source_key(h.source),
-            "payload": h.payload.name(),
-            "payload_bytes": h.payload.bytes(),
-            "pipeline_p50_ns": h.pipe.p50_ns,
-            "pipeline_p99_ns": h.pipe.p99_ns,
-            "baseline_p50_ns": h.base.p50_ns,
-            "baseline_p99_ns": h.base.p99_ns,
-            "ratio_p50": h.r50(),
-            "ratio_p99": h.r99(),
-            "within_target_p50": h.r50() <= TARGET_RATIO,
-            "within_target_p99": h.r99() <= TARGET_RATIO,
-        })).collect::<Vec<_>>(),
-        "target_ratio": TARGET_RATIO,
-        "exec": a.exec,
-        "unmeasured_hops": unmeasured,
-        "throughput": throughput.iter().map(|t| json!({
-            "runner": t.runner,
-            "simulated_s": t.simulated_s,
-            "wall_s": t.wall_s,
-            "loop_s": t.loop_s,
-            "simulated_s_per_wall_s": t.factor(),
-            "target": t.against_target(&throughput).0,
-            "within_target": t.against_target(&throughput).1,
-        })).collect::<Vec<_>>(),
-        "run_floor": run_floor.as_ref().map(floor::RunFloor::json),
-        "bench_seconds": bench_s,
-    });
-    if let Some(z) = &zstudy {
-        v["zenoh"] = z.json();
-    }
-    if let Some(st) = &step_study {
-        v["steps"] = st.json();
-    }
+    let r = Report {
+        a: &a,
+        s: &s,
+        l: &l,
+        m: machine(),
+        hops,
+        unmeasured,
+        throughput,
+        mode_text: mode_text(&a),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+    };
     if !a.no_plots {
-        let all: Vec<&PpAcc> = pp.iter().chain(&dx).collect();
-        plot(&a.out.join("latency.png"), lat, &all, &mode_text).map_err(|e| anyhow!(e))?;
+        let all: Vec<&PpAcc> = l.pp.iter().collect();
+        plot(&a.out.join("latency.png"), &l.outcome.latency, &all, &r.mode_text).map_err(|e| anyhow!(e))?;
     }
-    dp_sim::run::write_atomic(&a.out.join("bench.json"), &(serde_json::to_string_pretty(&v)? + "\n"))
-        .map_err(|e| anyhow!(e))?;
-    let md = if a.paced {
-        let study = paced::study(&a, &scenario, &name)?;
-        md + "\n" + &study
-    } else {
-        md
-    };
-    let md = match &zstudy {
-        Some(z) => md + "\n" + &z.markdown(),
-        None => md,
-    };
-    let md = match &step_study {
-        Some(st) => md + &st.markdown(),
-        None => md,
-    };
+    let json = serde_json::to_string_pretty(&r.json(zstudy.as_ref()))? + "\n";
+    dp_sim::run::write_atomic(&a.out.join("bench.json"), &json).map_err(|e| anyhow!(e))?;
+    let mut md = r.markdown();
+    if a.paced {
+        md = md + "\n" + &paced::study(&a, &s.scenario, &s.name)?;
+    }
+    if let Some(z) = &zstudy {
+        md = md + "\n" + &z.markdown();
+    }
     dp_sim::run::write_atomic(&a.out.join("bench.md"), &md).map_err(|e| anyhow!(e))?;
-    eprint!("{}", summary(&hops));
-    if let Some(st) = &step_study {
-        eprint!("{}", st.summary());
-    }
-    for t in &throughput {
-        let (text, met) = t.against_target(&throughput);
-        eprintln!(
-            "  {:<15} {:>8.0} simulated s per wall s, {text}{}",
-            t.runner,
-            t.factor(),
-            if met { "" } else { "  (target missed)" }
-        );
-    }
-    if let Some(f) = &run_floor {
-        eprint!("{}", f.summary());
-    }
+    r.print_summary();
     eprintln!(
-        "dp bench: {:.1} s (the latency part {bench_s:.1} s) -> {}",
+        "dp bench: {:.1} s (the latency part {:.1} s) -> {}",
         t_bench.elapsed().as_secs_f64(),
+        l.seconds,
         a.out.join("bench.md").display()
     );
     Ok(())

@@ -4,21 +4,20 @@
 //! anticipation (each process blocks until shortly before its input is due, then polls for it)
 //! and SCHED_FIFO with locked, pre-faulted memory — alone and together, unpinned (pollers on one
 //! CPU would starve each other), and reports the end-to-end tick and the observer step against
-//! the targets with the CPU time each configuration costs, and beside them the floor: a raw
-//! iceoryx2 ping-pong whose every hop, like a paced tick's, finds its receiver a tick asleep.
+//! the targets with the CPU time each configuration costs. The floor under a paced tick (a
+//! ping-pong whose every hop finds its receiver a tick asleep) is the lab's: `dp-lab cold`.
 
 use super::Args;
 use super::machine::{cpu_ns, loadavg};
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use dp_msgs::LatencySource;
-use dp_pipeline::bench::{Extra, Payload, PingPongOptions, ping_pong};
 use dp_pipeline::launcher::{LaunchOptions, launch};
 use dp_pipeline::{Mode, Waiting};
 use dp_transport::latency::Stats;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Targets at 1x (issue 18): end-to-end p99 and observer step p99 (µs).
+/// Targets at 1x: end-to-end p99 and observer step p99 (µs).
 pub const TARGET_E2E_P99_US: f64 = 100.0;
 pub const TARGET_OBSERVER_P99_US: f64 = 1.0;
 
@@ -51,60 +50,6 @@ const CONFIGS: [Config; 4] = [
     },
 ];
 
-/// The floor under a paced tick: a raw iceoryx2 ping-pong that sleeps a tick (100 ms) before
-/// each send, so that every forward hop finds the echo asleep for a tick with cold caches, as a
-/// stage of a paced run at 1x finds its input's sender (and its own CPU) each tick.
-struct Floor {
-    label: &'static str,
-    cpu: Option<usize>,
-    /// Ping's send stamp to the echo's send stamp: the cold hop and the echo's turn.
-    forward: Stats,
-    /// The echo's send stamp to the ping's receive: the ping side blocked a few µs before.
-    back: Stats,
-}
-
-/// The tick between the floor's sends (ms): the shipped scenarios' 10 Hz.
-const FLOOR_INTERVAL_MS: u64 = 100;
-
-/// The cold ping-pong, blocking, unpinned (as the study's runs) and with both sides on one CPU
-/// (the hand-over then is a context switch, not a wake-up of an idle CPU); and unpinned with
-/// both sides polling (`sched_yield`) instead of blocking — the echo then polls the whole tick
-/// (a CPU's worth, for the length of this measurement): the most anticipation can give, the
-/// sender still coming out of a tick's sleep.
-fn floors(a: &Args, name: &str) -> Result<Vec<Floor>> {
-    let round_trips = ((a.paced_duration * 1000.0 / FLOOR_INTERVAL_MS as f64) as u64).max(10);
-    let last = dp_transport::sys::allowed_cpus().last().copied();
-    let mut out = Vec::new();
-    for (label, cpu, waiting) in [
-        ("unpinned", None, Waiting::Block),
-        ("one CPU", last, Waiting::Block),
-        ("unpinned, polling", None, Waiting::Spin),
-    ] {
-        eprintln!("dp bench: cold ping-pong, {label} ({round_trips} round trips, {FLOOR_INTERVAL_MS} ms apart)");
-        let o = PingPongOptions {
-            payload: Payload::Meas,
-            round_trips,
-            warmup: 2,
-            waiting,
-            spin_us: 0,
-            cpu,
-            name: format!("{name}-cold"),
-            bin_dir: None,
-            extra: Extra::Cold {
-                interval_ms: FLOOR_INTERVAL_MS,
-            },
-        };
-        let r = ping_pong(&o).with_context(|| format!("the cold ping-pong ({label})"))?;
-        out.push(Floor {
-            label,
-            cpu,
-            forward: Stats::of(&r.forward),
-            back: Stats::of(&r.delivery),
-        });
-    }
-    Ok(out)
-}
-
 struct Row {
     label: &'static str,
     e2e: Stats,
@@ -136,7 +81,6 @@ pub fn study(a: &Args, scenario: &Path, name: &str) -> Result<String> {
             fail: None,
             bin_dir: None,
             pin: false,
-            recorder_nice: 0,
             rt_priority: if c.rt { a.rt_priority } else { 0 },
             anticipate_us: if c.anticipate { a.anticipate_us } else { 0 },
             exec: Vec::new(),
@@ -164,8 +108,7 @@ pub fn study(a: &Args, scenario: &Path, name: &str) -> Result<String> {
             cpu_percent: (children1.saturating_sub(children0)) as f64 / 1e9 / wall * 100.0,
         });
     }
-    let floors = floors(a, name)?;
-    let md = markdown(a, &rows, &floors);
+    let md = markdown(a, &rows);
     let json = serde_json::json!({
         "speed": 1.0,
         "duration_s": a.paced_duration,
@@ -180,18 +123,6 @@ pub fn study(a: &Args, scenario: &Path, name: &str) -> Result<String> {
             "overruns": r.overruns,
             "cpu_percent_of_one_cpu": r.cpu_percent,
         })).collect::<Vec<_>>(),
-        "cold_ping_pong": {
-            "payload": Payload::Meas.name(),
-            "interval_ms": FLOOR_INTERVAL_MS,
-            "placements": floors.iter().map(|f| serde_json::json!({
-                "placement": f.label,
-                "cpu": f.cpu,
-                "round_trips": f.forward.count,
-                "forward_us": p50_p99_max_us(&f.forward),
-                "back_us": p50_p99_max_us(&f.back),
-                "four_hops_p50_us": 4.0 * us(f.forward.p50_ns),
-            })).collect::<Vec<_>>(),
-        },
     });
     dp_sim::run::write_atomic(&a.out.join("paced.md"), &md).map_err(|e| anyhow!(e))?;
     dp_sim::run::write_atomic(
@@ -212,7 +143,7 @@ fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
 }
 
-fn markdown(a: &Args, rows: &[Row], floors: &[Floor]) -> String {
+fn markdown(a: &Args, rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -241,29 +172,6 @@ fn markdown(a: &Args, rows: &[Row], floors: &[Floor]) -> String {
             r.cpu_percent,
             met(us(r.e2e.p99_ns), TARGET_E2E_P99_US),
             met(us(r.observer.p99_ns), TARGET_OBSERVER_P99_US),
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nThe floor: a raw iceoryx2 ping-pong ({}; blocking, or both sides polling with `sched_yield`) that sleeps {FLOOR_INTERVAL_MS} ms before each send, so that each hop finds its receiver asleep for a tick, as in a paced run at 1x. Forward: the ping's send stamp to the echo's (the cold hop and the echo's turn); back: the echo's stamp to the ping's receive (the ping blocked microseconds before). A tick's end to end is four hops and three steps.\n",
-        Payload::Meas.name()
-    );
-    s.push_str("| placement | forward p50 / p99 / max (µs) | back p50 / p99 (µs) | 4 × forward p50 (µs) |\n");
-    s.push_str("|---|---|---|---|\n");
-    for f in floors {
-        let _ = writeln!(
-            s,
-            "| {} | {:.1} / {:.1} / {:.1} | {:.1} / {:.1} | {:.1} |",
-            match f.cpu {
-                Some(c) => format!("{} ({c})", f.label),
-                None => f.label.to_string(),
-            },
-            us(f.forward.p50_ns),
-            us(f.forward.p99_ns),
-            us(f.forward.max_ns),
-            us(f.back.p50_ns),
-            us(f.back.p99_ns),
-            4.0 * us(f.forward.p50_ns),
         );
     }
     s

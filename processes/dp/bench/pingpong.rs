@@ -4,7 +4,7 @@ use super::{Args, Pin, waiting};
 
 use anyhow::{Context, Result, anyhow, bail};
 use dp_pipeline::Waiting;
-use dp_pipeline::bench::{Extra, Payload, PingPongOptions, ping_pong};
+use dp_pipeline::bench::{Payload, PingPongOptions, ping_pong};
 use dp_transport::latency::histogram;
 use hdrhistogram::Histogram;
 
@@ -23,9 +23,8 @@ pub(super) fn ping_all(a: &Args, name: &str, round_trips: u64, acc: &mut [PpAcc]
             waiting: w,
             spin_us,
             cpu,
-            name: format!("{name}-{}-{}", acc.tag(), acc.payload.name()),
+            name: format!("{name}-pp-{}", acc.payload.name()),
             bin_dir: None,
-            extra: acc.extra,
         };
         let r = ping_pong(&o).with_context(|| format!("the {} ping-pong", acc.label()))?;
         if !r.leftovers.is_empty() {
@@ -44,10 +43,9 @@ pub(super) fn ping_all(a: &Args, name: &str, round_trips: u64, acc: &mut [PpAcc]
     Ok(())
 }
 
-/// A payload's ping-pong (over both halves for the baseline).
+/// A payload's ping-pong (over both halves).
 pub(super) struct PpAcc {
     pub(super) payload: Payload,
-    pub(super) extra: Extra,
     pub(super) one_way: Histogram<u64>,
     pub(super) delivery: Histogram<u64>,
     pub(super) forward: Histogram<u64>,
@@ -56,10 +54,9 @@ pub(super) struct PpAcc {
 }
 
 impl PpAcc {
-    pub(super) fn new(payload: Payload, extra: Extra) -> Self {
+    pub(super) fn new(payload: Payload) -> Self {
         Self {
             payload,
-            extra,
             one_way: histogram(),
             delivery: histogram(),
             forward: histogram(),
@@ -68,18 +65,7 @@ impl PpAcc {
         }
     }
 
-    /// Run-name part: `pp` for the baseline, `dx` for a diagnostic variant.
-    pub(super) fn tag(&self) -> &'static str {
-        if self.extra == Extra::None { "pp" } else { "dx" }
-    }
-
     pub(super) fn label(&self) -> String {
-        let p = format!("{} ({} B)", self.payload.name(), self.payload.bytes());
-        match self.extra {
-            Extra::None => format!("baseline {p}"),
-            Extra::IdlePollers { n } => format!("{p} + {n} idle pollers"),
-            Extra::Work { kb } => format!("{p} + {kb} KB touched by each side before its send"),
-            Extra::Cold { interval_ms } => format!("{p}, {interval_ms} ms asleep before each send"),
-        }
+        format!("baseline {} ({} B)", self.payload.name(), self.payload.bytes())
     }
 }

@@ -1,4 +1,4 @@
-//! `dp bench --zenoh [--tls]`: the bridged hops (issue 15) against a raw Zenoh ping-pong of the
+//! `dp bench --zenoh [--tls]`: the bridged hops against a raw Zenoh ping-pong of the
 //! same payloads on the same link, measured by [`dp_bridge::bench`]: two iceoryx2 domains of
 //! one run on this machine joined by two `dp-bridge`s over loopback (`tcp/` with user/password,
 //! or `quic/` with mutual TLS), Truth A → B and Command B → A one way, one sample in flight, and

@@ -11,12 +11,8 @@
 //! (tick i, CLOCK_MONOTONIC stamp), waits for the echo of tick i and records
 //! one-way = (receive − stamp) / 2. The peer echoes every sample it receives.
 //!
-//! A variant adds idle pollers ([`Extra`]): processes that busy-poll an input that stays empty,
-//! as the pipeline's four polling processes do while one of them has work, on two CPUs.
-//! Another gives each side work between its receive and its send ([`Extra::Work`]): a pass
-//! over a buffer of its own, as a stage's step pulls its state into the cache and evicts the
-//! other processes' (the wake-up path of the next receiver among them). A third sleeps a tick
-//! before each send ([`Extra::Cold`]): one hop of a paced run at 1x, nothing else running.
+//! The lab (`lab/`, `dp-lab`) has an instrumented copy of this ping-pong (idle pollers, work
+//! between receive and send, a cold hop) for the figures that explain the baseline.
 
 use anyhow::{Context, Result, anyhow, bail};
 use dp_msgs::services::{self, Channel};
@@ -31,7 +27,7 @@ use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode, Stdio};
+use std::process::{Child, Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
 /// The peer's program (found like the pipeline programs: `$DP_BIN_DIR`, else next to `dp`).
@@ -42,61 +38,6 @@ pub const REPLY: Channel = Channel::Gains;
 pub const PEER_READY_TIMEOUT: Duration = Duration::from_secs(20);
 /// Longest wait for one echo before the ping-pong is declared broken.
 pub const REPLY_TIMEOUT: Duration = Duration::from_secs(10);
-/// The channel whose name the idle pollers' stop sample travels on.
-pub const IDLE: Channel = Channel::Control;
-
-/// What else takes part in a ping-pong.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Extra {
-    /// Only the two processes.
-    None,
-    /// `n` processes that poll (with the ping-pong's waiting mode) an input that stays empty.
-    IdlePollers { n: usize },
-    /// Each side touches `kb` KB of its own memory before each send ([`Work`]).
-    Work { kb: usize },
-    /// The ping side sleeps `interval_ms` before each send, as a paced tick's hops come after
-    /// the receiver slept a whole tick on a CPU that may have gone idle: the floor of one hop
-    /// of a paced run, with cold caches, for the real-time study.
-    Cold { interval_ms: u64 },
-}
-
-/// A stage's step as the caches see it: a read-modify-write of one word in every 64-byte line
-/// of `kb` KB of this process's memory. Done before the send stamp, so its time is not in the
-/// measured hop; what it leaves in the caches (and evicts from them) is.
-pub struct Work(Vec<u64>);
-
-impl Work {
-    pub fn new(kb: usize) -> Self {
-        Work(vec![1; kb * 1024 / 8])
-    }
-
-    #[inline(never)]
-    pub fn touch(&mut self) {
-        for w in self.0.iter_mut().step_by(8) {
-            *w = w.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-        }
-        std::hint::black_box(&mut self.0);
-    }
-}
-
-/// Which part a `dp-pingpong` process plays.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PeerRole {
-    /// Echoes every forward sample on the reply channel.
-    Echo,
-    /// Polls an input that stays empty until the stop sample.
-    Idle,
-}
-
-impl PeerRole {
-    fn name(self) -> &'static str {
-        match self {
-            PeerRole::Echo => "echo",
-            PeerRole::Idle => "idle",
-        }
-    }
-}
 
 /// The pipeline payloads a ping-pong can carry (one per hop).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -162,7 +103,6 @@ pub struct PingPongOptions {
     pub name: String,
     /// Where `dp-pingpong` is (default: `$DP_BIN_DIR`, else next to this executable).
     pub bin_dir: Option<PathBuf>,
-    pub extra: Extra,
 }
 
 /// What a ping-pong measured.
@@ -233,149 +173,132 @@ fn run_ping<T: Probe + Stamped>(o: &PingPongOptions, ipc: &RunIpc, peer: &Path) 
     };
     let (fwd_ps, fwd_ev) = create(ch)?;
     let (back_ps, back_ev) = create(REPLY)?;
-    let (idle_ps, _idle_ev) = create(IDLE)?;
     let out = Out::<T>::open(&node, ch)?;
     let inp = In::<T>::open(&node, REPLY, true)?;
-    let stop = Out::<T>::open(&node, IDLE)?;
     let total = o.warmup + o.round_trips;
-    let work_kb = match o.extra {
-        Extra::Work { kb } => kb,
-        _ => 0,
-    };
-    let mut work = Work::new(work_kb);
-    let spawn = |role: PeerRole| -> Result<std::process::Child> {
-        let mut cmd = Command::new(peer);
-        cmd.arg("--ipc-prefix")
-            .arg(ipc.prefix())
-            .arg("--ipc-root")
-            .arg(ipc.root())
-            .arg("--payload")
-            .arg(o.payload.name())
-            .arg("--role")
-            .arg(role.name())
-            .arg("--count")
-            .arg(total.to_string())
-            .arg("--waiting")
-            .arg(o.waiting.name())
-            .arg("--spin-us")
-            .arg(o.spin_us.to_string())
-            .arg("--work-kb")
-            .arg(work_kb.to_string())
-            .stdin(Stdio::null());
-        spawn_bound_to_parent(&mut cmd).with_context(|| format!("starting {}", peer.display()))
-    };
-    let mut children: Vec<std::process::Child> = Vec::new();
+    let mut child = spawn_echo(o, ipc, peer, total)?;
     let r = (|| -> Result<PingPongResult> {
-        // Waits until `ready()`, naming a peer that died meanwhile.
-        let wait_ready = |children: &mut Vec<std::process::Child>, ready: &dyn Fn() -> bool| -> Result<()> {
-            let t0 = Instant::now();
-            while !ready() {
-                for c in children.iter_mut() {
-                    if let Some(st) = c.try_wait()? {
-                        bail!("{PEER} {} before it was ready", dp_transport::sys::describe_exit(&st));
-                    }
-                }
-                if t0.elapsed() > PEER_READY_TIMEOUT {
-                    bail!("{PEER} created no ports within {} s", PEER_READY_TIMEOUT.as_secs());
-                }
-                std::thread::sleep(Duration::from_millis(1));
-            }
-            Ok(())
-        };
-        if let Extra::IdlePollers { n } = o.extra {
-            for _ in 0..n {
-                children.push(spawn(PeerRole::Idle)?);
-            }
-            wait_ready(&mut children, &|| idle_ps.dynamic_config().number_of_subscribers() >= n)?;
-        }
-        children.push(spawn(PeerRole::Echo)?);
         // The echo's ports: subscriber and listener on the forward channel, publisher and
         // notifier on the reply channel.
-        wait_ready(&mut children, &|| {
+        wait_ready(&mut child, &|| {
             fwd_ps.dynamic_config().number_of_subscribers() >= 1
                 && fwd_ev.dynamic_config().number_of_listeners() >= 1
                 && back_ps.dynamic_config().number_of_publishers() >= 1
                 && back_ev.dynamic_config().number_of_notifiers() >= 1
         })?;
         out.update_connections()?;
-        stop.update_connections()?;
-        let ws = waitset(SignalHandlingMode::Disabled)?;
-        let att = Attached::new(&ws, &[inp.listener().expect("wakes")])?;
-        let poll = Poll::of(o.waiting, o.spin_us);
-        let mut one_way = histogram();
-        let mut delivery = histogram();
-        let mut forward = histogram();
-        let mut measured_from = Instant::now();
-        for i in 0..total {
-            if i == o.warmup {
-                measured_from = Instant::now();
-            }
-            if let Extra::Cold { interval_ms } = o.extra {
-                std::thread::sleep(Duration::from_millis(interval_ms));
-            }
-            work.touch();
-            let sent = out.send_stamped(T::probe(i))?;
-            let mut waited = Duration::ZERO;
-            let (received, stamp) = 'reply: loop {
-                if let Some(m) = inp.next()? {
-                    let now = dp_msgs::monotonic_ns();
-                    if m.tick() != i {
-                        bail!("the ping-pong lost step: sent {i}, the echo is of {}", m.tick());
-                    }
-                    break 'reply (now, m.stamp_ns());
-                }
-                let slice = Duration::from_secs(1);
-                if att.wait_for(Some(slice), poll, || inp.has_samples())? == Wake::Timeout {
-                    waited += slice;
-                    for c in children.iter_mut() {
-                        if let Some(st) = c.try_wait()? {
-                            bail!("{PEER} {} after {i} round trips", dp_transport::sys::describe_exit(&st));
-                        }
-                    }
-                    if waited >= REPLY_TIMEOUT {
-                        bail!("no echo of sample {i} within {} s", REPLY_TIMEOUT.as_secs());
-                    }
-                }
-            };
-            if i >= o.warmup {
-                one_way.saturating_record((received.saturating_sub(sent) / 2).max(1));
-                delivery.saturating_record(received.saturating_sub(stamp).max(1));
-                forward.saturating_record(stamp.saturating_sub(sent).max(1));
-            }
-        }
-        let seconds = measured_from.elapsed().as_secs_f64();
-        stop.send(T::probe(total))?;
-        // Every peer leaves after its last sample (the idle ones after the stop sample).
-        let t1 = Instant::now();
-        for c in children.iter_mut() {
-            loop {
-                if let Some(st) = c.try_wait()? {
-                    if !st.success() {
-                        bail!("{PEER} {}", dp_transport::sys::describe_exit(&st));
-                    }
-                    break;
-                }
-                if t1.elapsed() > Duration::from_secs(5) {
-                    bail!("{PEER} did not leave after the last sample");
-                }
-                std::thread::sleep(Duration::from_millis(1));
-            }
-        }
-        Ok(PingPongResult {
-            one_way,
-            delivery,
-            forward,
-            seconds,
-            leftovers: Vec::new(),
-        })
+        let r = measure(o, &out, &inp, &mut child)?;
+        wait_exit(&mut child)?;
+        Ok(r)
     })();
-    for c in children.iter_mut() {
-        if r.is_err() {
-            dp_transport::sys::send_signal(c.id(), libc::SIGKILL);
-        }
-        let _ = c.wait();
+    if r.is_err() {
+        dp_transport::sys::send_signal(child.id(), libc::SIGKILL);
     }
+    let _ = child.wait();
     r
+}
+
+/// Starts the echo for `total` samples.
+fn spawn_echo(o: &PingPongOptions, ipc: &RunIpc, peer: &Path, total: u64) -> Result<Child> {
+    let mut cmd = Command::new(peer);
+    cmd.arg("--ipc-prefix")
+        .arg(ipc.prefix())
+        .arg("--ipc-root")
+        .arg(ipc.root())
+        .arg("--payload")
+        .arg(o.payload.name())
+        .arg("--count")
+        .arg(total.to_string())
+        .arg("--waiting")
+        .arg(o.waiting.name())
+        .arg("--spin-us")
+        .arg(o.spin_us.to_string())
+        .stdin(Stdio::null());
+    spawn_bound_to_parent(&mut cmd).with_context(|| format!("starting {}", peer.display()))
+}
+
+/// Waits until `ready()`, naming an echo that died meanwhile.
+fn wait_ready(child: &mut Child, ready: &dyn Fn() -> bool) -> Result<()> {
+    let t0 = Instant::now();
+    while !ready() {
+        if let Some(st) = child.try_wait()? {
+            bail!("{PEER} {} before it was ready", dp_transport::sys::describe_exit(&st));
+        }
+        if t0.elapsed() > PEER_READY_TIMEOUT {
+            bail!("{PEER} created no ports within {} s", PEER_READY_TIMEOUT.as_secs());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
+}
+
+/// The warm-up and the measured round trips.
+fn measure<T: Probe + Stamped>(
+    o: &PingPongOptions,
+    out: &Out<T>,
+    inp: &In<T>,
+    child: &mut Child,
+) -> Result<PingPongResult> {
+    let ws = waitset(SignalHandlingMode::Disabled)?;
+    let att = Attached::new(&ws, &[inp.listener().expect("wakes")])?;
+    let poll = Poll::of(o.waiting, o.spin_us);
+    let (mut one_way, mut delivery, mut forward) = (histogram(), histogram(), histogram());
+    let mut measured_from = Instant::now();
+    for i in 0..o.warmup + o.round_trips {
+        if i == o.warmup {
+            measured_from = Instant::now();
+        }
+        let sent = out.send_stamped(T::probe(i))?;
+        let mut waited = Duration::ZERO;
+        let (received, stamp) = loop {
+            if let Some(m) = inp.next()? {
+                let now = dp_msgs::monotonic_ns();
+                if m.tick() != i {
+                    bail!("the ping-pong lost step: sent {i}, the echo is of {}", m.tick());
+                }
+                break (now, m.stamp_ns());
+            }
+            let slice = Duration::from_secs(1);
+            if att.wait_for(Some(slice), poll, || inp.has_samples())? == Wake::Timeout {
+                waited += slice;
+                if let Some(st) = child.try_wait()? {
+                    bail!("{PEER} {} after {i} round trips", dp_transport::sys::describe_exit(&st));
+                }
+                if waited >= REPLY_TIMEOUT {
+                    bail!("no echo of sample {i} within {} s", REPLY_TIMEOUT.as_secs());
+                }
+            }
+        };
+        if i >= o.warmup {
+            one_way.saturating_record((received.saturating_sub(sent) / 2).max(1));
+            delivery.saturating_record(received.saturating_sub(stamp).max(1));
+            forward.saturating_record(stamp.saturating_sub(sent).max(1));
+        }
+    }
+    Ok(PingPongResult {
+        one_way,
+        delivery,
+        forward,
+        seconds: measured_from.elapsed().as_secs_f64(),
+        leftovers: Vec::new(),
+    })
+}
+
+/// The echo leaves after its last sample.
+fn wait_exit(child: &mut Child) -> Result<()> {
+    let t1 = Instant::now();
+    loop {
+        if let Some(st) = child.try_wait()? {
+            if !st.success() {
+                bail!("{PEER} {}", dp_transport::sys::describe_exit(&st));
+            }
+            return Ok(());
+        }
+        if t1.elapsed() > Duration::from_secs(5) {
+            bail!("{PEER} did not leave after the last sample");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 /// The peer's command line (given by `dp bench`).
@@ -388,8 +311,6 @@ pub struct PeerArgs {
     pub ipc_root: PathBuf,
     #[arg(long, value_enum)]
     pub payload: Payload,
-    #[arg(long, value_enum, default_value = "echo")]
-    pub role: PeerRole,
     /// Samples to echo before leaving.
     #[arg(long)]
     pub count: u64,
@@ -397,9 +318,6 @@ pub struct PeerArgs {
     pub waiting: Waiting,
     #[arg(long, default_value_t = 50)]
     pub spin_us: u64,
-    /// KB of its own memory the echo touches before each reply ([`Work`]).
-    #[arg(long, default_value_t = 0)]
-    pub work_kb: usize,
 }
 
 /// The `main` of `dp-pingpong`.
@@ -423,36 +341,21 @@ pub fn peer_main() -> ExitCode {
 
 fn echo<T: Probe + Stamped>(a: &PeerArgs) -> Result<()> {
     let ipc = RunIpc::from_parts(&a.ipc_prefix, &a.ipc_root)?;
-    let node = node(
-        &ipc,
-        &format!("dp-bench-{}", a.role.name()),
-        SignalHandlingMode::Disabled,
-    )?;
-    let inp = match a.role {
-        PeerRole::Echo => In::<T>::open(&node, a.payload.channel(), true)?,
-        PeerRole::Idle => In::<T>::open(&node, IDLE, true)?,
-    };
-    let out = match a.role {
-        PeerRole::Echo => Some(Out::<T>::open(&node, REPLY)?),
-        PeerRole::Idle => None,
-    };
+    let node = node(&ipc, "dp-bench-echo", SignalHandlingMode::Disabled)?;
+    let inp = In::<T>::open(&node, a.payload.channel(), true)?;
+    let out = Out::<T>::open(&node, REPLY)?;
     let ws = waitset(SignalHandlingMode::Disabled)?;
     let att = Attached::new(&ws, &[inp.listener().expect("wakes")])?;
     let poll = Poll::of(a.waiting, a.spin_us);
-    let count = if a.role == PeerRole::Idle { 1 } else { a.count };
-    let mut work = Work::new(a.work_kb);
     let mut k = 0u64;
     let mut idle = Duration::ZERO;
-    while k < count {
+    while k < a.count {
         let mut got = false;
         while let Some(m) = inp.next()? {
-            if a.role != PeerRole::Idle && m.tick() != k {
+            if m.tick() != k {
                 bail!("expected sample {k}, received {}", m.tick());
             }
-            if let Some(out) = &out {
-                work.touch();
-                out.send_stamped(m)?;
-            }
+            out.send_stamped(m)?;
             k += 1;
             got = true;
         }
@@ -463,8 +366,7 @@ fn echo<T: Probe + Stamped>(a: &PeerArgs) -> Result<()> {
         let slice = Duration::from_secs(1);
         if att.wait_for(Some(slice), poll, || inp.has_samples())? == Wake::Timeout {
             idle += slice;
-            // An idle poller waits as long as the ping-pong lasts (it dies with its parent).
-            if a.role != PeerRole::Idle && idle >= REPLY_TIMEOUT {
+            if idle >= REPLY_TIMEOUT {
                 bail!("no sample {k} within {} s", REPLY_TIMEOUT.as_secs());
             }
         }

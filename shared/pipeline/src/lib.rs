@@ -6,8 +6,7 @@
 //! - [`child`]: a pipeline process's command line, the loading of its part, its `main`.
 //! - [`roles`]: the four stages.
 //! - [`launcher`]: `dp run` (spawning, supervision); [`recorder`]: its rows and telemetry.
-//! - [`gains`]: live observer gains; [`bench`]: the raw ping-pong of `dp bench`; [`ring`]:
-//!   the kernel's floor under a hand-over, beside it.
+//! - [`gains`]: live observer gains; [`bench`]: the raw ping-pong of `dp bench`.
 //!
 //! `docs/architecture.md` describes the processes, channels and the tick protocol.
 
@@ -16,7 +15,6 @@ pub mod child;
 pub mod gains;
 pub mod launcher;
 pub mod recorder;
-pub mod ring;
 pub mod roles;
 
 pub use dp_transport::{Mode, Poll, RunIpc, Waiting};

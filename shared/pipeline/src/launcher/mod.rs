@@ -61,11 +61,6 @@ pub struct LaunchOptions {
     /// costs tens of µs; the recorder's batches run beside the chain instead of in its way
     /// (see docs/benchmarks.md, "Pipeline latency").
     pub pin: bool,
-    /// Added to the launcher's nice value while it supervises (0: unchanged; the processes are
-    /// spawned before and keep theirs). A benchmark knob: with the launcher below the
-    /// processes, the scheduler runs the process a hand-over woke before the launcher's
-    /// recording turn (docs/benchmarks.md, "Pipeline latency (dp bench)").
-    pub recorder_nice: i32,
     /// Real time (`--rt`): every process under SCHED_FIFO at this priority with its memory
     /// locked (0: off).
     pub rt_priority: i32,
@@ -287,7 +282,6 @@ fn launch_inner(
         let spawned = local
             .into_iter()
             .try_for_each(|role| spawn(role, &spec).map(|p| procs.push(p)));
-        let nice = raise_nice(opts.recorder_nice);
         // The processes stay on the run's CPU; the recorder moves to the others (if any), so
         // that its batches never hold the control chain off its CPU.
         if pin && spawned.is_ok() {
@@ -322,11 +316,6 @@ fn launch_inner(
             }
             Err(e) => Err(e),
         };
-        if let Some(old) = nice
-            && let Err(e) = dp_transport::sys::set_nice(old)
-        {
-            eprintln!("note: the launcher's nice value stays raised ({e})");
-        }
         reap_all(&mut procs);
         trace("dp run", "children reaped");
         if let Some((plan, l)) = link {
@@ -409,19 +398,4 @@ fn launch_inner(
         leftovers,
         attached,
     })
-}
-
-/// Raises the launcher's nice value by `by` (if not 0); returns the old value to restore.
-fn raise_nice(by: i32) -> Option<i32> {
-    if by == 0 {
-        return None;
-    }
-    let old = dp_transport::sys::nice();
-    match dp_transport::sys::set_nice(old + by) {
-        Ok(()) => Some(old),
-        Err(e) => {
-            eprintln!("warning: cannot change the launcher's nice value by {by}: {e}");
-            None
-        }
-    }
 }
