@@ -1,4 +1,4 @@
-//! The Zenoh key expressions of a run `R` (docs/architecture.md, "Across machines"):
+//! The Zenoh key expressions of a run `R` (docs/bridge.md, "Key expressions"):
 //!
 //! | key expression | what |
 //! |---|---|
@@ -51,8 +51,8 @@ pub fn check_run_name(run: &str) -> Result<()> {
     Ok(())
 }
 
-/// A channel by its service name (`dp/truth`), its short name (`truth`), or the names the
-/// issue uses for the tick channels (`meas`, `est`, `ctl`).
+/// A channel by its service name (`dp/truth`), its short name (`truth`), or the short names
+/// the docs use for the tick channels (`meas`, `est`, `ctl`).
 pub fn parse_channel(s: &str) -> Result<Channel> {
     let short = s.trim().strip_prefix("dp/").unwrap_or(s.trim());
     let alias = match short {

@@ -1,5 +1,5 @@
 //! `dp-bridge`: one run's iceoryx2 domain on this host joined to Zenoh, so the pipeline's
-//! processes can sit on several machines (issue 15). The same repr(C) bytes that travel in
+//! processes can sit on several machines. The same repr(C) bytes that travel in
 //! shared memory travel on the Zenoh key expressions `dp/<run>/<service>` ([`keys`]); each
 //! bridge checks its peers' wire layout at connect ([`advert`]), refuses to run
 //! unauthenticated ([`auth`]), logs the peers Zenoh refused ([`log`]), and reports a peer that
@@ -10,7 +10,7 @@
 //! - [`certs`]: the test certificate set and ready Zenoh config files (`dp-bridge certs`).
 //! - [`bench`]: bridged hops against a raw Zenoh ping-pong (`dp-bridge bench`).
 //!
-//! docs/architecture.md ("Across machines") describes the split deployment and the security
+//! docs/bridge.md describes the split deployment and the security
 //! set-up.
 
 pub mod advert;

@@ -1,5 +1,5 @@
-//! `dp-bridge`: joins one run's iceoryx2 domain on this host to Zenoh (docs/architecture.md,
-//! "Across machines").
+//! `dp-bridge`: joins one run's iceoryx2 domain on this host to Zenoh (docs/bridge.md,
+//! "What it does").
 
 use anyhow::{Context, Result, anyhow};
 use clap::{Parser, Subcommand};

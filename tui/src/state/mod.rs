@@ -265,7 +265,7 @@ pub struct App {
     pub now_ms: u64,
     /// Quit was asked for; the loop is shutting down.
     pub quitting: bool,
-    /// The shadow observer and the tuning figures (issue 17).
+    /// The shadow observer and the tuning figures.
     pub tuning: Tuning,
     pub replay: Option<Replay>,
     /// When the figures and the sea's peak were last recomputed (ms).

@@ -1,4 +1,4 @@
-//! Tuning you can judge (issue 17): the shadow observer, the quality figures of the active and
+//! Tuning you can judge: the shadow observer, the quality figures of the active and
 //! the shadow estimate, the table of gain versions, the sea's peak and the frequency responses.
 //!
 //! The shadow runs inside the TUI process: every tick row (the measurement Meas_k, the command

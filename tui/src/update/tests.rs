@@ -319,7 +319,7 @@ fn latency_messages_and_time_feed_the_panes() {
     assert!(p.cum.stats.p50 >= 9_000 && p.cum.stats.p99 <= 9_000 * 3);
 }
 
-/// The shadow observer (issue 17) on rows made by an "active" observer stepped here as the
+/// The shadow observer on rows made by an "active" observer stepped here as the
 /// observer process would: a set-up like the S-175's (the low-frequency M, D of the S-175 data set, no crane).
 mod shadow {
     use super::*;

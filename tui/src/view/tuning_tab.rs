@@ -1,4 +1,4 @@
-//! Tab 4, tuning you can judge (issue 17): the quality figures of the active and the shadow
+//! Tab 4, tuning you can judge: the quality figures of the active and the shadow
 //! observer per DOF over the chosen window, every gain version with its figures while it was in
 //! force, and the sea's spectrum per measured DOF with ω̂_p, ω_o and the scenario's ω_p. Also
 //! the frequency-response chart the gains tab shows.
