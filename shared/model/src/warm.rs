@@ -3,7 +3,7 @@
 //! states at that time and the inputs each part sees over the following ticks, so that a
 //! benchmark replays exactly what the running loop would have fed it. Used by the criterion
 //! benchmarks (`benches/steps.rs`), `examples/step_counts.rs`, the allocation test and
-//! `dp bench --steps`.
+//! `dp-lab steps` (lab/).
 
 use crate::Vec3;
 use crate::control::{Allocation, Pid};
