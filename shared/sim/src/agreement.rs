@@ -51,6 +51,14 @@ pub fn informative(t: usize, scenario: &str, k: usize) -> bool {
         .is_some_and(|p| p.si()[k].abs() >= INFORMATIVE_SIGMAS * paper_scatter()[t][k])
 }
 
+/// The seven cells whose information was first argued by hand: ē_y of the five sea-state-2
+/// cases and of the current case, and the current case's ē_x. Every one is also informative by
+/// the 4σ rule; they are counted apart so both readings can be compared.
+pub fn core_cell(t: usize, scenario: &str, k: usize) -> bool {
+    const SS2: [&str; 5] = ["sea_state_2", "high_load", "low_load", "high_noise", "uncertainty"];
+    t == 0 && ((k == 1 && (SS2.contains(&scenario) || scenario == "current")) || (k == 0 && scenario == "current"))
+}
+
 /// `ours` has the sign of `paper` and lies within a factor `f` of it.
 pub fn within(ours: f64, paper: f64, f: f64) -> bool {
     ours * paper > 0.0 && ours.abs() <= f * paper.abs() && ours.abs() >= paper.abs() / f
@@ -66,6 +74,10 @@ pub struct Counts {
     pub informative: usize,
     pub informative_2: usize,
     pub informative_3: usize,
+    /// The seven [`core_cell`]s compared, and those within 2× and 3×.
+    pub core: usize,
+    pub core_2: usize,
+    pub core_3: usize,
 }
 
 /// One scenario's values to compare: ē of Tables I and II (SI units), with the standard
@@ -121,6 +133,11 @@ pub fn agreement_markdown(rows: &[OurRow]) -> (String, Counts) {
                     c.informative_2 += usize::from(w2);
                     c.informative_3 += usize::from(w3);
                 }
+                if core_cell(t, row.scenario, k) {
+                    c.core += 1;
+                    c.core_2 += usize::from(w2);
+                    c.core_3 += usize::from(w3);
+                }
                 let mark = if w2 {
                     " ✓₂"
                 } else if w3 {
@@ -136,8 +153,18 @@ pub fn agreement_markdown(rows: &[OurRow]) -> (String, Counts) {
     let _ = writeln!(
         r,
         "\n**Informative cells with the paper's sign: {} of {} within 2×, {} of {} within 3×.** \
-         All independent cells: {} of {} within 3×.\n",
-        c.informative_2, c.informative, c.informative_3, c.informative, c.within_3, c.cells
+         The seven core cells (ē_y of the sea-state-2 cases and the current case, the current case's ē_x): \
+         {} of {} within 2×, {} of {} within 3×. All independent cells: {} of {} within 3×.\n",
+        c.informative_2,
+        c.informative,
+        c.informative_3,
+        c.informative,
+        c.core_2,
+        c.core,
+        c.core_3,
+        c.core,
+        c.within_3,
+        c.cells
     );
     (r, c)
 }
@@ -197,6 +224,14 @@ mod tests {
         // The current row's ē_x (293 σ) is; SS2's ē_x (0.93 σ) and ē_fx (0.01 σ) are not.
         assert!(informative(0, "current", 0));
         assert!(!informative(0, "sea_state_2", 0));
+        // The seven core cells are all informative.
+        for s in ["sea_state_0", "sea_state_2", "high_load", "low_load", "high_noise", "uncertainty", "current"] {
+            for t in 0..2 {
+                for k in 0..3 {
+                    assert!(!core_cell(t, s, k) || informative(t, s, k), "{s} {t} {k}");
+                }
+            }
+        }
         assert!(!informative(1, "sea_state_2", 0));
         // ē_fψ never counts.
         for s in ["sea_state_2", "current"] {

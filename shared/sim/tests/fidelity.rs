@@ -103,7 +103,14 @@ fn uncertainty_differs_from_sea_state_2_beyond_the_seed_spread() {
     // the surge crane-load RMSE rises and the position lag falls, in every seed, by more than
     // three standard deviations of the nominal case's seed-to-seed spread (20-seed sweep:
     // surge crane RMSE 3075 ± 46 N → 3300 ± 51 N; north lag 1.57 ± 0.03 s → 0.59 ± 0.03 s).
-    let (nominal, unc) = (scenario("sea_state_2"), scenario("uncertainty"));
+    // On the levelled fluid-memory plant (beyond the paper) where these figures were taken.
+    let levelled = |name: &str| {
+        let mut b = scenario(name);
+        b.scenario.ballast.enabled = true;
+        b.vessel.hydrodynamics = dp_config::vessel::Hydrodynamics::FluidMemory;
+        b
+    };
+    let (nominal, unc) = (levelled("sea_state_2"), levelled("uncertainty"));
     let seeds = [1u64, 2, 3];
     let pairs: Vec<(Metrics, Metrics)> = seeds
         .iter()

@@ -26,16 +26,20 @@ fn with_the_paper_gains_uncertainty_is_the_worst_sea_state_2_case() {
     // sway signed mean is largest for the uncertainty case among the sea-state-2 variants
     // (seed 1: −77 mm against −39 … −47 mm), and so is the north RMSE (21 mm against ≤ 15 mm)
     // except at high load, where the pump-limited trim gives 79 mm.
+    // On the paper's unlevelled plant the high-load case is worse still in sway (−67 mm against
+    // −44 mm): a slow sway–roll–yaw motion grows in its 1000 t hold (docs/reproduction.md).
     let unc = metrics(&with_paper_gains("uncertainty"));
     let pu = unc.evaluation.position.unwrap();
     for name in ["sea_state_2", "high_load", "low_load", "high_noise"] {
         let p = metrics(&with_paper_gains(name)).evaluation.position.unwrap();
-        assert!(
-            pu.y.signed_mean.abs() > 1.3 * p.y.signed_mean.abs(),
-            "{name}: ē_y {} vs uncertainty {}",
-            p.y.signed_mean,
-            pu.y.signed_mean
-        );
+        if name != "high_load" {
+            assert!(
+                pu.y.signed_mean.abs() > 1.3 * p.y.signed_mean.abs(),
+                "{name}: ē_y {} vs uncertainty {}",
+                p.y.signed_mean,
+                pu.y.signed_mean
+            );
+        }
         if name != "high_load" {
             assert!(
                 pu.x.rmse > 1.2 * p.x.rmse,

@@ -43,8 +43,9 @@ fn every_built_in_paper_scenario_runs_the_papers_plant_without_ballast() {
     }
 }
 
-/// Calm water, no crane load, a steady 8 m/s beam wind (no gusts, no slow variation), DP on the
-/// true position, the paper's literal gains.
+/// Calm water, no crane load, a steady 6 m/s beam wind (no gusts, no slow variation), DP on the
+/// true position, the paper's literal gains. (At 8 m/s the yaw moment saturates the forward
+/// tunnel, and the thrust that acts is no longer the command the observer is told.)
 fn wind_only(wind_load: bool) -> ScenarioBundle {
     let path = common::scenario_path("sea_state_0");
     let gains = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/gains/paper.toml");
@@ -53,7 +54,7 @@ fn wind_only(wind_load: bool) -> ScenarioBundle {
     b.scenario.controller.feedback = Feedback::Truth;
     b.scenario.observer.wind_load = wind_load;
     b.scenario.environment.wind = Some(Wind {
-        mean_speed_m_s: 8.0,
+        mean_speed_m_s: 6.0,
         from_deg: 90.0,
         speed_sigma_m_s: 0.0,
         speed_time_constant_s: 300.0,
@@ -67,11 +68,12 @@ fn wind_only(wind_load: bool) -> ScenarioBundle {
 
 #[test]
 fn with_the_wind_term_the_steady_sway_error_drops_to_the_noise_level() {
-    // An 8 m/s beam wind loads the hull with ≈ 70 kN of sway. Without τ_wind in its model the
-    // literal-gain observer must explain it by an innovation: in steady state
-    // ỹ ≈ τ_wind / (D₂₂ K2 + T_b K3 + K4) ≈ 70 kN / 3.6e5 N s/m ≈ 0.2 m of sway error. With it,
-    // the known load cancels and what is left is the 20 mm position noise averaged over the
-    // last 300 s (3000 fixes): a mean within a quarter of σ.
+    // A 6 m/s beam wind loads the hull with ≈ 40 kN of sway, which the DP holds. Without τ_wind
+    // in its model the literal-gain observer sees the DP's command push a vessel that does not
+    // move, and must explain it by an innovation: ≈ 0.2 m of steady sway error (K3, K4 of
+    // 0.1 and 1 N per metre cannot carry 40 kN). With it, the known load cancels the command
+    // and what is left is the 20 mm position noise averaged over the last 300 s (3000 fixes):
+    // a mean within a quarter of σ.
     let mean_sway_error = |rows: &[TickRecord]| {
         let tail: Vec<f64> = rows
             .iter()
