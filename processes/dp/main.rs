@@ -1,6 +1,7 @@
 //! `dp`: the crane-vessel DP simulator's command line.
 
 mod bench;
+mod check;
 mod common;
 mod estimators;
 mod fmu;
@@ -71,11 +72,16 @@ enum Command {
     /// Write a test CA, certificates, a user/password file and ready Zenoh configs for a split
     /// run (`dp run --roles … --zenoh-config FILE`) into DIR; prints which file each host uses.
     ZenohCerts(split::CertsArgs),
+    /// Headless tests: run a suite's cases (scenario, seeds, gains, outside roles) and check
+    /// expectations on their metrics.json figures and golden runs; JUnit, JSON and markdown
+    /// reports. Exit 0 all passed, 1 a check failed, 2 bad input, 3 could not finish.
+    Check(check::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Check(a) => return check::main(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Run(a) => run::run(a),
         Command::Observe(a) => observe::run(a),

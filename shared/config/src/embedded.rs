@@ -1,5 +1,5 @@
 //! The files compiled into every binary: the S-175 data set (`data/s175/`) and the project's
-//! configuration tree (`config/`: scenarios, the vessel, observer gains).
+//! configuration tree (`config/`: scenarios, the vessel, observer gains, `dp check` suites).
 //!
 //! A `dp` copied anywhere, or installed with `cargo install`, runs with no file beside it.
 //! Embedded files have virtual paths that name where they came from, so errors still point at a
@@ -67,6 +67,8 @@ pub static CONFIG_FILES: &[EmbeddedFile] = embed!("config":
     "gains/paper_q_mass_scaled.toml",
     "gains/literal_geometric_q.toml",
     "gains/design_form.toml",
+    "suites/paper.toml",
+    "suites/python_observer.toml",
 );
 
 /// The default scenario (`dp simulate` with no scenario): the paper's nominal case.

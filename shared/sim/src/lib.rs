@@ -1,6 +1,7 @@
 //! Running the crane-vessel DP loop: the in-process reference runner, the per-tick rows and
 //! their CSV form, metrics (eq. 67, RMSE, max, lag), reports with the paper's tables, and plots.
 
+pub mod check;
 pub mod closed_loop;
 pub mod estimators;
 pub mod fastfmt;
