@@ -35,8 +35,9 @@ fn write(dir: &Path, name: &str, body: &str) -> PathBuf {
     p
 }
 
+/// A JSON file with its numbers read back to the bit (serde_json alone can be one ulp off).
 fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    dp_sim::sweep::exact_json::parse(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
 const PASSING: &str = r#"
@@ -75,7 +76,10 @@ fn a_passing_suite_passes_and_its_reports_say_so() {
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stdout}\n{stderr}");
     // complete and steps for each of the two seeds, then the two aggregates: six lines.
-    let lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("PASS") || l.starts_with("FAIL")).collect();
+    let lines: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("PASS") || l.starts_with("FAIL"))
+        .collect();
     assert_eq!(lines.len(), 6, "{stdout}");
     assert!(lines.iter().all(|l| l.starts_with("PASS nominal")), "{stdout}");
     assert!(stdout.contains("6 of 6 checks passed, 0 failed"), "{stdout}");
@@ -100,9 +104,15 @@ fn a_passing_suite_passes_and_its_reports_say_so() {
         .iter()
         .find(|x| x["over"] == "mean of 2 seeds")
         .unwrap();
-    assert_eq!(mean["value"].as_str().unwrap().parse::<f64>().unwrap(), (v[0] + v[1]) / 2.0);
+    assert_eq!(
+        mean["value"].as_str().unwrap().parse::<f64>().unwrap(),
+        (v[0] + v[1]) / 2.0
+    );
     let x = std::fs::read_to_string(&junit).unwrap();
-    assert!(x.contains("<testsuites name=\"pass\" tests=\"6\" failures=\"0\""), "{x}");
+    assert!(
+        x.contains("<testsuites name=\"pass\" tests=\"6\" failures=\"0\""),
+        "{x}"
+    );
     assert!(!x.contains("<failure"), "{x}");
     assert!(out.join("check.md").is_file());
 }
@@ -118,7 +128,10 @@ fn a_failing_expectation_names_case_seed_expectation_value_and_bound() {
     );
     let junit = tmp.path().join("junit.xml");
     let out = tmp.path().join("out");
-    let o = check(&suite, &["--out", out.to_str().unwrap(), "--junit", junit.to_str().unwrap()]);
+    let o = check(
+        &suite,
+        &["--out", out.to_str().unwrap(), "--junit", junit.to_str().unwrap()],
+    );
     let (stdout, stderr) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{stdout}\n{stderr}");
     for seed in [4, 5] {
@@ -137,7 +150,10 @@ fn a_failing_expectation_names_case_seed_expectation_value_and_bound() {
     let x = std::fs::read_to_string(&junit).unwrap();
     assert!(x.contains("failures=\"2\""), "{x}");
     assert!(x.contains("<failure message=\"value "), "{x}");
-    assert!(x.contains("is not &lt;= 0.000001 (position.y.rmse in case tight, seed 4)"), "{x}");
+    assert!(
+        x.contains("is not &lt;= 0.000001 (position.y.rmse in case tight, seed 4)"),
+        "{x}"
+    );
 }
 
 /// The default gain file with one value (K1's 0.64) moved up by one unit in the last place.
@@ -187,7 +203,10 @@ fn bless_then_rerun_is_bit_exact_and_a_one_ulp_gain_change_is_named() {
         .find(|l| l.starts_with("FAIL pinned") && l.contains("golden:"))
         .unwrap_or_else(|| panic!("no golden FAIL line:\n{stdout}"));
     // It names the first differing figure with both values, and the first differing line.
-    assert!(line.contains("differ") && line.contains("first `") && line.contains("golden ") && line.contains("now "), "{line}");
+    assert!(
+        line.contains("differ") && line.contains("first `") && line.contains("golden ") && line.contains("now "),
+        "{line}"
+    );
     assert!(line.contains("timeseries.csv differs from line "), "{line}");
     let first = line.split("first `").nth(1).unwrap().split('`').next().unwrap();
     let golden_v = json(&golden)["cases"]["pinned"]["1"]["figures"][first].clone();
@@ -208,13 +227,19 @@ fn a_paced_case_goes_through_the_pipeline_with_the_in_process_figures() {
     );
     let report = tmp.path().join("r.json");
     let out = tmp.path().join("out");
-    let o = check(&suite, &["--out", out.to_str().unwrap(), "--json", report.to_str().unwrap()]);
+    let o = check(
+        &suite,
+        &["--out", out.to_str().unwrap(), "--json", report.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{:?}", text(&o));
     let r = json(&report);
     let run = |i: usize| r["cases"][i]["runs"][0].clone();
     assert_eq!(run(0)["runner"], "in-process");
     assert_eq!(run(1)["runner"], "dp run");
-    assert_eq!(run(1)["metrics"]["wall_clock"]["runner"], run(1)["metrics"]["wall_clock"]["runner"]);
+    assert_eq!(
+        run(1)["metrics"]["wall_clock"]["runner"],
+        run(1)["metrics"]["wall_clock"]["runner"]
+    );
     assert!(out.join("paced/seed-3/latency.json").is_file(), "not a dp run folder");
     let strip = |mut m: serde_json::Value| {
         m.as_object_mut().unwrap().remove("wall_clock");
@@ -248,7 +273,11 @@ fn bad_input_is_refused_with_the_suites_file_and_line() {
     refused(
         "[[case]]\nscenario = \"sea_state_2\"\nexpect = [\n  \"complete == true\",\n  \"position.y.rmsd < 0.02\",\n]\n",
         5,
-        &["key `case[0].expect[1]`", "unknown metrics path `position.y.rmsd`", "`position.y.rmse`"],
+        &[
+            "key `case[0].expect[1]`",
+            "unknown metrics path `position.y.rmsd`",
+            "`position.y.rmse`",
+        ],
     );
     refused(
         "[[case]]\nscenario = \"sea_state_2\"\nexpect = [\"complete == 0.5\"]\n",
@@ -266,5 +295,9 @@ fn bad_input_is_refused_with_the_suites_file_and_line() {
         5,
         &["key `case[0].scenario`", "no_such_scenario", "sea_state_2"],
     );
-    refused("[[case]]\nscenario = \"sea_state_2\"\nduration_s = \"long\"\n", 3, &["duration_s"]);
+    refused(
+        "[[case]]\nscenario = \"sea_state_2\"\nduration_s = \"long\"\n",
+        3,
+        &["duration_s"],
+    );
 }

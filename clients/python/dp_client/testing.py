@@ -13,8 +13,9 @@
 ``dp run`` when a role is your own program or the mode is paced) and returns a
 :class:`CaseResult`: a dict of seed -> that run's ``metrics.json`` (the figures), with the
 verdicts of any ``expect`` strings given. The ``dp_case`` fixture is ``run_case`` with its
-outputs under pytest's ``tmp_path``; add ``pytest_plugins = ["dp_client.testing"]`` to your
-``conftest.py`` to use it.
+outputs under pytest's ``tmp_path``: import it into your test module or ``conftest.py``
+(``from dp_client.testing import dp_case``), or name ``dp_client.testing`` in the root
+``conftest.py``'s ``pytest_plugins``.
 
 The ``dp`` program: the ``dp`` argument, else ``$DP_EXE``, else ``dp`` on ``PATH``.
 """

@@ -12,9 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from dp_client.testing import SuiteError, run_case
-
-pytest_plugins = ["dp_client.testing"]
+from dp_client.testing import SuiteError, dp_case, run_case  # noqa: F401 (dp_case: a fixture)
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "observer.py"
 

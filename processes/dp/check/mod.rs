@@ -139,7 +139,8 @@ fn run(a: &Args, p: Prepared) -> Result<bool> {
         cases: Default::default(),
     };
     for (case, runs) in p.suite.cases.iter().zip(runs) {
-        let metrics: Vec<(u64, Option<&serde_json::Value>)> = runs.iter().map(|r| (r.seed, r.metrics.as_ref())).collect();
+        let metrics: Vec<(u64, Option<&serde_json::Value>)> =
+            runs.iter().map(|r| (r.seed, r.metrics.as_ref())).collect();
         let verdicts = case.expect.iter().flat_map(|e| e.judge(&metrics)).collect();
         let golden = if a.bless {
             record(case, &runs, &mut blessed);
@@ -177,7 +178,11 @@ fn run(a: &Args, p: Prepared) -> Result<bool> {
     {
         blessed.write(g).map_err(|e| anyhow!(e))?;
         let n: usize = blessed.cases.values().map(|c| c.len()).sum();
-        eprintln!("blessed {n} run(s) of {} case(s) -> {}", blessed.cases.len(), g.display());
+        eprintln!(
+            "blessed {n} run(s) of {} case(s) -> {}",
+            blessed.cases.len(),
+            g.display()
+        );
     }
     for l in report.lines() {
         println!("{l}");
@@ -200,7 +205,10 @@ fn record(case: &dp_sim::check::Case, runs: &[RunReport], golden: &mut GoldenFil
     }
     for r in runs {
         let Some(m) = &r.metrics else {
-            eprintln!("warning: {} seed {}: no metrics.json, nothing blessed", case.name, r.seed);
+            eprintln!(
+                "warning: {} seed {}: no metrics.json, nothing blessed",
+                case.name, r.seed
+            );
             continue;
         };
         match GoldenRun::of_run(m, &r.dir.join("timeseries.csv")) {
@@ -229,7 +237,9 @@ fn compare(
     }
     let Some(golden) = golden else {
         if policy.stated && policy.mode == GoldenMode::Exact {
-            let where_ = path.map_or("no golden file".to_string(), |p| format!("no golden file {}", p.display()));
+            let where_ = path.map_or("no golden file".to_string(), |p| {
+                format!("no golden file {}", p.display())
+            });
             return runs
                 .iter()
                 .map(|r| GoldenVerdict {
@@ -244,7 +254,9 @@ fn compare(
     runs.iter()
         .map(|r| {
             let result = match (golden.run(&case.name, r.seed), &r.metrics) {
-                (None, _) => Err("no golden record of this case and seed: record it with `dp check --bless`".to_string()),
+                (None, _) => {
+                    Err("no golden record of this case and seed: record it with `dp check --bless`".to_string())
+                }
                 (_, None) => Err("the run gave no metrics.json".to_string()),
                 (Some(g), Some(m)) => {
                     let csv = r.dir.join("timeseries.csv");

@@ -72,7 +72,10 @@ fn suite_dir(path: &Path) -> Option<String> {
     if dp_config::embedded::is_builtin_config(path) {
         return None;
     }
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::canonicalize(dir).ok().map(|d| d.display().to_string())
 }
 

@@ -84,7 +84,10 @@ pub enum Bound {
     Number(f64),
     Bool(bool),
     /// `value ± tolerance`, inclusive.
-    Within { value: f64, tolerance: f64 },
+    Within {
+        value: f64,
+        tolerance: f64,
+    },
 }
 
 impl std::fmt::Display for Bound {
@@ -253,7 +256,10 @@ impl Expectation {
             let hint = if near.is_empty() {
                 String::new()
             } else {
-                format!("; did you mean {}?", near.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "))
+                format!(
+                    "; did you mean {}?",
+                    near.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+                )
             };
             format!("`{text}`: unknown metrics path `{path}`{hint} (`dp check --list-paths` lists them)")
         })?;
@@ -331,7 +337,12 @@ impl Expectation {
                 .map(|(seed, m)| verdict(Some(*seed), format!("seed {seed}"), value_of(*m)))
                 .collect();
         }
-        let label = format!("{} of {} seed{}", self.over.name(), runs.len(), if runs.len() == 1 { "" } else { "s" });
+        let label = format!(
+            "{} of {} seed{}",
+            self.over.name(),
+            runs.len(),
+            if runs.len() == 1 { "" } else { "s" }
+        );
         let values: Option<Vec<(u64, f64)>> = runs
             .iter()
             .map(|(seed, m)| value_of(*m).and_then(|v| v.as_f64()).map(|v| (*seed, v)))
@@ -351,7 +362,11 @@ impl Expectation {
             Over::Max => a.max,
             _ => a.min,
         });
-        vec![verdict(None, label, agg.and_then(serde_json::Number::from_f64).map(Value::Number))]
+        vec![verdict(
+            None,
+            label,
+            agg.and_then(serde_json::Number::from_f64).map(Value::Number),
+        )]
     }
 }
 
@@ -367,7 +382,9 @@ fn parse_bound(text: &str, path: &str, kind: Kind, op: Op, words: &[&str]) -> Re
         }
     };
     match kind {
-        Kind::Text => Err(format!("`{text}`: `{path}` is text; expectations compare numbers and booleans")),
+        Kind::Text => Err(format!(
+            "`{text}`: `{path}` is text; expectations compare numbers and booleans"
+        )),
         Kind::Bool => {
             if !matches!(op, Op::Eq | Op::Ne) {
                 return Err(format!(
@@ -391,7 +408,9 @@ fn parse_bound(text: &str, path: &str, kind: Kind, op: Op, words: &[&str]) -> Re
                 }
                 Ok(Bound::Within { value, tolerance })
             }
-            _ => Err(format!("`{text}`: `within` takes `VALUE +- TOLERANCE`, e.g. `within 0 +- 300`")),
+            _ => Err(format!(
+                "`{text}`: `within` takes `VALUE +- TOLERANCE`, e.g. `within 0 +- 300`"
+            )),
         },
         Kind::Number => match words {
             [w] => number(w, "bound").map(Bound::Number),
@@ -443,7 +462,10 @@ mod tests {
     #[test]
     fn bad_expectations_say_why() {
         let e = parse("position.y.rmsee <= 0.02").unwrap_err();
-        assert!(e.contains("unknown metrics path `position.y.rmsee`") && e.contains("`position.y.rmse`"), "{e}");
+        assert!(
+            e.contains("unknown metrics path `position.y.rmsee`") && e.contains("`position.y.rmse`"),
+            "{e}"
+        );
         let e = parse("overruns == 0").unwrap_err();
         assert!(e.contains("wall_clock.overruns"), "{e}");
         let e = parse("complete == 1").unwrap_err();
@@ -453,6 +475,10 @@ mod tests {
         assert!(parse("complete <= true").unwrap_err().contains("only == and !="));
         assert!(parse("position.y.rmse ~ 1").unwrap_err().contains("unknown operator"));
         assert!(parse("mean complete == true").unwrap_err().contains("boolean"));
-        assert!(parse("position.y.rmse within 1").unwrap_err().contains("VALUE +- TOLERANCE"));
+        assert!(
+            parse("position.y.rmse within 1")
+                .unwrap_err()
+                .contains("VALUE +- TOLERANCE")
+        );
     }
 }

@@ -131,7 +131,10 @@ pub struct GoldenFile {
 impl GoldenFile {
     /// The golden file's path for a suite: `dir/name.toml` → `dir/name.golden.json`.
     pub fn path_for(suite: &Path) -> PathBuf {
-        let stem = suite.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let stem = suite
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
         suite.with_file_name(format!("{stem}.golden.json"))
     }
 
@@ -184,7 +187,12 @@ fn show(v: Option<&Value>) -> String {
 /// Compares a run with its golden record; `Ok` with a note, or `Err` naming the first figure
 /// that differs (path, both values) and, in `exact` mode, the first line of `timeseries.csv`
 /// that differs (with its time, read from the current file at `timeseries`).
-pub fn compare(policy: &GoldenPolicy, golden: &GoldenRun, now: &GoldenRun, timeseries: &Path) -> Result<String, String> {
+pub fn compare(
+    policy: &GoldenPolicy,
+    golden: &GoldenRun,
+    now: &GoldenRun,
+    timeseries: &Path,
+) -> Result<String, String> {
     let mut problems = Vec::new();
     let paths: std::collections::BTreeSet<&String> = golden.figures.keys().chain(now.figures.keys()).collect();
     let differing: Vec<&String> = paths

@@ -98,18 +98,20 @@ impl Report {
         let mut out = Vec::new();
         for c in &self.cases {
             for v in &c.verdicts {
-                out.push(format!(
-                    "{} {:<16} {:<16} {:<34} {:>22} {:<22} {}",
-                    if v.pass { "PASS" } else { "FAIL" },
-                    c.name,
-                    v.over,
-                    v.path,
-                    v.value,
-                    v.bound,
-                    if v.pass { "" } else { "<-" }
-                )
-                .trim_end()
-                .to_string());
+                out.push(
+                    format!(
+                        "{} {:<16} {:<16} {:<34} {:>22} {:<22} {}",
+                        if v.pass { "PASS" } else { "FAIL" },
+                        c.name,
+                        v.over,
+                        v.path,
+                        v.value,
+                        v.bound,
+                        if v.pass { "" } else { "<-" }
+                    )
+                    .trim_end()
+                    .to_string(),
+                );
             }
             for g in &c.golden {
                 out.push(format!(
@@ -167,7 +169,14 @@ impl Report {
                         v.value, v.bound, v.path, c.name, v.over
                     )
                 });
-                testcase(&mut x, &class, &name, c.seconds_of(v.seed), failure.as_deref(), "expectation");
+                testcase(
+                    &mut x,
+                    &class,
+                    &name,
+                    c.seconds_of(v.seed),
+                    failure.as_deref(),
+                    "expectation",
+                );
             }
             for g in &c.golden {
                 let name = format!("seed {}: golden", g.seed);
@@ -206,7 +215,11 @@ impl Report {
             self.dp_version
         );
         if let Some(g) = &self.golden_file {
-            let _ = writeln!(m, "Golden records: `{g}`{}.\n", if self.blessed { " (written by this run)" } else { "" });
+            let _ = writeln!(
+                m,
+                "Golden records: `{g}`{}.\n",
+                if self.blessed { " (written by this run)" } else { "" }
+            );
         }
         m.push_str("| case | over | expectation | value | bound | result |\n|---|---|---|---|---|---|\n");
         for c in &self.cases {
@@ -311,7 +324,10 @@ mod tests {
         };
         let x = r.junit();
         assert!(x.contains("name=\"s&lt;1&gt;\" tests=\"1\" failures=\"1\""), "{x}");
-        assert!(x.contains("message=\"value 0.031 is not &lt;= 0.02 (position.y.rmse in case a, seed 3)\""), "{x}");
+        assert!(
+            x.contains("message=\"value 0.031 is not &lt;= 0.02 (position.y.rmse in case a, seed 3)\""),
+            "{x}"
+        );
         assert!(r.lines()[0].starts_with("FAIL a"), "{:?}", r.lines());
     }
 }

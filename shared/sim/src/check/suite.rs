@@ -5,9 +5,9 @@
 //! Files a case names (scenario, gains, vessel) resolve against the suite's folder; a name
 //! that is no file there is a built-in one (`sea_state_2`, `paper`), as on the command line.
 
+use super::CheckError;
 use super::expect::{Expectation, schema};
 use super::golden::{GoldenMode, GoldenPolicy};
-use super::CheckError;
 use dp_config::embedded::{is_builtin_config, normalise, resolve_file};
 use dp_config::load::Issues;
 use dp_config::{ConfigError, ConfigErrors, ScenarioBundle};
@@ -152,8 +152,11 @@ impl Suite {
         let file: SuiteFile = dp_config::load::parse_toml(path, src).map_err(ConfigErrors::from)?;
         let mut issues = Issues::default();
         if file.case.is_empty() {
-            let e = ConfigError::new(path, "the suite has no cases: add a [[case]] table with a scenario and its expectations")
-                .at(Some(dp_config::Position { line: 1, column: 1 }));
+            let e = ConfigError::new(
+                path,
+                "the suite has no cases: add a [[case]] table with a scenario and its expectations",
+            )
+            .at(Some(dp_config::Position { line: 1, column: 1 }));
             return Err(ConfigErrors::from(e).into());
         }
         let schema = schema();
@@ -165,7 +168,10 @@ impl Suite {
                 if let Some(first) = names.insert(case.name.clone(), i) {
                     issues.push(
                         format!("{key}.name"),
-                        format!("the name `{}` is taken by case[{first}]; case names are unique", case.name),
+                        format!(
+                            "the name `{}` is taken by case[{first}]; case names are unique",
+                            case.name
+                        ),
                     );
                 }
                 cases.push(case);
@@ -249,15 +255,24 @@ fn resolve_case(
     let mode = m.mode.unwrap_or(Mode::Lockstep);
     let speed = m.speed.unwrap_or(1.0);
     if !(speed.is_finite() && speed > 0.0) {
-        issues.push(at(c.speed.is_some(), "speed"), format!("{speed} must be > 0 (simulated s per wall-clock s)"));
+        issues.push(
+            at(c.speed.is_some(), "speed"),
+            format!("{speed} must be > 0 (simulated s per wall-clock s)"),
+        );
     }
     if let Some(d) = m.duration_s
         && !(d.is_finite() && d > 0.0)
     {
-        issues.push(at(c.duration_s.is_some(), "duration_s"), format!("{d} must be a positive number of seconds"));
+        issues.push(
+            at(c.duration_s.is_some(), "duration_s"),
+            format!("{d} must be a positive number of seconds"),
+        );
     }
     if m.seeds.as_ref().is_some_and(Vec::is_empty) {
-        issues.push(at(c.seeds.is_some(), "seeds"), "the list of seeds is empty; give at least one");
+        issues.push(
+            at(c.seeds.is_some(), "seeds"),
+            "the list of seeds is empty; give at least one",
+        );
     }
     let golden = golden_policy(&m, c, issues, &at);
     let exec = exec_roles(c, &k, issues);
@@ -291,8 +306,14 @@ fn resolve_case(
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default()
     });
-    if name.is_empty() || !name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_-.".contains(ch)) || name.starts_with('.') {
-        issues.push(k("name"), format!("`{name}` is not a case name: letters, digits, _ - . (it names the case's output folder)"));
+    if name.is_empty()
+        || !name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_-.".contains(ch))
+        || name.starts_with('.')
+    {
+        issues.push(
+            k("name"),
+            format!("`{name}` is not a case name: letters, digits, _ - . (it names the case's output folder)"),
+        );
         return None;
     }
     Some(Case {
@@ -321,7 +342,10 @@ fn golden_policy(m: &Common, c: &CaseFile, issues: &mut Issues, at: &dyn Fn(bool
         abs: m.golden_abs.unwrap_or(d.abs),
         stated: m.golden.is_some(),
     };
-    for (name, v, own) in [("golden_rel", p.rel, c.golden_rel.is_some()), ("golden_abs", p.abs, c.golden_abs.is_some())] {
+    for (name, v, own) in [
+        ("golden_rel", p.rel, c.golden_rel.is_some()),
+        ("golden_abs", p.abs, c.golden_abs.is_some()),
+    ] {
         if !(v.is_finite() && v >= 0.0) {
             issues.push(at(own, name), format!("{v} must be a finite number >= 0"));
         }
@@ -333,7 +357,10 @@ fn exec_roles(c: &CaseFile, k: &dyn Fn(&str) -> String, issues: &mut Issues) -> 
     let mut out = Vec::new();
     for (role, cmd) in &c.exec {
         if !ROLES.contains(&role.as_str()) {
-            issues.push(k(&format!("exec.{role}")), format!("unknown role `{role}` (valid: {})", ROLES.join(", ")));
+            issues.push(
+                k(&format!("exec.{role}")),
+                format!("unknown role `{role}` (valid: {})", ROLES.join(", ")),
+            );
         } else if cmd.trim().is_empty() {
             issues.push(k(&format!("exec.{role}")), "the command is empty");
         } else {
@@ -396,7 +423,10 @@ mod tests {
         let e = load("description = \"x\"\n").unwrap_err();
         assert!(e.starts_with("s.toml:1:1: ") && e.contains("no cases"), "{e}");
         let e = load("[[case]]\nscenario = \"sea_state_9\"\n").unwrap_err();
-        assert!(e.starts_with("s.toml:2:12: key `case[0].scenario`") && e.contains("sea_state_9"), "{e}");
+        assert!(
+            e.starts_with("s.toml:2:12: key `case[0].scenario`") && e.contains("sea_state_9"),
+            "{e}"
+        );
         let e = load("[[case]]\nscenario = \"sea_state_2\"\nseeds = 3\n").unwrap_err();
         assert!(e.starts_with("s.toml:3:9:"), "{e}");
         let e = load("[[case]]\nscenario = \"sea_state_2\"\nexec = { pilot = \"x\" }\n").unwrap_err();
