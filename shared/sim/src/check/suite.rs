@@ -416,6 +416,55 @@ mod tests {
         assert_eq!(s.cases[1].line, 7);
     }
 
+    /// The built-in suites load (their scenarios resolve as built-in names) and mean what
+    /// their files say.
+    #[test]
+    fn the_built_in_suites_load() {
+        let paper = Suite::load(&dp_config::embedded::config_path("suites/paper.toml")).unwrap();
+        let names: Vec<&str> = paper.cases.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "sea_state_0",
+                "sea_state_2",
+                "high_load",
+                "low_load",
+                "high_noise",
+                "uncertainty",
+                "current"
+            ]
+        );
+        assert!(
+            paper
+                .cases
+                .iter()
+                .all(|c| c.in_process() && c.seeds == [1, 2, 3] && c.duration_s == 1800.0)
+        );
+        let py = Suite::load(&dp_config::embedded::config_path("suites/python_observer.toml")).unwrap();
+        assert!(!py.cases[0].in_process());
+        assert_eq!(py.cases[0].exec[0].0, "observer");
+    }
+
+    #[test]
+    fn a_vessel_override_is_loaded_and_needs_the_in_process_runner() {
+        let s = load("[[case]]\nscenario = \"sea_state_2\"\nvessel = \"s175\"\nduration_s = 10.0\n").unwrap();
+        assert_eq!(
+            s.cases[0].vessel,
+            Some(dp_config::embedded::config_path("vessels/s175.toml"))
+        );
+        assert_eq!(
+            s.cases[0].bundle.vessel_path,
+            dp_config::embedded::config_path("vessels/s175.toml")
+        );
+        let e = load("[[case]]\nscenario = \"sea_state_2\"\nvessel = \"s175\"\nmode = \"paced\"\n").unwrap_err();
+        assert!(
+            e.starts_with("s.toml:3:10: key `case[0].vessel`") && e.contains("in-process runner"),
+            "{e}"
+        );
+        let e = load("[[case]]\nscenario = \"sea_state_2\"\nvessel = \"nope\"\n").unwrap_err();
+        assert!(e.contains("key `case[0].vessel`") && e.contains("nope"), "{e}");
+    }
+
     #[test]
     fn problems_are_located_in_the_suite() {
         let e = load("[[case]]\nscenario = \"sea_state_2\"\nexpect = [\n  \"complete == true\",\n  \"position.q.rmse < 1\",\n]\n").unwrap_err();
