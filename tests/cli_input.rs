@@ -427,6 +427,80 @@ fn dp_observe_reproduces_the_run_and_reports_bad_rows() {
     );
 }
 
+/// `dp observe` checks every row against the physical bounds the pipeline's readers use (a
+/// tension of −1e300 N, a position 1e300 m away), names the file, its own line (the header is
+/// line 1) and the column, prints huge numbers in scientific notation, and a divergence names
+/// the file's line too.
+#[test]
+fn dp_observe_refuses_absurd_inputs_naming_the_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    assert!(
+        simulate(
+            &repo("config/scenarios/sea_state_2.toml"),
+            &run,
+            &["--duration", "20", "--no-plots"]
+        )
+        .status
+        .success()
+    );
+    let text = std::fs::read_to_string(run.join("timeseries.csv")).unwrap();
+    let lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let head: Vec<&str> = lines[0].split(',').collect();
+    // The file with `value` in `column` on the file's line `line` (1 = the header).
+    let with = |name: &str, line: usize, column: &str, value: &str| {
+        let col = head.iter().position(|h| *h == column).unwrap();
+        let mut l = lines.clone();
+        let mut cells: Vec<String> = l[line - 1].split(',').map(str::to_string).collect();
+        cells[col] = value.into();
+        l[line - 1] = cells.join(",");
+        let f = dir.path().join(name);
+        std::fs::write(&f, l.join("\n") + "\n").unwrap();
+        f
+    };
+    let observe = |input: &Path, skip: bool| {
+        let mut c = dp();
+        c.args(["observe", "--scenario", "sea_state_2", "--input"]).arg(input);
+        if skip {
+            c.arg("--skip-bad-rows");
+        }
+        c.arg("--out").arg(dir.path().join("est.csv")).output().unwrap()
+    };
+    for (name, line, column, value, says) in [
+        (
+            "tension.csv",
+            151,
+            "meas_tension",
+            "-1e300",
+            "-1.000000e300 N is outside [0.000000e0",
+        ),
+        ("north.csv", 101, "meas_x", "1e300", "1.000000e300 m is outside"),
+        ("thrust.csv", 42, "ctl_fx", "-3e250", "-3.000000e250 N is outside"),
+    ] {
+        let f = with(name, line, column, value);
+        let o = observe(&f, false);
+        let e = stderr(&o);
+        let want = format!("{}: line {line}: column `{column}`: {says}", f.display());
+        assert!(!o.status.success() && e.contains(&want), "wanted {want:?} in:\n{e}");
+        assert!(e.lines().all(|l| l.len() < 400), "a huge number printed in full:\n{e}");
+        let o = observe(&f, true);
+        assert!(
+            o.status.success()
+                && stderr(&o).contains(&format!("skipped {}: line {line}: column `{column}`", f.display())),
+            "{}",
+            stderr(&o)
+        );
+    }
+    // A jump of 500 m (physical, but no observer follows it) diverges: at the file's own line.
+    let jump = with("jump.csv", 151, "meas_x", "500");
+    let o = observe(&jump, false);
+    let e = stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("input line 151 (t = 14.9): the observer diverged"),
+        "{e}"
+    );
+}
+
 /// docs/protocol.md carries the layouts `dp protocol` reads off the Rust types (issue 14).
 #[test]
 fn the_protocol_page_shows_the_current_layouts() {

@@ -372,7 +372,7 @@ impl Bridge {
             Err(e)
         };
 
-        let session = match zenoh::open(zconf).wait() {
+        let session = match log::open_session(zconf) {
             Ok(s) => s,
             Err(e) => {
                 let e = anyhow!(

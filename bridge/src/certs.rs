@@ -39,6 +39,8 @@ pub struct CertSet {
     pub listen_tcp: PathBuf,
     pub connect_tcp: PathBuf,
     pub password: String,
+    /// The names the server certificate is valid for (its subject alternative names).
+    pub names: Vec<String>,
 }
 
 fn write_file(path: &Path, text: &str, private: bool) -> Result<()> {
@@ -61,6 +63,8 @@ fn random_hex() -> Result<String> {
 }
 
 fn params(names: &[String], cn: &str) -> Result<CertificateParams> {
+    // rcgen makes an IP subject alternative name of a name that parses as an IP address, a DNS
+    // one of any other.
     let mut p = CertificateParams::new(names.to_vec()).map_err(|e| anyhow!("certificate names {names:?}: {e}"))?;
     let mut dn = DistinguishedName::new();
     dn.push(DnType::CommonName, cn);
@@ -69,10 +73,53 @@ fn params(names: &[String], cn: &str) -> Result<CertificateParams> {
     Ok(p)
 }
 
+/// The host of an address or endpoint: `127.0.0.1` of `quic/127.0.0.1:7447`, `::1` of
+/// `[::1]:7447`, `localhost` of `localhost:7447`.
+pub fn endpoint_host(addr: &str) -> &str {
+    let hp = addr.split_once('/').map_or(addr, |(_, rest)| rest);
+    // Endpoint options (`#iface=…`, `?…`) and metadata do not belong to the address.
+    let hp = hp.split(['#', '?']).next().unwrap_or(hp);
+    if let Some(rest) = hp.strip_prefix('[') {
+        return rest.split_once(']').map_or(rest, |(h, _)| h);
+    }
+    hp.rsplit_once(':').map_or(hp, |(h, _)| h)
+}
+
+/// The server certificate's names: `names` and the host of `listen_addr` (the name the
+/// connecting host checks the certificate against, `verify_name_on_connect`), added when
+/// `names` lacks it. An unspecified address (`0.0.0.0`, `::`) names no host to connect to and
+/// is refused.
+pub fn server_names(names: &[String], listen_addr: &str) -> Result<Vec<String>> {
+    let host = endpoint_host(listen_addr);
+    if host.is_empty() {
+        anyhow::bail!("--address {listen_addr:?} has no host: give HOST:PORT (the listening host's name or address)");
+    }
+    if let Ok(ip) = host.parse::<std::net::IpAddr>()
+        && ip.is_unspecified()
+    {
+        anyhow::bail!(
+            "--address {listen_addr:?}: {host} is every interface, not an address the connecting host can reach \
+             and check the certificate against; give the listening host's own address or name"
+        );
+    }
+    let mut all = names.to_vec();
+    let same = |n: &String| match (n.parse::<std::net::IpAddr>(), host.parse::<std::net::IpAddr>()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => n.eq_ignore_ascii_case(host),
+    };
+    if !all.iter().any(same) {
+        all.push(host.to_string());
+    }
+    Ok(all)
+}
+
 /// Writes the set into `dir` (created if missing). `names` are the DNS names and IP addresses
-/// the server certificate is valid for; `listen` the endpoint of the listening host
-/// (`quic/127.0.0.1:7447`), whose address also goes into `connect.json5`.
+/// the server certificate is valid for, to which the host of `listen_addr` is added
+/// ([`server_names`]): the connecting host checks the certificate against the host it
+/// connects to; `listen_addr` is the endpoint of the listening host (`quic/127.0.0.1:7447`),
+/// whose address also goes into `connect.json5`.
 pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet> {
+    let names = &server_names(names, listen_addr)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let dir = dir
         .canonicalize()
@@ -207,6 +254,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
         connect_tcp: p("connect-tcp.json5"),
         dir,
         password,
+        names: names.clone(),
     })
 }
 

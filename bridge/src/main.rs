@@ -195,13 +195,15 @@ fn main() -> ExitCode {
                     "wrote the test CA, server and client certificates and user {} to {}\n  \
                      listening host:  dp-bridge run --zenoh-config {} ...\n  \
                      connecting host: dp-bridge run --zenoh-config {} ...\n  \
-                     (plain tcp/ with user/password only: {}, {})",
+                     (plain tcp/ with user/password only: {}, {})\n  \
+                     the server certificate names {}",
                     certs::USER,
                     set.dir.display(),
                     set.listen.display(),
                     set.connect.display(),
                     set.listen_tcp.display(),
-                    set.connect_tcp.display()
+                    set.connect_tcp.display(),
+                    set.names.join(", ")
                 );
                 ExitCode::SUCCESS
             })

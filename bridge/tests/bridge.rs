@@ -489,3 +489,73 @@ fn the_other_side_exits_non_zero_naming_the_lost_peer() {
     assert!(err.contains("host-a") && err.contains("is gone"), "{err}");
     assert!(dt < Duration::from_secs(1), "noticed after {dt:?}");
 }
+
+/// `certs DIR --san localhost --address 127.0.0.1:PORT`: the address's host goes into the
+/// server certificate's names, so the written connect.json5 (`quic/127.0.0.1:PORT`, name check
+/// on) connects; an address of every interface is refused.
+#[test]
+fn the_address_host_is_named_in_the_certificate_and_the_written_configs_connect() {
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port().unwrap();
+    let set = certs::write(dir.path(), &["localhost".to_string()], &format!("127.0.0.1:{port}")).unwrap();
+    assert_eq!(set.names, ["localhost", "127.0.0.1"]);
+    let connect = std::fs::read_to_string(&set.connect).unwrap();
+    let ep = format!("quic/127.0.0.1:{port}");
+    assert!(
+        connect.contains(&ep) && connect.contains("verify_name_on_connect: true"),
+        "{connect}"
+    );
+    let pair = Pair::new(&format!("zn{}", std::process::id())).unwrap();
+    let mut a = bridge_config(&pair, true, &set.listen, &ep);
+    a.to_zenoh = vec![Channel::Truth];
+    a.connect_timeout = Duration::from_secs(20);
+    let listener = std::thread::spawn(move || Bridge::start(a));
+    std::thread::sleep(Duration::from_millis(300));
+    let mut b = bridge_config(&pair, false, &set.connect, &ep);
+    b.from_zenoh = vec![Channel::Truth];
+    let bb = Bridge::start(b).unwrap();
+    let ba = listener.join().unwrap().unwrap();
+    assert_eq!(ba.health().peers.len(), 1);
+    assert_eq!(bb.health().peers[0].label, "host-a");
+
+    let e = certs::write(dir.path(), &["localhost".to_string()], "0.0.0.0:7447")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("0.0.0.0 is every interface"), "{e}");
+}
+
+/// A connect config whose listener's certificate does not name the host connected to (only
+/// `localhost`, connecting to `127.0.0.1`) fails within a second, saying the name check failed,
+/// instead of waiting out the connect timeout with Zenoh's bare "Timeout!".
+#[test]
+fn a_failed_name_check_is_named_within_a_second() {
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port().unwrap();
+    let set = certs::write(dir.path(), &["localhost".to_string()], &format!("localhost:{port}")).unwrap();
+    assert_eq!(set.names, ["localhost"]);
+    let ep = format!("quic/127.0.0.1:{port}");
+    let pair = Pair::new(&format!("zv{}", std::process::id())).unwrap();
+    let mut a = bridge_config(&pair, true, &set.listen, &ep);
+    a.to_zenoh = vec![Channel::Truth];
+    a.connect_timeout = Duration::from_secs(3);
+    let listener = std::thread::spawn(move || Bridge::start(a));
+    std::thread::sleep(Duration::from_millis(300));
+    let mut b = bridge_config(&pair, false, &set.connect, &ep);
+    b.from_zenoh = vec![Channel::Truth];
+    b.connect_timeout = Duration::from_secs(10);
+    let t0 = Instant::now();
+    let e = format!(
+        "{:#}",
+        Bridge::start(b)
+            .err()
+            .expect("connected to a host its certificate does not name")
+    );
+    let took = t0.elapsed();
+    eprintln!("name check failure reported after {:.0} ms", took.as_secs_f64() * 1e3);
+    assert!(e.contains("the TLS name check failed"), "{e}");
+    assert!(e.contains("127.0.0.1"), "{e}");
+    assert!(took < Duration::from_secs(1), "reported after {took:?}: {e}");
+    assert!(listener.join().unwrap().is_err(), "the listener found a peer");
+}

@@ -4,9 +4,11 @@ use anyhow::{Result, anyhow, bail};
 use dp_config::data::DataDir;
 use dp_config::{ScenarioBundle, Vessel};
 use dp_model::Vec3;
+use dp_model::control::{Actuation, Command};
 use dp_model::observer::Observer;
 use dp_model::vessel::VesselModel;
-use dp_sim::observe::{infer_dt, read_input, run as run_observer};
+use dp_msgs::{Ctl, Limits, Meas};
+use dp_sim::observe::{InputRow, infer_dt, read_input_checked, run as run_observer};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -100,7 +102,8 @@ pub fn run(a: Args) -> Result<()> {
         let design = dp_model::stages::Design::new(b, &data, b.scenario.seed).map_err(|e| anyhow!(e))?;
         observer.set_bias(design.initial_bias());
     }
-    let input = read_input(&a.input, a.skip_bad_rows).map_err(|e| anyhow!(e))?;
+    let limits = Limits::of_vessel(&vessel, [setpoint[0], setpoint[1], setpoint[2]]);
+    let input = read_input_checked(&a.input, a.skip_bad_rows, &|r| physical(&limits, r)).map_err(|e| anyhow!(e))?;
     for b in &input.bad {
         eprintln!("skipped {}: {b}", a.input.display());
     }
@@ -126,4 +129,36 @@ pub fn run(a: Args) -> Result<()> {
     let n = run_observer(&mut observer, &input, dt, &a.out).map_err(|e| anyhow!(e))?;
     eprintln!("{n} estimates ({:.0} Hz) -> {}", 1.0 / dt, a.out.display());
     Ok(())
+}
+
+/// The input columns of the measurement payload's values, in its order.
+const MEAS_COLUMNS: [&str; 6] = ["meas_x", "meas_y", "meas_psi", "meas_phi", "meas_theta", "meas_tension"];
+/// The input columns of the command's τ.
+const CTL_COLUMNS: [&str; 3] = ["ctl_fx", "ctl_fy", "ctl_mz"];
+
+/// A row's values within the physical bounds, by the same checks the pipeline's readers apply
+/// to the measurement and command payloads ([`Meas::check`], [`Ctl::check`]); the column at
+/// fault and why.
+fn physical(limits: &Limits, r: &InputRow) -> Result<(), (String, String)> {
+    let column = |field: &str, names: &[&str]| -> String {
+        let i = field
+            .split_once('[')
+            .and_then(|(_, rest)| rest.split(']').next())
+            .and_then(|d| d.parse::<usize>().ok());
+        i.and_then(|i| names.get(i).map(|c| c.to_string()))
+            .unwrap_or_else(|| field.to_string())
+    };
+    Meas::from_measurement(0, &r.meas)
+        .check(limits)
+        .map_err(|e| (column(e.field(), &MEAS_COLUMNS), e.problem()))?;
+    let act = Actuation {
+        command: Command {
+            tau: r.ctl,
+            ..Command::default()
+        },
+        ..Actuation::default()
+    };
+    Ctl::from_actuation(0, &act)
+        .check(limits)
+        .map_err(|e| (column(e.field(), &CTL_COLUMNS), e.problem()))
 }

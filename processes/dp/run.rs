@@ -200,6 +200,9 @@ pub fn run(a: Args) -> Result<()> {
     if !o.leftovers.is_empty() && o.attached.is_empty() {
         crate::common::warn_leftovers(&o.leftovers);
     }
+    for f in &m.fallbacks {
+        eprintln!("fallback (also in metrics.json): {f}");
+    }
     match o.error {
         Some(e) => bail!(
             "{e} (metrics.json says incomplete, last tick {}; the {} rows written are kept in {})",

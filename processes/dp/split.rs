@@ -203,7 +203,8 @@ pub fn certs(a: CertsArgs) -> Result<()> {
          dp run SCENARIO --name NAME --roles observer,controller --zenoh-config {connect}\n\n\
          over plain tcp/ with user/password only (trusted link): {listen_tcp} and {connect_tcp}\n\
          (the configs listen on and connect to {addr}, UDP for quic/ and TCP for tcp/; \
-         --zenoh-listen / --zenoh-connect replace that)",
+         --zenoh-listen / --zenoh-connect replace that)\n\
+         the server certificate names {names} (a connecting host checks the name it connects to)",
         user = certs::USER,
         dir = set.dir.display(),
         listen = set.listen.display(),
@@ -211,6 +212,7 @@ pub fn certs(a: CertsArgs) -> Result<()> {
         listen_tcp = set.listen_tcp.display(),
         connect_tcp = set.connect_tcp.display(),
         addr = a.address,
+        names = set.names.join(", "),
     );
     Ok(())
 }

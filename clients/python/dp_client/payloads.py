@@ -78,7 +78,7 @@ class Role:
 
 
 class ProcessState:
-    STARTING, READY, RUNNING, FINISHED, FAILED = range(5)
+    STARTING, READY, RUNNING, FINISHED, FAILED, DEGRADED = range(6)
 
 
 class RunCommand:

@@ -137,7 +137,13 @@ pub fn check_bounds(e: &Estimate) -> Result<(), Divergence> {
 
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} ({})", self.reason, self.value)
+        // Scientific notation when huge or tiny: a diverged f64 printed in full can have 300 digits.
+        let v = self.value;
+        if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+            write!(f, "{} ({v})", self.reason)
+        } else {
+            write!(f, "{} ({v:e})", self.reason)
+        }
     }
 }
 

@@ -287,7 +287,7 @@ pub fn enums() -> Vec<EnumLayout> {
             EndToEnd
         ),
         enum_layout!(Role: Plant, Sensors, Observer, Controller, Launcher, Tui),
-        enum_layout!(ProcessState: Starting, Ready, Running, Finished, Failed),
+        enum_layout!(ProcessState: Starting, Ready, Running, Finished, Failed, Degraded),
         enum_layout!(RunCommand: Start, Stop, SetSpeed, Pause, Resume),
     ]
 }

@@ -6,6 +6,7 @@
 //! `type_name`, and carries the control tick it belongs to and a `CLOCK_MONOTONIC` stamp taken
 //! just before publishing (for latency measurement only: no wall-clock time enters the maths).
 
+pub mod check;
 pub mod convert;
 pub mod layout;
 pub mod payload;
@@ -13,6 +14,7 @@ pub mod probe;
 pub mod services;
 pub mod text;
 
+pub use check::{Limits, PayloadIssue, Refused};
 pub use payload::*;
 pub use services::{Channel, ChannelKind};
 pub use text::FixedText;

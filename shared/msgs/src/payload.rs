@@ -199,6 +199,9 @@ pub enum ProcessState {
     Running = 2,
     Finished = 3,
     Failed = 4,
+    /// Running on a safe fallback in place of a refused input (the controller's dead
+    /// reckoning on its last valid estimate); the message says which input, since when.
+    Degraded = 5,
 }
 
 /// Any process → launcher, TUI: state and progress, at start-up, every second and at the end.

@@ -4,7 +4,7 @@
 //! the row's four samples on the lossy taps (`dp/tap/*`) for a watcher that needs every input.
 
 use anyhow::{Result, anyhow, bail};
-use dp_msgs::{Channel, Ctl, Est, EstStatus, Meas, Telemetry, Truth};
+use dp_msgs::{Channel, Ctl, Est, EstStatus, Limits, Meas, Refused, Telemetry, Truth};
 use dp_sim::record::TickRecord;
 use dp_sim::run::Recorder;
 use dp_transport::ports::{In, Out, Stamped, Svc};
@@ -13,8 +13,13 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 
 /// The four data queues; rows are assembled from them in tick order.
-#[derive(Default)]
 struct Rows {
+    /// What every sample is checked against.
+    limits: Limits,
+    /// The earliest refused Truth, Meas or Ctl: its tick and why.
+    refused: Option<(u64, Refused)>,
+    /// Ticks of the refused estimates of the last drain.
+    est_refused: Vec<u64>,
     truth: VecDeque<Truth>,
     meas: VecDeque<Meas>,
     est: VecDeque<Est>,
@@ -29,34 +34,94 @@ enum Next {
     /// The row, its gains version and the four samples it was made of.
     Row(Box<TickRecord>, u64, Box<(Truth, Meas, Est, Ctl)>),
     Diverged(String),
+    Refused(String),
+}
+
+/// Drains one tick channel into its queue: checks each sample's tick (a wrong one is an
+/// error) and its values (a refused one goes to `reject` and not into the queue).
+fn take<T: Stamped>(
+    i: &In<T>,
+    q: &mut VecDeque<T>,
+    next: &mut u64,
+    channel: Channel,
+    lim: &Limits,
+    reject: &mut dyn FnMut(u64, Refused),
+) -> Result<()> {
+    let mut bad = None;
+    i.drain(|m| {
+        if m.tick() != *next && bad.is_none() {
+            bad = Some((m.tick(), *next));
+        }
+        *next = m.tick() + 1;
+        match m.check(lim) {
+            Ok(()) => q.push_back(*m),
+            Err(issue) => {
+                reject(m.tick(), Refused::new(T::WHAT, m.tick(), channel, issue));
+                // A refused estimate still takes its place in the row (as no estimate).
+                if channel == Channel::Est {
+                    q.push_back(*m);
+                }
+            }
+        }
+    })?;
+    if let Some((got, want)) = bad {
+        bail!(
+            "dp run: lockstep violated: expected {} of tick {want}, received tick {got}",
+            T::WHAT
+        );
+    }
+    Ok(())
 }
 
 impl Rows {
+    /// Moves every queued sample into the queues, checking its tick and its values: a
+    /// refused Truth, Meas or Ctl stops the rows at its tick (the rows before it are still
+    /// written); a refused Est is recorded as no estimate (the controller rides through on
+    /// its last valid one, or refuses it itself).
     fn pull(&mut self, truth: &In<Truth>, meas: &In<Meas>, est: &In<Est>, ctl: &In<Ctl>) -> Result<()> {
-        fn take<T: Stamped>(i: &In<T>, q: &mut VecDeque<T>, next: &mut u64, what: &str) -> Result<()> {
-            let mut bad = None;
-            i.drain(|m| {
-                if m.tick() != *next && bad.is_none() {
-                    bad = Some((m.tick(), *next));
-                }
-                *next = m.tick() + 1;
-                q.push_back(*m);
-            })?;
-            if let Some((got, want)) = bad {
-                bail!("dp run: lockstep violated: expected {what} of tick {want}, received tick {got}");
+        let lim = self.limits;
+        let refused = &mut self.refused;
+        let mut reject = |tick: u64, r: Refused| {
+            if refused.as_ref().is_none_or(|(t, _)| tick < *t) {
+                *refused = Some((tick, r));
             }
-            Ok(())
+        };
+        take(
+            truth,
+            &mut self.truth,
+            &mut self.next[0],
+            Channel::Truth,
+            &lim,
+            &mut reject,
+        )?;
+        take(
+            meas,
+            &mut self.meas,
+            &mut self.next[1],
+            Channel::Meas,
+            &lim,
+            &mut reject,
+        )?;
+        take(ctl, &mut self.ctl, &mut self.next[3], Channel::Ctl, &lim, &mut reject)?;
+        let mut none = |tick: u64, _: Refused| self.est_refused.push(tick);
+        take(est, &mut self.est, &mut self.next[2], Channel::Est, &lim, &mut none)?;
+        for e in self.est.iter_mut() {
+            if self.est_refused.contains(&e.tick) {
+                *e = Est::absent(e.tick);
+            }
         }
-        take(truth, &mut self.truth, &mut self.next[0], "Truth")?;
-        take(meas, &mut self.meas, &mut self.next[1], "Meas")?;
-        take(est, &mut self.est, &mut self.next[2], "Est")?;
-        take(ctl, &mut self.ctl, &mut self.next[3], "Ctl")?;
+        self.est_refused.clear();
         Ok(())
     }
 
-    /// The next complete row, or the divergence that ends the run.
+    /// The next complete row, or the divergence or refusal that ends the run.
     fn pop(&mut self) -> Option<Next> {
         let k = self.done;
+        if let Some((tick, r)) = &self.refused
+            && *tick == k
+        {
+            return Some(Next::Refused(format!("dp run (the recorder): {r}")));
+        }
         let (t, m, e) = (self.truth.front()?, self.meas.front()?, self.est.front()?);
         if t.tick != k || m.tick != k || e.tick != k {
             return None;
@@ -133,13 +198,16 @@ pub enum Batch {
     Written,
     /// The observer reported a divergence at this row: the run stops.
     Diverged(String),
+    /// A sample of this row failed its check: the run stops (the message names the sender,
+    /// the channel, the field and the tick).
+    Refused(String),
 }
 
 impl<'r> LiveRecorder<'r> {
     /// Subscribes to the tick channels (no listener: a notification would wake the recorder
     /// in the middle of a hand-over, and on a shared CPU it would run its row before the next
     /// process of the chain; a deep buffer, batches instead) and opens the telemetry.
-    pub fn open(n: &Node<Svc>, rec: &'r mut Recorder, csv: PathBuf) -> Result<Self> {
+    pub fn open(n: &Node<Svc>, rec: &'r mut Recorder, csv: PathBuf, limits: Limits) -> Result<Self> {
         Ok(Self {
             truth: In::open_recorder(n, Channel::Truth, false)?,
             meas: In::open_recorder(n, Channel::Meas, false)?,
@@ -152,7 +220,17 @@ impl<'r> LiveRecorder<'r> {
                 Out::open(n, Channel::TapEst)?,
                 Out::open(n, Channel::TapCtl)?,
             ),
-            rows: Rows::default(),
+            rows: Rows {
+                limits,
+                refused: None,
+                est_refused: Vec::new(),
+                truth: VecDeque::new(),
+                meas: VecDeque::new(),
+                est: VecDeque::new(),
+                ctl: VecDeque::new(),
+                next: [0; 4],
+                done: 0,
+            },
             rec,
             csv,
         })
@@ -179,6 +257,7 @@ impl<'r> LiveRecorder<'r> {
                     each(r.tick);
                 }
                 Next::Diverged(why) => return Ok(Batch::Diverged(why)),
+                Next::Refused(why) => return Ok(Batch::Refused(why)),
             }
         }
         Ok(Batch::Written)

@@ -56,15 +56,35 @@ pub struct Input {
     pub has_attitude: bool,
 }
 
+/// A check of one parsed row beyond its cells being finite numbers (e.g. physical bounds):
+/// the column at fault and what is wrong with it.
+pub type RowCheck<'a> = &'a dyn Fn(&InputRow) -> Result<(), (String, String)>;
+
 /// Reads and checks the measurement CSV. With `skip_bad` false the first bad row is an error;
 /// otherwise bad rows are collected and skipped. Missing columns are always an error.
 pub fn read_input(path: &Path, skip_bad: bool) -> Result<Input, String> {
+    read_input_checked(path, skip_bad, &|_| Ok(()))
+}
+
+/// [`read_input`] with `check` applied to every row that parsed (a refused row is a bad row,
+/// with its line and column).
+pub fn read_input_checked(path: &Path, skip_bad: bool, check: RowCheck) -> Result<Input, String> {
     let file = std::fs::File::open(path).map_err(|e| format!("{}: cannot open: {e}", path.display()))?;
-    read_input_from(file, &path.display().to_string(), skip_bad)
+    read_input_from_checked(file, &path.display().to_string(), skip_bad, check)
 }
 
 /// [`read_input`] from any reader; `name` labels the errors.
 pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -> Result<Input, String> {
+    read_input_from_checked(reader, name, skip_bad, &|_| Ok(()))
+}
+
+/// [`read_input_checked`] from any reader; `name` labels the errors.
+pub fn read_input_from_checked(
+    reader: impl std::io::Read,
+    name: &str,
+    skip_bad: bool,
+    check: RowCheck,
+) -> Result<Input, String> {
     let mut rd = csv::ReaderBuilder::new().flexible(true).from_reader(reader);
     let head: Vec<String> = rd
         .headers()
@@ -124,10 +144,10 @@ pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -
                 return Err(BadRow {
                     line,
                     column: "t".into(),
-                    message: format!("time {} does not increase (previous row {last_t})", v[0]),
+                    message: format!("time {} does not increase (previous row {})", num(v[0]), num(last_t)),
                 });
             }
-            Ok(InputRow {
+            let row = InputRow {
                 line,
                 t: v[0],
                 meas: Measurement {
@@ -139,7 +159,9 @@ pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -
                     tension: v[4],
                 },
                 ctl: Vec3::new(v[5], v[6], v[7]),
-            })
+            };
+            check(&row).map_err(|(column, message)| BadRow { line, column, message })?;
+            Ok(row)
         })();
         match parsed {
             Ok(r) => {
@@ -154,6 +176,16 @@ pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -
         return Err(format!("{name}: no usable data rows"));
     }
     Ok(input)
+}
+
+/// A number for a message: as written when of ordinary size, in scientific notation when huge
+/// or tiny (an f64 of 1e300 printed in full has 301 digits).
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 /// Observer step (s) from the time column: 1/rate with the rate rounded to a whole number of
@@ -213,7 +245,7 @@ pub fn run(observer: &mut Observer, input: &Input, dt: f64, out: &Path) -> Resul
             format!(
                 "input line {} (t = {}): the observer diverged: {why}; {n} rows written to {}",
                 r.line,
-                r.t,
+                num(r.t),
                 out.display()
             )
         })?;

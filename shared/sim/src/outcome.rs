@@ -85,6 +85,11 @@ pub struct RunMetrics {
     /// while it was in force (absent from runs without a change).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub gain_versions: Vec<GainVersion>,
+    /// What a process of the pipeline did in place of refusing an input (the controller's
+    /// dead reckoning on its last valid estimate), one line each naming the process; absent
+    /// when nothing was held.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fallbacks: Vec<String>,
 }
 
 /// One gain version and how the estimate fared while it was in force: ticks

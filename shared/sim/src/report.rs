@@ -541,6 +541,7 @@ mod tests {
                 evaluation,
                 gain_changes: Vec::new(),
                 gain_versions: Vec::new(),
+                fallbacks: Vec::new(),
             },
             wall_clock: WallClock {
                 runner: "simulate".into(),

@@ -97,6 +97,7 @@ impl Recorder {
                 evaluation,
                 gain_versions: crate::outcome::GainVersion::of_run(&end.gain_changes, &self.series),
                 gain_changes: end.gain_changes,
+                fallbacks: end.fallbacks,
             },
             wall_clock: end.wall_clock,
         };
@@ -120,6 +121,8 @@ impl Recorder {
 pub struct RunEnd {
     pub error: Option<String>,
     pub gain_changes: Vec<GainChange>,
+    /// What a pipeline process did in place of refusing an input ([`RunMetrics::fallbacks`]).
+    pub fallbacks: Vec<String>,
     pub wall_clock: WallClock,
 }
 
@@ -185,6 +188,7 @@ pub fn simulate(
     let end = RunEnd {
         error: error.clone(),
         gain_changes: Vec::new(),
+        fallbacks: Vec::new(),
         wall_clock: WallClock {
             runner: "simulate".into(),
             seconds,

@@ -16,7 +16,7 @@ use crate::ports::{In, Out, Stamped, Svc};
 use crate::stage::{Common, Mode, Monitor, StageArgs, barrier, commands, expect_tick, finish};
 use crate::wait::{Attached, Wake, waitset};
 use anyhow::{Result, bail};
-use dp_msgs::{Channel, LatencySource, ProcessState, RunCommand, RunControl};
+use dp_msgs::{Channel, LatencySource, Limits, ProcessState, Refused, RunCommand, RunControl};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::SignalHandlingMode;
 
@@ -32,6 +32,14 @@ pub trait Stage {
     const HOP: LatencySource;
     /// The leader's round trip (release of tick k to the receipt of input k).
     const ROUND_TRIP: Option<LatencySource> = None;
+    /// Whether the stage has a safe answer to a waking input that fails its check (the
+    /// controller's dead reckoning on its last valid estimate): its step then gets the input
+    /// with [`StepCx::refused`] set. Otherwise the refusal ends the stage with an error that
+    /// names the sender, the channel, the field and the tick, as a wrong tick does.
+    const HOLDS_BAD_INPUT: bool = false;
+
+    /// The bounds the stage's inputs are checked against ([`Stamped::check`]).
+    fn limits(&self) -> &Limits;
 
     /// The leader's output of tick 0, published before any input, and the tick period; None
     /// for a follower.
@@ -68,6 +76,14 @@ pub struct Lead<O> {
 pub struct StepCx<'a> {
     /// The process's histograms (a step records its own timings, e.g. the observer step).
     pub lat: &'a mut LatencySet,
+    /// Why the waking input was refused, for a stage with [`Stage::HOLDS_BAD_INPUT`].
+    pub refused: Option<&'a Refused>,
+    /// The fallback the stage runs on, if any ([`Monitor::degraded`]): reported as a
+    /// `Degraded` status while set.
+    pub degraded: &'a mut Option<String>,
+    /// A message the step wants said now: the driver prints it on stderr (naming the process)
+    /// and sends it as a status.
+    pub note: Option<String>,
 }
 
 /// What a step decided.
@@ -198,6 +214,15 @@ pub fn drive<S: Stage>(
             }
             last_arrival = Some(now);
             expect_tick(S::In::WHAT, x.tick(), k)?;
+            let refused = x
+                .check(stage.limits())
+                .err()
+                .map(|issue| Refused::new(S::In::WHAT, k, S::INPUT, issue));
+            if let Some(r) = &refused
+                && !S::HOLDS_BAD_INPUT
+            {
+                return Err(r.clone().into());
+            }
             mon.lat.record(S::HOP, now.saturating_sub(x.stamp_ns()));
             let sent = if leads { released.take() } else { None };
             if let Some(sent) = sent {
@@ -214,7 +239,17 @@ pub fn drive<S: Stage>(
             if !leads {
                 args.fail_hook(c.role, k);
             }
-            let flow = stage.step(k, &x, &mut StepCx { lat: &mut mon.lat })?;
+            let mut cx = StepCx {
+                lat: &mut mon.lat,
+                refused: refused.as_ref(),
+                degraded: &mut mon.degraded,
+                note: None,
+            };
+            let flow = stage.step(k, &x, &mut cx)?;
+            if let Some(note) = cx.note.take() {
+                eprintln!("{who}: {note}");
+                mon.status(c, ProcessState::Running, &note)?;
+            }
             match flow {
                 Flow::Publish(o) if leads => pending = (k + 1 < total).then_some(o),
                 Flow::Publish(o) => {

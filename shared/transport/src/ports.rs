@@ -5,7 +5,9 @@
 use crate::isolation::RunIpc;
 use anyhow::{Result, anyhow};
 use dp_msgs::services::{self, Channel};
-use dp_msgs::{Ctl, Est, GainAck, GainUpdate, Latency, Meas, RunControl, Status, Telemetry, Truth};
+use dp_msgs::{
+    Ctl, Est, GainAck, GainUpdate, Latency, Limits, Meas, PayloadIssue, RunControl, Status, Telemetry, Truth,
+};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -36,6 +38,8 @@ pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
     fn tick(&self) -> u64;
     fn stamp_ns(&self) -> u64;
     fn set_stamp(&mut self, ns: u64);
+    /// The payload's validation ([`dp_msgs::check`]): what a reader calls before using it.
+    fn check(&self, limits: &Limits) -> Result<(), PayloadIssue>;
 }
 
 macro_rules! stamped {
@@ -50,6 +54,9 @@ macro_rules! stamped {
             }
             fn set_stamp(&mut self, ns: u64) {
                 self.stamp_ns = ns;
+            }
+            fn check(&self, limits: &Limits) -> Result<(), PayloadIssue> {
+                <$t>::check(self, limits)
             }
         }
     )*};

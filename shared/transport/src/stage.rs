@@ -9,7 +9,9 @@ use crate::ports::{In, Out, Stamped, Svc, node};
 pub use crate::wait::Waiting;
 use crate::wait::{Attached, Poll, Wake};
 use anyhow::{Result, bail};
-use dp_msgs::{Channel, FixedText, Latency, LatencySource, ProcessState, Role, RunCommand, RunControl, Status};
+use dp_msgs::{
+    Channel, FixedText, Latency, LatencySource, Limits, ProcessState, Refused, Role, RunCommand, RunControl, Status,
+};
 use iceoryx2::prelude::*;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -129,6 +131,9 @@ pub struct Monitor {
     /// Last tick handled.
     pub tick: u64,
     pub overruns: u64,
+    /// Set while the stage runs on a fallback in place of a refused input: reported as
+    /// `Degraded` with this message instead of `Running`.
+    pub degraded: Option<String>,
     next_report_ns: u64,
 }
 
@@ -147,11 +152,18 @@ impl Monitor {
             lat: LatencySet::new(sources),
             tick: 0,
             overruns: 0,
+            degraded: None,
             next_report_ns: dp_msgs::monotonic_ns() + REPORT_NS,
         }
     }
 
+    /// Sends a status; `Running` is sent as `Degraded` (with its message) while
+    /// [`Monitor::degraded`] is set.
     pub fn status(&self, c: &Common, state: ProcessState, message: &str) -> Result<()> {
+        let (state, message) = match (&self.degraded, state) {
+            (Some(why), ProcessState::Running) => (ProcessState::Degraded, why.as_str()),
+            _ => (state, message),
+        };
         c.status.send(Status {
             role: self.role,
             pid: self.pid,
@@ -313,14 +325,18 @@ pub fn expect_tick(what: &str, got: u64, want: u64) -> Result<()> {
 /// even when its content is not yet needed, so that no publisher ever waits.
 pub struct Side<T: Stamped> {
     input: In<T>,
+    channel: Channel,
+    limits: Limits,
     queue: VecDeque<T>,
 }
 
 impl<T: Stamped> Side<T> {
-    /// Subscribes to `channel` (no listener).
-    pub fn open(node: &Node<Svc>, channel: Channel) -> Result<Self> {
+    /// Subscribes to `channel` (no listener); its samples are checked against `limits`.
+    pub fn open(node: &Node<Svc>, channel: Channel, limits: Limits) -> Result<Self> {
         Ok(Self {
             input: In::open(node, channel, false)?,
+            channel,
+            limits,
             queue: VecDeque::new(),
         })
     }
@@ -332,7 +348,8 @@ impl<T: Stamped> Side<T> {
         Ok(())
     }
 
-    /// The sample of tick `want`, sent before the `cause` of tick `at` that woke the stage.
+    /// The sample of tick `want`, sent before the `cause` of tick `at` that woke the stage:
+    /// of that tick, and passing its check ([`Stamped::check`]), else refused.
     pub fn take(&mut self, want: u64, cause: &str, at: u64) -> Result<T> {
         await_queued(|| {
             if self.queue.is_empty() {
@@ -343,6 +360,8 @@ impl<T: Stamped> Side<T> {
         match self.queue.pop_front() {
             Some(m) => {
                 expect_tick(T::WHAT, m.tick(), want)?;
+                m.check(&self.limits)
+                    .map_err(|issue| Refused::new(T::WHAT, want, self.channel, issue))?;
                 Ok(m)
             }
             None => bail!(

@@ -30,6 +30,8 @@ pub enum Liveness {
     Dead,
     Finished,
     Failed,
+    /// Running on a fallback in place of a refused input (the controller's dead reckoning).
+    Degraded,
 }
 
 impl Liveness {
@@ -41,6 +43,7 @@ impl Liveness {
             Liveness::Dead => "DEAD",
             Liveness::Finished => "finished",
             Liveness::Failed => "FAILED",
+            Liveness::Degraded => "HOLDING",
         }
     }
 }
@@ -63,6 +66,7 @@ impl Proc {
         match self.state {
             ProcessState::Finished => Liveness::Finished,
             ProcessState::Failed => Liveness::Failed,
+            ProcessState::Degraded => Liveness::Degraded,
             _ if self.pid_alive == Some(false) => Liveness::Dead,
             _ if now_ms.saturating_sub(self.last_seen_ms) > STALE_MS && self.pid_alive != Some(true) => {
                 Liveness::Silent

@@ -206,7 +206,11 @@ fn draw_run(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         let l = app.liveness(*role);
         let detail = app.procs[i]
             .as_ref()
-            .map(|p| format!(" pid {} tick {}", p.pid, p.tick))
+            .map(|p| match l {
+                // What the process holds, and why (e.g. the controller's dead reckoning).
+                Liveness::Degraded => format!(" pid {} tick {}: {}", p.pid, p.tick, p.message),
+                _ => format!(" pid {} tick {}", p.pid, p.tick),
+            })
             .unwrap_or_default();
         lines.push(Line::from(vec![
             Span::raw(format!("{:<14}", role.name())),

@@ -70,6 +70,7 @@ impl Theme {
             Liveness::Alive => self.fg(Color::Green),
             Liveness::Finished => self.fg(Color::Blue),
             Liveness::Waiting | Liveness::Silent => self.fg(Color::Yellow),
+            Liveness::Degraded => self.fg(Color::Yellow).add_modifier(Modifier::BOLD),
             Liveness::Dead | Liveness::Failed => self.fg(Color::Red).add_modifier(Modifier::BOLD),
         }
     }

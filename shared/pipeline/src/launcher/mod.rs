@@ -271,7 +271,8 @@ fn launch_inner(
         let node = node(ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
         let services = Services::create(&node)?;
         let ports = LauncherPorts::open(&node)?;
-        let recorder = LiveRecorder::open(&node, &mut rec, opts.out.join("timeseries.csv"))?;
+        let limits = dp_msgs::Limits::of(&prep.bundle);
+        let recorder = LiveRecorder::open(&node, &mut rec, opts.out.join("timeseries.csv"), limits)?;
         trace("dp run", "services created");
         // A split run: the link opens this domain's services and stands in for the other
         // side's ports before any local role starts.
@@ -388,6 +389,7 @@ fn launch_inner(
     let end = RunEnd {
         error: error.clone(),
         gain_changes: state.gain_changes.clone(),
+        fallbacks: state.fallbacks.clone(),
         wall_clock: WallClock {
             runner: format!("run {}", opts.mode.name()),
             seconds,

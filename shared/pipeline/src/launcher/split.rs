@@ -418,11 +418,15 @@ impl Follower<'_> {
     fn read(&mut self) -> Result<()> {
         let (procs, last) = (&mut *self.procs, &mut self.last_tick);
         self.status_in.drain(|s| {
+            // A status with codes no variant has (an outside process's) is not matched on.
+            if s.check().is_err() {
+                return;
+            }
             if let Some(p) = procs.iter_mut().find(|p| p.role == s.role) {
                 match s.state {
                     ProcessState::Ready => p.ready = true,
                     ProcessState::Failed => p.failed = Some(s.message.as_str().to_string()),
-                    ProcessState::Running | ProcessState::Finished => {
+                    ProcessState::Running | ProcessState::Finished | ProcessState::Degraded => {
                         *last = Some(last.map_or(s.tick, |t: u64| t.max(s.tick)));
                     }
                     _ => {}

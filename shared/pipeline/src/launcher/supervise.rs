@@ -30,6 +30,9 @@ pub const RECORD_PERIOD: Duration = Duration::from_millis(2);
 #[derive(Default)]
 pub struct RunState {
     pub error: Option<String>,
+    /// What a process did in place of refusing an input (a `Degraded` status: the
+    /// controller's dead reckoning), one line each, naming the process.
+    pub fallbacks: Vec<String>,
     pub gain_changes: Vec<GainChange>,
     pub overruns: u64,
     pub latency: LatencyTotals,
@@ -315,7 +318,16 @@ impl<'a, 'r> Supervisor<'a, 'r> {
         let split = self.split.is_some();
         let (remote_ready, remote_failed) = (&mut self.remote_ready, &mut self.remote_failed);
         let me = std::process::id();
+        let mut bad = None;
         self.ports.status.drain(|s| {
+            if let Err(issue) = s.check() {
+                bad.get_or_insert(format!(
+                    "dp run: refused a status from pid {} on {}: {issue}",
+                    s.pid,
+                    Channel::Status.name()
+                ));
+                return;
+            }
             // The other side's launcher (this one never reports Ready, nor Failed before the end).
             if split && s.role == Role::Launcher && s.pid != me {
                 match s.state {
@@ -330,6 +342,12 @@ impl<'a, 'r> Supervisor<'a, 'r> {
                 match s.state {
                     ProcessState::Ready => p.ready = true,
                     ProcessState::Failed => p.failed = Some(s.message.as_str().to_string()),
+                    ProcessState::Degraded => {
+                        let note = format!("{}: {}", p.role.name(), s.message.as_str());
+                        if !state.fallbacks.contains(&note) {
+                            state.fallbacks.push(note);
+                        }
+                    }
                     _ => {}
                 }
                 if s.role == Role::Plant {
@@ -340,6 +358,12 @@ impl<'a, 'r> Supervisor<'a, 'r> {
                 }
             }
         })?;
+        if let Some(msg) = bad {
+            eprintln!("{msg}");
+            state.fail(msg);
+            self.stop()?;
+        }
+        let state = &mut *self.state;
         self.ports.latency.drain(|m| state.latency.add(m))?;
         self.ports.ack.drain(|a| {
             if a.accepted == 1 {
@@ -391,15 +415,29 @@ impl<'a, 'r> Supervisor<'a, 'r> {
                 progress(tick + 1, total);
             }
         };
-        if let Batch::Diverged(why) = self.rec.batch(self.speed, self.state.overruns, &mut each)? {
-            if self.state.error.is_none() {
-                eprintln!(
-                    "dp run: dp-observer reports a divergence at tick {}: {why}",
-                    self.rec.rows()
-                );
+        match self.rec.batch(self.speed, self.state.overruns, &mut each)? {
+            Batch::Written => {}
+            Batch::Diverged(why) => {
+                if self.state.error.is_none() {
+                    eprintln!(
+                        "dp run: dp-observer reports a divergence at tick {}: {why}",
+                        self.rec.rows()
+                    );
+                }
+                self.state.fail(why);
+                self.stop()?;
             }
-            self.state.fail(why);
-            self.stop()?;
+            Batch::Refused(why) => {
+                let msg = format!(
+                    "{why}; the run stopped: rows of ticks 0 to {} are kept",
+                    self.rec.rows() as i64 - 1
+                );
+                if self.state.error.is_none() {
+                    eprintln!("{msg}");
+                }
+                self.state.fail(msg);
+                self.stop()?;
+            }
         }
         Ok(())
     }
@@ -512,7 +550,7 @@ impl<'a, 'r> Supervisor<'a, 'r> {
         let mut rec = self.rec;
         rec.flush()?;
         self.ports.status.drain(|s| {
-            if s.role == Role::Plant {
+            if s.check().is_ok() && s.role == Role::Plant {
                 state.overruns = state.overruns.max(s.overruns);
             }
         })?;

@@ -14,13 +14,14 @@ use dp_model::Vec3;
 use dp_model::observer::Observer;
 use dp_model::sensors::Measurement;
 use dp_model::stages::ObserverStage;
-use dp_msgs::{Channel, Ctl, Est, FixedText, GainAck, GainUpdate, LatencySource, Meas, Role, Truth};
+use dp_msgs::{Channel, Ctl, Est, FixedText, GainAck, GainUpdate, LatencySource, Limits, Meas, Role, Truth};
 use dp_transport::ports::{In, Out};
 use dp_transport::stage::{Common, Monitor, Side, StageArgs};
 use dp_transport::{Flow, Stage, StepCx, drive};
 
 pub struct ObserverRole {
     stage: Option<ObserverStage>,
+    limits: Limits,
 }
 
 /// Gains in force and their version (0: the scenario's gain file).
@@ -75,6 +76,7 @@ struct Running<'g> {
     ack_out: Out<GainAck>,
     gains: GainState,
     pending: Vec<GainUpdate>,
+    limits: Limits,
     /// Paced anticipation: a scratch observer and the last tick's inputs ([`Stage::warm`]).
     scratch: Option<(Observer, Measurement, Vec3)>,
 }
@@ -88,6 +90,7 @@ impl Process for ObserverRole {
         let design = args.design(&bundle)?;
         Ok(Self {
             stage: ObserverStage::build(&bundle, &design).map_err(anyhow::Error::msg)?,
+            limits: Limits::of(&bundle),
         })
     }
 
@@ -95,8 +98,9 @@ impl Process for ObserverRole {
         let gains_in = In::<GainUpdate>::open(&c.node, Channel::Gains, true)?;
         let mut r = Running {
             stage: self.stage,
-            ctl: Side::open(&c.node, Channel::Ctl)?,
-            truth: Side::open(&c.node, Channel::Truth)?,
+            ctl: Side::open(&c.node, Channel::Ctl, self.limits)?,
+            truth: Side::open(&c.node, Channel::Truth, self.limits)?,
+            limits: self.limits,
             gains_in: &gains_in,
             ack_out: Out::open(&c.node, Channel::GainAck)?,
             gains: GainState { version: 0 },
@@ -113,6 +117,10 @@ impl Stage for Running<'_> {
     const INPUT: Channel = Channel::Meas;
     const OUTPUT: Channel = Channel::Est;
     const HOP: LatencySource = LatencySource::MeasChannel;
+
+    fn limits(&self) -> &Limits {
+        &self.limits
+    }
 
     fn step(&mut self, k: u64, meas: &Meas, cx: &mut StepCx) -> Result<Flow<Est>> {
         // Gain updates take effect at the boundary before this tick.

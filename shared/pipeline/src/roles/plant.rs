@@ -6,13 +6,14 @@
 use crate::child::{ChildArgs, Process};
 use anyhow::Result;
 use dp_model::stages::PlantStage;
-use dp_msgs::{Channel, Ctl, LatencySource, Role, Truth};
+use dp_msgs::{Channel, Ctl, LatencySource, Limits, Role, Truth};
 use dp_transport::stage::{Common, Monitor, StageArgs};
 use dp_transport::{Flow, Lead, Stage, StepCx, drive};
 
 pub struct PlantRole {
     stage: PlantStage,
     period_s: f64,
+    limits: Limits,
 }
 
 impl Process for PlantRole {
@@ -29,6 +30,7 @@ impl Process for PlantRole {
         Ok(Self {
             stage: PlantStage::build(&bundle, &data, args.seed).map_err(anyhow::Error::msg)?,
             period_s: bundle.scenario.rates.control_dt(),
+            limits: Limits::of(&bundle),
         })
     }
 
@@ -44,6 +46,10 @@ impl Stage for PlantRole {
     const OUTPUT: Channel = Channel::Truth;
     const HOP: LatencySource = LatencySource::CtlChannel;
     const ROUND_TRIP: Option<LatencySource> = Some(LatencySource::EndToEnd);
+
+    fn limits(&self) -> &Limits {
+        &self.limits
+    }
 
     fn lead(&mut self) -> Option<Lead<Truth>> {
         Some(Lead {

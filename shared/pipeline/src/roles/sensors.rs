@@ -3,12 +3,13 @@
 use crate::child::{ChildArgs, Process};
 use anyhow::Result;
 use dp_model::stages::SensorStage;
-use dp_msgs::{Channel, LatencySource, Meas, Role, Truth};
+use dp_msgs::{Channel, LatencySource, Limits, Meas, Role, Truth};
 use dp_transport::stage::{Common, Monitor, StageArgs};
 use dp_transport::{Flow, Stage, StepCx, drive};
 
 pub struct SensorsRole {
     stage: SensorStage,
+    limits: Limits,
 }
 
 impl Process for SensorsRole {
@@ -16,8 +17,10 @@ impl Process for SensorsRole {
     const SOURCES: &'static [LatencySource] = &[LatencySource::TruthChannel];
 
     fn build(args: &ChildArgs) -> Result<Self> {
+        let bundle = args.bundle()?;
         Ok(Self {
-            stage: SensorStage::build(&args.bundle()?, args.seed),
+            stage: SensorStage::build(&bundle, args.seed),
+            limits: Limits::of(&bundle),
         })
     }
 
@@ -32,6 +35,10 @@ impl Stage for SensorsRole {
     const INPUT: Channel = Channel::Truth;
     const OUTPUT: Channel = Channel::Meas;
     const HOP: LatencySource = LatencySource::TruthChannel;
+
+    fn limits(&self) -> &Limits {
+        &self.limits
+    }
 
     fn step(&mut self, k: u64, truth: &Truth, _: &mut StepCx) -> Result<Flow<Meas>> {
         let m = self.stage.step(&truth.to_output());

@@ -57,6 +57,7 @@ pub fn run_seed(
             evaluation: evaluate(&series),
             gain_changes: Vec::new(),
             gain_versions: Vec::new(),
+            fallbacks: Vec::new(),
         },
         wall_clock: WallClock {
             runner: "sweep".into(),

@@ -1,0 +1,590 @@
+//! The validation of every tick payload, written once and called by every reader (the four
+//! roles, the recorder): each value finite and within physical bounds derived from the
+//! scenario and the vessel ([`Limits`]), each enum code valid. A payload from another process,
+//! possibly an outside one (`dp run --exec`), is checked before any of its values reaches a
+//! model's state.
+//!
+//! The bounds are deliberately wide (a factor of ten or more beyond what the vessel, its
+//! thrusters and its crane can physically do): they refuse what cannot be a state of this
+//! vessel — NaN, ±inf, −1e300 N — never an unusual but physical one.
+
+use crate::payload::{Ctl, EST_VALUES, Est, EstStatus, Meas, ProcessState, Role, Status, Truth};
+use crate::services::Channel;
+use dp_config::{ScenarioBundle, Vessel};
+use dp_model::plant::MAX_UNITS;
+use thiserror::Error;
+
+/// Standard gravity (m/s²), for the crane rating in tonnes.
+const G: f64 = 9.80665;
+
+/// Farthest a position (truth, measurement, estimate) may be from the set-point, per axis (m).
+/// A DP vessel holds station within metres; 10 km is beyond any drift a run can show before the
+/// observer's own bounds stop it, and far below the 1e300 of a corrupt value.
+pub const POSITION_RANGE_M: f64 = 10_000.0;
+/// Largest heading offset from the set-point heading (rad): one hundred turns. The plant
+/// integrates ψ without wrapping it, so a vessel that loses heading control may turn, but not
+/// a hundred times in a run.
+pub const HEADING_RANGE_RAD: f64 = 200.0 * std::f64::consts::PI;
+/// Largest heave offset (m): ten times the highest sea state's significant wave height (Hs of
+/// the paper's seas is at most a few metres; the most extreme seas recorded are ~20 m).
+pub const HEAVE_RANGE_M: f64 = 200.0;
+/// Largest roll or pitch (rad): a vessel at 90° has capsized.
+pub const ATTITUDE_RANGE_RAD: f64 = std::f64::consts::FRAC_PI_2;
+/// Largest linear speed (m/s): 100 kn, three times the fastest ship; a DP vessel moves at
+/// centimetres per second.
+pub const SPEED_RANGE_M_S: f64 = 50.0;
+/// Largest angular rate (rad/s): one turn in 0.6 s; wave-frequency roll is ~0.1 rad/s.
+pub const RATE_RANGE_RAD_S: f64 = 10.0;
+/// Margin on the physical capacities below (thrust, crane rating): a value this far beyond
+/// what the vessel can produce is no reading of it.
+pub const MARGIN: f64 = 10.0;
+/// Largest wire length (m): ten kilometres of wire is more than any crane's drum holds.
+pub const WIRE_RANGE_M: f64 = 10_000.0;
+/// Largest magnitude of an environmental load, per component (N or N m), and of the observer's
+/// wave-filter state ξ̂ (m s, m): finite-and-not-absurd only. Wave, wind and current loads on a
+/// 175 m ship reach ~1e7 N and ~1e9 N m; 1e13 leaves four orders of margin and still refuses
+/// 1e300.
+pub const LOAD_RANGE: f64 = 1.0e13;
+
+/// The bounds every payload is checked against, derived from the run's scenario and vessel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Set-point: north, east (m), heading (rad).
+    pub setpoint: [f64; 3],
+    /// Largest thrust of one unit (N): [`MARGIN`] × its thrust at rated propeller speed and
+    /// zero advance (bollard pull, K_T(0) ρ n² D⁴, the most a propeller gives).
+    pub unit_thrust_n: f64,
+    /// Largest force on the hull in the horizontal plane (N): every unit at
+    /// [`Limits::unit_thrust_n`] together, or [`MARGIN`] × the crane's rated load weight,
+    /// whichever is larger (the controller counters the crane load with the thrusters).
+    pub force_n: f64,
+    /// Largest yaw moment (N m): [`Limits::force_n`] at the vessel's length over all.
+    pub moment_n_m: f64,
+    /// Largest wire tension (N): [`MARGIN`] × the crane's rated load weight (the rating is
+    /// the largest static hoist load; dynamic peaks stay within a few times it).
+    pub tension_n: f64,
+}
+
+impl Limits {
+    /// The bounds of a run of `bundle`.
+    pub fn of(bundle: &ScenarioBundle) -> Self {
+        Self::of_vessel(&bundle.vessel, bundle.scenario.controller.setpoint)
+    }
+
+    /// The bounds for `vessel` holding `setpoint` (north, east in m, heading in rad).
+    pub fn of_vessel(v: &Vessel, setpoint: [f64; 3]) -> Self {
+        let p = &v.propulsion;
+        let prop_speed = p.engine.rated_speed_rpm / 60.0 / p.engine.gear_ratio;
+        let d = p.propeller.diameter_m;
+        let bollard = p.propeller.k_tb.abs() * p.water_density_kg_m3 * prop_speed * prop_speed * d.powi(4);
+        let unit_thrust_n = MARGIN * bollard;
+        let tension_n = MARGIN * v.crane.rated_load_t * 1000.0 * G;
+        let force_n = (unit_thrust_n * p.thrusters.len().max(1) as f64).max(tension_n);
+        Self {
+            setpoint,
+            unit_thrust_n,
+            force_n,
+            moment_n_m: force_n * v.wind.length_overall_m,
+            tension_n,
+        }
+    }
+}
+
+/// What is wrong with one value of a payload.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PayloadIssue {
+    #[error("{field} is {value}, not a finite number")]
+    NotFinite { field: String, value: f64 },
+    #[error("{field} = {value:.6e} {unit} is outside [{lo:.6e}, {hi:.6e}] {unit} ({why})")]
+    OutOfBounds {
+        field: String,
+        value: f64,
+        lo: f64,
+        hi: f64,
+        unit: &'static str,
+        why: &'static str,
+    },
+    #[error("{field} = {code} is not a valid code ({valid})")]
+    BadCode {
+        field: String,
+        code: u64,
+        valid: &'static str,
+    },
+}
+
+impl PayloadIssue {
+    /// What is wrong, without the field's name: `-1.000000e300 N is outside …`.
+    pub fn problem(&self) -> String {
+        let full = self.to_string();
+        let rest = &full[self.field().len()..];
+        rest.strip_prefix(" = ")
+            .or_else(|| rest.strip_prefix(" is "))
+            .unwrap_or(rest)
+            .to_string()
+    }
+
+    /// The field the issue is about, e.g. `values[0] (η̂ north)`.
+    pub fn field(&self) -> &str {
+        match self {
+            Self::NotFinite { field, .. } | Self::OutOfBounds { field, .. } | Self::BadCode { field, .. } => field,
+        }
+    }
+}
+
+/// A tick payload refused by the process that read it: what, of which tick, on which channel,
+/// sent by which role, and why.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("refused {what} of tick {tick} on {channel} from the {sender} role: {issue}")]
+pub struct Refused {
+    pub what: &'static str,
+    pub tick: u64,
+    pub channel: &'static str,
+    /// The role that publishes on the channel (`plant`, `sensors`, `observer`, `controller`).
+    pub sender: &'static str,
+    pub issue: PayloadIssue,
+}
+
+impl Refused {
+    pub fn new(what: &'static str, tick: u64, channel: Channel, issue: PayloadIssue) -> Self {
+        Self {
+            what,
+            tick,
+            channel: channel.name(),
+            sender: sender(channel),
+            issue,
+        }
+    }
+}
+
+/// The role that publishes on a tick channel (or its tap).
+pub fn sender(channel: Channel) -> &'static str {
+    match channel {
+        Channel::Truth | Channel::TapTruth => "plant",
+        Channel::Meas | Channel::TapMeas => "sensors",
+        Channel::Est | Channel::TapEst | Channel::GainAck => "observer",
+        Channel::Ctl | Channel::TapCtl => "controller",
+        Channel::Gains => "tui",
+        Channel::Latency | Channel::Status | Channel::Control | Channel::Telemetry => "any",
+    }
+}
+
+/// One value's check: finite, then within `[lo, hi]`. The field's name is only formatted when
+/// the value is refused (the check runs for every value of every tick).
+fn within(
+    field: impl FnOnce() -> String,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    unit: &'static str,
+    why: &'static str,
+) -> Result<(), PayloadIssue> {
+    if !value.is_finite() {
+        return Err(PayloadIssue::NotFinite { field: field(), value });
+    }
+    if !(lo..=hi).contains(&value) {
+        return Err(PayloadIssue::OutOfBounds {
+            field: field(),
+            value,
+            lo,
+            hi,
+            unit,
+            why,
+        });
+    }
+    Ok(())
+}
+
+/// `within` for a value that may be of either sign: `|value| ≤ range`.
+fn symmetric(
+    field: impl FnOnce() -> String,
+    value: f64,
+    range: f64,
+    unit: &'static str,
+    why: &'static str,
+) -> Result<(), PayloadIssue> {
+    within(field, value, -range, range, unit, why)
+}
+
+/// Every element of `values`, named `name[i]`, within `±range`.
+fn all(
+    name: &'static str,
+    values: &[f64],
+    range: f64,
+    unit: &'static str,
+    why: &'static str,
+) -> Result<(), PayloadIssue> {
+    for (i, &v) in values.iter().enumerate() {
+        symmetric(|| format!("{name}[{i}]"), v, range, unit, why)?;
+    }
+    Ok(())
+}
+
+/// A force-and-moment triple (N, N, N m) within the hull's limits.
+fn force3(name: &'static str, v: &[f64], lim: &Limits) -> Result<(), PayloadIssue> {
+    symmetric(|| format!("{name}[0]"), v[0], lim.force_n, "N", FORCE_WHY)?;
+    symmetric(|| format!("{name}[1]"), v[1], lim.force_n, "N", FORCE_WHY)?;
+    symmetric(|| format!("{name}[2]"), v[2], lim.moment_n_m, "N m", MOMENT_WHY)
+}
+
+const FORCE_WHY: &str = "ten times the thrusters' or the crane's capacity";
+const MOMENT_WHY: &str = "that force at the vessel's length";
+const POS_WHY: &str = "10 km of the set-point";
+const HEADING_WHY: &str = "a hundred turns from the set-point heading";
+const ATT_WHY: &str = "a vessel at 90 degrees has capsized";
+const TENSION_WHY: &str = "ten times the crane's rated load";
+
+/// A north or east position (m) within [`POSITION_RANGE_M`] of the set-point's.
+fn position(field: impl FnOnce() -> String, v: f64, setpoint: f64) -> Result<(), PayloadIssue> {
+    within(
+        field,
+        v,
+        setpoint - POSITION_RANGE_M,
+        setpoint + POSITION_RANGE_M,
+        "m",
+        POS_WHY,
+    )
+}
+
+fn heading(field: impl FnOnce() -> String, v: f64, setpoint: f64) -> Result<(), PayloadIssue> {
+    within(
+        field,
+        v,
+        setpoint - HEADING_RANGE_RAD,
+        setpoint + HEADING_RANGE_RAD,
+        "rad",
+        HEADING_WHY,
+    )
+}
+
+fn attitude(field: impl FnOnce() -> String, v: f64) -> Result<(), PayloadIssue> {
+    symmetric(field, v, ATTITUDE_RANGE_RAD, "rad", ATT_WHY)
+}
+
+fn tension(field: impl FnOnce() -> String, v: f64, lim: &Limits) -> Result<(), PayloadIssue> {
+    within(field, v, 0.0, lim.tension_n, "N", TENSION_WHY)
+}
+
+impl Meas {
+    /// Every measured value finite and physical: position near the set-point, roll and pitch
+    /// short of capsizing, tension between zero and ten times the crane's rating. One line per
+    /// field, in the payload's order.
+    pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
+        let v = &self.values;
+        let sp = &lim.setpoint;
+        position(|| "values[0] (north)".into(), v[0], sp[0])?;
+        position(|| "values[1] (east)".into(), v[1], sp[1])?;
+        heading(|| "values[2] (heading)".into(), v[2], sp[2])?;
+        attitude(|| "values[3] (roll)".into(), v[3])?;
+        attitude(|| "values[4] (pitch)".into(), v[4])?;
+        tension(|| "values[5] (tension)".into(), v[5], lim)?;
+        Ok(())
+    }
+}
+
+/// The estimate's values by index: (name, what its bound is).
+const EST_NAMES: [&str; EST_VALUES] = [
+    "η̂ north",
+    "η̂ east",
+    "η̂ heading",
+    "ν̂ surge",
+    "ν̂ sway",
+    "ν̂ yaw rate",
+    "b̂ north",
+    "b̂ east",
+    "b̂ yaw",
+    "crane load X",
+    "crane load Y",
+    "crane load N",
+    "k0",
+    "innovation north",
+    "innovation east",
+    "innovation heading",
+    "crane load at the set-point X",
+    "crane load at the set-point Y",
+    "crane load at the set-point N",
+    "ξ̂[0]",
+    "ξ̂[1]",
+    "ξ̂[2]",
+    "ξ̂[3]",
+    "ξ̂[4]",
+    "ξ̂[5]",
+    "low-passed roll",
+    "low-passed pitch",
+];
+
+impl Est {
+    /// The status code as sent: read as the u32 the C enum is, so that a code no variant has
+    /// (possible from an outside process) is seen before it is matched on.
+    pub fn status_code(&self) -> u32 {
+        // SAFETY: EstStatus is a #[repr(C)] field-less enum, stored as a 4-byte integer.
+        unsafe { std::ptr::addr_of!(self.status).cast::<u32>().read() }
+    }
+
+    /// A valid status code and, for a valid estimate, every value finite and physical (the
+    /// bounds of the truth's quantities it estimates). An absent or diverged estimate's values
+    /// are not read by anyone and not checked.
+    pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
+        let code = self.status_code();
+        if code > EstStatus::Diverged as u32 {
+            return Err(PayloadIssue::BadCode {
+                field: "status".into(),
+                code: code.into(),
+                valid: "0 valid, 1 absent, 2 diverged",
+            });
+        }
+        if self.status != EstStatus::Valid {
+            return Ok(());
+        }
+        let v = &self.values;
+        let n = |i: usize| move || format!("values[{i}] ({})", EST_NAMES[i]);
+        let sp = &lim.setpoint;
+        position(n(0), v[0], sp[0])?;
+        position(n(1), v[1], sp[1])?;
+        heading(n(2), v[2], sp[2])?;
+        symmetric(n(3), v[3], SPEED_RANGE_M_S, "m/s", "100 kn")?;
+        symmetric(n(4), v[4], SPEED_RANGE_M_S, "m/s", "100 kn")?;
+        symmetric(n(5), v[5], RATE_RANGE_RAD_S, "rad/s", "a turn in 0.6 s")?;
+        for i in [6, 7, 9, 10, 16, 17] {
+            symmetric(n(i), v[i], lim.force_n, "N", FORCE_WHY)?;
+        }
+        for i in [8, 11, 18] {
+            symmetric(n(i), v[i], lim.moment_n_m, "N m", MOMENT_WHY)?;
+        }
+        // k0 = tension / wire length: at most the tension limit over one metre of wire.
+        symmetric(n(12), v[12], lim.tension_n, "N/m", "the tension limit over 1 m of wire")?;
+        symmetric(n(13), v[13], POSITION_RANGE_M, "m", POS_WHY)?;
+        symmetric(n(14), v[14], POSITION_RANGE_M, "m", POS_WHY)?;
+        symmetric(n(15), v[15], HEADING_RANGE_RAD, "rad", HEADING_WHY)?;
+        for i in 19..25 {
+            symmetric(n(i), v[i], LOAD_RANGE, "m s or m", "finite and not absurd")?;
+        }
+        attitude(n(25), v[25])?;
+        attitude(n(26), v[26])
+    }
+}
+
+impl Ctl {
+    /// The command and each unit's thrust demand finite and within the vessel's capacity
+    /// (ten times it: the PID may ask for more than the thrusters give, not for 1e300 N).
+    pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
+        force3("tau", &self.tau, lim)?;
+        force3("feedforward", &self.feedforward, lim)?;
+        force3("integral", &self.integral, lim)?;
+        all(
+            "demands",
+            &self.demands,
+            lim.unit_thrust_n,
+            "N",
+            "ten times a unit's bollard thrust",
+        )
+    }
+}
+
+impl Truth {
+    /// The plant's output finite and physical. The truth is read by the sensors, the
+    /// controller, the observer (its time) and the recorder.
+    pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
+        within(|| "t".into(), self.t, 0.0, f64::MAX, "s", "time runs forward from 0")?;
+        let (e, sp) = (&self.eta, &lim.setpoint);
+        position(|| "eta[0] (north)".into(), e[0], sp[0])?;
+        position(|| "eta[1] (east)".into(), e[1], sp[1])?;
+        symmetric(
+            || "eta[2] (heave)".into(),
+            e[2],
+            HEAVE_RANGE_M,
+            "m",
+            "ten times any sea",
+        )?;
+        attitude(|| "eta[3] (roll)".into(), e[3])?;
+        attitude(|| "eta[4] (pitch)".into(), e[4])?;
+        heading(|| "eta[5] (yaw)".into(), e[5], sp[2])?;
+        all("nu[0..3] (m/s)", &self.nu[0..3], SPEED_RANGE_M_S, "m/s", "100 kn")?;
+        all(
+            "nu[3..6] (rad/s)",
+            &self.nu[3..6],
+            RATE_RANGE_RAD_S,
+            "rad/s",
+            "a turn in 0.6 s",
+        )?;
+        for (i, l) in self.loads.iter().enumerate() {
+            for (j, &x) in l.iter().enumerate() {
+                symmetric(
+                    || format!("loads[{i}][{j}]"),
+                    x,
+                    LOAD_RANGE,
+                    "N or N m",
+                    "finite and not absurd",
+                )?;
+            }
+        }
+        force3("crane_horizontal", &self.crane_horizontal, lim)?;
+        tension(|| "tension".into(), self.tension, lim)?;
+        tension(|| "tension_demand".into(), self.tension_demand, lim)?;
+        let wire = |f: &'static str, v| within(|| f.into(), v, 0.0, WIRE_RANGE_M, "m", "10 km of wire");
+        wire("wire_length", self.wire_length)?;
+        wire("wire_unstretched", self.wire_unstretched)?;
+        all(
+            "unit_demand",
+            &self.unit_demand,
+            lim.unit_thrust_n,
+            "N",
+            "ten times a unit's bollard thrust",
+        )?;
+        if self.n_units > MAX_UNITS as u64 {
+            return Err(PayloadIssue::BadCode {
+                field: "n_units".into(),
+                code: self.n_units,
+                valid: "at most MAX_UNITS (8)",
+            });
+        }
+        for (i, u) in self.units.iter().enumerate() {
+            all_named(i, u)?;
+        }
+        all(
+            "ballast",
+            &self.ballast,
+            LOAD_RANGE,
+            "t or t/h",
+            "finite and not absurd",
+        )
+    }
+}
+
+/// One unit's state (speed rev/s, thrust N, torque N m, fuel index): finite and not absurd.
+fn all_named(unit: usize, u: &[f64; 4]) -> Result<(), PayloadIssue> {
+    for (j, &x) in u.iter().enumerate() {
+        symmetric(
+            || format!("units[{unit}][{j}]"),
+            x,
+            LOAD_RANGE,
+            "",
+            "finite and not absurd",
+        )?;
+    }
+    Ok(())
+}
+
+impl Status {
+    /// Its role and state codes valid (read as the u32s the C enums are, before they are
+    /// matched on: a status may come from an outside process).
+    pub fn check(&self) -> Result<(), PayloadIssue> {
+        // SAFETY: Role and ProcessState are #[repr(C)] field-less enums, stored as 4-byte integers.
+        let (role, state) = unsafe {
+            (
+                std::ptr::addr_of!(self.role).cast::<u32>().read(),
+                std::ptr::addr_of!(self.state).cast::<u32>().read(),
+            )
+        };
+        if role > Role::Tui as u32 {
+            return Err(PayloadIssue::BadCode {
+                field: "role".into(),
+                code: role.into(),
+                valid: "0 plant to 5 tui",
+            });
+        }
+        if state > ProcessState::Degraded as u32 {
+            return Err(PayloadIssue::BadCode {
+                field: "state".into(),
+                code: state.into(),
+                valid: "0 starting to 5 degraded",
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::FixedText;
+
+    fn limits() -> Limits {
+        Limits {
+            setpoint: [0.0, 0.0, 0.0],
+            unit_thrust_n: 1.6e6,
+            force_n: 1.2e8,
+            moment_n_m: 2.1e10,
+            tension_n: 1.2e8,
+        }
+    }
+
+    fn meas() -> Meas {
+        Meas {
+            tick: 3,
+            stamp_ns: 0,
+            values: [1.0, -2.0, 0.1, 0.01, -0.02, 4.0e6],
+        }
+    }
+
+    #[test]
+    fn a_physical_measurement_passes_and_each_bad_value_is_named() {
+        let lim = limits();
+        assert_eq!(meas().check(&lim), Ok(()));
+        for (i, bad) in [(0, f64::NAN), (2, f64::INFINITY), (5, -1e300), (5, -1.0), (3, 2.0)] {
+            let mut m = meas();
+            m.values[i] = bad;
+            let e = m.check(&lim).expect_err("refused");
+            assert!(e.field().starts_with(&format!("values[{i}]")), "{e}");
+        }
+        let mut m = meas();
+        m.values[5] = -1e300;
+        let text = m.check(&lim).unwrap_err().to_string();
+        assert!(text.contains("-1.000000e300 N"), "{text}");
+        assert!(
+            text.len() < 200,
+            "a huge number is printed in scientific format: {text}"
+        );
+    }
+
+    #[test]
+    fn an_estimate_is_checked_only_when_valid_and_its_status_code_always() {
+        let lim = limits();
+        let mut e = Est {
+            tick: 0,
+            stamp_ns: 0,
+            status: EstStatus::Valid,
+            values: [0.0; EST_VALUES],
+            gains_version: 0,
+            step_ns: 0,
+            fault: FixedText::default(),
+        };
+        assert_eq!(e.check(&lim), Ok(()));
+        e.values[0] = f64::NAN;
+        assert_eq!(e.check(&lim).unwrap_err().field(), "values[0] (η̂ north)");
+        e.status = EstStatus::Diverged;
+        assert_eq!(e.check(&lim), Ok(()));
+        // SAFETY (test): writes the code 7 the way an outside process's bytes would carry it.
+        unsafe { std::ptr::addr_of_mut!(e.status).cast::<u32>().write(7) };
+        assert!(matches!(e.check(&lim), Err(PayloadIssue::BadCode { code: 7, .. })));
+    }
+
+    #[test]
+    fn a_command_beyond_the_thrusters_is_refused() {
+        let lim = limits();
+        let mut c = Ctl {
+            tick: 0,
+            stamp_ns: 0,
+            tau: [1e5, -1e5, 1e7],
+            feedforward: [0.0; 3],
+            integral: [0.0; 3],
+            demands: [2e5; MAX_UNITS],
+        };
+        assert_eq!(c.check(&lim), Ok(()));
+        c.demands[2] = 1e300;
+        assert_eq!(c.check(&lim).unwrap_err().field(), "demands[2]");
+        c.demands[2] = 0.0;
+        c.tau[0] = f64::NEG_INFINITY;
+        assert!(matches!(c.check(&lim), Err(PayloadIssue::NotFinite { .. })));
+    }
+
+    #[test]
+    fn a_refusal_names_the_sender_the_channel_the_field_and_the_tick() {
+        let mut m = meas();
+        m.values[5] = f64::NAN;
+        let r = Refused::new("Meas", 42, Channel::Meas, m.check(&limits()).unwrap_err());
+        assert_eq!(
+            r.to_string(),
+            "refused Meas of tick 42 on dp/measurement from the sensors role: values[5] (tension) is NaN, not a finite number"
+        );
+    }
+}
