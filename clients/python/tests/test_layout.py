@@ -46,6 +46,7 @@ def test_enum_values_and_constants_match(dp):
     assert enums["RunCommand"]["Stop"] == p.RunCommand.STOP and enums["RunCommand"]["Start"] == p.RunCommand.START
     assert enums["ProcessState"]["Ready"] == p.ProcessState.READY
     assert enums["ProcessState"]["Finished"] == p.ProcessState.FINISHED
+    assert enums["ProcessState"]["Degraded"] == p.ProcessState.DEGRADED
     assert enums["Role"]["Observer"] == p.Role.OBSERVER
     assert all(e["size"] == 4 for e in doc["enums"])
 
