@@ -169,17 +169,15 @@ fn a_short_glitch_in_the_estimates_is_held_through_and_reported() {
     assert_eq!(assert_all_finite(&out), 200);
     assert!(
         err.contains("dp-controller: dead reckoning from tick 50")
-            && err.contains("dp-controller: estimate valid again at tick 55: dead reckoning ended after 5 ticks (0.5 s)"),
+            && err
+                .contains("dp-controller: estimate valid again at tick 55: dead reckoning ended after 5 ticks (0.5 s)"),
         "{err}"
     );
     let m = metrics(&out);
     assert_eq!(m["complete"], true);
     let f = m["fallbacks"].as_array().expect("fallbacks in metrics.json");
     assert_eq!(f.len(), 1, "{f:?}");
-    assert!(
-        f[0].as_str().unwrap().contains("values[2] (η̂ heading) is NaN"),
-        "{f:?}"
-    );
+    assert!(f[0].as_str().unwrap().contains("values[2] (η̂ heading) is NaN"), "{f:?}");
     // The rows of the held ticks carry no estimate; the others do.
     let (header, rows) = csv_lines(&out);
     let i = header.split(',').position(|c| c == "est_x").unwrap();
