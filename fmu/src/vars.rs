@@ -6,8 +6,8 @@
 //! in blocks whose first reference is a constant below (`V_*`). Matrices are row-major:
 //! `gains.K1[i,j]` (1-based i, j) is `V_K1 + 3 (i − 1) + (j − 1)`.
 
-use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use dp_config::data::{Blendermann, WindCoefficients};
+use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use dp_config::vessel::WindAreas;
 use dp_model::observer::CraneGeometry;
 use dp_model::wind::WindLoadModel;
@@ -191,15 +191,39 @@ pub const N_VARS: usize = 142;
 /// ship type, the air density and the above-water areas, in this order from `V_WIND_MODEL`.
 const WIND_MODEL: [(&str, Dim, &str); 11] = [
     ("wind.cd_t", Dim::ONE, "Blendermann transverse drag coefficient CDt"),
-    ("wind.cd_l_af_bow", Dim::ONE, "Blendermann longitudinal coefficient CDl_AF, wind from ahead"),
-    ("wind.cd_l_af_stern", Dim::ONE, "Blendermann longitudinal coefficient CDl_AF, wind from astern"),
+    (
+        "wind.cd_l_af_bow",
+        Dim::ONE,
+        "Blendermann longitudinal coefficient CDl_AF, wind from ahead",
+    ),
+    (
+        "wind.cd_l_af_stern",
+        Dim::ONE,
+        "Blendermann longitudinal coefficient CDl_AF, wind from astern",
+    ),
     ("wind.delta", Dim::ONE, "Blendermann cross-force parameter delta"),
     ("wind.kappa", Dim::ONE, "Blendermann rolling-moment factor kappa"),
     ("wind.rho_air", Dim::new(1, -3, 0, 0), "Air density"),
-    ("wind.frontal_area", Dim::new(0, 2, 0, 0), "Frontal projected area above the waterline A_Fw"),
-    ("wind.lateral_area", Dim::new(0, 2, 0, 0), "Lateral projected area above the waterline A_Lw"),
-    ("wind.centroid_height", Dim::M, "Height of the lateral area's centroid s_H"),
-    ("wind.centroid_x", Dim::M, "Longitudinal position of the lateral area's centroid s_L (forward +)"),
+    (
+        "wind.frontal_area",
+        Dim::new(0, 2, 0, 0),
+        "Frontal projected area above the waterline A_Fw",
+    ),
+    (
+        "wind.lateral_area",
+        Dim::new(0, 2, 0, 0),
+        "Lateral projected area above the waterline A_Lw",
+    ),
+    (
+        "wind.centroid_height",
+        Dim::M,
+        "Height of the lateral area's centroid s_H",
+    ),
+    (
+        "wind.centroid_x",
+        Dim::M,
+        "Longitudinal position of the lateral area's centroid s_L (forward +)",
+    ),
     ("wind.length_overall", Dim::M, "Length over all L_oa"),
 ];
 
@@ -473,7 +497,12 @@ pub fn build(scaling: Scaling, k5_form: K5Form) -> Vec<Var> {
         "Form of eq. 42 (fixed when packed: it decides the units of K5)".into(),
     );
     b.at(V_WIND);
-    b.real("meas.wind_speed", Input, Dim::M.div(Dim::S), "Measured wind speed (wind sensor)");
+    b.real(
+        "meas.wind_speed",
+        Input,
+        Dim::M.div(Dim::S),
+        "Measured wind speed (wind sensor)",
+    );
     b.real(
         "meas.wind_from",
         Input,

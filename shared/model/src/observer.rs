@@ -15,9 +15,9 @@
 //!   k′(I + diag(K5 ỹ)) (eq. 42).
 //! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
 
+use crate::env::flow_velocity_ned;
 use crate::math::{Mat3, Vec3, rot_yx_small, rot_z, small_sin_cos, ssa};
 use crate::sensors::Measurement;
-use crate::env::flow_velocity_ned;
 use crate::wind::{WindLoadModel, relative_wind_velocity};
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use nalgebra::{SMatrix, SVector};
@@ -139,7 +139,13 @@ pub fn check_bounds(e: &Estimate) -> Result<(), Divergence> {
 
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} ({})", self.reason, self.value)
+        // Scientific notation when huge or tiny: a diverged f64 printed in full can have 300 digits.
+        let v = self.value;
+        if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+            write!(f, "{} ({v})", self.reason)
+        } else {
+            write!(f, "{} ({v:e})", self.reason)
+        }
     }
 }
 

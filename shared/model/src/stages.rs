@@ -149,7 +149,8 @@ impl SensorStage {
     /// The measurement of a truth (eqs. 25–26).
     pub fn step(&mut self, truth: &PlantOutput) -> Measurement {
         let e = &truth.eta;
-        self.sensors.sample(e[0], e[1], e[5], e[3], e[4], truth.tension, truth.wind)
+        self.sensors
+            .sample(e[0], e[1], e[5], e[3], e[4], truth.tension, truth.wind)
     }
 }
 

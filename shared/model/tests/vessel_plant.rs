@@ -323,7 +323,12 @@ fn eq1_current_load_is_the_linear_damping_on_the_relative_velocity() {
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
         assert!(close(l[0], want[0]), "from {from}: X {} vs D_s ν_c {}", l[0], want[0]);
         assert!(close(l[1], want[1]), "from {from}: Y {} vs D_s ν_c {}", l[1], want[1]);
-        assert!(close(l[5], want[5] + munk), "from {from}: N {} vs {}", l[5], want[5] + munk);
+        assert!(
+            close(l[5], want[5] + munk),
+            "from {from}: N {} vs {}",
+            l[5],
+            want[5] + munk
+        );
         // The mean environment load (bias and DP start) is the same current load.
         let env = p.mean_environment_load();
         assert!(close(env[0], l[0]) && close(env[1], l[1]), "from {from}: mean {env:?}");
@@ -332,7 +337,11 @@ fn eq1_current_load_is_the_linear_damping_on_the_relative_velocity() {
     // 3.588e5, …) N s/m (parameters of the data set) times (0.520, 0.300) m/s ≈ 247 kN, 108 kN.
     let mut b = quiet_bundle();
     b.scenario.environment.current = Some(current(0.6, 210.0));
-    let l = Plant::new(&b.scenario, &b.vessel, data()).unwrap().output().loads.current;
+    let l = Plant::new(&b.scenario, &b.vessel, data())
+        .unwrap()
+        .output()
+        .loads
+        .current;
     assert!((l[0] / 247.3e3 - 1.0).abs() < 0.02, "X {}", l[0]);
     assert!((l[1] / 107.6e3 - 1.0).abs() < 0.03, "Y {}", l[1]);
 }

@@ -45,7 +45,11 @@ pub fn informative(t: usize, scenario: &str, k: usize) -> bool {
     if (t, k) == DEPENDENT {
         return false;
     }
-    let rows = if t == 0 { &PAPER_TABLE_I[..] } else { &PAPER_TABLE_II[..] };
+    let rows = if t == 0 {
+        &PAPER_TABLE_I[..]
+    } else {
+        &PAPER_TABLE_II[..]
+    };
     rows.iter()
         .find(|p| p.scenario == scenario)
         .is_some_and(|p| p.si()[k].abs() >= INFORMATIVE_SIGMAS * paper_scatter()[t][k])
@@ -217,7 +221,14 @@ mod tests {
     #[test]
     fn the_informative_cells_follow_the_four_sigma_rule() {
         // ē_y of the five sea-state-2 rows is 9.7–24 σ: informative; SS0's ē_y (0.04 σ) is not.
-        for s in ["sea_state_2", "high_load", "low_load", "high_noise", "uncertainty", "current"] {
+        for s in [
+            "sea_state_2",
+            "high_load",
+            "low_load",
+            "high_noise",
+            "uncertainty",
+            "current",
+        ] {
             assert!(informative(0, s, 1), "{s} ē_y");
         }
         assert!(!informative(0, "sea_state_0", 1));
@@ -225,7 +236,15 @@ mod tests {
         assert!(informative(0, "current", 0));
         assert!(!informative(0, "sea_state_2", 0));
         // The seven core cells are all informative.
-        for s in ["sea_state_0", "sea_state_2", "high_load", "low_load", "high_noise", "uncertainty", "current"] {
+        for s in [
+            "sea_state_0",
+            "sea_state_2",
+            "high_load",
+            "low_load",
+            "high_noise",
+            "uncertainty",
+            "current",
+        ] {
             for t in 0..2 {
                 for k in 0..3 {
                     assert!(!core_cell(t, s, k) || informative(t, s, k), "{s} {t} {k}");
@@ -241,7 +260,13 @@ mod tests {
         // 1 N: ±0.5 N × 115 m = ±57.5 N m).
         for p in PAPER_TABLE_II {
             let v = p.si();
-            assert!((v[2] + R_CT * v[1]).abs() <= 60.0, "{}: {} vs {}", p.case, v[2], -R_CT * v[1]);
+            assert!(
+                (v[2] + R_CT * v[1]).abs() <= 60.0,
+                "{}: {} vs {}",
+                p.case,
+                v[2],
+                -R_CT * v[1]
+            );
         }
     }
 

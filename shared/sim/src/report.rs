@@ -177,7 +177,11 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
     let _ = writeln!(
         r,
         "| Ballast levelling | {} |",
-        if info.ballast { "on (beyond the paper)" } else { "off (as in the paper)" }
+        if info.ballast {
+            "on (beyond the paper)"
+        } else {
+            "off (as in the paper)"
+        }
     );
     let _ = writeln!(r, "| Gains file | `{}` |", cell(&info.gains_file));
     r.push('\n');
@@ -384,8 +388,11 @@ fn agreement_section(r: &mut String, runs: &[(RunInfo, Metrics)]) {
     if rows.is_empty() {
         return;
     }
-    let _ = writeln!(r, "## Agreement with the paper
-");
+    let _ = writeln!(
+        r,
+        "## Agreement with the paper
+"
+    );
     let seeds: Vec<(&str, u64)> = sorted.iter().map(|(i, _)| (i.scenario.as_str(), i.seed)).collect();
     if let Some(note) = crate::agreement::shared_seed_note(&seeds) {
         let _ = writeln!(r, "{note}");
@@ -579,6 +586,7 @@ mod tests {
                 evaluation,
                 gain_changes: Vec::new(),
                 gain_versions: Vec::new(),
+                fallbacks: Vec::new(),
             },
             wall_clock: WallClock {
                 runner: "simulate".into(),

@@ -35,11 +35,20 @@ fn every_built_in_paper_scenario_runs_the_papers_plant_without_ballast() {
     for b in &paper {
         assert!(!b.scenario.ballast.enabled, "{}: ballast on", b.scenario.name);
         assert_eq!(b.vessel.hydrodynamics, Hydrodynamics::PaperEq1, "{}", b.scenario.name);
-        assert!(b.scenario.observer.wind_load, "{}: eq. 24's wind term off", b.scenario.name);
+        assert!(
+            b.scenario.observer.wind_load,
+            "{}: eq. 24's wind term off",
+            b.scenario.name
+        );
     }
     for b in builtin("scenarios/beyond") {
         assert!(b.scenario.ballast.enabled, "{}", b.scenario.name);
-        assert_eq!(b.vessel.hydrodynamics, Hydrodynamics::FluidMemory, "{}", b.scenario.name);
+        assert_eq!(
+            b.vessel.hydrodynamics,
+            Hydrodynamics::FluidMemory,
+            "{}",
+            b.scenario.name
+        );
     }
 }
 

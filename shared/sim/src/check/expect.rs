@@ -172,6 +172,7 @@ pub fn schema() -> BTreeMap<String, Kind> {
             },
             gain_changes: Vec::new(),
             gain_versions: Vec::new(),
+            fallbacks: Vec::new(),
         },
         wall_clock: WallClock {
             runner: String::new(),

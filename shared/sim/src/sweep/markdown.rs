@@ -94,7 +94,11 @@ fn agreement_table(r: &mut String, all: &[&SweepResult]) {
         .map(|s| (s.scenario.as_str(), s.seeds.first().copied().unwrap_or(0)))
         .collect();
     if let Some(note) = crate::agreement::shared_seed_note(&seeds) {
-        let _ = writeln!(r, "{}", note.replace("Every row uses seed", "Every row's seeds start at seed"));
+        let _ = writeln!(
+            r,
+            "{}",
+            note.replace("Every row uses seed", "Every row's seeds start at seed")
+        );
     }
     r.push_str(&crate::agreement::agreement_markdown(&rows).0);
 }
