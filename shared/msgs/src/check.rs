@@ -264,6 +264,16 @@ fn tension(field: impl FnOnce() -> String, v: f64, lim: &Limits) -> Result<(), P
     within(field, v, 0.0, lim.tension_n, "N", TENSION_WHY)
 }
 
+/// Wind speed (m/s) between calm and above the strongest gust ever measured (113 m/s).
+fn wind_speed(field: impl FnOnce() -> String, v: f64) -> Result<(), PayloadIssue> {
+    within(field, v, 0.0, 120.0, "m/s", "above the strongest gust ever measured (113 m/s)")
+}
+
+/// The compass direction a wind comes from (rad), one turn either way.
+fn wind_from(field: impl FnOnce() -> String, v: f64) -> Result<(), PayloadIssue> {
+    symmetric(field, v, std::f64::consts::TAU, "rad", "a compass direction")
+}
+
 impl Meas {
     /// Every measured value finite and physical: position near the set-point, roll and pitch
     /// short of capsizing, tension between zero and ten times the crane's rating. One line per
@@ -277,6 +287,8 @@ impl Meas {
         attitude(|| "values[3] (roll)".into(), v[3])?;
         attitude(|| "values[4] (pitch)".into(), v[4])?;
         tension(|| "values[5] (tension)".into(), v[5], lim)?;
+        wind_speed(|| "values[6] (wind speed)".into(), v[6])?;
+        wind_from(|| "values[7] (wind from)".into(), v[7])?;
         Ok(())
     }
 }
@@ -420,6 +432,8 @@ impl Truth {
         force3("crane_horizontal", &self.crane_horizontal, lim)?;
         tension(|| "tension".into(), self.tension, lim)?;
         tension(|| "tension_demand".into(), self.tension_demand, lim)?;
+        wind_speed(|| "wind[0] (speed)".into(), self.wind[0])?;
+        wind_from(|| "wind[1] (from)".into(), self.wind[1])?;
         let wire = |f: &'static str, v| within(|| f.into(), v, 0.0, WIRE_RANGE_M, "m", "10 km of wire");
         wire("wire_length", self.wire_length)?;
         wire("wire_unstretched", self.wire_unstretched)?;
@@ -512,7 +526,7 @@ mod tests {
         Meas {
             tick: 3,
             stamp_ns: 0,
-            values: [1.0, -2.0, 0.1, 0.01, -0.02, 4.0e6],
+            values: [1.0, -2.0, 0.1, 0.01, -0.02, 4.0e6, 2.5, 3.66],
         }
     }
 
@@ -520,7 +534,15 @@ mod tests {
     fn a_physical_measurement_passes_and_each_bad_value_is_named() {
         let lim = limits();
         assert_eq!(meas().check(&lim), Ok(()));
-        for (i, bad) in [(0, f64::NAN), (2, f64::INFINITY), (5, -1e300), (5, -1.0), (3, 2.0)] {
+        for (i, bad) in [
+            (0, f64::NAN),
+            (2, f64::INFINITY),
+            (5, -1e300),
+            (5, -1.0),
+            (3, 2.0),
+            (6, -0.1),
+            (7, f64::NAN),
+        ] {
             let mut m = meas();
             m.values[i] = bad;
             let e = m.check(&lim).expect_err("refused");
