@@ -266,7 +266,14 @@ fn tension(field: impl FnOnce() -> String, v: f64, lim: &Limits) -> Result<(), P
 
 /// Wind speed (m/s) between calm and above the strongest gust ever measured (113 m/s).
 fn wind_speed(field: impl FnOnce() -> String, v: f64) -> Result<(), PayloadIssue> {
-    within(field, v, 0.0, 120.0, "m/s", "above the strongest gust ever measured (113 m/s)")
+    within(
+        field,
+        v,
+        0.0,
+        120.0,
+        "m/s",
+        "above the strongest gust ever measured (113 m/s)",
+    )
 }
 
 /// The compass direction a wind comes from (rad), one turn either way.
