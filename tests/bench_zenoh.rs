@@ -1,4 +1,4 @@
-//! `dp bench --zenoh` through the real binary (issue 15): a short bench with the Zenoh section
+//! `dp bench --zenoh` through the real binary: a short bench with the Zenoh section
 //! writes it into bench.md (with the target column) and bench.json (`zenoh`): the three hops
 //! (Truth A → B, Command B → A, the round trip), bridged and raw Zenoh, each with finite,
 //! positive, ordered percentiles, the ratios their quotient, and no /dev/shm file left of the

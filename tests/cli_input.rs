@@ -1,8 +1,8 @@
-//! Bad input through the real `dp` binary (issue 8): every config problem is refused before
+//! Bad input through the real `dp` binary: every config problem is refused before
 //! anything starts with the file, line, column and key; a missing or damaged data directory
 //! names the file and field; bad CSV rows name their line and column; a diverging observer
 //! stops the run cleanly; SIGINT stops `dp simulate` with complete files; and `dp observe`
-//! reproduces a run's estimates (issue 4, must-show 6).
+//! reproduces a run's estimates.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -501,7 +501,7 @@ fn dp_observe_refuses_absurd_inputs_naming_the_file_line_and_column() {
     );
 }
 
-/// docs/protocol.md carries the layouts `dp protocol` reads off the Rust types (issue 14).
+/// docs/protocol.md carries the layouts `dp protocol` reads off the Rust types.
 #[test]
 fn the_protocol_page_shows_the_current_layouts() {
     let o = dp().arg("protocol").output().unwrap();

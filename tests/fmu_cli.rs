@@ -1,4 +1,4 @@
-//! `dp fmu` through the real binary (issue 16): the FMU zip has FMI 2.0's layout, its start
+//! `dp fmu` through the real binary: the FMU zip has FMI 2.0's layout, its start
 //! values are the gain file's and the vessel's observer model as `dp observe` builds it, the
 //! gain file's scaling sets the units, and a missing shared library is a clear error.
 

@@ -1,4 +1,4 @@
-//! A fresh machine (issue 12): `dp` copied into an empty folder outside the repository, with no
+//! A fresh machine: `dp` copied into an empty folder outside the repository, with no
 //! data directory anywhere, runs the main job from what is compiled into it: the default
 //! scenario, a built-in scenario by name, an exported scenario file, and the pipeline. The
 //! embedded data gives the same bytes as the same files read with `--data-dir`.

@@ -1,4 +1,4 @@
-//! The shape of the code (issue 14): no import circle between the modules of any library crate
+//! The shape of the code: no import circle between the modules of any library crate
 //! (the graph of `crate::<module>` references between the top-level modules of each crate,
 //! comments and test modules left out, has no cycle); the TUI's dependency tree has no plotting,
 //! CSV or runner crate; the four roles share one tick loop (the stage driver) instead of each

@@ -1,4 +1,4 @@
-//! Run isolation (issue 8): a stale run left by a killed launcher is detected and cleaned at the
+//! Run isolation: a stale run left by a killed launcher is detected and cleaned at the
 //! next start with a message; two runs at once with different names do not interfere; SIGTERM
 //! stops a run in order like SIGINT.
 

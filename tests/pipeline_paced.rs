@@ -115,7 +115,7 @@ fn a_speed_the_pipeline_cannot_follow_counts_overruns() {
     assert!(err.contains(&format!("{overruns} overruns at 5000x")), "{err}");
 }
 
-/// Anticipation (`--anticipate-us`, issue 18): every process blocks until shortly before its
+/// Anticipation (`--anticipate-us`): every process blocks until shortly before its
 /// input is due, then polls, and the observer runs a warm-up step on a scratch copy
 /// (`Stage::warm`). Neither may change a value: the paced run with both is byte-identical to
 /// `dp simulate`, keeps the grid like the plain paced run, and every warm-up leaves the

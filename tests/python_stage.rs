@@ -1,4 +1,4 @@
-//! An outside process in the loop (issue 14): the numpy passive observer of
+//! An outside process in the loop: the numpy passive observer of
 //! `clients/python/examples/observer.py` takes the observer role of a real pipeline over real
 //! iceoryx2 (`dp run --exec observer=...`). Two lockstep runs give the same bytes; it keeps the
 //! vessel on station as the Rust observer does (its estimate agrees with the Rust one to

@@ -1,4 +1,4 @@
-//! The split run (issue 15): `dp run --roles plant,sensors` (host A, listens) and `dp run
+//! The split run: `dp run --roles plant,sensors` (host A, listens) and `dp run
 //! --roles observer,controller` (host B, connects) on one machine, in two iceoryx2 domains
 //! (two `--name`s, so two prefixes and two roots) joined only through Zenoh over loopback, with
 //! the credentials `dp zenoh-certs` writes: mutual TLS + user/password, or user/password over

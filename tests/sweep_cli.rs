@@ -1,4 +1,4 @@
-//! `dp sweep --shard I/N` and `dp sweep merge` through the real binary (issue 18, docs/sweep.md):
+//! `dp sweep --shard I/N` and `dp sweep merge` through the real binary:
 //! two shards merged give the whole sweep's files byte for byte (all but timing.json), no
 //! progress bar reaches a pipe, and a bad `--shard` or an incomplete merge is refused by name.
 

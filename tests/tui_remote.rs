@@ -1,4 +1,4 @@
-//! The remote TUI (issue 15) end to end: a paced `dp run --tui-listen` on one iceoryx2 domain,
+//! The remote TUI end to end: a paced `dp run --tui-listen` on one iceoryx2 domain,
 //! the real `dp tui --attach --zenoh-connect` in tmux on another (its private domain), joined
 //! only through Zenoh over loopback with mutual TLS + user/password from
 //! `dp_bridge::certs::write`. A gain typed in the TUI is adopted by the run's observer from the

@@ -1,4 +1,4 @@
-//! End to end, issue 17: the real `dp tui` in tmux. Live: with the gains in use the shadow's
+//! End to end: the real `dp tui` in tmux. Live: with the gains in use the shadow's
 //! figures are the active observer's; an edit changes the shadow's figures before anything is
 //! applied; after applying, the active figures take the shadow's values within a window or
 //! two. Replay: the figures of a logged run are those computed from `dp observe`'s output on

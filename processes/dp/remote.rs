@@ -1,4 +1,4 @@
-//! The remote TUI over Zenoh (issue 15): `dp run … --name R --tui-listen quic/0.0.0.0:7448
+//! The remote TUI over Zenoh: `dp run … --name R --tui-listen quic/0.0.0.0:7448
 //! --tui-zenoh-config listen.json5` on the run's host, `dp tui --attach R --zenoh-connect
 //! quic/HOST:7448 --zenoh-config connect.json5` on the engineer's laptop.
 //!

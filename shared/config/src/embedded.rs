@@ -171,7 +171,7 @@ pub fn builtin_names(folder: &str) -> Vec<&'static str> {
 }
 
 /// The built-in files directly in a folder of the tree (not in its sub-folders), e.g.
-/// `scenarios` → the paper's seven scenarios; `scenarios/feedforward` → the five of issue 9.
+/// `scenarios` → the paper's seven scenarios; `scenarios/feedforward` → the five feed-forward studies.
 pub fn builtin_folder(folder: &str) -> Vec<PathBuf> {
     let prefix = format!("{folder}/");
     CONFIG_FILES

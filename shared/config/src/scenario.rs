@@ -323,7 +323,7 @@ pub enum Feedback {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FeedforwardMode {
-    /// The whole crane-load estimate −τ̂_crane = −k̂ Δ, wire stiffness included (issue 9's form):
+    /// The whole crane-load estimate −τ̂_crane = −k̂ Δ, wire stiffness included (the form fed forward):
     /// it cancels the restoring stiffness of the wires, so its lag acts as positive feedback.
     Full,
     /// Only the load at the set-point, −k̂ q c (the tip shifted by roll and pitch): a pure

@@ -1,4 +1,4 @@
-//! Property tests of config parsing (issue 8): random edits of the repository's own scenario,
+//! Property tests of config parsing: random edits of the repository's own scenario,
 //! vessel and gain files never panic, and always give either a valid config or errors that
 //! carry a location (line and column) in the file.
 

@@ -1,4 +1,4 @@
-//! Step benchmarks (issue 7): one observer step (eqs. 35–42) of the fixed-size `Observer` next to
+//! Step benchmarks: one observer step (eqs. 35–42) of the fixed-size `Observer` next to
 //! the dynamically sized `BaselineObserver`, one controller tick (`Pid::step` +
 //! `Allocation::allocate`) and one plant step (`Plant::step`, RK4 over 0.01 s) of the sea-state-2
 //! scenario. Every part starts from the state of a closed loop run to 800 s (500 t on the wire,
@@ -8,8 +8,8 @@
 //!
 //! `cargo bench -p dp-model --bench steps` (docs/benchmarks.md, "Plant and observer step (issue
 //! 18)"). Targets, checked by reading the figures, never asserted: `observer_step/fixed_size`
-//! ≤ 45 ns median (issue 18; ≤ 100 ns in issue 7), `plant_step/rk4_0.01s_sea_state_2`
-//! ≤ 1.5 µs median (issue 18). `examples/step_counts.rs` gives the load-independent figure
+//! ≤ 45 ns median, `plant_step/rk4_0.01s_sea_state_2`
+//! ≤ 1.5 µs median. `examples/step_counts.rs` gives the load-independent figure
 //! (instructions per step under callgrind) and a digest of the outputs' bits.
 
 #[path = "common/warm.rs"]
@@ -47,7 +47,7 @@ fn replay<S: Clone, R>(state: &S, iters: u64, ticks: usize, mut step: impl FnMut
     start.elapsed()
 }
 
-/// Target (issue 18): `fixed_size` ≤ 45 ns median; the dynamic baseline is the reference.
+/// Target: `fixed_size` ≤ 45 ns median; the dynamic baseline is the reference.
 fn observer_step(c: &mut Criterion) {
     let w = warm();
     let dt = w.control_dt;
@@ -90,7 +90,7 @@ fn controller_step(c: &mut Criterion) {
     g.finish();
 }
 
-/// Target (issue 18): ≤ 1.5 µs median per 0.01 s step of sea state 2.
+/// Target: ≤ 1.5 µs median per 0.01 s step of sea state 2.
 fn plant_step(c: &mut Criterion) {
     let w = warm();
     let sub = w.substeps;

@@ -1,4 +1,4 @@
-//! Instruction counts of one plant step and one observer step (issue 18), load-independent:
+//! Instruction counts of one plant step and one observer step, load-independent:
 //! the warm closed loop of the step benchmarks (benches/common/warm.rs, 800 s of sea state 2)
 //! and then `N` replayed steps of each part inside two `#[inline(never)]` functions that
 //! callgrind counts on their own:

@@ -1,4 +1,4 @@
-//! Statistics for judging an estimate where no truth exists (issue 17): the innovation's mean,
+//! Statistics for judging an estimate where no truth exists: the innovation's mean,
 //! standard deviation and whiteness, and the spectrum of a measured record (Welch) with its peak
 //! frequency — the sea's ω_p, on which the wave filter's ω_o should sit.
 

@@ -308,7 +308,7 @@ mod tests {
 
     #[test]
     fn euler_rate_is_the_libm_form_to_rounding() {
-        // T(Θ) with one reciprocal of cos θ (issue 18) against libm's tan θ and the divisions,
+        // T(Θ) with one reciprocal of cos θ against libm's tan θ and the divisions,
         // over roll and pitch to ±1.2 rad: every entry within 8e-16 of its size, four ulps at
         // most (the series' sin/cos within one, the reciprocal and the product one each,
         // against libm's tan and one division), and exactly the unit and zero entries.

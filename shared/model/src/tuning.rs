@@ -1,4 +1,4 @@
-//! What a tuning engineer judges a gain set by (issue 17): the observer's frequency response for
+//! What a tuning engineer judges a gain set by: the observer's frequency response for
 //! given gains, windowed quality figures of an estimate (against the truth when there is one,
 //! and the innovation's statistics, which a real vessel has too), and the sea's peak frequency
 //! ω̂_p from the measured position, on which the wave filter's ω_o should sit.

@@ -1,4 +1,4 @@
-//! A warm closed loop for step benchmarks (issue 18): a scenario's roles built and stepped as
+//! A warm closed loop for step benchmarks: a scenario's roles built and stepped as
 //! the reference runner does (`crate::stages`), run to a warm time, then kept: the parts'
 //! states at that time and the inputs each part sees over the following ticks, so that a
 //! benchmark replays exactly what the running loop would have fed it. Used by the criterion

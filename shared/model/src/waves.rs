@@ -728,7 +728,7 @@ mod tests {
 
     #[test]
     fn fused_lane_sums_are_closer_to_the_exact_load_than_the_sequential_sum() {
-        // The pass of before issue 18's third round summed τ_d = Σ_k Re c_kd cos θ_k − Im c_kd
+        // The pass of before the lane-sum rewrite summed τ_d = Σ_k Re c_kd cos θ_k − Im c_kd
         // sin θ_k in one sequential chain, the term with three roundings; the fused lane sums
         // round the term twice and spread the chain over four lanes. Against the sum formed
         // to within an ulp, over 1000 steps at three headings of a 120-component sea, both

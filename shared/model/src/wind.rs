@@ -305,7 +305,7 @@ mod tests {
 
     #[test]
     fn the_load_from_direction_cosines_is_the_load_from_the_angle() {
-        // The plant's form (issue 18) against the angle form, all round the compass, to
+        // The plant's form against the angle form, all round the compass, to
         // rounding: within 1e-12 of the largest component.
         let m = container_ship();
         for k in 0..360 {

@@ -1,4 +1,4 @@
-//! The steps are allocation-free (issue 7): a counting global allocator wraps the system one and
+//! The steps are allocation-free: a counting global allocator wraps the system one and
 //! counts, per thread, every allocation (alloc, alloc_zeroed, realloc). Each test takes the parts
 //! from a warm closed loop of the sea-state-2 scenario (benches/common/warm.rs: 800 s, 500 t on
 //! the wire), then counts the allocations of 10 000 steps fed with the inputs that loop recorded.

@@ -1,4 +1,4 @@
-//! Property test of the observer step (issue 8): finite inputs with valid gains give finite
+//! Property test of the observer step: finite inputs with valid gains give finite
 //! outputs, or a reported divergence — never a non-finite estimate.
 
 mod common;

@@ -1,4 +1,4 @@
-//! Propulsion and allocation facts (issue 3, tests 1–2).
+//! Propulsion and allocation facts.
 
 mod common;
 

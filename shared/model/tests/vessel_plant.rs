@@ -1,4 +1,4 @@
-//! Physical facts of the vessel plant (issue 2): the wave spectrum and its realisation, the
+//! Physical facts of the vessel plant: the wave spectrum and its realisation, the
 //! natural periods, static equilibrium under a crane-tip load, wave-load magnitudes against
 //! the data set, the vessel at rest without input, and determinism.
 

@@ -69,7 +69,7 @@ pub struct Est {
     pub status: EstStatus,
     /// η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at the set-point (3),
     /// the wave-filter state ξ̂ (6) and the low-passed roll and pitch (2): with η̂, ν̂, b̂ the
-    /// observer's whole state, from which a shadow observer restarts (issue 17).
+    /// observer's whole state, from which a shadow observer restarts.
     pub values: [f64; EST_VALUES],
     /// Version of the gain set this step used.
     pub gains_version: u64,

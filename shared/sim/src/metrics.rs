@@ -135,7 +135,7 @@ pub struct Peaks {
     pub tension_n: f64,
 }
 
-/// The 30 s moving-average tracking of the crane load (issue 4, must-show 4): RMSE between the
+/// The 30 s moving-average tracking of the crane load: RMSE between the
 /// moving averages of estimate and truth, beside the truth's peak.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {

@@ -71,7 +71,7 @@ fn calm_water_dp_on_the_truth_holds_the_vessel_reproducibly() {
 
 #[test]
 fn winch_tracks_the_load_profile_and_tension_stays_non_negative() {
-    // Issue 3, tests 4–5: tension error below 2 % of the maximum after the first 60 s.
+    // The tension error stays below 2 % of the maximum after the first 60 s.
     for name in ["sea_state_0", "sea_state_2"] {
         let b = scenario(name);
         let d = data(&b);
@@ -104,7 +104,7 @@ fn run_to(name: &str, out: &Path) -> Metrics {
 
 #[test]
 fn the_seven_paper_scenarios_meet_the_estimation_targets() {
-    // Issue 4, must-show 1, 3 and 4, with the project's default gain file.
+    // The estimation targets with the project's default gain file.
     let dir = tempfile::tempdir().unwrap();
     let names = [
         "sea_state_0",
@@ -176,7 +176,7 @@ fn the_seven_paper_scenarios_meet_the_estimation_targets() {
 
 #[test]
 fn offline_observer_reproduces_the_run_exactly() {
-    // Issue 4, must-show 6, at library level (the CLI has its own end-to-end test).
+    // The offline observer at library level (the CLI has its own end-to-end test).
     let dir = tempfile::tempdir().unwrap();
     let b = scenario("sea_state_2");
     let d = data(&b);

@@ -1,4 +1,4 @@
-//! The CSV's numbers are `Display`'s text of each f64 (issue 18: the row formatter writes them
+//! The CSV's numbers are `Display`'s text of each f64 (the row formatter writes them
 //! without `core::fmt`): over the first 200 s of sea state 2 (2000 rows of 100+ cells: poses,
 //! loads of 1e-9 to 1e7, tensions, thrusts, estimates), every cell parses to a number whose
 //! `format!("{}")` is the cell itself, and the row is a row of the header's width.

@@ -1,4 +1,4 @@
-//! Crane-force feedforward (issue 9, must-show 1; docs/feedforward.md).
+//! Crane-force feedforward (docs/feedforward.md).
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Issue 18: the plant's RK4 step is converged at the default 0.01 s. The accuracy scenarios
+//! The plant's RK4 step is converged at the default 0.01 s. The accuracy scenarios
 //! (`config/scenarios/accuracy/`: sea state 2, 500 t ramping on, a steady wind; everything drawn
 //! independently of the step size) at 100 Hz and 200 Hz must give the same motion and crane
 //! load to well under what an engineer reads off a plot, and must not be identical (the step

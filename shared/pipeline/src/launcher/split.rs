@@ -1,4 +1,4 @@
-//! The split run (issue 15): the pipeline's roles on two hosts, each host's run in its own
+//! The split run: the pipeline's roles on two hosts, each host's run in its own
 //! iceoryx2 domain, the domains joined by a link (the dp CLI starts a dp-bridge over Zenoh).
 //!
 //! - The **leader** is the side with the plant: it records `timeseries.csv` (its domain gets
