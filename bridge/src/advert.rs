@@ -187,15 +187,16 @@ mod tests {
 
         let mut big = b.clone();
         let t = big.payloads.iter_mut().find(|p| p.type_name == "dp.v1.Truth").unwrap();
+        let (size, last) = (t.size, t.fields.last().unwrap().offset);
         t.size += 8;
         t.fields.last_mut().unwrap().offset += 8;
         let d = a.differences(&big);
         assert_eq!(d.len(), 2, "{d:?}");
         assert!(
-            d[0].contains("dp.v1.Truth is 944 bytes (align 8) here, 952 bytes"),
+            d[0].contains(&format!("dp.v1.Truth is {size} bytes (align 8) here, {} bytes", size + 8)),
             "{d:?}"
         );
-        assert!(d[1].contains("step_ns at 936"), "{d:?}");
+        assert!(d[1].contains(&format!("step_ns at {last}")), "{d:?}");
 
         let mut renamed = b;
         renamed.services[0].1 = "dp.v1.Truth2".into();

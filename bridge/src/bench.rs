@@ -3,7 +3,7 @@
 //!
 //! Two iceoryx2 domains of one run on this machine (two roots, as on two hosts) and two bridges
 //! joined over loopback (`tcp/` with user/password, or `quic/` with mutual TLS: the same config
-//! files `dp-bridge certs` writes). A process on domain A sends `Truth` (944 bytes) on
+//! files `dp-bridge certs` writes). A process on domain A sends `Truth` (960 bytes) on
 //! `dp/truth`; bridge A carries it to Zenoh, bridge B into domain B, where an echo answers each
 //! with a `Command` (152 bytes) on `dp/command`, carried back the same way. Each hop is timed
 //! one way from the sender's `CLOCK_MONOTONIC` stamp to the receiver's wake-up (one clock: one

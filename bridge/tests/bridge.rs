@@ -197,7 +197,7 @@ fn samples_cross_byte_identical_in_order_and_none_lost_under_load() {
         ha.fault,
         hb.fault
     );
-    eprintln!("20 000 truths (944 B) A → B in {send_s:.2} s through the bridges");
+    eprintln!("20 000 truths (960 B) A → B in {send_s:.2} s through the bridges");
 }
 
 /// A peer advertising another layout (Truth 8 bytes longer, protocol v2) is refused with a
@@ -228,6 +228,7 @@ fn a_layout_mismatch_is_refused() {
         .iter_mut()
         .find(|p| p.type_name == "dp.v1.Truth")
         .unwrap();
+    let size = t.size;
     t.size += 8;
     let json = advert.to_json();
     let _q = s
@@ -258,7 +259,8 @@ fn a_layout_mismatch_is_refused() {
     );
     assert!(e.contains("refusing the peer bridge old-build"), "{e}");
     assert!(e.contains("protocol version 1 here, 2 there"), "{e}");
-    assert!(e.contains("dp.v1.Truth is 944 bytes (align 8) here, 952 bytes"), "{e}");
+    let sizes = format!("dp.v1.Truth is {size} bytes (align 8) here, {} bytes", size + 8);
+    assert!(e.contains(&sizes), "{e}");
 }
 
 /// Over tcp/ with user/password: a plain Zenoh session without credentials and a bridge with a

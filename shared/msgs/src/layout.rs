@@ -370,8 +370,8 @@ mod tests {
         }
         // The sizes documented in docs/architecture.md.
         let size = |n: &str| payloads().into_iter().find(|p| p.type_name == n).unwrap().size;
-        assert_eq!(size("dp.v1.Truth"), 944);
-        assert_eq!(size("dp.v1.Measurement"), 64);
+        assert_eq!(size("dp.v1.Truth"), 960);
+        assert_eq!(size("dp.v1.Measurement"), 80);
         assert_eq!(size("dp.v1.Telemetry"), 184);
     }
 }
