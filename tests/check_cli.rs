@@ -202,16 +202,17 @@ fn bless_then_rerun_is_bit_exact_and_a_one_ulp_gain_change_is_named() {
         .lines()
         .find(|l| l.starts_with("FAIL pinned") && l.contains("golden:"))
         .unwrap_or_else(|| panic!("no golden FAIL line:\n{stdout}"));
-    // It names the first differing figure with both values, and the first differing line.
-    assert!(
-        line.contains("differ") && line.contains("first `") && line.contains("golden ") && line.contains("now "),
-        "{line}"
-    );
+    // It names the first differing line of the series, and the first differing figure with
+    // both values when a figure moved too (over 20 s a one-ulp K1 may leave every figure's
+    // bits as they were).
     assert!(line.contains("timeseries.csv differs from line "), "{line}");
-    let first = line.split("first `").nth(1).unwrap().split('`').next().unwrap();
-    let golden_v = json(&golden)["cases"]["pinned"]["1"]["figures"][first].clone();
-    let now_v = dp_sim::check::lookup(&json(&out.join("pinned/seed-1/metrics.json")), first).cloned();
-    assert_ne!(Some(golden_v), now_v, "{first} is named but did not change");
+    assert!(line.contains("golden ") && line.contains("now "), "{line}");
+    if let Some(rest) = line.split("first `").nth(1) {
+        let first = rest.split('`').next().unwrap();
+        let golden_v = json(&golden)["cases"]["pinned"]["1"]["figures"][first].clone();
+        let now_v = dp_sim::check::lookup(&json(&out.join("pinned/seed-1/metrics.json")), first).cloned();
+        assert_ne!(Some(golden_v), now_v, "{first} is named but did not change");
+    }
 }
 
 #[test]

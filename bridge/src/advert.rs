@@ -193,7 +193,10 @@ mod tests {
         let d = a.differences(&big);
         assert_eq!(d.len(), 2, "{d:?}");
         assert!(
-            d[0].contains(&format!("dp.v1.Truth is {size} bytes (align 8) here, {} bytes", size + 8)),
+            d[0].contains(&format!(
+                "dp.v1.Truth is {size} bytes (align 8) here, {} bytes",
+                size + 8
+            )),
             "{d:?}"
         );
         assert!(d[1].contains(&format!("step_ns at {last}")), "{d:?}");

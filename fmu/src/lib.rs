@@ -32,6 +32,9 @@ impl Setup {
         step: f64,
     ) -> Result<Setup, String> {
         let (m, d, crane) = VesselModel::observer_from_files(vessel, dir)?;
+        let mut wind = dp_model::wind::WindLoadModel::of_vessel(vessel, dir).map_err(|e| e.to_string())?;
+        // The FMU carries the wind model's figures, not the ship type's name they came from.
+        wind.areas.blendermann_type.clear();
         Ok(Setup {
             gains: gains.clone(),
             m,
@@ -41,7 +44,7 @@ impl Setup {
             eta_ref: Vec3::zeros(),
             bias0: Vec3::zeros(),
             step,
-            wind: Some(dp_model::wind::WindLoadModel::of_vessel(vessel, dir).map_err(|e| e.to_string())?),
+            wind: Some(wind),
         })
     }
 }

@@ -38,6 +38,12 @@ pub const RATE_RANGE_RAD_S: f64 = 10.0;
 /// Margin on the physical capacities below (thrust, crane rating): a value this far beyond
 /// what the vessel can produce is no reading of it.
 pub const MARGIN: f64 = 10.0;
+/// How far a command may ask beyond the thrusters' capacity, against [`MARGIN`] for what acts:
+/// the PID's demand is not bounded by what the units deliver (they saturate), and while an
+/// estimate runs away it asks far more — up to the observer's own 100 m innovation bound,
+/// K_p = 2e5 N/m × 100 m through B_TA is ≈ 30 times a unit's pull. A hundred times [`MARGIN`]
+/// (a thousand times the pull) still refuses garbage such as 1e300 N.
+pub const COMMAND_FACTOR: f64 = 100.0;
 /// Largest wire length (m): ten kilometres of wire is more than any crane's drum holds.
 pub const WIRE_RANGE_M: f64 = 10_000.0;
 /// Largest magnitude of an environmental load, per component (N or N m), and of the observer's
@@ -383,18 +389,25 @@ impl Est {
 }
 
 impl Ctl {
-    /// The command and each unit's thrust demand finite and within the vessel's capacity
-    /// (ten times it: the PID may ask for more than the thrusters give, not for 1e300 N).
+    /// The command and each unit's thrust demand finite and within [`COMMAND_FACTOR`] times
+    /// the bounds of what acts (the PID may ask for more than the thrusters give while an
+    /// estimate runs away, not for 1e300 N).
     pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
-        force3("tau", &self.tau, lim)?;
-        force3("feedforward", &self.feedforward, lim)?;
-        force3("integral", &self.integral, lim)?;
+        let wide = Limits {
+            unit_thrust_n: COMMAND_FACTOR * lim.unit_thrust_n,
+            force_n: COMMAND_FACTOR * lim.force_n,
+            moment_n_m: COMMAND_FACTOR * lim.moment_n_m,
+            ..*lim
+        };
+        force3("tau", &self.tau, &wide)?;
+        force3("feedforward", &self.feedforward, &wide)?;
+        force3("integral", &self.integral, &wide)?;
         all(
             "demands",
             &self.demands,
-            lim.unit_thrust_n,
+            wide.unit_thrust_n,
             "N",
-            "ten times a unit's bollard thrust",
+            "a thousand times a unit's bollard thrust",
         )
     }
 }
@@ -444,12 +457,13 @@ impl Truth {
         let wire = |f: &'static str, v| within(|| f.into(), v, 0.0, WIRE_RANGE_M, "m", "10 km of wire");
         wire("wire_length", self.wire_length)?;
         wire("wire_unstretched", self.wire_unstretched)?;
+        // The demands the units act on are the controller's, bounded as commands are.
         all(
             "unit_demand",
             &self.unit_demand,
-            lim.unit_thrust_n,
+            COMMAND_FACTOR * lim.unit_thrust_n,
             "N",
-            "ten times a unit's bollard thrust",
+            "a thousand times a unit's bollard thrust",
         )?;
         if self.n_units > MAX_UNITS as u64 {
             return Err(PayloadIssue::BadCode {

@@ -130,6 +130,7 @@ pub fn payloads() -> Vec<PayloadLayout> {
                 field!(Truth, units, "f64", [U, 4]),
                 field!(Truth, n_units, "u64"),
                 field!(Truth, ballast, "f64", [6]),
+                field!(Truth, wind, "f64", [2]),
                 field!(Truth, step_ns, "u64"),
             ],
         ),
@@ -138,7 +139,7 @@ pub fn payloads() -> Vec<PayloadLayout> {
             vec![
                 field!(Meas, tick, "u64"),
                 field!(Meas, stamp_ns, "u64"),
-                field!(Meas, values, "f64", [6]),
+                field!(Meas, values, "f64", [8]),
             ],
         ),
         payload::<Est>(

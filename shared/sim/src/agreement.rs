@@ -15,8 +15,62 @@
 //! - **Agreement.** Our value (one run's, or the mean over the seeds of a sweep) has the
 //!   paper's sign and lies within a factor 3 (or 2) of it.
 
-use crate::report::{MISSING, PAPER_TABLE_I, PAPER_TABLE_II, PaperRow};
 use std::fmt::Write as _;
+
+/// A cell without a value.
+const MISSING: &str = "—";
+
+/// One row of the paper's Table I or II: the values as printed, in units of `10^exponent`
+/// (Table I: m, m, rad; Table II: N, N, N m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperRow {
+    /// Our scenario name (`RunInfo.scenario`) for this case.
+    pub scenario: &'static str,
+    /// The case as the paper names it.
+    pub case: &'static str,
+    /// The row's multiplier is 10^exponent.
+    pub exponent: i32,
+    pub values: [f64; 3],
+}
+
+impl PaperRow {
+    /// The values in SI units.
+    pub fn si(&self) -> [f64; 3] {
+        self.values.map(|v| v * 10f64.powi(self.exponent))
+    }
+}
+
+const fn row(scenario: &'static str, case: &'static str, exponent: i32, values: [f64; 3]) -> PaperRow {
+    PaperRow {
+        scenario,
+        case,
+        exponent,
+        values,
+    }
+}
+
+/// The paper's Table I, integrated error of the position estimate: ē_x (m), ē_y (m), ē_ψ (rad).
+pub const PAPER_TABLE_I: [PaperRow; 7] = [
+    row("sea_state_0", "Sea State 0", -3, [0.1174, -0.0117, -0.0002]),
+    row("sea_state_2", "Sea State 2", -3, [-0.1079, -3.3436, 0.2169]),
+    row("high_load", "High Load", -3, [0.9829, -3.0466, -0.0527]),
+    row("low_load", "Low Load", -3, [-0.7234, -3.8001, -0.0658]),
+    row("high_noise", "High Noise", -3, [-0.2719, -3.7896, -0.0663]),
+    row("uncertainty", "Uncertainty", -3, [-0.5393, -7.6165, -0.1303]),
+    row("current", "With Current", -2, [-3.4018, -2.5481, -0.0122]),
+];
+
+/// The paper's Table II, integrated error of the crane-force estimate: ē_fx (N), ē_fy (N),
+/// ē_fψ (N m).
+pub const PAPER_TABLE_II: [PaperRow; 7] = [
+    row("sea_state_0", "Sea State 0", 4, [0.0028, 0.0001, -0.0072]),
+    row("sea_state_2", "Sea State 2", 4, [0.0002, 0.0306, -3.5198]),
+    row("high_load", "High Load", 4, [0.0229, 0.0106, -1.2195]),
+    row("low_load", "Low Load", 4, [0.0175, -0.0009, 0.0985]),
+    row("high_noise", "High Noise", 4, [0.0284, 0.0012, -0.1337]),
+    row("uncertainty", "Uncertainty", 4, [0.0280, -0.0104, 1.1982]),
+    row("current", "With Current", 4, [0.0935, 0.0202, -2.3182]),
+];
 
 /// ē_fψ (Table II, column 3) is −115 × ē_fy: shown, not counted.
 pub const DEPENDENT: (usize, usize) = (1, 2);
@@ -179,7 +233,7 @@ fn scatter_text(s: &[[f64; 3]; 2]) -> String {
     for t in 0..2 {
         for k in 0..3 {
             if (t, k) != DEPENDENT {
-                parts.push(format!("{} {}", names[t][k], crate::report::sci(s[t][k])));
+                parts.push(format!("{} {:.3e}", names[t][k], s[t][k]));
             }
         }
     }

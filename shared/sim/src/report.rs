@@ -6,57 +6,7 @@ use crate::outcome::{Metrics, RunInfo};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// One row of the paper's Table I or II: the values as printed, in units of `10^exponent`
-/// (Table I: m, m, rad; Table II: N, N, N m).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaperRow {
-    /// Our scenario name (`RunInfo.scenario`) for this case.
-    pub scenario: &'static str,
-    /// The case as the paper names it.
-    pub case: &'static str,
-    /// The row's multiplier is 10^exponent.
-    pub exponent: i32,
-    pub values: [f64; 3],
-}
-
-impl PaperRow {
-    /// The values in SI units.
-    pub fn si(&self) -> [f64; 3] {
-        self.values.map(|v| v * 10f64.powi(self.exponent))
-    }
-}
-
-const fn row(scenario: &'static str, case: &'static str, exponent: i32, values: [f64; 3]) -> PaperRow {
-    PaperRow {
-        scenario,
-        case,
-        exponent,
-        values,
-    }
-}
-
-/// The paper's Table I, integrated error of the position estimate: ē_x (m), ē_y (m), ē_ψ (rad).
-pub const PAPER_TABLE_I: [PaperRow; 7] = [
-    row("sea_state_0", "Sea State 0", -3, [0.1174, -0.0117, -0.0002]),
-    row("sea_state_2", "Sea State 2", -3, [-0.1079, -3.3436, 0.2169]),
-    row("high_load", "High Load", -3, [0.9829, -3.0466, -0.0527]),
-    row("low_load", "Low Load", -3, [-0.7234, -3.8001, -0.0658]),
-    row("high_noise", "High Noise", -3, [-0.2719, -3.7896, -0.0663]),
-    row("uncertainty", "Uncertainty", -3, [-0.5393, -7.6165, -0.1303]),
-    row("current", "With Current", -2, [-3.4018, -2.5481, -0.0122]),
-];
-
-/// The paper's Table II, integrated error of the crane-force estimate: ē_fx (N), ē_fy (N),
-/// ē_fψ (N m).
-pub const PAPER_TABLE_II: [PaperRow; 7] = [
-    row("sea_state_0", "Sea State 0", 4, [0.0028, 0.0001, -0.0072]),
-    row("sea_state_2", "Sea State 2", 4, [0.0002, 0.0306, -3.5198]),
-    row("high_load", "High Load", 4, [0.0229, 0.0106, -1.2195]),
-    row("low_load", "Low Load", 4, [0.0175, -0.0009, 0.0985]),
-    row("high_noise", "High Noise", 4, [0.0284, 0.0012, -0.1337]),
-    row("uncertainty", "Uncertainty", 4, [0.0280, -0.0104, 1.1982]),
-    row("current", "With Current", 4, [0.0935, 0.0202, -2.3182]),
-];
+pub use crate::agreement::{PAPER_TABLE_I, PAPER_TABLE_II, PaperRow};
 
 /// Placeholder for a value we do not have.
 pub const MISSING: &str = "—";
