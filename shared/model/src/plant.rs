@@ -542,8 +542,7 @@ impl Plant {
 
     /// The mean wind load at the current pose with the vessel at rest (body axes; zero without
     /// wind).
-    pub fn mean_wind_load(&mut self) -> Vec6 {
-        self.prepare();
+    pub fn mean_wind_load(&self) -> Vec6 {
         match &self.wind {
             Some(f) => {
                 let (speed, from) = f.mean();

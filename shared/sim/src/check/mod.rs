@@ -71,40 +71,7 @@ pub fn lookup<'a>(v: &'a serde_json::Value, path: &str) -> Option<&'a serde_json
     Some(cur)
 }
 
-/// The leaves of a JSON value (numbers, booleans, text and nulls) by dotted path, in the
-/// value's own order of keys; `skip` names top-level keys left out.
-pub fn leaves(v: &serde_json::Value, skip: &[&str]) -> Vec<(String, serde_json::Value)> {
-    fn walk(v: &serde_json::Value, prefix: &str, out: &mut Vec<(String, serde_json::Value)>) {
-        match v {
-            serde_json::Value::Object(m) => {
-                for (k, x) in m {
-                    let p = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    walk(x, &p, out);
-                }
-            }
-            serde_json::Value::Array(a) => {
-                for (i, x) in a.iter().enumerate() {
-                    walk(x, &format!("{prefix}[{i}]"), out);
-                }
-            }
-            leaf => out.push((prefix.to_string(), leaf.clone())),
-        }
-    }
-    let mut out = Vec::new();
-    match v {
-        serde_json::Value::Object(m) => {
-            for (k, x) in m.iter().filter(|(k, _)| !skip.contains(&k.as_str())) {
-                walk(x, k, &mut out);
-            }
-        }
-        other => walk(other, "", &mut out),
-    }
-    out
-}
+pub use crate::sweep::leaves;
 
 #[cfg(test)]
 mod tests {

@@ -173,40 +173,50 @@ pub fn sweep(
     ))
 }
 
-/// The numeric leaves of a JSON value as dotted paths (`a.b`, `a[2]`); nulls are left out.
-pub fn flatten(v: &serde_json::Value, prefix: &str, out: &mut BTreeMap<String, f64>) {
-    match v {
-        serde_json::Value::Number(n) => {
-            if let Some(x) = n.as_f64() {
-                out.insert(prefix.to_string(), x);
+/// The leaves of a JSON value (numbers, booleans, text and nulls) by dotted path, in the
+/// value's own order of keys; `skip` names top-level keys left out.
+pub fn leaves(v: &serde_json::Value, skip: &[&str]) -> Vec<(String, serde_json::Value)> {
+    fn walk(v: &serde_json::Value, prefix: &str, out: &mut Vec<(String, serde_json::Value)>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    let p = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    walk(x, &p, out);
+                }
             }
-        }
-        serde_json::Value::Object(m) => {
-            for (k, x) in m {
-                let p = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(x, &p, out);
+            serde_json::Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    walk(x, &format!("{prefix}[{i}]"), out);
+                }
             }
+            leaf => out.push((prefix.to_string(), leaf.clone())),
         }
-        serde_json::Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                flatten(x, &format!("{prefix}[{i}]"), out);
-            }
-        }
-        _ => {}
     }
+    let mut out = Vec::new();
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m.iter().filter(|(k, _)| !skip.contains(&k.as_str())) {
+                walk(x, k, &mut out);
+            }
+        }
+        other => walk(other, "", &mut out),
+    }
+    out
 }
 
 /// The numeric metrics of one run's evaluation.
 pub fn metric_values(e: &Evaluation) -> BTreeMap<String, f64> {
-    let mut out = BTreeMap::new();
-    if let Ok(v) = serde_json::to_value(e) {
-        flatten(&v, "", &mut out);
-    }
-    out
+    let Ok(v) = serde_json::to_value(e) else {
+        return BTreeMap::new();
+    };
+    leaves(&v, &[])
+        .into_iter()
+        .filter_map(|(k, x)| Some((k, x.as_f64()?)))
+        .collect()
 }
 
 /// Mean, sample standard deviation and worst case of `(seed, value)` pairs.
