@@ -69,6 +69,7 @@ pub fn run(a: &Args) -> Result<()> {
             seed: None,
             duration: Some(td),
             plots: false,
+            output: Default::default(),
         },
         &mut |_, _| {},
     )

@@ -54,6 +54,7 @@ fn one_run(a: &Args, path: &Path, name: &str, nice: i32) -> Result<Outcome> {
         data_dir: None,
         name: Some(name.to_string()),
         plots: false,
+        output: Default::default(),
         waiting,
         spin_us,
         fail: None,

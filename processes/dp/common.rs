@@ -17,6 +17,31 @@ pub struct RunArgs {
     pub data_dir: Option<PathBuf>,
 }
 
+/// The time-series files of a run (docs/logs.md).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct OutputArgs {
+    /// Time-series files: csv (timeseries.csv, the default), parquet (timeseries.parquet, or
+    /// rolled segments with an index) or both.
+    #[arg(long, value_name = "csv|parquet|both")]
+    pub format: Option<dp_sim::columnar::Format>,
+    /// Roll the Parquet log into segments (timeseries-0001.parquet, …, timeseries.index.json)
+    /// by size (64MB, 1GiB) or simulated time (30min, 1h).
+    #[arg(long, value_name = "SIZE|TIME")]
+    pub roll: Option<dp_sim::columnar::Roll>,
+}
+
+impl OutputArgs {
+    /// The output, with `default` the format when none is given.
+    pub fn output(&self, default: dp_sim::columnar::Output) -> anyhow::Result<dp_sim::columnar::Output> {
+        let o = dp_sim::columnar::Output {
+            format: self.format.unwrap_or(default.format),
+            roll: self.roll.or(default.roll),
+        };
+        o.check().map_err(|e| anyhow::anyhow!(e))?;
+        Ok(o)
+    }
+}
+
 /// `--plant NAME`: a radiation model by its vessel-file name.
 pub fn parse_plant(s: &str) -> Result<dp_config::vessel::Hydrodynamics, String> {
     match s {

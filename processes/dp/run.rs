@@ -35,6 +35,13 @@ pub struct Args {
     /// Skip the PNG/SVG plots.
     #[arg(long)]
     no_plots: bool,
+    #[command(flatten)]
+    output: crate::common::OutputArgs,
+    /// Paced mode: run until stopped (SIGINT, SIGTERM, or a TUI's stop) instead of for the
+    /// scenario's duration, at most 365 days; the time series then defaults to Parquet rolled
+    /// every hour (docs/logs.md).
+    #[arg(long, conflicts_with = "duration")]
+    until_stopped: bool,
     /// How the processes wait for their inputs: block in a WaitSet, or poll briefly first.
     #[arg(long, value_enum, default_value = "block")]
     waiting: Waiting,
@@ -93,7 +100,20 @@ fn parse_fail(s: &str) -> Result<(Role, u64)> {
     Ok((role, tick.parse().map_err(|e| anyhow!("--fail-at-tick {s:?}: {e}"))?))
 }
 
+/// The longest `--until-stopped` run (s): a year.
+const UNTIL_STOPPED_S: f64 = 365.0 * 86400.0;
+
 pub fn run(a: Args) -> Result<()> {
+    if a.until_stopped && a.mode != Mode::Paced {
+        bail!("--until-stopped needs --mode paced (a lockstep run has a length: --duration)");
+    }
+    let default_output = match a.until_stopped {
+        true => dp_sim::columnar::Output {
+            format: dp_sim::columnar::Format::Parquet,
+            roll: Some(dp_sim::columnar::Roll::Seconds(3600.0)),
+        },
+        false => Default::default(),
+    };
     let opts = LaunchOptions {
         scenario: dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?,
         gains: a
@@ -105,10 +125,15 @@ pub fn run(a: Args) -> Result<()> {
         mode: a.mode,
         speed: a.speed,
         seed: a.run.seed,
-        duration: a.run.duration,
+        duration: if a.until_stopped {
+            Some(UNTIL_STOPPED_S)
+        } else {
+            a.run.duration
+        },
         data_dir: a.run.data_dir.clone(),
         name: a.name.clone(),
         plots: !a.no_plots,
+        output: a.output.output(default_output)?,
         waiting: a.waiting,
         spin_us: a.spin_us,
         fail: a.fail_at_tick.as_deref().map(parse_fail).transpose()?,
@@ -203,6 +228,11 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("fallback (also in metrics.json): {f}");
     }
     match o.error {
+        // The end of a run until stopped: its files are complete.
+        Some(e) if a.until_stopped && e.starts_with(dp_pipeline::launcher::INTERRUPTED) => {
+            eprintln!("{e}: the run's files are closed");
+            Ok(())
+        }
         Some(e) => bail!(
             "{e} (metrics.json says incomplete, last tick {}; the {} rows written are kept in {})",
             m.last_tick.map_or("none".to_string(), |t| t.to_string()),

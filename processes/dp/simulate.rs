@@ -37,6 +37,8 @@ pub struct Args {
     /// Skip the PNG/SVG plots.
     #[arg(long)]
     no_plots: bool,
+    #[command(flatten)]
+    output: crate::common::OutputArgs,
 }
 
 /// Loads a scenario bundle (optionally with another gain file) and its vessel data.
@@ -80,6 +82,7 @@ fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo,
         seed: args.run.seed,
         duration: args.run.duration,
         plots: !args.no_plots,
+        output: args.output.output(Default::default())?,
     };
     let pb = progress_bar(&bundle.scenario.name);
     let hz = bundle.scenario.rates.control_hz;
@@ -94,7 +97,7 @@ fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo,
         pb.finish_and_clear();
     }
     let metrics = result.map_err(|e| {
-        if out.join("timeseries.csv").exists() {
+        if out.join("timeseries.csv").exists() || out.join(dp_sim::columnar::INDEX).exists() {
             anyhow!(
                 "{}: {e} (the rows written so far are kept in {})",
                 scenario.display(),

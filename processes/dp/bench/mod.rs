@@ -183,6 +183,7 @@ fn run_pipeline(
         data_dir: a.data_dir.clone(),
         name: Some(name.to_string()),
         plots: false,
+        output: Default::default(),
         waiting: w,
         spin_us,
         fail: None,
@@ -383,6 +384,7 @@ fn throughput(a: &Args, s: &Setup) -> Result<Vec<Throughput>> {
             seed: None,
             duration: Some(td),
             plots: false,
+            output: Default::default(),
         },
         &mut |_, _| {},
     )

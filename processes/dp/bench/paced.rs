@@ -76,6 +76,7 @@ pub fn study(a: &Args, scenario: &Path, name: &str) -> Result<String> {
             data_dir: a.data_dir.clone(),
             name: Some(format!("{name}-rt")),
             plots: false,
+            output: Default::default(),
             waiting: Waiting::Block,
             spin_us: 0,
             fail: None,

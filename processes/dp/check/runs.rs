@@ -141,6 +141,7 @@ fn in_process(u: &Unit, data: &VesselData) -> Option<String> {
         seed: Some(u.seed),
         duration: Some(u.case.duration_s),
         plots: false,
+        output: Default::default(),
     };
     simulate(&u.case.bundle, data, &opts, &mut |_, _| {}).err()
 }

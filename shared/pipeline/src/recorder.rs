@@ -10,7 +10,6 @@ use dp_sim::run::Recorder;
 use dp_transport::ports::{In, Out, Stamped, Svc};
 use iceoryx2::prelude::*;
 use std::collections::VecDeque;
-use std::path::PathBuf;
 
 /// The four data queues; rows are assembled from them in tick order.
 struct Rows {
@@ -189,7 +188,6 @@ pub struct LiveRecorder<'r> {
     taps: (Out<Truth>, Out<Meas>, Out<Est>, Out<Ctl>),
     rows: Rows,
     rec: &'r mut Recorder,
-    csv: PathBuf,
 }
 
 /// What one batch of recording ended with.
@@ -207,7 +205,7 @@ impl<'r> LiveRecorder<'r> {
     /// Subscribes to the tick channels (no listener: a notification would wake the recorder
     /// in the middle of a hand-over, and on a shared CPU it would run its row before the next
     /// process of the chain; a deep buffer, batches instead) and opens the telemetry.
-    pub fn open(n: &Node<Svc>, rec: &'r mut Recorder, csv: PathBuf, limits: Limits) -> Result<Self> {
+    pub fn open(n: &Node<Svc>, rec: &'r mut Recorder, limits: Limits) -> Result<Self> {
         Ok(Self {
             truth: In::open_recorder(n, Channel::Truth, false)?,
             meas: In::open_recorder(n, Channel::Meas, false)?,
@@ -232,7 +230,6 @@ impl<'r> LiveRecorder<'r> {
                 done: 0,
             },
             rec,
-            csv,
         })
     }
 
@@ -247,7 +244,7 @@ impl<'r> LiveRecorder<'r> {
         while let Some(next) = self.rows.pop() {
             match next {
                 Next::Row(r, gv, raw) => {
-                    self.rec.push(&r).map_err(|e| anyhow!("{}: {e}", self.csv.display()))?;
+                    self.rec.push(&r, gv).map_err(|e| anyhow!(e))?;
                     self.telemetry.send(telemetry(&r, gv, speed, overruns))?;
                     let (t, m, e, c) = *raw;
                     self.taps.0.send(t)?;
@@ -267,8 +264,8 @@ impl<'r> LiveRecorder<'r> {
     /// tick out); no telemetry.
     pub fn flush(&mut self) -> Result<()> {
         self.rows.pull(&self.truth, &self.meas, &self.est, &self.ctl)?;
-        while let Some(Next::Row(r, _, _)) = self.rows.pop() {
-            self.rec.push(&r).map_err(|e| anyhow!("{}: {e}", self.csv.display()))?;
+        while let Some(Next::Row(r, gv, _)) = self.rows.pop() {
+            self.rec.push(&r, gv).map_err(|e| anyhow!(e))?;
         }
         Ok(())
     }

@@ -4,6 +4,7 @@
 pub mod agreement;
 pub mod check;
 pub mod closed_loop;
+pub mod columnar;
 pub mod estimators;
 pub mod fastfmt;
 pub mod metrics;

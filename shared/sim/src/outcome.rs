@@ -112,44 +112,58 @@ pub struct GainVersion {
     pub rmse: [f64; 3],
 }
 
-impl GainVersion {
-    /// The figures of every version of a run's `changes` over `series` (one row per tick);
-    /// empty when there was no change.
-    pub fn of_run(changes: &[GainChange], series: &crate::series::Series) -> Vec<Self> {
-        let n = series.t.len() as u64;
-        if changes.is_empty() || n == 0 || series.est_x.len() as u64 != n {
-            return Vec::new();
+/// The figures of [`GainVersion`], kept as the rows are written: one open segment per run of
+/// ticks with the same gains version (the version the estimate carries), constant memory per
+/// version.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GainVersions {
+    done: Vec<GainVersion>,
+    /// The open segment: version, first tick, ticks, sums and sums of squares of the errors.
+    open: Option<(u64, u64, u64, [f64; 3], [f64; 3])>,
+    /// A row without an estimate: no per-version figures for this run.
+    incomplete: bool,
+}
+
+impl GainVersions {
+    /// Row `tick` with the estimate's pose error (N, E in m; ψ in rad, wrapped) under gains
+    /// `version`, or no estimate.
+    pub fn push(&mut self, tick: u64, version: u64, error: Option<[f64; 3]>) {
+        let Some(e) = error else {
+            self.incomplete = true;
+            return;
+        };
+        if self.open.is_some_and(|o| o.0 != version) {
+            self.close();
         }
-        let mut starts: Vec<(u64, u64)> = vec![(0, 0)];
-        starts.extend(changes.iter().map(|c| (c.version, c.tick.min(n))));
-        let mut out = Vec::new();
-        for (i, &(version, from)) in starts.iter().enumerate() {
-            let to = starts.get(i + 1).map_or(n, |s| s.1);
-            if to <= from {
-                continue;
-            }
-            let (mut sum, mut sq) = ([0.0; 3], [0.0; 3]);
-            for k in from as usize..to as usize {
-                let e = [
-                    series.est_x[k] - series.x[k],
-                    series.est_y[k] - series.y[k],
-                    dp_model::math::ssa(series.est_psi[k] - series.psi[k]),
-                ];
-                for d in 0..3 {
-                    sum[d] += e[d];
-                    sq[d] += e[d] * e[d];
-                }
-            }
-            let m = (to - from) as f64;
-            out.push(Self {
+        let o = self.open.get_or_insert((version, tick, 0, [0.0; 3], [0.0; 3]));
+        o.2 += 1;
+        for d in 0..3 {
+            o.3[d] += e[d];
+            o.4[d] += e[d] * e[d];
+        }
+    }
+
+    fn close(&mut self) {
+        if let Some((version, from, n, sum, sq)) = self.open.take() {
+            let m = n as f64;
+            self.done.push(GainVersion {
                 version,
                 from_tick: from,
-                to_tick: to,
+                to_tick: from + n,
                 mean_error: sum.map(|v| v / m),
                 rmse: sq.map(|v| (v / m).sqrt()),
             });
         }
-        out
+    }
+
+    /// Every version's figures; empty when the run had no gain change (`changes`) or a row
+    /// without an estimate.
+    pub fn finish(mut self, changes: &[GainChange]) -> Vec<GainVersion> {
+        self.close();
+        if changes.is_empty() || self.incomplete {
+            return Vec::new();
+        }
+        self.done
     }
 }
 

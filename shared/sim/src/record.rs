@@ -1,6 +1,7 @@
 //! One row per control tick: the truth, the measurement, the estimate and the command, in one
 //! fixed column order shared by every runner, and a CSV writer that only ever writes whole rows
-//! and flushes at every tick, so a crash never leaves a truncated row.
+//! and flushes at every tick, so a crash never leaves a truncated row (the Parquet log is in
+//! [`crate::columnar`]).
 //!
 //! Units: m, rad, m/s, rad/s, N, N m; body axes for loads and velocities, earth frame (NED) for
 //! positions. Row k holds the state at t_k, the measurement of t_k, the estimate after the
@@ -141,9 +142,46 @@ pub fn header(n_units: usize) -> Vec<String> {
     h
 }
 
-/// Formats one row into `out` (no trailing newline). f64 values use Rust's shortest
-/// round-trip form (`Display`'s text, written by [`crate::fastfmt::push_f64`] without
-/// `core::fmt`), so parsing a cell gives back the exact number.
+/// The unit of a column by its name (the header's naming rule): positions and lengths m,
+/// angles rad, velocities m/s and rad/s, forces N, moments N m, ballast t and t/h, propeller
+/// speed 1/s, stiffness N/m.
+pub fn unit(name: &str) -> &'static str {
+    let base = name.strip_prefix("meas_").or(name.strip_prefix("est_")).unwrap_or(name);
+    match base {
+        "t" => "s",
+        "x" | "y" | "z" | "wire_length" | "wire_unstretched" => "m",
+        "phi" | "theta" | "psi" | "wind_from" => "rad",
+        "u" | "v" | "w" | "wind_speed" => "m/s",
+        "p" | "q" | "r" => "rad/s",
+        "tension" | "tension_demand" | "bias_x" | "bias_y" => "N",
+        "bias_n" => "N m",
+        "k0" => "N/m",
+        b if b.starts_with("ballast_") && b.ends_with("_rate_t_per_h") => "t/h",
+        b if b.starts_with("ballast_") && b.ends_with("_t") => "t",
+        b if b.ends_with("_fx") || b.ends_with("_fy") || b.ends_with("_fz") => "N",
+        b if b.ends_with("_mx") || b.ends_with("_my") || b.ends_with("_mz") => "N m",
+        b if b.starts_with("thr") && (b.ends_with("_demand") || b.ends_with("_thrust")) => "N",
+        b if b.starts_with("thr") && b.ends_with("_rps") => "1/s",
+        _ => "",
+    }
+}
+
+/// Appends one row's cells to `out`, comma-separated (no trailing newline): f64 values in Rust's
+/// shortest round-trip form (`Display`'s text, written by [`crate::fastfmt::push_f64`] without
+/// `core::fmt`), so parsing a cell gives back the exact number; an absent value (no estimate)
+/// is an empty cell. Every writer of rows as text uses it (the CSV, and Parquet read back).
+pub fn push_cells(values: &[Option<f64>], out: &mut String) {
+    for (i, v) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        if let Some(v) = v {
+            crate::fastfmt::push_f64(out, *v);
+        }
+    }
+}
+
+/// A row's values in the header's order: truth, per unit, estimate.
 pub struct RowFormat {
     truth: Vec<(&'static str, Getter)>,
     est: Vec<(&'static str, EstGetter)>,
@@ -163,27 +201,48 @@ impl RowFormat {
         header(self.n_units)
     }
 
+    /// Columns that are absent (None) in a run without an observer: the estimate's.
+    pub fn optional(&self) -> std::ops::Range<usize> {
+        let first = self.truth.len() + 3 * self.n_units;
+        first..first + self.est.len()
+    }
+
+    /// Appends row `r` as CSV cells to `out` ([`push_cells`]).
     pub fn write(&self, r: &TickRecord, out: &mut String) {
-        let mut first = true;
-        let mut cell = |out: &mut String, v: Option<f64>| {
-            if !first {
-                out.push(',');
-            }
-            first = false;
-            if let Some(v) = v {
-                crate::fastfmt::push_f64(out, v);
-            }
-        };
-        for (_, g) in &self.truth {
-            cell(out, Some(g(r)));
-        }
+        let mut values = Vec::new();
+        self.values(r, &mut values);
+        push_cells(&values, out);
+    }
+
+    /// Row `r`'s values into `out` (cleared first).
+    pub fn values(&self, r: &TickRecord, out: &mut Vec<Option<f64>>) {
+        out.clear();
+        out.extend(self.truth.iter().map(|(_, g)| Some(g(r))));
         for i in 0..self.n_units {
-            cell(out, Some(r.act.demands[i]));
-            cell(out, Some(r.truth.units[i].thrust));
-            cell(out, Some(r.truth.units[i].speed));
+            out.extend([
+                Some(r.act.demands[i]),
+                Some(r.truth.units[i].thrust),
+                Some(r.truth.units[i].speed),
+            ]);
         }
-        for (_, g) in &self.est {
-            cell(out, r.est.as_ref().map(g));
+        out.extend(self.est.iter().map(|(_, g)| r.est.as_ref().map(g)));
+    }
+}
+
+/// A file that could not be written: its path and why (e.g. the disk is full).
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct WriteError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl WriteError {
+    pub fn at(path: &Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+        move |source| Self {
+            path: path.to_path_buf(),
+            source,
         }
     }
 }
@@ -193,32 +252,37 @@ pub struct RowWriter {
     path: PathBuf,
     file: File,
     format: RowFormat,
+    values: Vec<Option<f64>>,
     line: String,
     rows: u64,
 }
 
 impl RowWriter {
-    pub fn create(path: &Path, n_units: usize) -> std::io::Result<Self> {
-        let mut file = File::create(path)?;
+    pub fn create(path: &Path, n_units: usize) -> Result<Self, WriteError> {
+        let mut file = File::create(path).map_err(WriteError::at(path))?;
         let format = RowFormat::new(n_units);
         let mut head = format.header().join(",");
         head.push('\n');
-        file.write_all(head.as_bytes())?;
+        file.write_all(head.as_bytes()).map_err(WriteError::at(path))?;
         Ok(Self {
             path: path.to_path_buf(),
             file,
             format,
+            values: Vec::new(),
             line: String::with_capacity(4096),
             rows: 0,
         })
     }
 
     /// Writes one row in a single `write` call (whole rows only).
-    pub fn push(&mut self, r: &TickRecord) -> std::io::Result<()> {
+    pub fn push(&mut self, r: &TickRecord) -> Result<(), WriteError> {
+        self.format.values(r, &mut self.values);
         self.line.clear();
-        self.format.write(r, &mut self.line);
+        push_cells(&self.values, &mut self.line);
         self.line.push('\n');
-        self.file.write_all(self.line.as_bytes())?;
+        self.file
+            .write_all(self.line.as_bytes())
+            .map_err(WriteError::at(&self.path))?;
         self.rows += 1;
         Ok(())
     }
@@ -231,9 +295,9 @@ impl RowWriter {
         &self.path
     }
 
-    pub fn finish(mut self) -> std::io::Result<u64> {
-        self.file.flush()?;
-        self.file.sync_data()?;
+    pub fn finish(mut self) -> Result<u64, WriteError> {
+        let at = WriteError::at(&self.path);
+        self.file.flush().and_then(|()| self.file.sync_data()).map_err(at)?;
         Ok(self.rows)
     }
 }

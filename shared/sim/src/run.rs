@@ -4,11 +4,13 @@
 //! same files from the same rows.
 
 use crate::closed_loop::ClosedLoop;
-use crate::metrics::evaluate;
-pub use crate::outcome::{GainChange, Metrics, RunInfo, RunMetrics, WallClock};
-use crate::record::{RowWriter, TickRecord};
+use crate::columnar::{Identity, Output, ParquetLog};
+use crate::metrics::{Evaluator, Sample};
+pub use crate::outcome::{GainChange, GainVersions, Metrics, RunInfo, RunMetrics, WallClock};
+use crate::record::{RowWriter, TickRecord, WriteError};
 use crate::series::Series;
 use dp_config::ScenarioBundle;
+use dp_model::math::ssa;
 use dp_model::plant::VesselData;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicI32, Ordering};
@@ -41,61 +43,108 @@ pub struct RunOptions {
     pub duration: Option<f64>,
     /// Write PNG/SVG plots.
     pub plots: bool,
+    /// The time-series files (CSV, Parquet, both; the Parquet roll).
+    pub output: Output,
 }
 
-/// Collects rows: writes each to the CSV at once and keeps the series for the evaluation.
+/// Entries per column of the recorder's plot series (≈ 55 min at 10 Hz: a 30-minute scenario's
+/// plots show every tick; a longer run's show min/max buckets).
+pub const PLOT_CAPACITY: usize = 1 << 15;
+
+/// Collects rows: writes each at once (CSV, Parquet or both: [`Output`]), evaluates it
+/// ([`Evaluator`]) and keeps the bounded series of the plots, so its memory does not grow with
+/// the run.
 pub struct Recorder {
-    writer: RowWriter,
+    csv: Option<RowWriter>,
+    parquet: Option<ParquetLog>,
+    evaluator: Evaluator,
+    versions: GainVersions,
     series: Series,
     last_tick: Option<u64>,
 }
 
 impl Recorder {
-    pub fn create(out: &Path, n_units: usize) -> std::io::Result<Self> {
-        std::fs::create_dir_all(out)?;
+    pub fn create(out: &Path, n_units: usize, info: &RunInfo, output: Output) -> Result<Self, WriteError> {
+        std::fs::create_dir_all(out).map_err(WriteError::at(out))?;
+        let mut series = Series::bounded(PLOT_CAPACITY);
+        series.setpoint = info.setpoint;
+        series.profile = info.profile;
+        let identity = Identity {
+            scenario: info.scenario.clone(),
+            seed: info.seed,
+            gains_file: info.gains_file.clone(),
+            plant: info.plant.clone(),
+            control_hz: info.control_hz,
+            dp_version: env!("CARGO_PKG_VERSION").into(),
+        };
         Ok(Self {
-            writer: RowWriter::create(&out.join("timeseries.csv"), n_units)?,
-            series: Series::default(),
+            csv: match output.format.csv() {
+                true => Some(RowWriter::create(&out.join("timeseries.csv"), n_units)?),
+                false => None,
+            },
+            parquet: match output.format.parquet() {
+                true => Some(ParquetLog::create(out, n_units, output.roll, &identity)?),
+                false => None,
+            },
+            evaluator: Evaluator::new(info.setpoint, info.profile),
+            versions: GainVersions::default(),
+            series,
             last_tick: None,
         })
     }
 
-    pub fn push(&mut self, r: &TickRecord) -> std::io::Result<()> {
-        self.writer.push(r)?;
+    /// Writes row `r`, computed with the observer's gains `gains_version` (0: the gain file's).
+    pub fn push(&mut self, r: &TickRecord, gains_version: u64) -> Result<(), WriteError> {
+        if let Some(w) = &mut self.csv {
+            w.push(r)?;
+        }
+        if let Some(w) = &mut self.parquet {
+            w.push(r, gains_version)?;
+        }
+        let sample = Sample::of(r);
+        self.evaluator.push(&sample);
+        let error = sample
+            .est
+            .map(|(e, _)| [e[0] - sample.pose[0], e[1] - sample.pose[1], ssa(e[2] - sample.pose[2])]);
+        self.versions.push(r.tick, gains_version, error);
         self.series.push(r);
         self.last_tick = Some(r.tick);
         Ok(())
     }
 
+    /// The plot series (bounded: [`PLOT_CAPACITY`]).
     pub fn series(&self) -> &Series {
         &self.series
     }
 
     pub fn rows(&self) -> u64 {
-        self.writer.rows()
+        self.evaluator.ticks()
     }
 
-    /// Closes the CSV and writes metrics, report and plots.
-    pub fn finish(mut self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, String> {
-        self.series.setpoint = info.setpoint;
-        self.series.profile = info.profile;
-        let rows = self.writer.rows();
-        self.writer
-            .finish()
-            .map_err(|e| format!("{}: {e}", out.join("timeseries.csv").display()))?;
-        let evaluation = evaluate(&self.series);
+    /// Closes the time series (the CSV, the last Parquet segment) and writes metrics, report
+    /// and plots.
+    pub fn finish(self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, String> {
+        let rows = self.evaluator.ticks();
+        if let Some(w) = self.csv {
+            w.finish().map_err(|e| e.to_string())?;
+        }
+        if let Some(w) = self.parquet {
+            w.finish().map_err(|e| e.to_string())?;
+        }
+        let t_end = self.evaluator.t_end();
+        let evaluation = self.evaluator.finish();
         let complete = end.error.is_none() && rows >= info.ticks();
         let metrics = Metrics {
             run: RunMetrics {
                 scenario: info.scenario.clone(),
                 seed: info.seed,
-                t_end: self.series.t.last().copied().unwrap_or(0.0),
+                t_end,
                 steps: rows,
                 complete,
                 last_tick: self.last_tick,
                 error: end.error,
                 evaluation,
-                gain_versions: crate::outcome::GainVersion::of_run(&end.gain_changes, &self.series),
+                gain_versions: self.versions.finish(&end.gain_changes),
                 gain_changes: end.gain_changes,
                 fallbacks: end.fallbacks,
             },
@@ -155,8 +204,7 @@ pub fn simulate(
     let info = RunInfo::new(bundle, seed, duration);
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
     let n_units = lp.plant.units();
-    let mut rec = Recorder::create(&opts.out, n_units)
-        .map_err(|e| format!("cannot create the output directory {}: {e}", opts.out.display()))?;
+    let mut rec = Recorder::create(&opts.out, n_units, &info, opts.output).map_err(|e| e.to_string())?;
     let total = info.ticks();
     let every = (bundle.scenario.rates.control_hz.round() as u64).max(1);
     let start = Instant::now();
@@ -170,9 +218,14 @@ pub fn simulate(
             break;
         }
         match lp.tick() {
-            Ok(r) => rec
-                .push(&r)
-                .map_err(|e| format!("{}: {e}", opts.out.join("timeseries.csv").display()))?,
+            Ok(r) => {
+                // A file that cannot be written (a full disk) ends the run in order: the rows
+                // before it stay, and metrics.json says why it stopped.
+                if let Err(e) = rec.push(&r, 0) {
+                    error = Some(format!("cannot write the time series: {e}"));
+                    break;
+                }
+            }
             Err(e) => {
                 error = Some(e.to_string());
                 break;

@@ -98,6 +98,7 @@ fn run_to(name: &str, out: &Path) -> Metrics {
         seed: None,
         duration: None,
         plots: true,
+        output: Default::default(),
     };
     simulate(&b, &data(&b), &opts, &mut |_, _| {}).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
@@ -185,6 +186,7 @@ fn offline_observer_reproduces_the_run_exactly() {
         seed: None,
         duration: Some(200.0),
         plots: false,
+        output: Default::default(),
     };
     simulate(&b, &d, &opts, &mut |_, _| {}).unwrap();
     let csv = dir.path().join("timeseries.csv");

@@ -133,6 +133,7 @@ fn the_joint_observer_of_the_comparison_gives_the_runs_metrics() {
         seed: None,
         duration: Some(200.0),
         plots: false,
+        output: Default::default(),
     };
     simulate(&b, &d, &opts, &mut |_, _| {}).unwrap();
     let m: serde_json::Value =

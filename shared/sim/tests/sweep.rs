@@ -48,6 +48,7 @@ fn a_tiny_sweep_is_deterministic_and_its_statistics_are_those_of_the_runs() {
             seed: Some(seed),
             duration: Some(60.0),
             plots: false,
+            output: Default::default(),
         };
         let m = simulate(&p.base, &d, &opts, &mut |_, _| {}).unwrap();
         assert_eq!(m.evaluation, a.runs[k].metrics.evaluation, "seed {seed}");

@@ -9,7 +9,7 @@ pub mod split;
 mod supervise;
 
 pub use spawn::{BIN_DIR_ENV, bin_dir, parse_exec, role_key};
-pub use supervise::{READY_TIMEOUT, RECORD_PERIOD, STOP_GRACE};
+pub use supervise::{INTERRUPTED, READY_TIMEOUT, RECORD_PERIOD, STOP_GRACE};
 
 use crate::recorder::LiveRecorder;
 use anyhow::{Context, Result, anyhow, bail};
@@ -49,6 +49,8 @@ pub struct LaunchOptions {
     /// Run name (selects the iceoryx2 prefix); default: unique from pid and time.
     pub name: Option<String>,
     pub plots: bool,
+    /// The time-series files (CSV, Parquet, both; the Parquet roll).
+    pub output: dp_sim::columnar::Output,
     pub waiting: Waiting,
     pub spin_us: u64,
     /// Test hook: this process panics at this tick.
@@ -239,7 +241,7 @@ fn launch_inner(
         ..
     } = &prep;
     let (total, n_units) = (*total, *n_units);
-    let mut rec = Recorder::create(&opts.out, n_units).map_err(|e| anyhow!("{}: {e}", opts.out.display()))?;
+    let mut rec = Recorder::create(&opts.out, n_units, info, opts.output).map_err(|e| anyhow!(e))?;
     let mut state = RunState::default();
     // The processes inherit the launcher's affinity. Polling processes on one CPU would take it
     // from the one that has work: spin-then-block, spin and a paced run's anticipation (every
@@ -267,7 +269,7 @@ fn launch_inner(
         let services = Services::create(&node)?;
         let ports = LauncherPorts::open(&node)?;
         let limits = dp_msgs::Limits::of(&prep.bundle);
-        let recorder = LiveRecorder::open(&node, &mut rec, opts.out.join("timeseries.csv"), limits)?;
+        let recorder = LiveRecorder::open(&node, &mut rec, limits)?;
         trace("dp run", "services created");
         // A split run: the link opens this domain's services and stands in for the other
         // side's ports before any local role starts.

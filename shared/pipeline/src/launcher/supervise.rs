@@ -17,6 +17,9 @@ use dp_transport::sys::{SignalFd, describe_exit, signal_name, trace};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
+/// How the error of a run stopped by SIGINT or SIGTERM begins.
+pub const INTERRUPTED: &str = "interrupted by ";
+
 /// How long the processes may take from spawn to the barrier.
 pub const READY_TIMEOUT: Duration = Duration::from_secs(60);
 /// How long the processes may take to leave after `Stop` before they are killed.
@@ -284,14 +287,14 @@ impl<'a, 'r> Supervisor<'a, 'r> {
         Ok(())
     }
 
-    /// SIGINT / SIGTERM stop the run in order.
+    /// SIGINT / SIGTERM stop the run in order (the run's error starts with [`INTERRUPTED`]).
     fn on_signals(&mut self, signals: &[i32]) -> Result<()> {
         for &s in signals {
             if s == libc::SIGINT || s == libc::SIGTERM {
                 if self.phase != Phase::Stopping {
                     eprintln!("dp run: {} received: stopping the run in order", signal_name(s));
                     self.state.fail(format!(
-                        "interrupted by {} after {} of {} ticks",
+                        "{INTERRUPTED}{} after {} of {} ticks",
                         signal_name(s),
                         self.rec.rows(),
                         self.total

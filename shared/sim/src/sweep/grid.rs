@@ -3,9 +3,8 @@
 
 use super::{Prepared, RunClock, RunMetrics, SweepRun, Vary, shard};
 use crate::closed_loop::ClosedLoop;
-use crate::metrics::evaluate;
+use crate::metrics::{Evaluator, Sample};
 use crate::run::{Metrics, RunInfo, WallClock};
-use crate::series::Series;
 use dp_config::ScenarioBundle;
 use dp_model::plant::VesselData;
 use serde::{Deserialize, Serialize};
@@ -23,18 +22,14 @@ pub fn run_seed(
     let info = RunInfo::new(bundle, seed, duration);
     let start = Instant::now();
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
-    let mut series = Series {
-        setpoint: info.setpoint,
-        profile: info.profile,
-        ..Series::default()
-    };
+    let mut evaluator = Evaluator::new(info.setpoint, info.profile);
     let mut error = None;
     let mut last_tick = None;
     for _ in 0..info.ticks() {
         match lp.tick() {
             Ok(r) => {
                 last_tick = Some(r.tick);
-                series.push(&r);
+                evaluator.push(&Sample::of(&r));
             }
             Err(e) => {
                 error = Some(e.to_string());
@@ -42,19 +37,19 @@ pub fn run_seed(
             }
         }
     }
-    let rows = series.len() as u64;
+    let rows = evaluator.ticks();
     let seconds = start.elapsed().as_secs_f64();
     let simulated = rows as f64 / info.control_hz;
     Ok(Metrics {
         run: RunMetrics {
             scenario: info.scenario.clone(),
             seed,
-            t_end: series.t.last().copied().unwrap_or(0.0),
+            t_end: evaluator.t_end(),
             steps: rows,
             complete: error.is_none() && rows >= info.ticks(),
             last_tick,
             error,
-            evaluation: evaluate(&series),
+            evaluation: evaluator.finish(),
             gain_changes: Vec::new(),
             gain_versions: Vec::new(),
             fallbacks: Vec::new(),

@@ -31,6 +31,7 @@ pub fn run_metrics(b: &ScenarioBundle, seed: Option<u64>) -> dp_sim::Metrics {
         seed,
         duration: None,
         plots: false,
+        output: Default::default(),
     };
     dp_sim::run::simulate(b, &data(b), &opts, &mut |_, _| {}).unwrap_or_else(|e| panic!("{}: {e}", b.scenario.name))
 }
