@@ -160,7 +160,7 @@ pub fn run(args: Args) -> Result<()> {
                     .file_stem()
                     .map(|s| s.to_string_lossy().to_string())
                     .unwrap_or_default();
-                dp_sim::Series::read_csv(&args.out.join(&name).join("timeseries.csv")).map(|s| (name, s))
+                dp_sim::Series::read(&args.out.join(&name)).map(|s| (name, s))
             })
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| anyhow!(e))?;

@@ -96,18 +96,12 @@ fn observer_setup(
 
 /// The rows of a logged run: `dp observe`'s input columns, and the truth where the log has it.
 fn replay_rows(path: &std::path::Path) -> Result<(PathBuf, Vec<dp_tui::state::tuning::TickRow>, Option<f64>)> {
-    let file = if path.is_dir() {
-        path.join("timeseries.csv")
-    } else {
-        path.to_path_buf()
-    };
-    let input = dp_sim::observe::read_input(&file, false).map_err(|e| anyhow!(e))?;
+    let input = dp_sim::observe::read_input(path, false).map_err(|e| anyhow!(e))?;
     let dt = dp_sim::observe::infer_dt(&input.rows);
-    // The truth columns, by line.
-    let mut rd = csv::ReaderBuilder::new()
-        .flexible(true)
-        .from_path(&file)
-        .with_context(|| format!("{}: cannot open", file.display()))?;
+    // The truth columns, by line (CSV or Parquet: `open_timeseries`).
+    let (rows, name) = dp_sim::columnar::open_timeseries(path).map_err(|e| anyhow!("cannot open: {e}"))?;
+    let file = PathBuf::from(name);
+    let mut rd = csv::ReaderBuilder::new().flexible(true).from_reader(rows);
     let head: Vec<String> = rd.headers()?.iter().map(|h| h.trim().to_string()).collect();
     let cols: Vec<Option<usize>> = ["x", "y", "psi", "crane_fx", "crane_fy", "crane_mz"]
         .iter()

@@ -7,6 +7,7 @@ pub mod closed_loop;
 pub mod columnar;
 pub mod estimators;
 pub mod fastfmt;
+pub mod memory;
 pub mod metrics;
 pub mod observe;
 pub mod outcome;

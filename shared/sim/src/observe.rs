@@ -64,7 +64,8 @@ pub struct Input {
 /// the column at fault and what is wrong with it.
 pub type RowCheck<'a> = &'a dyn Fn(&InputRow) -> Result<(), (String, String)>;
 
-/// Reads and checks the measurement CSV. With `skip_bad` false the first bad row is an error;
+/// Reads and checks the measurements: a CSV, a run's Parquet log or its directory
+/// ([`crate::columnar::open_timeseries`]). With `skip_bad` false the first bad row is an error;
 /// otherwise bad rows are collected and skipped. Missing columns are always an error.
 pub fn read_input(path: &Path, skip_bad: bool) -> Result<Input, String> {
     read_input_checked(path, skip_bad, &|_| Ok(()))
@@ -73,8 +74,8 @@ pub fn read_input(path: &Path, skip_bad: bool) -> Result<Input, String> {
 /// [`read_input`] with `check` applied to every row that parsed (a refused row is a bad row,
 /// with its line and column).
 pub fn read_input_checked(path: &Path, skip_bad: bool, check: RowCheck) -> Result<Input, String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("{}: cannot open: {e}", path.display()))?;
-    read_input_from_checked(file, &path.display().to_string(), skip_bad, check)
+    let (rows, name) = crate::columnar::open_timeseries(path).map_err(|e| format!("cannot open: {e}"))?;
+    read_input_from_checked(rows, &name, skip_bad, check)
 }
 
 /// [`read_input`] from any reader; `name` labels the errors.

@@ -198,4 +198,7 @@ pub struct WallClock {
     pub realtime_factor: f64,
     /// Paced mode: tick releases that came late (0 in lockstep).
     pub overruns: u64,
+    /// Resident memory of each process of the run ([`crate::memory`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub memory: Vec<crate::memory::ProcessMemory>,
 }

@@ -543,6 +543,7 @@ mod tests {
                 seconds: 1.5,
                 realtime_factor: 66.6,
                 overruns: 0,
+                memory: Vec::new(),
             },
         };
         (info, m)

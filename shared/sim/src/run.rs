@@ -207,6 +207,8 @@ pub fn simulate(
     let mut rec = Recorder::create(&opts.out, n_units, &info, opts.output).map_err(|e| e.to_string())?;
     let total = info.ticks();
     let every = (bundle.scenario.rates.control_hz.round() as u64).max(1);
+    let mut memory = crate::memory::MemoryWatch::new(info.control_hz);
+    let me = [("dp simulate", std::process::id())];
     let start = Instant::now();
     let mut error = None;
     for k in 0..total {
@@ -233,6 +235,7 @@ pub fn simulate(
         }
         if k % every == 0 {
             progress(k, total);
+            memory.sample(k, &me);
         }
     }
     progress(total, total);
@@ -247,6 +250,7 @@ pub fn simulate(
             seconds,
             realtime_factor: if seconds > 0.0 { simulated / seconds } else { 0.0 },
             overruns: 0,
+            memory: memory.finish(),
         },
     };
     let m = rec.finish(&opts.out, &info, end, opts.plots)?;

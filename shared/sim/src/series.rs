@@ -277,9 +277,11 @@ impl Series {
         }
     }
 
-    /// Reads the series back from a `timeseries.csv` written by [`crate::record::RowWriter`].
-    pub fn read_csv(path: &Path) -> Result<Self, String> {
-        let mut rd = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    /// Reads the series back from a run's time series, CSV or Parquet (a file, an index or the
+    /// run's directory: [`crate::columnar::open_timeseries`]).
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let (rows, _) = crate::columnar::open_timeseries(path)?;
+        let mut rd = csv::Reader::from_reader(rows);
         let head: Vec<String> = rd
             .headers()
             .map_err(|e| format!("{}: {e}", path.display()))?

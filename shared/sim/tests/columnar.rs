@@ -119,3 +119,31 @@ fn rolled_segments_concatenate_to_the_unrolled_run() {
     }
     assert_eq!(text(by_size.path()), csv);
 }
+
+#[test]
+fn the_readers_of_a_run_read_its_parquet_log_as_its_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    run(
+        dir.path(),
+        120.0,
+        Output {
+            format: Format::Both,
+            roll: Some(Roll::Seconds(50.0)),
+        },
+    );
+    let csv = dir.path().join("timeseries.csv");
+    // `dp observe`'s and `dp tui --replay`'s input, and the series of reports and plots.
+    let a = dp_sim::observe::read_input(&csv, false).unwrap();
+    let b = dp_sim::observe::read_input(&dir.path().join(INDEX), false).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.rows.len(), 1200);
+    assert!(a.has_wind && a.has_attitude);
+    assert_eq!(
+        dp_sim::Series::read(&csv).unwrap(),
+        dp_sim::Series::read(dir.path()).unwrap()
+    );
+    let second = dp_sim::Series::read(&dir.path().join("timeseries-0002.parquet")).unwrap();
+    assert_eq!((second.len(), second.t[0]), (500, 50.0));
+    let bad = dp_sim::Series::read(&dir.path().join("missing")).unwrap_err();
+    assert!(bad.contains("missing"), "{bad}");
+}

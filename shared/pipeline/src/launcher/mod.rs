@@ -242,7 +242,10 @@ fn launch_inner(
     } = &prep;
     let (total, n_units) = (*total, *n_units);
     let mut rec = Recorder::create(&opts.out, n_units, info, opts.output).map_err(|e| anyhow!(e))?;
-    let mut state = RunState::default();
+    let mut state = RunState {
+        memory: Some(dp_sim::memory::MemoryWatch::new(info.control_hz)),
+        ..RunState::default()
+    };
     // The processes inherit the launcher's affinity. Polling processes on one CPU would take it
     // from the one that has work: spin-then-block, spin and a paced run's anticipation (every
     // stage of a tick polls in the same few ms) run unpinned (docs/benchmarks.md: on one CPU
@@ -386,6 +389,7 @@ fn launch_inner(
             seconds,
             realtime_factor: if seconds > 0.0 { simulated / seconds } else { 0.0 },
             overruns: state.overruns,
+            memory: state.memory.take().map(|w| w.finish()).unwrap_or_default(),
         },
     };
     let metrics = rec.finish(&opts.out, info, end, opts.plots).map_err(|e| anyhow!(e))?;

@@ -41,6 +41,8 @@ pub struct RunState {
     pub latency: LatencyTotals,
     pub started: Option<Instant>,
     pub ended: Option<Instant>,
+    /// Resident memory of the launcher and its processes, sampled while recording.
+    pub memory: Option<dp_sim::memory::MemoryWatch>,
 }
 
 impl RunState {
@@ -418,7 +420,13 @@ impl<'a, 'r> Supervisor<'a, 'r> {
                 progress(tick + 1, total);
             }
         };
-        match self.rec.batch(self.speed, self.state.overruns, &mut each)? {
+        let batch = self.rec.batch(self.speed, self.state.overruns, &mut each)?;
+        if let Some(w) = self.state.memory.as_mut().filter(|w| w.due()) {
+            let mut procs = vec![("dp run", std::process::id())];
+            procs.extend(self.procs.iter().map(|p| (p.role.name(), p.pid)));
+            w.sample(self.rec.rows(), &procs);
+        }
+        match batch {
             Batch::Written => {}
             Batch::Diverged(why) => {
                 if self.state.error.is_none() {

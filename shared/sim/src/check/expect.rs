@@ -179,6 +179,7 @@ pub fn schema() -> BTreeMap<String, Kind> {
             seconds: 0.0,
             realtime_factor: 0.0,
             overruns: 0,
+            memory: Vec::new(),
         },
     };
     let v = serde_json::to_value(&sample).expect("metrics serialise");

@@ -59,6 +59,7 @@ pub fn run_seed(
             seconds,
             realtime_factor: if seconds > 0.0 { simulated / seconds } else { 0.0 },
             overruns: 0,
+            memory: Vec::new(),
         },
     })
 }
