@@ -234,3 +234,66 @@ fn assert_next_run_clean(tmp: &Path, name: &str) {
     assert_success(&o, "the next run");
     assert_clean(name);
 }
+
+/// A 4 MB tmpfs (needs root, as CI has): the disk fills during the run.
+struct SmallDisk(std::path::PathBuf);
+
+impl SmallDisk {
+    fn mount(dir: &Path) -> Option<Self> {
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "size=4m", "tmpfs"])
+            .arg(dir)
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then(|| Self(dir.to_path_buf()))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_stops_the_run_in_order_naming_the_file() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let disk = tmp.path().join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    let Some(_mounted) = SmallDisk::mount(&disk) else {
+        eprintln!("skipped: cannot mount a tmpfs here (not root)");
+        return;
+    };
+    for (runner, extra) in [("simulate", vec![]), ("run", vec!["--name", "full-disk"])] {
+        let out = disk.join(runner);
+        let mut args = vec!["--out", out.to_str().unwrap(), "--no-plots"];
+        args.extend(extra);
+        let name = unique("full-disk");
+        if runner == "run" {
+            args[4] = &name;
+        }
+        let (o, _) = dp_cmd(&[&[runner, "sea_state_2"][..], &args[..]].concat());
+        let err = stderr(&o);
+        assert!(!o.status.success(), "dp {runner} on a full disk succeeded");
+        let csv = out.join("timeseries.csv");
+        assert!(
+            err.contains(&format!("{}: No space left on device", csv.display())),
+            "dp {runner}: {err}"
+        );
+        // The rows written before are whole rows (the cut one removed).
+        let text = std::fs::read_to_string(&csv).unwrap();
+        assert!(text.ends_with('\n'));
+        let rows = text.lines().count() - 1;
+        assert!(rows > 500, "dp {runner}: {rows} rows kept");
+        let width = text.lines().next().unwrap().split(',').count();
+        assert!(
+            text.lines().all(|l| l.split(',').count() == width),
+            "dp {runner}: a cut row"
+        );
+        std::fs::remove_dir_all(&out).unwrap();
+        if runner == "run" {
+            assert_clean(&name);
+        }
+    }
+}

@@ -42,6 +42,20 @@ impl OutputArgs {
     }
 }
 
+/// Runs longer than this (s) get a note when their Parquet log is not rolled.
+const UNROLLED_NOTE_S: f64 = 6.0 * 3600.0;
+
+/// The note for a long run whose Parquet file is not rolled: its writer keeps each row
+/// group's metadata (≈ 60 kB per 4096 rows) until the footer (docs/logs.md).
+pub fn note_unrolled(o: &dp_sim::columnar::Output, duration: Option<f64>) {
+    if o.format.parquet() && o.roll.is_none() && duration.is_some_and(|d| d > UNROLLED_NOTE_S) {
+        eprintln!(
+            "note: an unrolled Parquet file keeps its footer's metadata in memory until the run ends \
+             (about 0.5 MB per simulated hour at 10 Hz); --roll 1h keeps it bounded"
+        );
+    }
+}
+
 /// `--plant NAME`: a radiation model by its vessel-file name.
 pub fn parse_plant(s: &str) -> Result<dp_config::vessel::Hydrodynamics, String> {
     match s {

@@ -114,6 +114,8 @@ pub fn run(a: Args) -> Result<()> {
         },
         false => Default::default(),
     };
+    let output = a.output.output(default_output)?;
+    crate::common::note_unrolled(&output, a.run.duration);
     let opts = LaunchOptions {
         scenario: dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?,
         gains: a
@@ -133,7 +135,7 @@ pub fn run(a: Args) -> Result<()> {
         data_dir: a.run.data_dir.clone(),
         name: a.name.clone(),
         plots: !a.no_plots,
-        output: a.output.output(default_output)?,
+        output,
         waiting: a.waiting,
         spin_us: a.spin_us,
         fail: a.fail_at_tick.as_deref().map(parse_fail).transpose()?,

@@ -84,6 +84,7 @@ fn run_one(scenario: &Path, out: &Path, args: &Args) -> Result<(dp_sim::RunInfo,
         plots: !args.no_plots,
         output: args.output.output(Default::default())?,
     };
+    crate::common::note_unrolled(&opts.output, args.run.duration);
     let pb = progress_bar(&bundle.scenario.name);
     let hz = bundle.scenario.rates.control_hz;
     let mut progress = |done: u64, total: u64| {

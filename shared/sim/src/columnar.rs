@@ -277,6 +277,9 @@ impl ParquetLog {
         let props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(parquet::basic::ZstdLevel::try_new(3).expect("level")))
             .set_dictionary_enabled(false)
+            // Min/max per row group, no page indexes: the writer keeps each row group's
+            // metadata until the footer, and page indexes would make that ~100 kB a row group.
+            .set_statistics_enabled(parquet::file::properties::EnabledStatistics::Chunk)
             .set_encoding(parquet::basic::Encoding::BYTE_STREAM_SPLIT)
             .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
             .set_key_value_metadata(Some(vec![

@@ -423,6 +423,11 @@ impl Evaluator {
         self.n
     }
 
+    /// Ticks averaged into each sample of the lag's series so far (1: every tick).
+    pub fn lag_ticks_per_sample(&self) -> usize {
+        self.lag.ticks_per_sample.max(1)
+    }
+
     /// Time of the last tick (s).
     pub fn t_end(&self) -> f64 {
         self.t_last

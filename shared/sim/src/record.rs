@@ -255,6 +255,8 @@ pub struct RowWriter {
     values: Vec<Option<f64>>,
     line: String,
     rows: u64,
+    /// Bytes of the header and the whole rows written.
+    bytes: u64,
 }
 
 impl RowWriter {
@@ -271,6 +273,7 @@ impl RowWriter {
             values: Vec::new(),
             line: String::with_capacity(4096),
             rows: 0,
+            bytes: head.len() as u64,
         })
     }
 
@@ -280,9 +283,13 @@ impl RowWriter {
         self.line.clear();
         push_cells(&self.values, &mut self.line);
         self.line.push('\n');
-        self.file
-            .write_all(self.line.as_bytes())
-            .map_err(WriteError::at(&self.path))?;
+        if let Err(e) = self.file.write_all(self.line.as_bytes()) {
+            // Part of the row may be on disk (a full disk): cut it, so the file ends with
+            // the last whole row.
+            let _ = self.file.set_len(self.bytes);
+            return Err(WriteError::at(&self.path)(e));
+        }
+        self.bytes += self.line.len() as u64;
         self.rows += 1;
         Ok(())
     }

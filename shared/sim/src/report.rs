@@ -91,7 +91,35 @@ fn relative(p: &Path, out: &Path) -> String {
 
 /// The Markdown report of one run. `plots` are the files written by
 /// [`crate::plots::write_run_plots`]; they are linked relative to `out` (the run's folder).
-pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) -> String {
+/// How a run's figures were computed from its ticks (bounded memory: [`crate::metrics`],
+/// [`crate::series`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Method {
+    /// Ticks averaged into each sample of the lag's cross-correlation (1: every tick).
+    pub lag_ticks_per_sample: usize,
+    /// Ticks per min/max bucket of the plots (1: every tick).
+    pub plot_ticks_per_bucket: usize,
+}
+
+impl Method {
+    /// One sentence for the report.
+    pub fn describe(&self, dt: f64) -> String {
+        let lag = match self.lag_ticks_per_sample.max(1) {
+            1 => "over every tick".to_string(),
+            k => format!("over means of {k} ticks (resolution {:.1} s)", k as f64 * dt),
+        };
+        let plots = match self.plot_ticks_per_bucket.max(1) {
+            1 => "every tick".to_string(),
+            k => format!("the smallest and largest value of each {k} ticks (so every peak shows)"),
+        };
+        format!(
+            "Computed as the run went, in constant memory: means, RMSE, maxima and the 30 s moving \
+             averages over every tick; the lag {lag}. The plots show {plots}."
+        )
+    }
+}
+
+pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path, method: &Method) -> String {
     let mut r = String::new();
     let ev = &m.evaluation;
     let _ = writeln!(r, "# Run `{}`\n", info.scenario);
@@ -143,7 +171,8 @@ pub fn run_report(info: &RunInfo, m: &Metrics, plots: &[PathBuf], out: &Path) ->
             let _ = writeln!(
                 r,
                 "Error e = estimate − truth. ē is eq. 67, the signed mean (1/t_end)∫e dt; lag is the \
-                 estimate's delay behind the truth by cross-correlation.\n"
+                 estimate's delay behind the truth by cross-correlation. {}\n",
+                method.describe(1.0 / info.control_hz)
             );
             let _ = writeln!(
                 r,
@@ -608,7 +637,7 @@ mod tests {
             .iter()
             .map(|f| out.join("plots").join(f))
             .collect();
-        let r = run_report(&info, &m, &plots, out);
+        let r = run_report(&info, &m, &plots, out, &Method::default());
         assert!(r.starts_with("# Run `sea_state_2`"), "{r}");
         assert!(r.contains("synthetic sea_state_2"));
         assert!(r.contains("| Seed | 7 |"));
@@ -644,7 +673,7 @@ mod tests {
         let (info, mut m) = run("x", [0.0; 3], [0.0; 3], false);
         m.complete = false;
         m.error = Some("plant diverged | at t=3".into());
-        let r = run_report(&info, &m, &[], Path::new("/tmp/x"));
+        let r = run_report(&info, &m, &[], Path::new("/tmp/x"), &Method::default());
         assert!(r.contains("**incomplete**: plant diverged \\| at t=3"), "{r}");
         assert!(r.contains("No observer in this run"));
         assert!(!r.contains("## Plots"));

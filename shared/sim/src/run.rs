@@ -132,6 +132,10 @@ impl Recorder {
             w.finish().map_err(|e| e.to_string())?;
         }
         let t_end = self.evaluator.t_end();
+        let method = crate::report::Method {
+            lag_ticks_per_sample: self.evaluator.lag_ticks_per_sample(),
+            plot_ticks_per_bucket: self.series.ticks_per_bucket,
+        };
         let evaluation = self.evaluator.finish();
         let complete = end.error.is_none() && rows >= info.ticks();
         let metrics = Metrics {
@@ -159,7 +163,7 @@ impl Recorder {
         } else {
             Vec::new()
         };
-        let report = crate::report::run_report(info, &metrics, &plot_files, out);
+        let report = crate::report::run_report(info, &metrics, &plot_files, out, &method);
         write_atomic(&out.join("report.md"), &report)?;
         Ok(metrics)
     }
@@ -253,9 +257,10 @@ pub fn simulate(
             memory: memory.finish(),
         },
     };
-    let m = rec.finish(&opts.out, &info, end, opts.plots)?;
-    match error {
-        Some(e) => Err(e),
-        None => Ok(m),
+    // The run's own error first: a full disk that stopped the rows also stops metrics.json.
+    match (error, rec.finish(&opts.out, &info, end, opts.plots)) {
+        (Some(e), Err(f)) => Err(format!("{e}; then {f}")),
+        (Some(e), Ok(_)) => Err(e),
+        (None, m) => m,
     }
 }

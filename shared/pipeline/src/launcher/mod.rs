@@ -392,7 +392,11 @@ fn launch_inner(
             memory: state.memory.take().map(|w| w.finish()).unwrap_or_default(),
         },
     };
-    let metrics = rec.finish(&opts.out, info, end, opts.plots).map_err(|e| anyhow!(e))?;
+    // The run's own error first: a full disk that stopped the rows also stops metrics.json.
+    let metrics = rec.finish(&opts.out, info, end, opts.plots).map_err(|f| match &error {
+        Some(e) => anyhow!("{e}; then {f}"),
+        None => anyhow!(f),
+    })?;
     write_atomic(
         &opts.out.join("latency.json"),
         &state.latency.to_json(opts.mode.name(), opts.waiting.name()),
