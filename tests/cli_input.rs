@@ -516,3 +516,55 @@ fn the_protocol_page_shows_the_current_layouts() {
     let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
     assert_eq!(v["payloads"].as_array().unwrap().len(), 10);
 }
+
+#[test]
+fn bad_output_options_are_refused_naming_the_option() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    let o = out.to_str().unwrap();
+    for (args, expect) in [
+        (
+            vec!["simulate", "sea_state_0", "--out", o, "--roll", "1h"],
+            "--roll needs --format parquet or both",
+        ),
+        (
+            vec!["simulate", "sea_state_0", "--out", o, "--format", "xlsx"],
+            "unknown format `xlsx`; valid: csv, parquet, both",
+        ),
+        (
+            vec![
+                "simulate",
+                "sea_state_0",
+                "--out",
+                o,
+                "--format",
+                "parquet",
+                "--roll",
+                "5parsecs",
+            ],
+            "`5parsecs` is not a roll size or time",
+        ),
+        (
+            vec![
+                "simulate",
+                "sea_state_0",
+                "--out",
+                o,
+                "--format",
+                "parquet",
+                "--roll",
+                "0h",
+            ],
+            "a roll must be positive",
+        ),
+        (
+            vec!["run", "sea_state_0", "--out", o, "--until-stopped"],
+            "--until-stopped needs --mode paced",
+        ),
+    ] {
+        let r = dp().args(&args).output().unwrap();
+        assert!(!r.status.success(), "{args:?} succeeded");
+        assert!(stderr(&r).contains(expect), "{args:?}: {}", stderr(&r));
+        assert!(!out.join("timeseries.csv").exists(), "{args:?} wrote rows");
+    }
+}
