@@ -121,10 +121,34 @@ pub struct Output {
 
 impl Output {
     /// The combination is valid: a roll needs Parquet.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), OutputError> {
         match (self.format, self.roll) {
-            (Format::Csv, Some(_)) => Err("--roll needs --format parquet or both (the CSV is not rolled)".into()),
+            (Format::Csv, Some(_)) => Err(OutputError::RollNeedsParquet),
             _ => Ok(()),
+        }
+    }
+}
+
+/// An output option that does not fit the others.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OutputError {
+    #[error("--roll needs --format parquet or both (the CSV is not rolled)")]
+    RollNeedsParquet,
+}
+
+/// A time series that could not be read: the file and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct ReadError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+impl ReadError {
+    fn at(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> Self + '_ {
+        move |e| Self {
+            path: path.to_path_buf(),
+            message: e.to_string(),
         }
     }
 }
@@ -433,10 +457,10 @@ enum Source {
 
 /// The files of a run's time series: `path` is a run directory (its index, else
 /// `timeseries.parquet`, else `timeseries.csv`), an index, a `.parquet` file or a CSV file.
-fn sources(path: &Path) -> Result<Vec<Source>, String> {
-    let index_of = |p: &Path| -> Result<Vec<Source>, String> {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let index: Index = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+fn sources(path: &Path) -> Result<Vec<Source>, ReadError> {
+    let index_of = |p: &Path| -> Result<Vec<Source>, ReadError> {
+        let text = std::fs::read_to_string(p).map_err(|e| ReadError::at(p)(&e))?;
+        let index: Index = serde_json::from_str(&text).map_err(|e| ReadError::at(p)(&e))?;
         let dir = p.parent().unwrap_or(Path::new("."));
         let mut out: Vec<Source> = index
             .segments
@@ -462,10 +486,9 @@ fn sources(path: &Path) -> Result<Vec<Source>, String> {
                 };
             }
         }
-        return Err(format!(
-            "{}: no time series (timeseries.csv, timeseries.parquet or {INDEX})",
-            path.display()
-        ));
+        return Err(ReadError::at(path)(&format!(
+            "no time series (timeseries.csv, timeseries.parquet or {INDEX})"
+        )));
     }
     let name = path.to_string_lossy();
     if name.ends_with(".index.json") {
@@ -487,8 +510,8 @@ struct ParquetRows {
 }
 
 impl ParquetRows {
-    fn open(path: &Path) -> Result<Self, String> {
-        let at = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    fn open(path: &Path) -> Result<Self, ReadError> {
+        let at = ReadError::at(path);
         let file = File::open(path).map_err(|e| at(&e))?;
         let reader = SerializedFileReader::new(file).map_err(|e| at(&e))?;
         let header = reader
@@ -508,8 +531,8 @@ impl ParquetRows {
     }
 
     /// The next row group's rows as CSV lines appended to `out`; false when none is left.
-    fn next_lines(&mut self, out: &mut String) -> Result<bool, String> {
-        let at = |e: &dyn std::fmt::Display| format!("{}: {e}", self.path.display());
+    fn next_lines(&mut self, out: &mut String) -> Result<bool, ReadError> {
+        let at = ReadError::at(&self.path);
         if self.next_group >= self.reader.num_row_groups() {
             return Ok(false);
         }
@@ -563,12 +586,14 @@ pub struct TimeseriesReader {
 
 enum Current {
     Parquet(ParquetRows),
-    Csv(std::io::BufReader<File>),
+    Csv(PathBuf, std::io::BufReader<File>),
 }
 
 impl TimeseriesReader {
     /// The header of the next source, checked against the first one.
-    fn start(&mut self, src: Source) -> Result<(), String> {
+    fn start(&mut self, src: Source) -> Result<(), ReadError> {
+        let (Source::Parquet(path) | Source::Csv(path)) = &src;
+        let path = path.clone();
         let (header, current) = match src {
             Source::Parquet(p) => {
                 let rows = ParquetRows::open(&p)?;
@@ -576,11 +601,11 @@ impl TimeseriesReader {
             }
             Source::Csv(p) => {
                 use std::io::BufRead as _;
-                let file = File::open(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+                let file = File::open(&p).map_err(|e| ReadError::at(&p)(&e))?;
                 let mut rd = std::io::BufReader::new(file);
                 let mut line = String::new();
-                rd.read_line(&mut line).map_err(|e| format!("{}: {e}", p.display()))?;
-                (line.trim_end().to_string(), Current::Csv(rd))
+                rd.read_line(&mut line).map_err(|e| ReadError::at(&p)(&e))?;
+                (line.trim_end().to_string(), Current::Csv(p, rd))
             }
         };
         match &self.header {
@@ -589,14 +614,16 @@ impl TimeseriesReader {
                 self.buf.push(b'\n');
                 self.header = Some(header);
             }
-            Some(h) if *h != header => return Err("the segments of the time series have different columns".into()),
+            Some(h) if *h != header => {
+                return Err(ReadError::at(&path)(&"its columns differ from the first segment's"));
+            }
             Some(_) => {}
         }
         self.current = Some(current);
         Ok(())
     }
 
-    fn fill(&mut self) -> Result<usize, String> {
+    fn fill(&mut self) -> Result<usize, ReadError> {
         self.buf.clear();
         self.pos = 0;
         loop {
@@ -613,9 +640,9 @@ impl TimeseriesReader {
                         self.current = None;
                     }
                 }
-                Some(Current::Csv(rd)) => {
+                Some(Current::Csv(path, rd)) => {
                     let mut chunk = vec![0; 1 << 16];
-                    let n = rd.read(&mut chunk).map_err(|e| e.to_string())?;
+                    let n = rd.read(&mut chunk).map_err(|e| ReadError::at(path)(&e))?;
                     if n == 0 {
                         self.current = None;
                     } else {
@@ -644,7 +671,7 @@ impl Read for TimeseriesReader {
 
 /// A run's time series as CSV text ([`TimeseriesReader`]) and the name of what was opened:
 /// `path` is a run directory, `timeseries.index.json`, a `.parquet` file or a CSV file.
-pub fn open_timeseries(path: &Path) -> Result<(TimeseriesReader, String), String> {
+pub fn open_timeseries(path: &Path) -> Result<(TimeseriesReader, String), ReadError> {
     let sources = sources(path)?;
     let name = match sources.as_slice() {
         [Source::Csv(p)] | [Source::Parquet(p)] => p.display().to_string(),

@@ -280,7 +280,7 @@ impl Series {
     /// Reads the series back from a run's time series, CSV or Parquet (a file, an index or the
     /// run's directory: [`crate::columnar::open_timeseries`]).
     pub fn read(path: &Path) -> Result<Self, String> {
-        let (rows, _) = crate::columnar::open_timeseries(path)?;
+        let (rows, _) = crate::columnar::open_timeseries(path).map_err(|e| e.to_string())?;
         let mut rd = csv::Reader::from_reader(rows);
         let head: Vec<String> = rd
             .headers()
