@@ -710,7 +710,7 @@ mod tests {
             format: Format::Csv,
             roll: Some(Roll::Seconds(60.0)),
         };
-        assert!(o.check().unwrap_err().contains("--roll needs --format parquet"));
+        assert_eq!(o.check(), Err(OutputError::RollNeedsParquet));
         assert!(
             Output {
                 format: Format::Both,
