@@ -118,10 +118,20 @@ pub struct GainVersion {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct GainVersions {
     done: Vec<GainVersion>,
-    /// The open segment: version, first tick, ticks, sums and sums of squares of the errors.
-    open: Option<(u64, u64, u64, [f64; 3], [f64; 3])>,
+    open: Option<VersionSums>,
     /// A row without an estimate: no per-version figures for this run.
     incomplete: bool,
+}
+
+/// The open segment of [`GainVersions`]: its version, first tick, ticks, and the sums and sums
+/// of squares of the errors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct VersionSums {
+    version: u64,
+    from: u64,
+    n: u64,
+    sum: [f64; 3],
+    sq: [f64; 3],
 }
 
 impl GainVersions {
@@ -132,19 +142,32 @@ impl GainVersions {
             self.incomplete = true;
             return;
         };
-        if self.open.is_some_and(|o| o.0 != version) {
+        if self.open.is_some_and(|o| o.version != version) {
             self.close();
         }
-        let o = self.open.get_or_insert((version, tick, 0, [0.0; 3], [0.0; 3]));
-        o.2 += 1;
+        let o = self.open.get_or_insert(VersionSums {
+            version,
+            from: tick,
+            n: 0,
+            sum: [0.0; 3],
+            sq: [0.0; 3],
+        });
+        o.n += 1;
         for d in 0..3 {
-            o.3[d] += e[d];
-            o.4[d] += e[d] * e[d];
+            o.sum[d] += e[d];
+            o.sq[d] += e[d] * e[d];
         }
     }
 
     fn close(&mut self) {
-        if let Some((version, from, n, sum, sq)) = self.open.take() {
+        if let Some(VersionSums {
+            version,
+            from,
+            n,
+            sum,
+            sq,
+        }) = self.open.take()
+        {
             let m = n as f64;
             self.done.push(GainVersion {
                 version,
