@@ -130,22 +130,30 @@ fn run(name: &str, seconds: f64, capacity: usize) -> (Series, Evaluation, Series
 }
 
 #[test]
-fn a_30_minute_scenario_has_the_same_figures_bit_for_bit() {
-    let (whole, streamed, bounded) = run("sea_state_2", 1800.0, dp_sim::run::PLOT_CAPACITY);
-    assert_eq!(whole.len(), 18_000);
-    assert!(whole.len() < LAG_CAPACITY);
-    let reference = whole_series(&whole);
-    assert_eq!(streamed, reference);
-    // serde_json prints the shortest round-trip text: equal bits, equal metrics.json.
-    assert_eq!(
-        serde_json::to_string(&streamed).unwrap(),
-        serde_json::to_string(&reference).unwrap()
-    );
-    assert_eq!(streamed, dp_sim::metrics::evaluate(&whole));
-    // Below its capacity the plot series is the whole series.
-    assert_eq!(bounded.t, whole.t);
-    assert_eq!(bounded.est_crane_fy, whole.est_crane_fy);
-    assert_eq!(bounded.ticks_per_bucket, 0);
+fn the_30_minute_scenarios_have_the_same_figures_bit_for_bit() {
+    let names: Vec<&str> = dp_config::embedded::builtin_names("scenarios")
+        .into_iter()
+        .filter(|n| !n.contains('/'))
+        .collect();
+    assert_eq!(names.len(), 7, "{names:?}");
+    for name in names {
+        let (whole, streamed, bounded) = run(name, 1800.0, dp_sim::run::PLOT_CAPACITY);
+        assert_eq!(whole.len(), 18_000);
+        assert!(whole.len() < LAG_CAPACITY);
+        assert!(whole.has_estimate(), "{name}");
+        let reference = whole_series(&whole);
+        assert_eq!(streamed, reference, "{name}");
+        // serde_json prints the shortest round-trip text: equal bits, equal metrics.json.
+        assert_eq!(
+            serde_json::to_string(&streamed).unwrap(),
+            serde_json::to_string(&reference).unwrap()
+        );
+        assert_eq!(streamed, dp_sim::metrics::evaluate(&whole));
+        // Below its capacity the plot series is the whole series.
+        assert_eq!(bounded.t, whole.t);
+        assert_eq!(bounded.est_crane_fy, whole.est_crane_fy);
+        assert_eq!(bounded.ticks_per_bucket, 0);
+    }
 }
 
 #[test]
