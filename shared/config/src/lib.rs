@@ -75,6 +75,20 @@ impl ScenarioBundle {
                 ),
             );
         }
+        if let Some(f) = &scenario.failure {
+            let names: Vec<&str> = vessel.propulsion.thrusters.iter().map(|t| t.name.as_str()).collect();
+            if !names.contains(&f.unit.as_str()) {
+                issues.push(
+                    "failure.unit",
+                    format!(
+                        "`{}` is not a thruster of {}; valid: {}",
+                        f.unit,
+                        vessel_path.display(),
+                        names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                    ),
+                );
+            }
+        }
         if !issues.is_empty() {
             return Err(issues.into_errors(scenario_path, src));
         }

@@ -41,6 +41,26 @@ pub struct Scenario {
     pub ballast: BallastSwitch,
     #[serde(default)]
     pub plant: PlantSetup,
+    /// An actuator lost during the run (`[failure]`); none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<ActuatorFailure>,
+}
+
+/// A thruster or propeller that trips at a chosen time (`[failure]`, docs/capability.md): from
+/// `at_s` on it delivers no thrust (a drive trip: the unit's thrust is lost at once, the
+/// propeller stops). The DP's allocation learns of it `detection_delay_s` later and from then
+/// on shares the command among the remaining units; until then the lost unit's share is simply
+/// missing.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorFailure {
+    /// The unit's `name` in the vessel file's `[[propulsion.thrusters]]`.
+    pub unit: String,
+    /// Simulated time of the trip (s).
+    pub at_s: f64,
+    /// Time from the trip to the re-allocation without the unit (s); 0: immediate.
+    #[serde(default)]
+    pub detection_delay_s: f64,
 }
 
 /// Whether the vessel's ballast levelling system runs in this scenario (it needs a `[ballast]`
@@ -601,6 +621,10 @@ impl Validate for Scenario {
             f.lowpass_time_constant_s,
             ">= 0 s",
         );
+        if let Some(f) = &self.failure {
+            is.non_negative("failure.at_s", f.at_s, ">= 0 s");
+            is.non_negative("failure.detection_delay_s", f.detection_delay_s, ">= 0 s");
+        }
         let o = &self.observer;
         is.range("observer.mass_scale", o.mass_scale, 0.05, 20.0, "0.05 to 20");
         is.range("observer.damping_scale", o.damping_scale, 0.05, 20.0, "0.05 to 20");

@@ -143,6 +143,22 @@ impl Allocation {
         }
     }
 
+    /// The allocation after unit `lost` is gone: the minimum-norm least-squares inverse
+    /// B = T_r⁺ (Moore–Penrose, by SVD) of the configuration matrix `t` (3 × units, [X, Y, N] =
+    /// T f) with the lost unit's column zeroed, so its row of B is zero and the remaining units
+    /// share the command. Where the remaining units still span surge, sway and yaw, T B = I;
+    /// where they do not, B gives the closest force in the least-squares sense.
+    pub fn without(t: &nalgebra::DMatrix<f64>, lost: usize) -> Self {
+        let mut tr = t.clone();
+        tr.column_mut(lost).fill(0.0);
+        let b = tr
+            .pseudo_inverse(1e-9)
+            .expect("the SVD of a finite 3 × n matrix with a non-negative tolerance exists");
+        Self {
+            rows: (0..b.nrows()).map(|r| [b[(r, 0)], b[(r, 1)], b[(r, 2)]]).collect(),
+        }
+    }
+
     pub fn matrix(&self) -> nalgebra::DMatrix<f64> {
         nalgebra::DMatrix::from_fn(self.rows.len(), 3, |r, c| self.rows[r][c])
     }
@@ -175,6 +191,27 @@ mod tests {
         let mut pid = Pid::new(&cfg());
         let c = pid.step(&Vec3::new(0.0, 0.0, 0.1), &Vec3::zeros(), &Vec3::zeros(), 0.1);
         assert!(c.tau[2] < 0.0);
+    }
+
+    #[test]
+    fn allocation_without_a_unit_gives_it_nothing_and_still_inverts() {
+        // Two propellers at (−80, ∓11) and three tunnels at x = 70, 55, 40 m (the S-175).
+        let t = nalgebra::DMatrix::from_row_slice(
+            3,
+            5,
+            &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 11.0, -11.0, 70.0, 55.0, 40.0],
+        );
+        for lost in 0..5 {
+            let a = Allocation::without(&t, lost);
+            let tau = Vec3::new(1.0e5, -5.0e4, 2.0e6);
+            let mut f = [0.0; 5];
+            a.allocate(&tau, &mut f);
+            assert_eq!(f[lost], 0.0, "unit {lost}: {f:?}");
+            let back = &t * nalgebra::DVector::from_row_slice(&f);
+            for i in 0..3 {
+                assert!((back[i] - tau[i]).abs() < 1e-6 * tau.norm(), "unit {lost}: {back} vs {tau}");
+            }
+        }
     }
 
     #[test]

@@ -137,6 +137,8 @@ pub struct Plant {
     k: [Vec<f64>; 4],
     tmp: Vec<f64>,
     scratch_units: [UnitOutput; MAX_UNITS],
+    /// The scenario's actuator failure: the unit's index and the step at which it trips.
+    failure: Option<(usize, u64)>,
 }
 
 impl Plant {
@@ -199,6 +201,17 @@ impl Plant {
             )),
             _ => None,
         };
+        let failure = match &scenario.failure {
+            Some(f) => {
+                let i = propulsion
+                    .units
+                    .iter()
+                    .position(|u| u.name == f.unit)
+                    .ok_or_else(|| format!("failure.unit: `{}` is not a thruster of the vessel", f.unit))?;
+                Some((i, (f.at_s / dt).round() as u64))
+            }
+            None => None,
+        };
         let n_mem = model.memory_states();
         let prop = 12 + n_mem + WINCH_STATES;
         let layout = Layout {
@@ -248,7 +261,22 @@ impl Plant {
             tmp: vec![0.0; layout.len],
             x,
             scratch_units: [UnitOutput::default(); MAX_UNITS],
+            failure,
         })
+    }
+
+    /// Trips the failing unit when its step has come: no thrust from then on, its propeller
+    /// stopped and its governor emptied (docs/capability.md, "Actuator failure").
+    fn apply_failure(&mut self) {
+        if let Some((i, at)) = self.failure
+            && self.step >= at
+            && !self.propulsion.is_tripped(i)
+        {
+            self.propulsion.trip(i);
+            let k = self.layout.prop + UNIT_STATES * i;
+            self.x[k] = 0.0;
+            self.x[k + 1] = 0.0;
+        }
     }
 
     pub fn vessel(&self) -> &VesselModel {
@@ -462,6 +490,7 @@ impl Plant {
     pub fn step(&mut self, demands: &[f64]) {
         let n = self.propulsion.len();
         let t = self.time();
+        self.apply_failure();
         self.prepare();
         let mut delayed = [0.0; MAX_UNITS];
         self.propulsion.delay(&demands[..n], &mut delayed[..n]);
@@ -505,6 +534,7 @@ impl Plant {
     /// The truth at the current time: state, every load, wire and thrusters. Advances nothing.
     pub fn output(&mut self) -> PlantOutput {
         let t = self.time();
+        self.apply_failure();
         self.prepare();
         let n = self.propulsion.len();
         let mut pending = [0.0; MAX_UNITS];

@@ -64,6 +64,8 @@ pub struct Propulsion {
     delay_steps: usize,
     ring: Vec<f64>,
     head: usize,
+    /// Units that have tripped ([`Propulsion::trip`]): no thrust, no torque, shaft at rest.
+    tripped: [bool; MAX_UNITS],
 }
 
 /// What one unit does at an instant.
@@ -125,7 +127,34 @@ impl Propulsion {
             delay_steps,
             ring: vec![0.0; n * (delay_steps + 1)],
             head: 0,
+            tripped: [false; MAX_UNITS],
         }
+    }
+
+    /// Trips unit `i` (a drive or breaker trip): from now on it delivers no thrust and its
+    /// propeller is held at rest, whatever it is asked for. The caller zeroes its states.
+    pub fn trip(&mut self, i: usize) {
+        self.tripped[i] = true;
+    }
+
+    /// Whether unit `i` has tripped.
+    pub fn is_tripped(&self, i: usize) -> bool {
+        self.tripped[i]
+    }
+
+    /// Steady bollard thrust (N) of one unit at full fuel (J = 0, u = 1): the shaft balance
+    /// M_b η_trm i_gb = M_p (eqs. 15–17) with M_b the rated torque, or the rated power over the
+    /// engine speed above rated speed (eq. 11's limits); T = ρ D⁴ K_T(0) n² (eq. 13). The
+    /// capacity a unit's utilisation is measured against.
+    pub fn bollard_thrust(&self) -> f64 {
+        let q0 = self.torque_k * self.k_qb;
+        // Torque-limited: n² = M_rated η i / (ρ D⁵ K_Q(0) / η_R).
+        let mut n = (self.torque_rated * self.shaft_k / q0).sqrt();
+        if n * self.gear_ratio > self.engine_speed_rated {
+            // Power-limited: (P / (2π n i)) η i = q0 n² ⇒ n³ = P η / (2π q0).
+            n = (self.power_rated * self.shaft_k / (TAU * self.gear_ratio * q0)).cbrt();
+        }
+        self.thrust_k * self.k_tb * n * n
     }
 
     pub fn len(&self) -> usize {
@@ -227,6 +256,12 @@ impl Propulsion {
     pub fn derivative_at(&self, nu: &Vec6, n_ref: &[f64], x: &[f64], dx: &mut [f64], out: &mut [UnitOutput]) -> Vec6 {
         let mut tau = Vec6::zeros();
         for i in 0..self.len() {
+            if self.tripped[i] {
+                dx[2 * i] = 0.0;
+                dx[2 * i + 1] = 0.0;
+                out[i] = UnitOutput::default();
+                continue;
+            }
             let (n, integ) = (x[2 * i], x[2 * i + 1]);
             let n_ref = n_ref[i];
             let e = (n_ref - n) * self.inv_speed_rated;

@@ -255,6 +255,9 @@ pub struct ControllerStage {
     pub allocation: Allocation,
     pub feedback: Feedback,
     dt: f64,
+    /// After an actuator failure: the time (s) the DP detects it and the allocation without
+    /// the lost unit it switches to then ([`Allocation::without`]).
+    reallocation: Option<(f64, Allocation)>,
 }
 
 impl ControllerStage {
@@ -272,8 +275,20 @@ impl ControllerStage {
                 allocation: Allocation::new(&bundle.vessel.propulsion.allocation),
                 feedback: s.controller.feedback,
                 dt: design.control_dt,
+                reallocation: Self::reallocation(bundle),
             }
         })
+    }
+
+    /// The scenario's failure as the DP sees it: when it is detected and the allocation
+    /// without the lost unit (none without a failure or for a name the vessel lacks, which
+    /// the plant refuses).
+    fn reallocation(bundle: &ScenarioBundle) -> Option<(f64, Allocation)> {
+        let f = bundle.scenario.failure.as_ref()?;
+        let cfg = &bundle.vessel.propulsion;
+        let lost = cfg.thrusters.iter().position(|t| t.name == f.unit)?;
+        let t = crate::propulsion::Propulsion::new(cfg, bundle.scenario.rates.plant_dt()).configuration();
+        Some((f.at_s + f.detection_delay_s, Allocation::without(&t, lost)))
     }
 
     /// One controller tick on the estimate (or the truth, by configuration): τ_ctl (eqs. 43–46)
@@ -291,6 +306,12 @@ impl ControllerStage {
             ),
         };
         let command = self.pid.step(&eta, &nu, &crane, self.dt);
+        // Half a tick of tolerance: the detection time falls on the tick at or after it.
+        if self.reallocation.as_ref().is_some_and(|(at, _)| truth.t >= at - 0.5 * self.dt)
+            && let Some((_, a)) = self.reallocation.take()
+        {
+            self.allocation = a;
+        }
         let mut demands = [0.0; MAX_UNITS];
         self.allocation
             .allocate(&command.tau, &mut demands[..self.allocation.len()]);
