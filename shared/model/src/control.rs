@@ -151,9 +151,11 @@ impl Allocation {
     pub fn without(t: &nalgebra::DMatrix<f64>, lost: usize) -> Self {
         let mut tr = t.clone();
         tr.column_mut(lost).fill(0.0);
-        let b = tr
+        let mut b = tr
             .pseudo_inverse(1e-9)
             .expect("the SVD of a finite 3 × n matrix with a non-negative tolerance exists");
+        // The SVD leaves rounding (~1e-16 relative) in the lost unit's row: it gets nothing.
+        b.row_mut(lost).fill(0.0);
         Self {
             rows: (0..b.nrows()).map(|r| [b[(r, 0)], b[(r, 1)], b[(r, 2)]]).collect(),
         }

@@ -2,6 +2,7 @@
 //! their CSV form, metrics (eq. 67, RMSE, max, lag), reports with the paper's tables, and plots.
 
 pub mod agreement;
+pub mod capability;
 pub mod check;
 pub mod closed_loop;
 pub mod estimators;
