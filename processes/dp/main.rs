@@ -1,6 +1,7 @@
 //! `dp`: the crane-vessel DP simulator's command line.
 
 mod bench;
+mod capability;
 mod check;
 mod common;
 mod estimators;
@@ -56,6 +57,10 @@ enum Command {
     /// with mean, standard deviation and worst case of every metric; sweep.md, sweep.json, plot.
     /// `--shard I/N` runs one part of it; `dp sweep merge` joins the parts.
     Sweep(sweep::Args),
+    /// DP capability of a lift: per direction the limiting wind speed, Level 1 static and by
+    /// bisection of time-domain runs over seeds, intact and after each single failure;
+    /// capability.json, capability.md, the polar. `--shard I/N` and `dp capability merge`.
+    Capability(capability::Args),
     /// Pipeline latency per hop (observer step, each channel, end to end) next to a raw
     /// iceoryx2 ping-pong baseline in the same waiting mode; bench.md, bench.json, latency.png.
     /// With --throughput also simulated seconds per wall-clock second of simulate and run.
@@ -88,6 +93,7 @@ fn main() -> ExitCode {
         Command::Tui(a) => tui::run(a),
         Command::Estimators(a) => estimators::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Capability(a) => capability::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Scenarios(a) => scenarios::run(a),
         Command::Protocol(a) => protocol::run(a),

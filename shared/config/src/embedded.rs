@@ -64,6 +64,8 @@ pub static CONFIG_FILES: &[EmbeddedFile] = embed!("config":
     "scenarios/beyond/levelled_sea_state_0.toml",
     "scenarios/beyond/levelled_sea_state_2.toml",
     "scenarios/beyond/levelled_high_load.toml",
+    "scenarios/capability/s175_500t.toml",
+    "scenarios/capability/s175_1000t.toml",
     "vessels/s175.toml",
     "gains/default.toml",
     "gains/paper.toml",

@@ -143,22 +143,33 @@ impl Allocation {
         }
     }
 
-    /// The allocation after unit `lost` is gone: the minimum-norm least-squares inverse
-    /// B = T_r⁺ (Moore–Penrose, by SVD) of the configuration matrix `t` (3 × units, [X, Y, N] =
-    /// T f) with the lost unit's column zeroed, so its row of B is zero and the remaining units
-    /// share the command. Where the remaining units still span surge, sway and yaw, T B = I;
-    /// where they do not, B gives the closest force in the least-squares sense.
-    pub fn without(t: &nalgebra::DMatrix<f64>, lost: usize) -> Self {
+    /// This allocation after unit `lost` is gone: the lost unit's share of every command is
+    /// handed to the remaining units by the minimum-norm least-squares inverse T_r⁺ (Moore–Penrose,
+    /// by SVD) of the configuration matrix `t` (3 × units, [X, Y, N] = T f) with the lost unit's
+    /// column zeroed, and everything else is kept: B' = B_r + T_r⁺ t_l b_lᵀ, where B_r is B with
+    /// the lost row zeroed, t_l the lost unit's column of T and b_l its row of B. Where the
+    /// remaining units span surge, sway and yaw, T B' = I (the command is still delivered) and a
+    /// command the lost unit had no share of is allocated as before.
+    pub fn without(&self, t: &nalgebra::DMatrix<f64>, lost: usize) -> Self {
         let mut tr = t.clone();
         tr.column_mut(lost).fill(0.0);
-        let mut b = tr
+        let pinv = tr
             .pseudo_inverse(1e-9)
             .expect("the SVD of a finite 3 × n matrix with a non-negative tolerance exists");
-        // The SVD leaves rounding (~1e-16 relative) in the lost unit's row: it gets nothing.
-        b.row_mut(lost).fill(0.0);
-        Self {
-            rows: (0..b.nrows()).map(|r| [b[(r, 0)], b[(r, 1)], b[(r, 2)]]).collect(),
-        }
+        let share = &pinv * t.column(lost);
+        let b_l = self.rows[lost];
+        let rows = (0..self.rows.len())
+            .map(|r| {
+                if r == lost {
+                    // The SVD leaves rounding (~1e-16 relative) here: the lost unit gets nothing.
+                    [0.0; 3]
+                } else {
+                    let b = self.rows[r];
+                    [b[0] + share[r] * b_l[0], b[1] + share[r] * b_l[1], b[2] + share[r] * b_l[2]]
+                }
+            })
+            .collect();
+        Self { rows }
     }
 
     pub fn matrix(&self) -> nalgebra::DMatrix<f64> {
@@ -203,8 +214,15 @@ mod tests {
             5,
             &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 11.0, -11.0, 70.0, 55.0, 40.0],
         );
+        let b_ta = Allocation::new(&[
+            [0.5, 0.0, 0.0],
+            [0.5, 0.0, 0.0],
+            [0.0, -8.0 / 3.0, 1.0 / 30.0],
+            [0.0, 8.0 / 3.0, 0.0],
+            [0.0, 1.0, -1.0 / 30.0],
+        ]);
         for lost in 0..5 {
-            let a = Allocation::without(&t, lost);
+            let a = b_ta.without(&t, lost);
             let tau = Vec3::new(1.0e5, -5.0e4, 2.0e6);
             let mut f = [0.0; 5];
             a.allocate(&tau, &mut f);
@@ -213,6 +231,13 @@ mod tests {
             for i in 0..3 {
                 assert!((back[i] - tau[i]).abs() < 1e-6 * tau.norm(), "unit {lost}: {back} vs {tau}");
             }
+            // A command the lost unit had no share of is allocated as before.
+            let mut before = [0.0; 5];
+            let mut after = [0.0; 5];
+            let own = if lost < 2 { Vec3::new(0.0, 1.0e5, 2.0e6) } else { Vec3::new(1.0e5, 0.0, 0.0) };
+            b_ta.allocate(&own, &mut before);
+            a.allocate(&own, &mut after);
+            assert_eq!(before, after, "unit {lost}");
         }
     }
 

@@ -288,7 +288,8 @@ impl ControllerStage {
         let cfg = &bundle.vessel.propulsion;
         let lost = cfg.thrusters.iter().position(|t| t.name == f.unit)?;
         let t = crate::propulsion::Propulsion::new(cfg, bundle.scenario.rates.plant_dt()).configuration();
-        Some((f.at_s + f.detection_delay_s, Allocation::without(&t, lost)))
+        let intact = Allocation::new(&cfg.allocation);
+        Some((f.at_s + f.detection_delay_s, intact.without(&t, lost)))
     }
 
     /// One controller tick on the estimate (or the truth, by configuration): τ_ctl (eqs. 43–46)

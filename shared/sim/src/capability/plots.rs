@@ -1,0 +1,153 @@
+//! The capability polar: limiting wind speed against direction, one curve per case (static and
+//! time-domain intact, each failure), 0° (from ahead) at the top, clockwise.
+
+use super::{CapabilityError, StudyResult};
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+const FONT: &str = "sans-serif";
+
+/// Colours of the time-domain curves (the static ones are dashed grey / black).
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// One curve: its label, colour, dashed, and the (direction deg, speed m/s) points.
+struct Curve {
+    label: String,
+    colour: RGBColor,
+    dashed: bool,
+    points: Vec<(f64, f64)>,
+}
+
+fn curves(r: &StudyResult) -> Vec<Curve> {
+    let mut out = Vec::new();
+    let mut cases: Vec<String> = Vec::new();
+    for c in &r.cells {
+        if !cases.contains(&c.case) {
+            cases.push(c.case.clone());
+        }
+    }
+    for (i, case) in cases.iter().enumerate() {
+        let colour = PALETTE[i % PALETTE.len()];
+        let st: Vec<(f64, f64)> = r
+            .statics
+            .iter()
+            .filter(|s| &s.case == case)
+            .map(|s| (s.direction_deg, s.limit_m_s))
+            .collect();
+        if i == 0 {
+            out.push(Curve {
+                label: format!("static {case}"),
+                colour: RGBColor(60, 60, 60),
+                dashed: true,
+                points: st,
+            });
+        }
+        out.push(Curve {
+            label: format!("time domain {case}"),
+            colour,
+            dashed: false,
+            points: r
+                .cells
+                .iter()
+                .filter(|c| &c.case == case)
+                .map(|c| (c.direction_deg, c.limit_m_s))
+                .collect(),
+        });
+    }
+    out
+}
+
+fn xy(deg: f64, r: f64) -> (f64, f64) {
+    let a = deg.to_radians();
+    (r * a.sin(), r * a.cos())
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, plotters::coord::Shift>, r: &StudyResult) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let cs = curves(r);
+    let top = r.identity.spec.env.max_wind().max(1.0);
+    let ring = if top > 20.0 { 5.0 } else { 2.0 };
+    let rmax = (top / ring).ceil() * ring;
+    let (plot, legend) = root.split_horizontally(620);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(format!("DP capability: {} (wind speed, m/s)", r.identity.scenario), (FONT, 22))
+        .margin(20)
+        .build_cartesian_2d(-rmax * 1.1..rmax * 1.1, -rmax * 1.1..rmax * 1.1)
+        .map_err(e)?;
+    let grey = RGBColor(200, 200, 200);
+    let mut k = ring;
+    while k <= rmax + 1e-9 {
+        let circle: Vec<(f64, f64)> = (0..=360).map(|d| xy(d as f64, k)).collect();
+        chart.draw_series(LineSeries::new(circle, grey)).map_err(e)?;
+        chart
+            .draw_series(std::iter::once(Text::new(format!("{k}"), xy(3.0, k), (FONT, 12))))
+            .map_err(e)?;
+        k += ring;
+    }
+    for d in (0..360).step_by(30) {
+        chart
+            .draw_series(LineSeries::new(vec![(0.0, 0.0), xy(d as f64, rmax)], grey))
+            .map_err(e)?;
+        let (x, y) = xy(d as f64, rmax * 1.06);
+        chart
+            .draw_series(std::iter::once(Text::new(format!("{d}°"), (x - rmax * 0.03, y), (FONT, 13))))
+            .map_err(e)?;
+    }
+    for c in &cs {
+        let mut pts: Vec<(f64, f64)> = c.points.iter().map(|&(d, v)| xy(d, v)).collect();
+        if c.points.len() > 2 {
+            pts.push(pts[0]);
+        }
+        let style = ShapeStyle::from(&c.colour).stroke_width(2);
+        if c.dashed {
+            chart.draw_series(DashedLineSeries::new(pts, 6, 4, style)).map_err(e)?;
+        } else {
+            chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(e)?;
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.colour.filled())))
+                .map_err(e)?;
+        }
+    }
+    for (i, c) in cs.iter().enumerate() {
+        let y = 60 + 24 * i as i32;
+        legend
+            .draw(&PathElement::new(vec![(10, y), (40, y)], ShapeStyle::from(&c.colour).stroke_width(3)))
+            .map_err(e)?;
+        legend
+            .draw(&Text::new(c.label.clone(), (48, y - 8), (FONT, 14)))
+            .map_err(e)?;
+    }
+    legend
+        .draw(&Text::new("0° = from ahead, 90° = from starboard".to_string(), (10, 30), (FONT, 13)))
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes capability.png and capability.svg into `dir`.
+pub fn polar(r: &StudyResult, dir: &Path) -> Result<Vec<PathBuf>, CapabilityError> {
+    let err = |p: &Path, m: String| CapabilityError::File {
+        path: p.display().to_string(),
+        message: m,
+    };
+    crate::plots::ensure_font().map_err(|m| err(dir, m))?;
+    let png = dir.join("capability.png");
+    let svg = dir.join("capability.svg");
+    let size = (1000, 640);
+    draw(&BitMapBackend::new(&png, size).into_drawing_area(), r).map_err(|m| err(&png, m))?;
+    draw(&SVGBackend::new(&svg, size).into_drawing_area(), r).map_err(|m| err(&svg, m))?;
+    Ok(vec![png, svg])
+}
