@@ -136,7 +136,11 @@ fn command_line(a: &Args, spec: &StudySpec) -> String {
     let mut c = format!(
         "dp capability {} --directions {} --seeds {} --tolerance {}",
         a.scenario.as_ref().map_or(String::new(), |p| p.display().to_string()),
-        spec.directions_deg.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(","),
+        spec.directions_deg
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(","),
         a.seeds,
         a.tolerance
     );
@@ -175,7 +179,10 @@ pub fn run(a: Args) -> Result<()> {
             if !(a.step > 0.0 && a.step <= 360.0) {
                 bail!("--step: {} deg; valid: > 0 and <= 360", a.step);
             }
-            (0..).map(|i| i as f64 * a.step).take_while(|d| *d < 360.0 - 1e-9).collect()
+            (0..)
+                .map(|i| i as f64 * a.step)
+                .take_while(|d| *d < 360.0 - 1e-9)
+                .collect()
         }
     };
     let first = a.first_seed.unwrap_or(bundle.scenario.seed);
@@ -211,7 +218,12 @@ pub fn run(a: Args) -> Result<()> {
     };
     let command = command_line(&a, &spec);
     let study = Study::new(&bundle, &data, spec, command)?;
-    let shard = a.shard.as_deref().map(Shard::parse).transpose().map_err(|e| anyhow!(e))?;
+    let shard = a
+        .shard
+        .as_deref()
+        .map(Shard::parse)
+        .transpose()
+        .map_err(|e| anyhow!(e))?;
     let jobs = match a.jobs {
         Some(0) => bail!("--jobs must be at least 1"),
         Some(j) => j,

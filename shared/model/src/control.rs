@@ -165,7 +165,11 @@ impl Allocation {
                     [0.0; 3]
                 } else {
                     let b = self.rows[r];
-                    [b[0] + share[r] * b_l[0], b[1] + share[r] * b_l[1], b[2] + share[r] * b_l[2]]
+                    [
+                        b[0] + share[r] * b_l[0],
+                        b[1] + share[r] * b_l[1],
+                        b[2] + share[r] * b_l[2],
+                    ]
                 }
             })
             .collect();
@@ -212,7 +216,9 @@ mod tests {
         let t = nalgebra::DMatrix::from_row_slice(
             3,
             5,
-            &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 11.0, -11.0, 70.0, 55.0, 40.0],
+            &[
+                1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 11.0, -11.0, 70.0, 55.0, 40.0,
+            ],
         );
         let b_ta = Allocation::new(&[
             [0.5, 0.0, 0.0],
@@ -229,12 +235,19 @@ mod tests {
             assert_eq!(f[lost], 0.0, "unit {lost}: {f:?}");
             let back = &t * nalgebra::DVector::from_row_slice(&f);
             for i in 0..3 {
-                assert!((back[i] - tau[i]).abs() < 1e-6 * tau.norm(), "unit {lost}: {back} vs {tau}");
+                assert!(
+                    (back[i] - tau[i]).abs() < 1e-6 * tau.norm(),
+                    "unit {lost}: {back} vs {tau}"
+                );
             }
             // A command the lost unit had no share of is allocated as before.
             let mut before = [0.0; 5];
             let mut after = [0.0; 5];
-            let own = if lost < 2 { Vec3::new(0.0, 1.0e5, 2.0e6) } else { Vec3::new(1.0e5, 0.0, 0.0) };
+            let own = if lost < 2 {
+                Vec3::new(0.0, 1.0e5, 2.0e6)
+            } else {
+                Vec3::new(1.0e5, 0.0, 0.0)
+            };
             b_ta.allocate(&own, &mut before);
             a.allocate(&own, &mut after);
             assert_eq!(before, after, "unit {lost}");

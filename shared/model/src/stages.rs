@@ -308,7 +308,10 @@ impl ControllerStage {
         };
         let command = self.pid.step(&eta, &nu, &crane, self.dt);
         // Half a tick of tolerance: the detection time falls on the tick at or after it.
-        if self.reallocation.as_ref().is_some_and(|(at, _)| truth.t >= at - 0.5 * self.dt)
+        if self
+            .reallocation
+            .as_ref()
+            .is_some_and(|(at, _)| truth.t >= at - 0.5 * self.dt)
             && let Some((_, a)) = self.reallocation.take()
         {
             self.allocation = a;

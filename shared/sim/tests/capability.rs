@@ -8,8 +8,8 @@ use common::{data, scenario};
 use dp_config::scenario::ActuatorFailure;
 use dp_model::propulsion::Propulsion;
 use dp_sim::capability::{
-    Case, Criteria, EnvTable, StaticModel, statics::STATIC_TOLERANCE_M_S, Study, StudySpec, Timeline, merge, read_partials, write_outputs,
-    write_partial,
+    Case, Criteria, EnvTable, StaticModel, Study, StudySpec, Timeline, merge, read_partials,
+    statics::STATIC_TOLERANCE_M_S, write_outputs, write_partial,
 };
 use dp_sim::sweep::Shard;
 
@@ -34,7 +34,11 @@ fn static_capability_in_head_wind_matches_the_hand_calculation() {
     let tb = Propulsion::new(&b.vessel.propulsion, 0.01).bollard_thrust();
     let bl = &d.wind.blendermann;
     let hand = (2.0 * tb / (0.5 * d.wind.rho_air * bl.cd_l_af_bow * b.vessel.wind.frontal_area_m2)).sqrt();
-    assert!((r.limit_m_s / hand - 1.0).abs() < 0.01, "static {} m/s, hand {hand} m/s", r.limit_m_s);
+    assert!(
+        (r.limit_m_s / hand - 1.0).abs() < 0.01,
+        "static {} m/s, hand {hand} m/s",
+        r.limit_m_s
+    );
     assert!(r.limiting_unit.starts_with("propeller"), "{}", r.limiting_unit);
     // The bollard thrust itself: 164 kN ± 5 % (docs/model.md §5, the propulsion test's figure).
     assert!((tb / 164.0e3 - 1.0).abs() < 0.05, "{tb}");
@@ -55,7 +59,11 @@ fn the_static_crane_load_is_the_tension_times_the_tip_shift_over_the_wire() {
     let shift = 79.28 * theta;
     let hand = f * shift / 70.0;
     assert!(m.crane[0] > 0.0, "{:?}", m.crane);
-    assert!((m.crane[0] / hand - 1.0).abs() < 0.05, "static crane {} N, hand {hand} N", m.crane[0]);
+    assert!(
+        (m.crane[0] / hand - 1.0).abs() < 0.05,
+        "static crane {} N, hand {hand} N",
+        m.crane[0]
+    );
     assert!(m.crane[1].abs() < 1e-6 * m.crane[0], "{:?}", m.crane);
 }
 
@@ -70,7 +78,11 @@ fn losing_a_unit_lowers_the_static_limit_where_it_served_and_not_elsewhere() {
     // Level 1 wind and waves with a 0.2 m/s current (Level 1's 0.75 m/s from the beam is 0.36 MN
     // of sway drag alone, which the 0.48 MN of the three tunnels cannot hold beside the crane's
     // pull and the drift, so every beam limit would be 0 m/s).
-    let rows: Vec<[f64; 4]> = EnvTable::dnv_level1().rows.iter().map(|r| [r.wind_m_s, r.hs_m, r.tp_s, 0.2]).collect();
+    let rows: Vec<[f64; 4]> = EnvTable::dnv_level1()
+        .rows
+        .iter()
+        .map(|r| [r.wind_m_s, r.hs_m, r.tp_s, 0.2])
+        .collect();
     let t = EnvTable::site("test", &rows).unwrap();
     let n = names(&b);
     let lim = |lost: Option<usize>, dir: f64| m.limit("c", lost, &n, dir, &t).unwrap().limit_m_s;
@@ -83,7 +95,10 @@ fn losing_a_unit_lowers_the_static_limit_where_it_served_and_not_elsewhere() {
     }
     for dir in [0.0, 180.0] {
         let (lost, intact) = (lim(Some(tunnel), dir), lim(None, dir));
-        assert!((lost - intact).abs() <= 2.0 * STATIC_TOLERANCE_M_S, "tunnel lost, {dir}°: {lost} vs {intact}");
+        assert!(
+            (lost - intact).abs() <= 2.0 * STATIC_TOLERANCE_M_S,
+            "tunnel lost, {dir}°: {lost} vs {intact}"
+        );
     }
     // A propeller serves surge: head and stern lose; pure beam loads had no propeller share.
     for dir in [0.0, 180.0] {
@@ -116,7 +131,12 @@ fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.is_file())
-        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read(&p).unwrap()))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().to_string(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
         .collect();
     v.sort();
     v
@@ -203,19 +223,31 @@ fn losing_the_stern_tunnel_in_beam_wind_the_offset_rises_then_settles_or_fails_w
     let before = window(200.0, 300.0).map(|x| x.1).fold(0.0, f64::max);
     let (t_peak, peak) = window(300.0, 900.0).fold((0.0, 0.0), |m, x| if x.1 > m.1 { (x.0, x.1) } else { m });
     let end = window(800.0, 900.0).map(|x| x.1).fold(0.0, f64::max);
-    assert!(window(300.1, 900.0).all(|x| x.2 == 0.0), "the tripped tunnel delivers nothing");
+    assert!(
+        window(300.1, 900.0).all(|x| x.2 == 0.0),
+        "the tripped tunnel delivers nothing"
+    );
     assert!(window(200.0, 299.9).any(|x| x.2 != 0.0), "it worked before");
     eprintln!("before {before} m, peak {peak} m at {t_peak} s, last 100 s {end} m");
-    assert!(peak > before * 1.2 && peak > before + 0.05, "offset rises after the trip: {before} m -> peak {peak} m at {t_peak} s");
+    assert!(
+        peak > before * 1.2 && peak > before + 0.05,
+        "offset rises after the trip: {before} m -> peak {peak} m at {t_peak} s"
+    );
     let lost = study.run(&Case::lost("tunnel 3 (x 40 m)"), 90.0, 10.0, 1).unwrap();
     if t_peak < 800.0 && end < peak * 0.9 {
         assert!(lost.exceeded_at_s.is_none_or(|t| t >= 200.0), "{lost:?}");
     } else {
         assert_eq!(lost.limited_by.as_deref(), Some("--footprint-m"), "{lost:?}");
         let t = lost.exceeded_at_s.unwrap();
-        assert!(t > 302.0 && t < 900.0, "left the footprint after the trip and re-allocation: {t} s");
+        assert!(
+            t > 302.0 && t < 900.0,
+            "left the footprint after the trip and re-allocation: {t} s"
+        );
         let left = offset.iter().find(|x| x.1 > 3.0).unwrap().0;
-        assert!((left - t).abs() < 0.11, "the judge's time {t} s is when the offset passed 3 m, {left} s");
+        assert!(
+            (left - t).abs() < 0.11,
+            "the judge's time {t} s is when the offset passed 3 m, {left} s"
+        );
         let intact = study.run(&Case::intact(), 90.0, 10.0, 1).unwrap();
         assert!(intact.values[0] < 3.0, "intact stays in the footprint: {intact:?}");
     }
@@ -248,11 +280,20 @@ fn bad_input_is_refused_naming_the_key() {
     let mut s = ok.clone();
     s.cases.push(Case::lost("azimuth 9"));
     let e = err(s);
-    assert!(e.starts_with("--failure") && e.contains("`azimuth 9`") && e.contains("`tunnel 1 (x 70 m)`"), "{e}");
-    let e = EnvTable::site("--site-table s.csv", &[[0.0, 0.0, 4.0, 0.5], [12.0, 3.0, 8.0, 0.5], [10.0, 4.0, 9.0, 0.5]])
-        .unwrap_err()
-        .to_string();
-    assert!(e.starts_with("--site-table s.csv row 3") && e.contains("increasing wind"), "{e}");
+    assert!(
+        e.starts_with("--failure") && e.contains("`azimuth 9`") && e.contains("`tunnel 1 (x 70 m)`"),
+        "{e}"
+    );
+    let e = EnvTable::site(
+        "--site-table s.csv",
+        &[[0.0, 0.0, 4.0, 0.5], [12.0, 3.0, 8.0, 0.5], [10.0, 4.0, 9.0, 0.5]],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("--site-table s.csv row 3") && e.contains("increasing wind"),
+        "{e}"
+    );
     // The scenario's own [failure] naming a unit the vessel lacks: a located error on the key.
     let text = std::fs::read_to_string(common::scenario_path(BASE)).unwrap()
         + "\n[failure]\nunit = \"azimuth 9\"\nat_s = 100.0\n";
@@ -260,7 +301,8 @@ fn bad_input_is_refused_naming_the_key() {
         .err()
         .unwrap()
         .to_string();
-    assert!(e.contains("key `failure.unit`") && e.contains("`azimuth 9` is not a thruster"), "{e}");
+    assert!(
+        e.contains("key `failure.unit`") && e.contains("`azimuth 9` is not a thruster"),
+        "{e}"
+    );
 }
-
-

@@ -71,8 +71,9 @@ impl EnvTable {
             })
             .collect();
         Self {
-            source: "DNV-ST-0111 (2021-07) Level 1, Beaufort 0-11, Tp = Tz / 0.7777 (JONSWAP gamma 3.3), current 0.75 m/s"
-                .into(),
+            source:
+                "DNV-ST-0111 (2021-07) Level 1, Beaufort 0-11, Tp = Tz / 0.7777 (JONSWAP gamma 3.3), current 0.75 m/s"
+                    .into(),
             rows,
         }
     }
@@ -189,11 +190,19 @@ mod tests {
 
     #[test]
     fn a_site_table_out_of_order_names_its_row() {
-        let e = EnvTable::site("--site-table s.csv", &[[0.0, 0.0, 5.0, 0.5], [10.0, 2.0, 7.0, 0.5], [8.0, 3.0, 8.0, 0.5]])
+        let e = EnvTable::site(
+            "--site-table s.csv",
+            &[[0.0, 0.0, 5.0, 0.5], [10.0, 2.0, 7.0, 0.5], [8.0, 3.0, 8.0, 0.5]],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("--site-table s.csv row 3") && e.contains("increasing wind"),
+            "{e}"
+        );
+        let e = EnvTable::site("t", &[[0.0, 0.0, 0.0, 0.5], [10.0, 2.0, 7.0, 0.5]])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("--site-table s.csv row 3") && e.contains("increasing wind"), "{e}");
-        let e = EnvTable::site("t", &[[0.0, 0.0, 0.0, 0.5], [10.0, 2.0, 7.0, 0.5]]).unwrap_err().to_string();
         assert!(e.contains("t row 1") && e.contains("Tp"), "{e}");
     }
 }

@@ -70,8 +70,11 @@ pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(String, Partial)>, Capabi
 pub fn write_outputs(r: &StudyResult, dir: &Path, no_plots: bool) -> Result<Vec<PathBuf>, CapabilityError> {
     std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
     let json = dir.join("capability.json");
-    std::fs::write(&json, serde_json::to_string_pretty(r).map_err(|e| file_err(&json, e))? + "\n")
-        .map_err(|e| file_err(&json, e))?;
+    std::fs::write(
+        &json,
+        serde_json::to_string_pretty(r).map_err(|e| file_err(&json, e))? + "\n",
+    )
+    .map_err(|e| file_err(&json, e))?;
     let md = dir.join("capability.md");
     std::fs::write(&md, markdown(r)).map_err(|e| file_err(&md, e))?;
     let mut out = vec![json, md];
@@ -94,8 +97,18 @@ pub fn markdown(r: &StudyResult) -> String {
     let t = &s.timeline;
     let mut m = String::new();
     let _ = writeln!(m, "# DP capability: `{}`\n", id.scenario);
-    let _ = writeln!(m, "`{}` (dp {}; scenario sha256 `{}`)\n", id.command, id.dp_version, &id.sha256[..16]);
-    let _ = writeln!(m, "- Environment: {}; wind, waves and current from one direction (relative to the heading: 0° from ahead, 90° from starboard).", s.env.source);
+    let _ = writeln!(
+        m,
+        "`{}` (dp {}; scenario sha256 `{}`)\n",
+        id.command,
+        id.dp_version,
+        &id.sha256[..16]
+    );
+    let _ = writeln!(
+        m,
+        "- Environment: {}; wind, waves and current from one direction (relative to the heading: 0° from ahead, 90° from starboard).",
+        s.env.source
+    );
     let _ = writeln!(
         m,
         "- Runs: {} s each, load hoisted over 0–{} s and held, criteria from {} s; failure cases lose their unit at {} s, the DP re-allocates {} s later.",
@@ -111,7 +124,11 @@ pub fn markdown(r: &StudyResult) -> String {
         "- Criteria: footprint {} m, heading {}°, mean utilisation {}, peak demand {} of the bollard thrust, crane force estimate error {} kN.\n",
         c.footprint_m, c.heading_deg, c.utilisation_mean, c.utilisation_peak, c.crane_error_kn
     );
-    let _ = writeln!(m, "Margins at the limit are 1 − value / limit, worst seed, in the order {}.\n", KEYS.join(", "));
+    let _ = writeln!(
+        m,
+        "Margins at the limit are 1 − value / limit, worst seed, in the order {}.\n",
+        KEYS.join(", ")
+    );
     let cases: Vec<&str> = {
         let mut v: Vec<&str> = Vec::new();
         for cell in &r.cells {

@@ -82,8 +82,7 @@ impl Default for Timeline {
 impl Timeline {
     fn validate(&self) -> Result<(), CapabilityError> {
         let t = self;
-        if !(t.ramp_s > 0.0 && t.ramp_s < t.settle_s && t.settle_s <= t.failure_at_s && t.failure_at_s < t.duration_s)
-        {
+        if !(t.ramp_s > 0.0 && t.ramp_s < t.settle_s && t.settle_s <= t.failure_at_s && t.failure_at_s < t.duration_s) {
             return Err(input(
                 "--duration",
                 format!(
@@ -93,7 +92,10 @@ impl Timeline {
             ));
         }
         if !(t.detection_delay_s >= 0.0 && t.detection_delay_s.is_finite()) {
-            return Err(input("--detection-delay", format!("{} s; valid: >= 0 s", t.detection_delay_s)));
+            return Err(input(
+                "--detection-delay",
+                format!("{} s; valid: >= 0 s", t.detection_delay_s),
+            ));
         }
         Ok(())
     }
@@ -142,7 +144,10 @@ impl StudySpec {
     /// Checks the spec against the vessel's units; each error names its key.
     pub fn validate(&self, units: &[String]) -> Result<(), CapabilityError> {
         if self.directions_deg.is_empty() {
-            return Err(input("--directions", "the direction set is empty; give at least one direction"));
+            return Err(input(
+                "--directions",
+                "the direction set is empty; give at least one direction",
+            ));
         }
         if let Some(d) = self.directions_deg.iter().find(|d| !d.is_finite()) {
             return Err(input("--directions", format!("{d} is not a direction in degrees")));
@@ -263,7 +268,13 @@ pub struct Study<'a> {
 
 /// The units of a vessel by name, in allocation order.
 pub fn unit_names(bundle: &ScenarioBundle) -> Vec<String> {
-    bundle.vessel.propulsion.thrusters.iter().map(|t| t.name.clone()).collect()
+    bundle
+        .vessel
+        .propulsion
+        .thrusters
+        .iter()
+        .map(|t| t.name.clone())
+        .collect()
 }
 
 /// Replaces the vessel file's allocation B_TA by the minimum-norm right inverse of the
@@ -300,7 +311,10 @@ impl<'a> Study<'a> {
         let units = unit_names(bundle);
         spec.validate(&units)?;
         if !bundle.scenario.crane.enabled || bundle.scenario.crane.max_load_t <= 0.0 {
-            return Err(input("crane.max_load_t", "a capability study holds a lift: the scenario needs the crane on with a load > 0 t"));
+            return Err(input(
+                "crane.max_load_t",
+                "a capability study holds a lift: the scenario needs the crane on with a load > 0 t",
+            ));
         }
         if !bundle.scenario.controller.enabled {
             return Err(input("controller.enabled", "a capability study needs the DP on"));
@@ -329,7 +343,10 @@ impl<'a> Study<'a> {
         let spec = self.spec();
         let mut out = Vec::new();
         for c in &spec.cases {
-            let lost = c.lost.as_ref().and_then(|u| self.identity.units.iter().position(|n| n == u));
+            let lost = c
+                .lost
+                .as_ref()
+                .and_then(|u| self.identity.units.iter().position(|n| n == u));
             for &d in &spec.directions_deg {
                 out.push(m.limit(&c.name, lost, &self.identity.units, d, &spec.env)?);
             }
@@ -587,7 +604,10 @@ pub fn merge(parts: Vec<(String, Partial)>) -> Result<StudyResult, CapabilityErr
     for p in &parts {
         let (path, part) = p;
         if part.format != FORMAT {
-            return Err(file_err(path, format!("not a capability partial (format `{}`)", part.format)));
+            return Err(file_err(
+                path,
+                format!("not a capability partial (format `{}`)", part.format),
+            ));
         }
         if part.identity != first.identity {
             return Err(file_err(path, format!("not the same study as {first_path}")));
@@ -598,12 +618,18 @@ pub fn merge(parts: Vec<(String, Partial)>) -> Result<StudyResult, CapabilityErr
         if part.shard.count != n {
             return Err(file_err(
                 path,
-                format!("shard {}, but {first_path} is shard {}: all shards have the same N", part.shard, first.shard),
+                format!(
+                    "shard {}, but {first_path} is shard {}: all shards have the same N",
+                    part.shard, first.shard
+                ),
             ));
         }
         let slot = &mut by_shard[part.shard.index - 1];
         if let Some((other, _)) = slot {
-            return Err(file_err(path, format!("shard {} given twice (also {other})", part.shard)));
+            return Err(file_err(
+                path,
+                format!("shard {} given twice (also {other})", part.shard),
+            ));
         }
         let want = part.shard.cells(total);
         let have: Vec<usize> = part.cells.iter().map(|(k, _)| *k).collect();

@@ -83,7 +83,10 @@ where
     let rmax = (top / ring).ceil() * ring;
     let (plot, legend) = root.split_horizontally(620);
     let mut chart = ChartBuilder::on(&plot)
-        .caption(format!("DP capability: {} (wind speed, m/s)", r.identity.scenario), (FONT, 22))
+        .caption(
+            format!("DP capability: {} (wind speed, m/s)", r.identity.scenario),
+            (FONT, 22),
+        )
         .margin(20)
         .build_cartesian_2d(-rmax * 1.1..rmax * 1.1, -rmax * 1.1..rmax * 1.1)
         .map_err(e)?;
@@ -103,7 +106,11 @@ where
             .map_err(e)?;
         let (x, y) = xy(d as f64, rmax * 1.06);
         chart
-            .draw_series(std::iter::once(Text::new(format!("{d}°"), (x - rmax * 0.03, y), (FONT, 13))))
+            .draw_series(std::iter::once(Text::new(
+                format!("{d}°"),
+                (x - rmax * 0.03, y),
+                (FONT, 13),
+            )))
             .map_err(e)?;
     }
     for c in &cs {
@@ -124,14 +131,21 @@ where
     for (i, c) in cs.iter().enumerate() {
         let y = 60 + 24 * i as i32;
         legend
-            .draw(&PathElement::new(vec![(10, y), (40, y)], ShapeStyle::from(&c.colour).stroke_width(3)))
+            .draw(&PathElement::new(
+                vec![(10, y), (40, y)],
+                ShapeStyle::from(&c.colour).stroke_width(3),
+            ))
             .map_err(e)?;
         legend
             .draw(&Text::new(c.label.clone(), (48, y - 8), (FONT, 14)))
             .map_err(e)?;
     }
     legend
-        .draw(&Text::new("0° = from ahead, 90° = from starboard".to_string(), (10, 30), (FONT, 13)))
+        .draw(&Text::new(
+            "0° = from ahead, 90° = from starboard".to_string(),
+            (10, 30),
+            (FONT, 13),
+        ))
         .map_err(e)?;
     root.present().map_err(e)?;
     Ok(())

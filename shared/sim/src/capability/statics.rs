@@ -61,7 +61,13 @@ impl StaticModel {
         let crane = match plant.crane() {
             Some(c) if s.crane.max_load_t > 0.0 => {
                 let levelled = s.ballast.enabled && bundle.vessel.ballast.is_some();
-                static_crane_load(plant.vessel(), c, s.crane.max_load_t * 1000.0 * plant.vessel().g, s, levelled)
+                static_crane_load(
+                    plant.vessel(),
+                    c,
+                    s.crane.max_load_t * 1000.0 * plant.vessel().g,
+                    s,
+                    levelled,
+                )
             }
             _ => Vec3::zeros(),
         };
@@ -70,7 +76,11 @@ impl StaticModel {
             wind: plant.wind_model().clone(),
             vessel: plant.vessel().clone(),
             data: data.clone(),
-            omega_range: s.environment.waves.as_ref().map_or([0.25, 3.0], |w| w.omega_range_rad_s),
+            omega_range: s
+                .environment
+                .waves
+                .as_ref()
+                .map_or([0.25, 3.0], |w| w.omega_range_rad_s),
             crane,
             psi: s.controller.setpoint[2],
             capacity: vec![p.bollard_thrust(); p.len()],
@@ -182,7 +192,9 @@ impl StaticModel {
             "none".to_string()
         } else {
             let u_hi = util(hi.max(limit + STATIC_TOLERANCE_M_S))?;
-            let k = (0..u_hi.len()).max_by(|&i, &j| u_hi[i].total_cmp(&u_hi[j])).unwrap_or(0);
+            let k = (0..u_hi.len())
+                .max_by(|&i, &j| u_hi[i].total_cmp(&u_hi[j]))
+                .unwrap_or(0);
             names.get(k).cloned().unwrap_or_default()
         };
         Ok(StaticResult {
