@@ -67,6 +67,7 @@ pub static CONFIG_FILES: &[EmbeddedFile] = embed!("config":
     "scenarios/capability/s175_500t.toml",
     "scenarios/capability/s175_1000t.toml",
     "vessels/s175.toml",
+    "sites/level1_current_0.25.csv",
     "gains/default.toml",
     "gains/paper.toml",
     "gains/paper_q_mass_scaled.toml",
