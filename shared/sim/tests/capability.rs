@@ -5,7 +5,6 @@
 mod common;
 
 use common::{data, scenario};
-use dp_config::scenario::ActuatorFailure;
 use dp_model::propulsion::Propulsion;
 use dp_sim::capability::{
     Case, Criteria, EnvTable, StaticModel, Study, StudySpec, Timeline, merge, read_partials,

@@ -399,7 +399,7 @@ impl<'a> Study<'a> {
             w.from_deg = from;
             w
         });
-        s.environment.current = (env.current_m_s > 0.0).then(|| Current {
+        s.environment.current = (env.current_m_s > 0.0).then_some(Current {
             speed_m_s: env.current_m_s,
             from_deg: from,
         });
@@ -517,8 +517,8 @@ impl<'a> Study<'a> {
         held_top = held_top || lo >= top;
         let failing = runs
             .iter()
-            .filter(|r| !r.passed && r.wind_m_s == hi)
-            .last()
+            .rev()
+            .find(|r| !r.passed && r.wind_m_s == hi)
             .filter(|_| !held_top);
         let at_limit: Vec<&RunOutcome> = runs.iter().filter(|r| r.passed && r.wind_m_s == lo).collect();
         let margins = (!at_limit.is_empty()).then(|| {
