@@ -82,18 +82,24 @@ fn slurm_conf(dir: &Path, cpus: usize) -> PathBuf {
     conf
 }
 
-struct Daemons(Vec<u32>);
+/// The pid files of the daemons the test started: each is killed by its pid when the test ends,
+/// also when it fails half-way (a daemon left running would hold the ports for the next run).
+struct Daemons(Vec<PathBuf>);
 
 impl Drop for Daemons {
     fn drop(&mut self) {
-        for pid in &self.0 {
-            let _ = Command::new("kill").arg(pid.to_string()).status();
+        for f in &self.0 {
+            if let Some(pid) = std::fs::read_to_string(f)
+                .ok()
+                .and_then(|t| t.trim().parse::<u32>().ok())
+            {
+                let _ = Command::new("kill").arg(pid.to_string()).status();
+            }
         }
     }
 }
 
 #[test]
-#[ignore = "fails on the development VM: sinfo/sbatch get `Zero Bytes were transmitted or received` from the test's cluster (docs/capability.md)"]
 fn a_slurm_job_array_and_a_dependent_merge_give_the_one_machine_study() {
     for tool in ["slurmctld", "slurmd", "sbatch", "squeue", "munged"] {
         if which(tool).is_none() {
@@ -131,12 +137,7 @@ fn a_slurm_job_array_and_a_dependent_merge_give_the_one_machine_study() {
         .arg(munge_dir.join("munged.log"))
         .arg("--seed-file")
         .arg(munge_dir.join("munged.seed")));
-    let munge_pid: u32 = std::fs::read_to_string(munge_dir.join("munged.pid"))
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap();
-    let mut daemons = Daemons(vec![munge_pid]);
+    let mut daemons = Daemons(vec![munge_dir.join("munged.pid")]);
     let conf = slurm_conf(dir, 2);
     let env = |c: &mut Command| {
         c.env("SLURM_CONF", &conf);
@@ -151,14 +152,12 @@ fn a_slurm_job_array_and_a_dependent_merge_give_the_one_machine_study() {
         env(&mut c);
         run(c.arg("-f").arg(&conf));
         let pid_file = dir.join(format!("{daemon}.pid"));
+        daemons.0.push(pid_file.clone());
         let start = Instant::now();
         // The daemon writes its pid file after creating it: wait for a whole number in it.
-        let pid: u32 = loop {
-            if let Some(p) = std::fs::read_to_string(&pid_file)
-                .ok()
-                .and_then(|t| t.trim().parse().ok())
-            {
-                break p;
+        loop {
+            if std::fs::read_to_string(&pid_file).is_ok_and(|t| t.trim().parse::<u32>().is_ok()) {
+                break;
             }
             assert!(
                 start.elapsed() < Duration::from_secs(20),
@@ -166,8 +165,7 @@ fn a_slurm_job_array_and_a_dependent_merge_give_the_one_machine_study() {
                 dir.display()
             );
             std::thread::sleep(Duration::from_millis(200));
-        };
-        daemons.0.push(pid);
+        }
     }
     // slurmctld answers once it has read its state and slurmd has registered: wait for the node.
     let start = Instant::now();
