@@ -229,18 +229,36 @@ impl RowFormat {
     }
 }
 
-/// A file that could not be written: its path and why (e.g. the disk is full).
+/// A file (or the output directory) that could not be written: its path and why (e.g. the
+/// disk is full).
 #[derive(Debug, thiserror::Error)]
-#[error("{}: {source}", path.display())]
-pub struct WriteError {
-    pub path: PathBuf,
-    #[source]
-    pub source: std::io::Error,
+pub enum WriteError {
+    #[error("{}: {source}", path.display())]
+    File {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot create the output directory {}: {source}", path.display())]
+    Directory {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl WriteError {
+    /// The error of writing the file at `path`.
     pub fn at(path: &Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
-        move |source| Self {
+        move |source| Self::File {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// The error of creating the directory `path`.
+    pub fn directory(path: &Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+        move |source| Self::Directory {
             path: path.to_path_buf(),
             source,
         }

@@ -65,7 +65,7 @@ pub struct Recorder {
 
 impl Recorder {
     pub fn create(out: &Path, n_units: usize, info: &RunInfo, output: Output) -> Result<Self, WriteError> {
-        std::fs::create_dir_all(out).map_err(WriteError::at(out))?;
+        std::fs::create_dir_all(out).map_err(WriteError::directory(out))?;
         let mut series = Series::bounded(PLOT_CAPACITY);
         series.setpoint = info.setpoint;
         series.profile = info.profile;
