@@ -230,6 +230,24 @@ pub struct Sample {
 }
 
 impl Sample {
+    /// Tick `i` of a whole series (one with an estimate at every tick, or none).
+    pub fn of_series(s: &Series, i: usize) -> Self {
+        let est = s.has_estimate().then(|| {
+            (
+                [s.est_x[i], s.est_y[i], s.est_psi[i]],
+                [s.est_crane_fx[i], s.est_crane_fy[i], s.est_crane_mz[i]],
+            )
+        });
+        Self {
+            t: s.t[i],
+            pose: [s.x[i], s.y[i], s.psi[i]],
+            crane: [s.crane_fx[i], s.crane_fy[i], s.crane_mz[i]],
+            est,
+            tension: s.tension[i],
+            thrust: [s.thr_fx[i], s.thr_fy[i], s.thr_mz[i]],
+        }
+    }
+
     pub fn of(r: &TickRecord) -> Self {
         let tr = &r.truth;
         let l = &tr.loads;
@@ -574,7 +592,7 @@ impl Evaluator {
 pub fn evaluate(s: &Series) -> Evaluation {
     let mut ev = Evaluator::new(s.setpoint, s.profile);
     for i in 0..s.len() {
-        ev.push(&s.sample(i));
+        ev.push(&Sample::of_series(s, i));
     }
     ev.finish()
 }

@@ -259,24 +259,6 @@ impl Series {
         if self.t.len() >= 2 { self.t[1] - self.t[0] } else { 0.0 }
     }
 
-    /// One tick's values for the evaluation ([`crate::metrics::Evaluator`]).
-    pub fn sample(&self, i: usize) -> crate::metrics::Sample {
-        let est = self.has_estimate().then(|| {
-            (
-                [self.est_x[i], self.est_y[i], self.est_psi[i]],
-                [self.est_crane_fx[i], self.est_crane_fy[i], self.est_crane_mz[i]],
-            )
-        });
-        crate::metrics::Sample {
-            t: self.t[i],
-            pose: [self.x[i], self.y[i], self.psi[i]],
-            crane: [self.crane_fx[i], self.crane_fy[i], self.crane_mz[i]],
-            est,
-            tension: self.tension[i],
-            thrust: [self.thr_fx[i], self.thr_fy[i], self.thr_mz[i]],
-        }
-    }
-
     /// Reads the series back from a run's time series, CSV or Parquet (a file, an index or the
     /// run's directory: [`crate::columnar::open_timeseries`]).
     pub fn read(path: &Path) -> Result<Self, String> {
