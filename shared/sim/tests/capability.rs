@@ -164,13 +164,25 @@ fn a_study_is_deterministic_and_its_shards_merge_to_the_whole_byte_for_byte() {
     let merged = merge(read_partials(&[shards]).unwrap()).unwrap();
     write_outputs(&merged, &tmp.path().join("m"), false).unwrap();
     let fa = files(&tmp.path().join("a"));
-    assert_eq!(fa.len(), 4, "capability.json, .md, .png, .svg");
+    assert_eq!(fa.len(), 6, "capability.json, .md, .png, .svg, footprints.png, .svg");
     assert_eq!(fa, files(&tmp.path().join("b")), "the same study twice (2 jobs, 1 job)");
     assert_eq!(fa, files(&tmp.path().join("m")), "3 shards merged vs whole");
     // The answer is physical: held at some speed, limited by a named criterion below the top.
     assert_eq!(a.cells.len(), 4);
     for c in &a.cells {
         assert!(c.limit_m_s >= 0.0 && c.limit_m_s <= 32.6, "{c:?}");
+        // One run of each cell keeps its track for the footprint plot: the failing run at the
+        // lowest failing speed (else the last held at the limit), a point a second, starting
+        // at the set-point.
+        let tracked: Vec<_> = c.runs.iter().filter(|r| !r.track.is_empty()).collect();
+        assert_eq!(tracked.len(), 1, "{}: {} tracked runs", c.direction_deg, tracked.len());
+        let t = tracked[0];
+        match c.failed_at_m_s {
+            Some(w) => assert!(!t.passed && t.wind_m_s == w),
+            None => assert!(t.passed && t.wind_m_s == c.limit_m_s),
+        }
+        assert!((t.track.len() as f64 - t.simulated_s).abs() <= 1.0, "a point a second");
+        assert!(t.track[0][0].hypot(t.track[0][1]) < 0.5, "starts near the set-point");
     }
     // A missing shard is refused by name.
     let only = tmp.path().join("only");

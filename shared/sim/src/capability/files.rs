@@ -80,6 +80,7 @@ pub fn write_outputs(r: &StudyResult, dir: &Path, no_plots: bool) -> Result<Vec<
     let mut out = vec![json, md];
     if !no_plots {
         out.extend(super::plots::polar(r, dir)?);
+        out.extend(super::plots::footprints(r, dir)?);
     }
     Ok(out)
 }

@@ -219,6 +219,11 @@ pub struct RunOutcome {
     pub exceeded_at_s: Option<f64>,
     pub values: Values,
     pub simulated_s: f64,
+    /// The true position's offset from the set-point (N, E in m, rounded to 1 mm) every
+    /// simulated second: kept for the cell's limiting run only (the footprint plot), empty
+    /// for the others.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub track: Vec<[f64; 2]>,
 }
 
 /// The time-domain answer of one cell.
@@ -434,10 +439,17 @@ impl<'a> Study<'a> {
         let ticks = (spec.timeline.duration_s * b.scenario.rates.control_hz).round() as u64;
         let mut diverged = None;
         let mut done = 0;
+        let every = (b.scenario.rates.control_hz.round() as u64).max(1);
+        let sp = b.scenario.controller.setpoint;
+        let mut track = Vec::new();
         for _ in 0..ticks {
             done += 1;
             match lp.tick() {
                 Ok(r) => {
+                    if r.tick.is_multiple_of(every) {
+                        let mm = |v: f64| (v * 1e3).round() / 1e3;
+                        track.push([mm(r.truth.eta[0] - sp[0]), mm(r.truth.eta[1] - sp[1])]);
+                    }
                     if !judge.take(&r) {
                         break;
                     }
@@ -465,6 +477,7 @@ impl<'a> Study<'a> {
             exceeded_at_s,
             values,
             simulated_s,
+            track,
         })
     }
 
@@ -520,6 +533,17 @@ impl<'a> Study<'a> {
             .rev()
             .find(|r| !r.passed && r.wind_m_s == hi)
             .filter(|_| !held_top);
+        // The limiting run keeps its track: the failing one, else the last held at the limit.
+        let limiting = match failing {
+            Some(f) => runs.iter().rposition(|r| std::ptr::eq(r, f)),
+            None => runs.iter().rposition(|r| r.passed && r.wind_m_s == lo),
+        };
+        for (i, r) in runs.iter_mut().enumerate() {
+            if Some(i) != limiting {
+                r.track.clear();
+            }
+        }
+        let failing = limiting.map(|i| &runs[i]).filter(|r| !r.passed);
         let at_limit: Vec<&RunOutcome> = runs.iter().filter(|r| r.passed && r.wind_m_s == lo).collect();
         let margins = (!at_limit.is_empty()).then(|| {
             let limits = spec.criteria.limits();

@@ -165,3 +165,98 @@ pub fn polar(r: &StudyResult, dir: &Path) -> Result<Vec<PathBuf>, CapabilityErro
     draw(&SVGBackend::new(&svg, size).into_drawing_area(), r).map_err(|m| err(&svg, m))?;
     Ok(vec![png, svg])
 }
+
+/// The limiting run of every cell of one case: its track (the true position's offset from the
+/// set-point, every second) inside the footprint circle, one colour per direction.
+fn draw_footprints<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    r: &StudyResult,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let mut cases: Vec<&str> = Vec::new();
+    for c in &r.cells {
+        if !cases.contains(&c.case.as_str()) {
+            cases.push(&c.case);
+        }
+    }
+    let radius = r.identity.spec.criteria.footprint_m;
+    let cols = cases.len().clamp(1, 3);
+    let rows = cases.len().div_ceil(cols).max(1);
+    let panels = root.split_evenly((rows, cols));
+    let lim = 1.5 * radius;
+    for (case, area) in cases.iter().zip(panels.iter()) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("{case}: limiting runs"), (FONT, 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(-lim..lim, -lim..lim)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("East offset (m)")
+            .y_desc("North offset (m)")
+            .draw()
+            .map_err(e)?;
+        let circle: Vec<(f64, f64)> = (0..=72)
+            .map(|k| {
+                let a = k as f64 * 5f64.to_radians();
+                (radius * a.sin(), radius * a.cos())
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(circle, BLACK.stroke_width(2)))
+            .map_err(e)?;
+        let cells: Vec<_> = r.cells.iter().filter(|c| c.case == *case).collect();
+        for (i, c) in cells.iter().enumerate() {
+            let Some(run) = c.runs.iter().find(|u| !u.track.is_empty()) else {
+                continue;
+            };
+            let colour = HSLColor(i as f64 / cells.len().max(1) as f64, 0.7, 0.45);
+            // Clipped to the panel: a track that leaves it ends at its edge.
+            let pts = run
+                .track
+                .iter()
+                .map(|[n, east]| (east.clamp(-lim, lim), n.clamp(-lim, lim)));
+            chart
+                .draw_series(LineSeries::new(pts, colour.stroke_width(1)))
+                .map_err(e)?
+                .label(format!("{:.0}° at {} m/s", c.direction_deg, run.wind_m_s))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 11))
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes footprints.png and footprints.svg into `dir`.
+pub fn footprints(r: &StudyResult, dir: &Path) -> Result<Vec<PathBuf>, CapabilityError> {
+    let err = |p: &Path, m: String| CapabilityError::File {
+        path: p.display().to_string(),
+        message: m,
+    };
+    crate::plots::ensure_font().map_err(|m| err(dir, m))?;
+    let png = dir.join("footprints.png");
+    let svg = dir.join("footprints.svg");
+    // Square panels, at most three a row (the footprint circle stays round).
+    let mut cases: Vec<&str> = r.cells.iter().map(|c| c.case.as_str()).collect();
+    cases.dedup();
+    let cols = cases.len().clamp(1, 3) as u32;
+    let rows = (cases.len() as u32).div_ceil(cols).max(1);
+    let size = (460 * cols, 460 * rows);
+    draw_footprints(&BitMapBackend::new(&png, size).into_drawing_area(), r).map_err(|m| err(&png, m))?;
+    draw_footprints(&SVGBackend::new(&svg, size).into_drawing_area(), r).map_err(|m| err(&svg, m))?;
+    Ok(vec![png, svg])
+}
