@@ -214,25 +214,7 @@ fn a_run_killed_with_sigkill_keeps_its_closed_segments_and_the_open_rows() {
     let closed: u64 = ix.segments.iter().map(|s| s.rows).sum();
     assert!(kept.len() as u64 > closed, "no rows of the open segment");
     assert_eq!(kept[..], want[..kept.len()]);
-    assert_next_run_clean(tmp.path(), &name);
-}
-
-/// Killed processes clean nothing up; the next run of the same name does.
-fn assert_next_run_clean(tmp: &Path, name: &str) {
-    let out = tmp.join("after");
-    let (o, _) = dp_cmd(&[
-        "run",
-        "sea_state_2",
-        "--out",
-        out.to_str().unwrap(),
-        "--duration",
-        "3",
-        "--no-plots",
-        "--name",
-        name,
-    ]);
-    assert_success(&o, "the next run");
-    assert_clean(name);
+    assert_next_run_is_clean(tmp.path(), &name);
 }
 
 /// A 4 MB tmpfs (needs root, as CI has): the disk fills during the run.

@@ -44,25 +44,6 @@ fn assert_kept_rows(out: &Path, reference: &[String]) -> usize {
     n
 }
 
-/// A short run with `name` must start and end cleanly after a fault.
-fn assert_next_run_is_clean(tmp: &Path, name: &str) {
-    let out = tmp.join(format!("after-{name}"));
-    let (o, _) = dp_cmd(&[
-        "run",
-        ss2().to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--duration",
-        "3",
-        "--no-plots",
-        "--name",
-        name,
-    ]);
-    assert_success(&o, "the run after the fault");
-    assert_eq!(metrics(&out)["complete"], true);
-    assert_clean(name);
-}
-
 fn paced_args<'a>(out: &'a str, name: &'a str) -> Vec<&'a str> {
     vec![
         "run",

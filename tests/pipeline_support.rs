@@ -241,3 +241,22 @@ pub fn kill(pid: u32, sig: i32) {
     let rc = unsafe { libc::kill(pid as libc::pid_t, sig) };
     assert_eq!(rc, 0, "kill -{sig} {pid}: {}", std::io::Error::last_os_error());
 }
+
+/// A short run with `name` must start and end cleanly after a fault.
+pub fn assert_next_run_is_clean(tmp: &Path, name: &str) {
+    let out = tmp.join(format!("after-{name}"));
+    let (o, _) = dp_cmd(&[
+        "run",
+        ss2().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "3",
+        "--no-plots",
+        "--name",
+        name,
+    ]);
+    assert_success(&o, "the run after the fault");
+    assert_eq!(metrics(&out)["complete"], true);
+    assert_clean(name);
+}

@@ -441,11 +441,6 @@ impl ParquetLog {
         self.close_segment()?;
         Ok(self.rows)
     }
-
-    /// The files of the closed segments so far.
-    pub fn segments(&self) -> &[Segment] {
-        &self.index.segments
-    }
 }
 
 /// One file of a run's time series, in order.

@@ -112,11 +112,6 @@ impl Recorder {
         Ok(())
     }
 
-    /// The plot series (bounded: [`PLOT_CAPACITY`]).
-    pub fn series(&self) -> &Series {
-        &self.series
-    }
-
     pub fn rows(&self) -> u64 {
         self.evaluator.ticks()
     }
