@@ -232,5 +232,15 @@ fn a_slurm_job_array_and_a_dependent_merge_give_the_one_machine_study() {
         let b = std::fs::read(merged.join(f)).unwrap();
         assert!(a == b, "{f}: the Slurm study differs from the one-machine study");
     }
+    // The array's tasks wrote their progress into the one directory: `dp capability watch`
+    // reads them as one study, every cell answered, every shard ended.
+    let watch = run(Command::new(dp)
+        .args(["capability", "watch"])
+        .arg(&shards)
+        .arg("--print"));
+    assert!(
+        watch.contains("4/4 cells") && watch.contains("shards ended 3/3") && watch.contains("done"),
+        "{watch}"
+    );
     drop(daemons);
 }

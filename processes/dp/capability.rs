@@ -7,7 +7,8 @@ use dp_config::ScenarioBundle;
 use dp_config::data::DataDir;
 use dp_model::plant::VesselData;
 use dp_sim::capability::{
-    Criteria, EnvTable, Study, StudySpec, Timeline, cases, merge, read_partials, write_outputs, write_partial,
+    CellResult, Criteria, EnvTable, Progress, ProgressLog, StaticResult, Study, StudySpec, Timeline, Watch, cases,
+    merge, read_partials, write_outputs, write_partial,
 };
 use dp_sim::sweep::Shard;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -98,12 +99,29 @@ pub struct Args {
     /// Skip the PNG/SVG polar.
     #[arg(long)]
     no_plots: bool,
+    /// Show the polar filling in on the terminal while the study runs (instead of the
+    /// progress bar); `q` closes the view, the study goes on.
+    #[arg(long)]
+    watch: bool,
 }
 
 #[derive(clap::Subcommand)]
 enum Sub {
     /// Join the partials of a sharded study into the files of the study run whole.
     Merge(MergeArgs),
+    /// Show a running study's polar filling in: the progress files of its --out directory
+    /// (every shard's, when a job array writes into one directory).
+    Watch(WatchArgs),
+}
+
+#[derive(clap::Args)]
+struct WatchArgs {
+    /// The study's output directory.
+    #[arg(default_value = "out/capability")]
+    dir: PathBuf,
+    /// Print the table once as text and exit (no terminal UI).
+    #[arg(long)]
+    print: bool,
 }
 
 #[derive(clap::Args)]
@@ -162,9 +180,35 @@ fn command_line(a: &Args, spec: &StudySpec) -> String {
     c
 }
 
+/// The progress bar (unless the view is on) and the progress file, told of the same steps.
+struct Reporter {
+    bar: ProgressBar,
+    log: ProgressLog,
+}
+
+impl Progress for Reporter {
+    fn statics(&self, s: &[StaticResult]) {
+        self.log.statics(s);
+    }
+    fn step(&self) {
+        self.bar.inc(1);
+    }
+    fn trial(&self, cell: usize, wind: f64, held: bool, limited_by: Option<&str>) {
+        self.log.trial(cell, wind, held, limited_by);
+    }
+    fn cell(&self, cell: usize, r: &CellResult) {
+        self.log.cell(cell, r);
+    }
+}
+
 pub fn run(a: Args) -> Result<()> {
-    if let Some(Sub::Merge(m)) = a.command {
-        return run_merge(m);
+    match a.command {
+        Some(Sub::Merge(m)) => return run_merge(m),
+        Some(Sub::Watch(w)) => return run_watch(w),
+        None => {}
+    }
+    if a.watch && !(std::io::stdout().is_terminal() && std::io::stdin().is_terminal()) {
+        bail!("--watch needs a terminal; `dp capability watch DIR --print` prints the table instead");
     }
     let path = dp_config::embedded::resolve_scenario(a.scenario.as_deref()).map_err(|e| anyhow!(e))?;
     let mut bundle = ScenarioBundle::load(&path).map_err(|e| anyhow!("{e}"))?;
@@ -233,11 +277,47 @@ pub fn run(a: Args) -> Result<()> {
     let spec = &study.identity.spec;
     let cells = part.cells(spec.cells()).len();
     let what = shard.map_or("capability".to_string(), |s| format!("shard {s}"));
-    let pb = progress_bar(cells * spec.max_steps(), &what);
-    let step = || pb.inc(1);
-    let partial = study.run_shard(part, jobs, &step);
-    pb.finish_and_clear();
-    let partial = partial?;
+    let bar = if a.watch {
+        ProgressBar::hidden()
+    } else {
+        progress_bar(cells * spec.max_steps(), &what)
+    };
+    let reporter = Reporter {
+        bar,
+        log: ProgressLog::create(&a.out, part, spec)?,
+    };
+    // The study and its files, on a thread of its own under --watch: the view names the file
+    // written once it is there.
+    let work = || -> Result<String> {
+        let partial = study.run_shard(part, jobs, &reporter);
+        reporter.bar.finish_and_clear();
+        let logged = reporter.log.finish(partial.as_ref().map_or(0.0, |p| p.wall_clock_s));
+        let partial = partial?;
+        logged?;
+        let written = if shard.is_some() {
+            write_partial(&partial, &a.out)?
+        } else {
+            let result = merge(vec![(String::new(), partial.clone())])?;
+            write_outputs(&result, &a.out, a.no_plots)?;
+            a.out.join("capability.md")
+        };
+        let summary = write_timing(&a.out, shard, jobs, cells, &partial)?;
+        Ok(format!("{what}: {summary} -> {}", written.display()))
+    };
+    let line = if a.watch { watch_beside(&a.out, work)? } else { work() };
+    eprintln!("{}", line?);
+    Ok(())
+}
+
+/// timing.json (timing-shard-I-of-N.json): cells, runs, simulated hours, wall clock and the
+/// real-time factor; returns them as a sentence.
+fn write_timing(
+    out: &std::path::Path,
+    shard: Option<Shard>,
+    jobs: usize,
+    cells: usize,
+    partial: &dp_sim::capability::Partial,
+) -> Result<String> {
     let runs: usize = partial.cells.iter().map(|(_, c)| c.runs.len()).sum();
     let simulated: f64 = partial
         .cells
@@ -245,33 +325,71 @@ pub fn run(a: Args) -> Result<()> {
         .flat_map(|(_, c)| c.runs.iter().map(|r| r.simulated_s))
         .sum();
     let seconds = partial.wall_clock_s;
-    let written = if shard.is_some() {
-        write_partial(&partial, &a.out)?
-    } else {
-        let result = merge(vec![(String::new(), partial)])?;
-        write_outputs(&result, &a.out, a.no_plots)?;
-        a.out.join("capability.md")
-    };
+    let factor = if seconds > 0.0 { simulated / seconds } else { 0.0 };
+    let part = shard.unwrap_or(Shard::WHOLE);
     let timing = serde_json::json!({
         "shard": part.to_string(),
         "cells": cells,
         "runs": runs,
         "simulated_h": simulated / 3600.0,
         "wall_clock_s": seconds,
-        "realtime_factor": if seconds > 0.0 { simulated / seconds } else { 0.0 },
+        "realtime_factor": factor,
         "jobs": jobs,
     });
-    let timing_file = a.out.join(match shard {
+    let timing_file = out.join(match shard {
         Some(s) => format!("timing-{}", s.file_name()),
         None => "timing.json".into(),
     });
     std::fs::write(&timing_file, serde_json::to_string_pretty(&timing)? + "\n")?;
-    eprintln!(
-        "{what}: {cells} cell(s), {runs} runs, {:.2} simulated h in {seconds:.1} s ({:.0}x real time, {jobs} job(s)) -> {}",
-        simulated / 3600.0,
-        if seconds > 0.0 { simulated / seconds } else { 0.0 },
-        written.display()
-    );
+    Ok(format!(
+        "{cells} cell(s), {runs} runs, {:.2} simulated h in {seconds:.1} s ({factor:.0}x real time, {jobs} job(s))",
+        simulated / 3600.0
+    ))
+}
+
+/// Runs `study` on a thread of its own and the view on this one; closing the view leaves the
+/// study running to its end, Ctrl-C in the view stops the command.
+fn watch_beside(dir: &std::path::Path, study: impl FnOnce() -> Result<String> + Send) -> Result<Result<String>> {
+    let done = std::sync::Mutex::new(None::<String>);
+    std::thread::scope(|s| {
+        let h = s.spawn(|| {
+            let r = study();
+            let said = match &r {
+                Ok(line) => format!("study finished: {line}"),
+                Err(e) => format!("study failed: {e:#}"),
+            };
+            *done.lock().unwrap_or_else(|e| e.into_inner()) = Some(said);
+            r
+        });
+        let outcome = || done.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        match crate::capability_watch::run(dir, &outcome)? {
+            crate::capability_watch::Closed::Interrupt => {
+                eprintln!("dp capability: stopped from the view (Ctrl-C); the progress file is kept");
+                std::process::exit(130);
+            }
+            crate::capability_watch::Closed::Quit => {
+                if outcome().is_none() {
+                    eprintln!("dp capability: view closed; the study goes on ({})", dir.display());
+                }
+            }
+        }
+        Ok(h.join().expect("the study thread does not panic"))
+    })
+}
+
+fn run_watch(w: WatchArgs) -> Result<()> {
+    if w.print {
+        let view = Watch::read(&w.dir)?;
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        print!("{}", crate::capability_watch::text(&view, now));
+        return Ok(());
+    }
+    if !(std::io::stdout().is_terminal() && std::io::stdin().is_terminal()) {
+        bail!("dp capability watch needs a terminal; --print prints the table instead");
+    }
+    crate::capability_watch::run(&w.dir, &|| None)?;
     Ok(())
 }
 

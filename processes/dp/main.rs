@@ -2,6 +2,7 @@
 
 mod bench;
 mod capability;
+mod capability_watch;
 mod check;
 mod common;
 mod estimators;

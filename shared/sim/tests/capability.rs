@@ -7,7 +7,7 @@ mod common;
 use common::{data, scenario};
 use dp_model::propulsion::Propulsion;
 use dp_sim::capability::{
-    Case, Criteria, EnvTable, StaticModel, Study, StudySpec, Timeline, merge, read_partials,
+    Case, Criteria, EnvTable, Silent, StaticModel, Study, StudySpec, Timeline, merge, read_partials,
     statics::STATIC_TOLERANCE_M_S, write_outputs, write_partial,
 };
 use dp_sim::sweep::Shard;
@@ -149,7 +149,7 @@ fn a_study_is_deterministic_and_its_shards_merge_to_the_whole_byte_for_byte() {
     let study = Study::new(&b, &d, spec, "dp capability test".into()).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let whole = |dir: &std::path::Path, jobs: usize| {
-        let p = study.run_shard(Shard::WHOLE, jobs, &|| {}).unwrap();
+        let p = study.run_shard(Shard::WHOLE, jobs, &Silent).unwrap();
         let r = merge(vec![(String::new(), p)]).unwrap();
         write_outputs(&r, dir, false).unwrap();
         r
@@ -158,7 +158,7 @@ fn a_study_is_deterministic_and_its_shards_merge_to_the_whole_byte_for_byte() {
     whole(&tmp.path().join("b"), 1);
     let shards = tmp.path().join("shards");
     for i in 1..=3 {
-        let p = study.run_shard(Shard { index: i, count: 3 }, 1, &|| {}).unwrap();
+        let p = study.run_shard(Shard { index: i, count: 3 }, 1, &Silent).unwrap();
         write_partial(&p, &shards).unwrap();
     }
     let merged = merge(read_partials(&[shards]).unwrap()).unwrap();
@@ -186,7 +186,7 @@ fn a_study_is_deterministic_and_its_shards_merge_to_the_whole_byte_for_byte() {
     }
     // A missing shard is refused by name.
     let only = tmp.path().join("only");
-    let p = study.run_shard(Shard { index: 1, count: 3 }, 1, &|| {}).unwrap();
+    let p = study.run_shard(Shard { index: 1, count: 3 }, 1, &Silent).unwrap();
     write_partial(&p, &only).unwrap();
     let e = merge(read_partials(&[only]).unwrap()).unwrap_err().to_string();
     assert!(e.contains("2/3") && e.contains("missing"), "{e}");

@@ -15,11 +15,13 @@ pub mod criteria;
 pub mod environment;
 mod files;
 mod plots;
+pub mod progress;
 pub mod statics;
 
 pub use criteria::{Criteria, Judge, KEYS, Values};
 pub use environment::{EnvRow, EnvTable};
 pub use files::{read_partials, write_outputs, write_partial};
+pub use progress::{CellState, ProgressLog, Watch, progress_file};
 pub use statics::{StaticModel, StaticResult};
 
 use crate::closed_loop::ClosedLoop;
@@ -54,6 +56,23 @@ fn input(key: &str, message: impl Into<String>) -> CapabilityError {
         message: message.into(),
     }
 }
+
+/// Told of a study's progress as it runs (the progress bar, the progress file); every method
+/// has a default that ignores it. Called from the study's worker threads.
+pub trait Progress: Sync {
+    /// The static answers, computed first.
+    fn statics(&self, _statics: &[StaticResult]) {}
+    /// One bisection step done (or skipped: a cell counts for [`StudySpec::max_steps`]).
+    fn step(&self) {}
+    /// A speed of cell `cell` tried over the seeds: held, or failed by `limited_by`.
+    fn trial(&self, _cell: usize, _wind_m_s: f64, _held: bool, _limited_by: Option<&str>) {}
+    /// Cell `cell` answered.
+    fn cell(&self, _cell: usize, _result: &CellResult) {}
+}
+
+/// No one to tell.
+pub struct Silent;
+impl Progress for Silent {}
 
 /// The run's timeline: the load is hoisted over [0, ramp_s] and held; the criteria apply from
 /// `settle_s` to `duration_s`; a failure case loses its unit at `failure_at_s`, detected
@@ -481,22 +500,37 @@ impl<'a> Study<'a> {
         })
     }
 
-    /// Every seed at one speed, stopping at the first that fails.
-    fn trial(&self, case: &Case, d: f64, wind: f64, runs: &mut Vec<RunOutcome>) -> Result<bool, CapabilityError> {
-        for &seed in &self.spec().seeds {
-            let r = self.run(case, d, wind, seed)?;
+    /// Every seed at one speed of cell `k`, stopping at the first that fails; `progress` is
+    /// told of the outcome.
+    fn trial(
+        &self,
+        k: usize,
+        wind: f64,
+        runs: &mut Vec<RunOutcome>,
+        progress: &dyn Progress,
+    ) -> Result<bool, CapabilityError> {
+        let spec = self.spec();
+        let (ci, di) = spec.cell(k);
+        for &seed in &spec.seeds {
+            let r = self.run(&spec.cases[ci], spec.directions_deg[di], wind, seed)?;
             let passed = r.passed;
+            let limited_by = r.limited_by.clone();
             runs.push(r);
             if !passed {
+                progress.trial(k, wind, false, limited_by.as_deref());
+                progress.step();
                 return Ok(false);
             }
         }
+        progress.trial(k, wind, true, None);
+        progress.step();
         Ok(true)
     }
 
     /// The bisection of one cell: the table's top first, then halvings of [held, failed] on
-    /// the tolerance grid until the bracket is one tolerance wide. `step` is told of each step.
-    pub fn cell(&self, k: usize, step: &(dyn Fn() + Sync)) -> Result<CellResult, CapabilityError> {
+    /// the tolerance grid until the bracket is one tolerance wide. `progress` is told of each
+    /// step and of the answer.
+    pub fn cell(&self, k: usize, progress: &dyn Progress) -> Result<CellResult, CapabilityError> {
         let spec = self.spec();
         let (ci, di) = spec.cell(k);
         let case = &spec.cases[ci];
@@ -505,8 +539,7 @@ impl<'a> Study<'a> {
         let mut runs = Vec::new();
         let top = spec.env.max_wind();
         let (mut lo, mut hi) = (0.0, top);
-        let mut held_top = self.trial(case, d, top, &mut runs)?;
-        step();
+        let mut held_top = self.trial(k, top, &mut runs, progress)?;
         let mut steps = 1;
         if held_top {
             lo = top;
@@ -516,16 +549,15 @@ impl<'a> Study<'a> {
             if mid <= lo || mid >= hi {
                 break;
             }
-            if self.trial(case, d, mid, &mut runs)? {
+            if self.trial(k, mid, &mut runs, progress)? {
                 lo = mid;
             } else {
                 hi = mid;
             }
-            step();
             steps += 1;
         }
         for _ in steps..spec.max_steps() {
-            step();
+            progress.step();
         }
         held_top = held_top || lo >= top;
         let failing = runs
@@ -555,7 +587,7 @@ impl<'a> Study<'a> {
             }
             m
         });
-        Ok(CellResult {
+        let result = CellResult {
             case: case.name.clone(),
             direction_deg: d,
             limit_m_s: if at_limit.is_empty() { 0.0 } else { lo },
@@ -566,12 +598,15 @@ impl<'a> Study<'a> {
             exceeded_at_s: failing.and_then(|r| r.exceeded_at_s),
             margins,
             runs,
-        })
+        };
+        progress.cell(k, &result);
+        Ok(result)
     }
 
-    /// Runs shard `shard` (`Shard::WHOLE`: the whole study) on `jobs` threads; `step` is told
-    /// of each bisection step (the progress bar: cells × [`StudySpec::max_steps`] in all).
-    pub fn run_shard(&self, shard: Shard, jobs: usize, step: &(dyn Fn() + Sync)) -> Result<Partial, CapabilityError> {
+    /// Runs shard `shard` (`Shard::WHOLE`: the whole study) on `jobs` threads; `progress` is
+    /// told of the statics, each bisection step (cells × [`StudySpec::max_steps`] in all) and
+    /// each cell's answer.
+    pub fn run_shard(&self, shard: Shard, jobs: usize, progress: &dyn Progress) -> Result<Partial, CapabilityError> {
         let total = self.spec().cells();
         if shard.count > total {
             return Err(input(
@@ -581,6 +616,7 @@ impl<'a> Study<'a> {
         }
         let start = std::time::Instant::now();
         let statics = self.statics()?;
+        progress.statics(&statics);
         let mine = shard.cells(total);
         let next = AtomicUsize::new(0);
         let results: Mutex<Vec<Option<Result<CellResult, CapabilityError>>>> =
@@ -593,7 +629,7 @@ impl<'a> Study<'a> {
                         if i >= mine.len() {
                             break;
                         }
-                        let r = self.cell(mine[i], step);
+                        let r = self.cell(mine[i], progress);
                         results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
                     }
                 });
