@@ -268,3 +268,47 @@ fn no_product_crate_depends_on_the_lab_and_the_lab_has_no_import_circle() {
         panic!("lab: import circle {}", cy.join(" -> "));
     }
 }
+
+/// Where a gain set's live check is written out: code (comments and test modules left out)
+/// that calls the passivity rule or runs the gain file's validation together with it.
+fn gain_check_calls(text: &str) -> usize {
+    let code = text.split("#[cfg(test)]").next().unwrap_or("");
+    code.lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .filter(|l| l.contains(".passivity()"))
+        .count()
+}
+
+#[test]
+fn a_gain_set_is_checked_in_one_place() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let home = root.join("shared/config/src/gains.rs");
+    let mut files = Vec::new();
+    for dir in ["shared", "tui", "fmu", "processes", "bridge", "lab"] {
+        rs_files(&root.join(dir), &mut files);
+    }
+    let mut found = Vec::new();
+    for f in files
+        .iter()
+        .filter(|f| **f != home && !f.components().any(|c| c.as_os_str() == "tests"))
+    {
+        let n = gain_check_calls(&std::fs::read_to_string(f).unwrap());
+        if n > 0 {
+            found.push(format!("{} ({n})", f.strip_prefix(&root).unwrap().display()));
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "the gain check (validation + passivity) is written in dp-config's `Gains::check`; also in {found:?}"
+    );
+    // Its two users call it.
+    for user in ["tui/src/state/gains.rs", "shared/pipeline/src/gains.rs"] {
+        let text = std::fs::read_to_string(root.join(user)).unwrap();
+        assert!(text.contains(".check()"), "{user} should use Gains::check");
+    }
+    // The rule can fail: a second copy of the check is found.
+    assert_eq!(
+        gain_check_calls("let p = g.passivity();\n// g.passivity()\n#[cfg(test)]\nx.passivity()"),
+        1
+    );
+}

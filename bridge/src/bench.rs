@@ -13,7 +13,7 @@
 //! publishers of the same QoS (blocking, real-time, express), payloads of the same sizes, and
 //! the receivers waiting on Zenoh's default subscriber channel.
 
-use crate::bridge::{Bridge, BridgeConfig};
+use crate::{Bridge, BridgeConfig};
 use crate::{certs, keys, wire};
 use anyhow::{Context, Result, anyhow, bail};
 use dp_msgs::{Channel, Ctl, Truth};

@@ -124,6 +124,30 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
     let dir = dir
         .canonicalize()
         .with_context(|| format!("resolving {}", dir.display()))?;
+    let p = |n: &str| dir.join(n);
+    write_pems(&dir, names)?;
+    let password = random_hex()?;
+    write_file(&p("users.txt"), &format!("{USER}:{password}\n"), true)?;
+    let (listen, connect, listen_tcp, connect_tcp) = zenoh_configs(&dir, listen_addr, &password);
+    write_file(&p("listen.json5"), &listen, true)?;
+    write_file(&p("connect.json5"), &connect, true)?;
+    write_file(&p("listen-tcp.json5"), &listen_tcp, true)?;
+    write_file(&p("connect-tcp.json5"), &connect_tcp, true)?;
+    Ok(CertSet {
+        listen: p("listen.json5"),
+        connect: p("connect.json5"),
+        listen_tcp: p("listen-tcp.json5"),
+        connect_tcp: p("connect-tcp.json5"),
+        dir,
+        password,
+        names: names.clone(),
+    })
+}
+
+/// The CA, the server certificate for `names` and the client certificate, with their keys
+/// (the keys readable by the owner only).
+fn write_pems(dir: &Path, names: &[String]) -> Result<()> {
+    let p = |n: &str| dir.join(n);
     let rc = |e: rcgen::Error| anyhow!("generating the test certificates: {e}");
 
     let ca_key = KeyPair::generate().map_err(rc)?;
@@ -149,16 +173,19 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
     client.extended_key_usages = vec![ExtendedKeyUsagePurpose::ClientAuth];
     let client_cert = client.signed_by(&client_key, &issuer).map_err(rc)?;
 
-    let p = |n: &str| dir.join(n);
     write_file(&p("ca.pem"), &ca_cert.pem(), false)?;
     write_file(&p("ca-key.pem"), &ca_key.serialize_pem(), true)?;
     write_file(&p("server.pem"), &server_cert.pem(), false)?;
     write_file(&p("server-key.pem"), &server_key.serialize_pem(), true)?;
     write_file(&p("client.pem"), &client_cert.pem(), false)?;
     write_file(&p("client-key.pem"), &client_key.serialize_pem(), true)?;
-    let password = random_hex()?;
-    write_file(&p("users.txt"), &format!("{USER}:{password}\n"), true)?;
+    Ok(())
+}
 
+/// The four Zenoh configuration files' texts (listen, connect, listen-tcp, connect-tcp) for the
+/// set in `dir`: QUIC with mutual TLS and user/password, and plain TCP with user/password.
+fn zenoh_configs(dir: &Path, listen_addr: &str, password: &str) -> (String, String, String, String) {
+    let p = |n: &str| dir.join(n);
     let s = |path: PathBuf| serde_json::to_string(&path.display().to_string()).expect("a string");
     let (host_port, tcp_addr) = match listen_addr.split_once('/') {
         Some((_, rest)) => (rest.to_string(), rest.to_string()),
@@ -243,19 +270,7 @@ pub fn write(dir: &Path, names: &[String], listen_addr: &str) -> Result<CertSet>
 }}
 "#
     );
-    write_file(&p("listen.json5"), &listen, true)?;
-    write_file(&p("connect.json5"), &connect, true)?;
-    write_file(&p("listen-tcp.json5"), &listen_tcp, true)?;
-    write_file(&p("connect-tcp.json5"), &connect_tcp, true)?;
-    Ok(CertSet {
-        listen: p("listen.json5"),
-        connect: p("connect.json5"),
-        listen_tcp: p("listen-tcp.json5"),
-        connect_tcp: p("connect-tcp.json5"),
-        dir,
-        password,
-        names: names.clone(),
-    })
+    (listen, connect, listen_tcp, connect_tcp)
 }
 
 /// The default names of the server certificate.

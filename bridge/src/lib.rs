@@ -5,7 +5,9 @@
 //! unauthenticated ([`auth`]), logs the peers Zenoh refused ([`log`]), and reports a peer that
 //! disappears within the link lease ([`Bridge::health`], [`Bridge::wait_fault`]).
 //!
-//! - [`bridge`]: [`Bridge::start`] and the forwarding threads.
+//! - [`bridge`]: [`Bridge::start`], the session's life; [`config`] what a bridge does and the
+//!   Zenoh session it opens with; [`health`] its faults and counters; `discovery` the peer
+//!   bridges; `forward` both forwarding directions.
 //! - [`wire`]: payloads as bytes, and the checks bytes from the network pass.
 //! - [`certs`]: the test certificate set and ready Zenoh config files (`dp-bridge certs`).
 //! - [`bench`]: bridged hops against a raw Zenoh ping-pong (`dp-bridge bench`).
@@ -18,8 +20,15 @@ pub mod auth;
 pub mod bench;
 pub mod bridge;
 pub mod certs;
+pub mod config;
+mod discovery;
+mod forward;
+pub mod health;
 pub mod keys;
 pub mod log;
 pub mod wire;
 
-pub use bridge::{Bridge, BridgeConfig, Endpoints, Fault, FaultKind, Health, Peer};
+pub use bridge::Bridge;
+pub use config::{BridgeConfig, Endpoints, host_name};
+pub use forward::QUEUE;
+pub use health::{Fault, FaultKind, Health, Peer};

@@ -110,29 +110,35 @@ impl WireCheck {
     }
 
     /// Whether `bytes` is a valid payload of the channel; the reason when not.
-    pub fn check(&self, bytes: &[u8]) -> Result<(), String> {
+    pub fn check(&self, bytes: &[u8]) -> Result<(), WireError> {
         if bytes.len() != self.size {
-            return Err(format!(
+            return Err(WireError(format!(
                 "{} sample of {} bytes on {}, expected {}",
                 self.type_name,
                 bytes.len(),
                 self.channel.name(),
                 self.size
-            ));
+            )));
         }
         for (offset, name, values) in &self.enums {
             let v = u32::from_ne_bytes(bytes[*offset..*offset + 4].try_into().expect("4 bytes"));
             if !values.contains(&v) {
-                return Err(format!(
+                return Err(WireError(format!(
                     "{} sample on {}: {v} at byte {offset} is no {name} value ({values:?})",
                     self.type_name,
                     self.channel.name()
-                ));
+                )));
             }
         }
         Ok(())
     }
 }
+
+/// Bytes that are no valid payload of their channel: the type, the channel and what is wrong
+/// (the length, an enum field's value at its byte offset).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct WireError(pub String);
 
 /// Writes checked `bytes` into the uninitialised payload `dst` (an iceoryx2 loan), byte for
 /// byte, padding included.
@@ -146,16 +152,16 @@ pub fn write_into<T: Payload>(dst: &mut std::mem::MaybeUninit<T>, bytes: &[u8]) 
 }
 
 /// A payload of channel `ch` from checked bytes (the length and every enum field).
-pub fn from_bytes<T: Payload>(ch: Channel, bytes: &[u8]) -> Result<T, String> {
+pub fn from_bytes<T: Payload>(ch: Channel, bytes: &[u8]) -> Result<T, WireError> {
     let check = WireCheck::of(ch);
     // SAFETY: `type_name` only returns the name given by the derive's #[type_name] attribute.
     let name = unsafe { <T as ZeroCopySend>::type_name() };
     if name != check.type_name || check.size != std::mem::size_of::<T>() {
-        return Err(format!(
+        return Err(WireError(format!(
             "{name} is not the payload type of {} ({})",
             ch.name(),
             check.type_name
-        ));
+        )));
     }
     check.check(bytes)?;
     let mut v = std::mem::MaybeUninit::<T>::uninit();
@@ -182,11 +188,16 @@ mod tests {
     fn bad_lengths_and_enum_values_are_refused() {
         let c = WireCheck::of(Channel::Est);
         assert!(c.check(&vec![0u8; c.size]).is_ok(), "all zero is a Valid estimate");
-        assert!(c.check(&vec![0u8; c.size - 8]).unwrap_err().contains("expected"));
+        assert!(
+            c.check(&vec![0u8; c.size - 8])
+                .unwrap_err()
+                .to_string()
+                .contains("expected")
+        );
         let mut b = vec![0u8; c.size];
         let off = std::mem::offset_of!(dp_msgs::Est, status);
         b[off..off + 4].copy_from_slice(&7u32.to_ne_bytes());
-        let e = c.check(&b).unwrap_err();
+        let e = c.check(&b).unwrap_err().to_string();
         assert!(e.contains("EstStatus") && e.contains('7'), "{e}");
         b[off..off + 4].copy_from_slice(&(EstStatus::Diverged as u32).to_ne_bytes());
         assert!(c.check(&b).is_ok());
@@ -195,7 +206,7 @@ mod tests {
         let mut b = vec![0u8; s.size];
         let off = std::mem::offset_of!(Status, state);
         b[off..off + 4].copy_from_slice(&99u32.to_ne_bytes());
-        assert!(s.check(&b).unwrap_err().contains("ProcessState"));
+        assert!(s.check(&b).unwrap_err().to_string().contains("ProcessState"));
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! each body runs under `catch_unwind`, a refused call returns its `fmi2Status` and sends the
 //! reason to the logger callback, and null or dangling-size arguments are refused before use.
 
+use crate::FmuError;
 use crate::instance::{Core, Refusal, State, Status};
 use crate::vars::{self, LOG_CATEGORIES};
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
@@ -165,13 +166,13 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T
 
 /// The directory of an `fmuResourceLocation` URI (`file:///dir`, `file:/dir`,
 /// `file://localhost/dir`, percent-encoded).
-pub fn resource_dir(uri: &str) -> Result<PathBuf, String> {
+pub fn resource_dir(uri: &str) -> Result<PathBuf, FmuError> {
     let rest = uri
         .strip_prefix("file://localhost/")
         .map(|r| format!("/{r}"))
         .or_else(|| uri.strip_prefix("file:///").map(|r| format!("/{r}")))
         .or_else(|| uri.strip_prefix("file:/").map(|r| format!("/{r}")))
-        .ok_or_else(|| format!("fmuResourceLocation `{uri}` is not a file: URI"))?;
+        .ok_or_else(|| FmuError(format!("fmuResourceLocation `{uri}` is not a file: URI")))?;
     let bytes = rest.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
@@ -180,7 +181,7 @@ pub fn resource_dir(uri: &str) -> Result<PathBuf, String> {
             let hex = rest
                 .get(i + 1..i + 3)
                 .and_then(|h| u8::from_str_radix(h, 16).ok())
-                .ok_or_else(|| format!("fmuResourceLocation `{uri}`: bad percent-encoding at byte {i}"))?;
+                .ok_or_else(|| FmuError(format!("fmuResourceLocation `{uri}`: bad percent-encoding at byte {i}")))?;
             out.push(hex);
             i += 3;
         } else {
@@ -188,7 +189,7 @@ pub fn resource_dir(uri: &str) -> Result<PathBuf, String> {
             i += 1;
         }
     }
-    let path = String::from_utf8(out).map_err(|_| format!("fmuResourceLocation `{uri}` is not UTF-8"))?;
+    let path = String::from_utf8(out).map_err(|_| FmuError(format!("fmuResourceLocation `{uri}` is not UTF-8")))?;
     Ok(PathBuf::from(path))
 }
 
@@ -203,31 +204,32 @@ fn instantiate(
     logger: Fmi2CallbackLogger,
     env: Fmi2ComponentEnvironment,
     logging_on: bool,
-) -> Result<Box<Instance>, String> {
-    let text = |p: Fmi2String, what: &str| -> Result<String, String> {
+) -> Result<Box<Instance>, FmuError> {
+    let text = |p: Fmi2String, what: &str| -> Result<String, FmuError> {
         if p.is_null() {
-            return Err(format!("fmi2Instantiate: {what} is null"));
+            return Err(FmuError(format!("fmi2Instantiate: {what} is null")));
         }
         // SAFETY: a non-null fmi2String is NUL-terminated (FMI 2.0 §2.1.2).
         Ok(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
     };
     let guid = text(guid, "fmuGUID")?;
     if fmu_type != FMI2_CO_SIMULATION {
-        return Err(format!(
+        return Err(FmuError(format!(
             "fmi2Instantiate: fmuType {fmu_type} refused: this FMU implements co-simulation only (fmi2CoSimulation = 1)"
-        ));
+        )));
     }
     let ours = vars::guid();
     if guid != ours {
-        return Err(format!(
+        return Err(FmuError(format!(
             "fmi2Instantiate: fmuGUID {guid} does not match this binary's {ours} (modelDescription.xml from another build)"
-        ));
+        )));
     }
     let dir = resource_dir(&text(resources, "fmuResourceLocation")?)?;
     let file = dir.join(START_VALUES_FILE);
-    let src = std::fs::read_to_string(&file).map_err(|e| format!("fmi2Instantiate: {}: {e}", file.display()))?;
-    let start =
-        vars::parse_start_values(&src, &file.display().to_string()).map_err(|e| format!("fmi2Instantiate: {e}"))?;
+    let src =
+        std::fs::read_to_string(&file).map_err(|e| FmuError(format!("fmi2Instantiate: {}: {e}", file.display())))?;
+    let start = vars::parse_start_values(&src, &file.display().to_string())
+        .map_err(|e| FmuError(format!("fmi2Instantiate: {e}")))?;
     let name = CString::new(text(name, "instanceName")?).expect("from a C string");
     Ok(Box::new(Instance {
         name,
@@ -290,7 +292,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Box::into_raw(inst).cast()
         }
         Ok(Err(msg)) => {
-            log_to(logger, env, &name, Status::Error, &msg);
+            log_to(logger, env, &name, Status::Error, &msg.to_string());
             std::ptr::null_mut()
         }
         Err(e) => {
@@ -737,10 +739,16 @@ mod tests {
         );
         assert_eq!(resource_dir("file:/tmp/x").unwrap(), PathBuf::from("/tmp/x"));
         assert_eq!(resource_dir("file://localhost/tmp/x").unwrap(), PathBuf::from("/tmp/x"));
-        assert!(resource_dir("http://host/x").unwrap_err().contains("not a file: URI"));
+        assert!(
+            resource_dir("http://host/x")
+                .unwrap_err()
+                .to_string()
+                .contains("not a file: URI")
+        );
         assert!(
             resource_dir("file:///tmp/%zz")
                 .unwrap_err()
+                .to_string()
                 .contains("percent-encoding")
         );
     }

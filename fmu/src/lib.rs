@@ -13,6 +13,12 @@ pub mod ffi;
 pub mod instance;
 pub mod vars;
 
+/// What setting the FMU up can fail on, as its log says it: the resource location, the
+/// start-value file (with its line), the instantiation's arguments.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct FmuError(pub String);
+
 pub use vars::{MODEL_IDENTIFIER, Setup};
 
 use dp_config::data::DataDir;
@@ -30,9 +36,10 @@ impl Setup {
         vessel: &dp_config::Vessel,
         dir: &DataDir,
         step: f64,
-    ) -> Result<Setup, String> {
+    ) -> Result<Setup, dp_model::ModelError> {
         let (m, d, crane) = VesselModel::observer_from_files(vessel, dir)?;
-        let mut wind = dp_model::wind::WindLoadModel::of_vessel(vessel, dir).map_err(|e| e.to_string())?;
+        let mut wind = dp_model::wind::WindLoadModel::of_vessel(vessel, dir)
+            .map_err(|e| dp_model::ModelError::Data(e.to_string()))?;
         // The FMU carries the wind model's figures, not the ship type's name they came from.
         wind.areas.blendermann_type.clear();
         Ok(Setup {

@@ -6,6 +6,7 @@
 //! in blocks whose first reference is a constant below (`V_*`). Matrices are row-major:
 //! `gains.K1[i,j]` (1-based i, j) is `V_K1 + 3 (i − 1) + (j − 1)`.
 
+use crate::FmuError;
 use dp_config::data::{Blendermann, WindCoefficients};
 use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
 use dp_config::vessel::WindAreas;
@@ -716,7 +717,7 @@ pub fn start_values_text(values: &[f64], header: &str) -> String {
 
 /// Parses a start-value file into the variables' values; `name` labels the errors
 /// (`name:line: …`). Every parameter and constant must appear exactly once.
-pub fn parse_start_values(text: &str, name: &str) -> Result<Vec<f64>, String> {
+pub fn parse_start_values(text: &str, name: &str) -> Result<Vec<f64>, FmuError> {
     let mut v = vec![0.0; N_VARS];
     let mut seen = [false; N_VARS];
     // Names and types do not depend on the constants: any table reads the file.
@@ -729,36 +730,41 @@ pub fn parse_start_values(text: &str, name: &str) -> Result<Vec<f64>, String> {
         let at = format!("{name}:{}", n + 1);
         let (key, val) = line
             .split_once('=')
-            .ok_or_else(|| format!("{at}: expected `name = value`, got `{line}`"))?;
+            .ok_or_else(|| FmuError(format!("{at}: expected `name = value`, got `{line}`")))?;
         let (key, val) = (key.trim(), val.trim());
         let var = table
             .iter()
             .find(|x| x.name == key)
-            .ok_or_else(|| format!("{at}: `{key}` is not a parameter of this FMU"))?;
+            .ok_or_else(|| FmuError(format!("{at}: `{key}` is not a parameter of this FMU")))?;
         if !matches!(var.causality, Causality::Parameter | Causality::Constant) {
-            return Err(format!("{at}: `{key}` is not a parameter (it is an input or output)"));
+            return Err(FmuError(format!(
+                "{at}: `{key}` is not a parameter (it is an input or output)"
+            )));
         }
         let i = var.vr as usize;
         if seen[i] {
-            return Err(format!("{at}: `{key}` is given twice"));
+            return Err(FmuError(format!("{at}: `{key}` is given twice")));
         }
         seen[i] = true;
         v[i] = match var.ty {
             Type::Real => match val.parse::<f64>() {
                 Ok(x) if x.is_finite() => x,
-                _ => return Err(format!("{at}: `{key}` = `{val}` is not a finite number")),
+                _ => return Err(FmuError(format!("{at}: `{key}` = `{val}` is not a finite number"))),
             },
             Type::Enumeration(e) => match e.value(val) {
                 Some(x) => f64::from(x),
                 None => {
                     let items: Vec<&str> = e.items.iter().map(|i| i.0).collect();
-                    return Err(format!("{at}: `{key}` = `{val}`; valid: {}", items.join(", ")));
+                    return Err(FmuError(format!(
+                        "{at}: `{key}` = `{val}`; valid: {}",
+                        items.join(", ")
+                    )));
                 }
             },
             Type::Boolean => match val {
                 "true" => 1.0,
                 "false" => 0.0,
-                _ => return Err(format!("{at}: `{key}` = `{val}`; valid: true, false")),
+                _ => return Err(FmuError(format!("{at}: `{key}` = `{val}`; valid: true, false"))),
             },
         };
     }
@@ -768,7 +774,7 @@ pub fn parse_start_values(text: &str, name: &str) -> Result<Vec<f64>, String> {
         .map(|x| x.name.as_str())
         .collect();
     if !missing.is_empty() {
-        return Err(format!("{name}: missing {}", missing.join(", ")));
+        return Err(FmuError(format!("{name}: missing {}", missing.join(", "))));
     }
     v.copy_within(V_BIAS0..V_BIAS0 + 3, V_BIAS);
     Ok(v)
@@ -995,7 +1001,7 @@ mod tests {
         let v = crate::test_setup().to_values();
         let text = start_values_text(&v, "");
         let bad = text.replace("crane.l0 = 70", "crane.l0 = inf");
-        let e = parse_start_values(&bad, "sv.txt").unwrap_err();
+        let e = parse_start_values(&bad, "sv.txt").unwrap_err().to_string();
         assert!(
             e.starts_with("sv.txt:") && e.contains("`crane.l0` = `inf` is not a finite number"),
             "{e}"
@@ -1004,16 +1010,19 @@ mod tests {
             &text.replace("gains.scaling = mass_scaled", "gains.scaling = big"),
             "sv.txt",
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("valid: literal, mass_scaled"), "{e}");
         let dropped: String = text
             .lines()
             .filter(|l| !l.starts_with("model.D[2,3]"))
             .map(|l| format!("{l}\n"))
             .collect();
-        let e = parse_start_values(&dropped, "sv.txt").unwrap_err();
+        let e = parse_start_values(&dropped, "sv.txt").unwrap_err().to_string();
         assert_eq!(e, "sv.txt: missing model.D[2,3]");
-        let e = parse_start_values(&format!("{text}meas.north = 1\n"), "sv.txt").unwrap_err();
+        let e = parse_start_values(&format!("{text}meas.north = 1\n"), "sv.txt")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("is not a parameter"), "{e}");
     }
 }

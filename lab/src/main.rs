@@ -147,7 +147,7 @@ pub fn write_study(out: &Path, stem: &str, md: &str, json: &serde_json::Value) -
 
 /// The scenario of a study, resolved as `dp` resolves it.
 pub fn scenario(path: &Path) -> Result<PathBuf> {
-    dp_config::embedded::resolve_scenario(Some(path)).map_err(|e| anyhow!(e))
+    Ok(dp_config::embedded::resolve_scenario(Some(path))?)
 }
 
 fn main() -> ExitCode {

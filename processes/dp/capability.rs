@@ -210,7 +210,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.watch && !(std::io::stdout().is_terminal() && std::io::stdin().is_terminal()) {
         bail!("--watch needs a terminal; `dp capability watch DIR --print` prints the table instead");
     }
-    let path = dp_config::embedded::resolve_scenario(a.scenario.as_deref()).map_err(|e| anyhow!(e))?;
+    let path = dp_config::embedded::resolve_scenario(a.scenario.as_deref())?;
     let mut bundle = ScenarioBundle::load(&path).map_err(|e| anyhow!("{e}"))?;
     if a.allocation == "min-norm" {
         dp_sim::capability::use_minimum_norm_allocation(&mut bundle);

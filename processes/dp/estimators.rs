@@ -21,7 +21,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     dp_sim::run::check_duration("--duration", a.run.duration).map_err(|e| anyhow!(e))?;
-    let files = dp_config::embedded::resolve_scenarios_dir(&a.scenarios_dir).map_err(|e| anyhow!(e))?;
+    let files = dp_config::embedded::resolve_scenarios_dir(&a.scenarios_dir)?;
     let mut all: Vec<ScenarioComparison> = Vec::new();
     for f in &files {
         let (bundle, data) = load(f, None, a.run.data_dir.as_deref())?;

@@ -51,9 +51,8 @@ fn platform() -> Result<(&'static str, &'static str, &'static str)> {
 
 pub fn run(a: Args) -> Result<()> {
     let (folder, lib_name, ext) = platform()?;
-    let gains_path = dp_config::embedded::resolve_gains(a.gains.as_deref().unwrap_or(Path::new("default")))
-        .map_err(|e| anyhow!(e))?;
-    let vessel_path = dp_config::embedded::resolve_vessel(a.vessel.as_deref()).map_err(|e| anyhow!(e))?;
+    let gains_path = dp_config::embedded::resolve_gains(a.gains.as_deref().unwrap_or(Path::new("default")))?;
+    let vessel_path = dp_config::embedded::resolve_vessel(a.vessel.as_deref())?;
     let gains = ScenarioBundle::load_gains(&gains_path).map_err(|e| anyhow!("{e}"))?;
     for w in gains.passivity_warnings() {
         eprintln!("warning: gains: {w}");

@@ -57,20 +57,20 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let bundle = match &a.scenario {
         Some(s) => {
-            let s = dp_config::embedded::resolve_scenario(Some(s)).map_err(|e| anyhow!(e))?;
+            let s = dp_config::embedded::resolve_scenario(Some(s))?;
             Some(ScenarioBundle::load(&s).map_err(|e| anyhow!("{e}"))?)
         }
         None => None,
     };
     let vessel_path = match (&a.vessel, &bundle) {
-        (Some(v), _) => dp_config::embedded::resolve_vessel(Some(v)).map_err(|e| anyhow!(e))?,
+        (Some(v), _) => dp_config::embedded::resolve_vessel(Some(v))?,
         (None, Some(b)) => b.vessel_path.clone(),
-        (None, None) => dp_config::embedded::resolve_vessel(None).map_err(|e| anyhow!(e))?,
+        (None, None) => dp_config::embedded::resolve_vessel(None)?,
     };
     let vessel: Vessel = dp_config::load::load_validated(&vessel_path).map_err(|e| anyhow!("{e}"))?;
     let gains = match (&a.gains, &bundle) {
         (Some(g), _) => {
-            let g = dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e))?;
+            let g = dp_config::embedded::resolve_gains(g)?;
             ScenarioBundle::load_gains(&g).map_err(|e| anyhow!("{e}"))?
         }
         (None, Some(b)) => b.gains.clone(),

@@ -111,7 +111,7 @@ pub fn serve(a: &ServeArgs, name: Option<&str>) -> Result<Option<Served>> {
     c.to_zenoh = TO_TUI.to_vec();
     c.from_zenoh = FROM_TUI.to_vec();
     c.peers = 0;
-    c.label = format!("dp run {name} on {}", dp_bridge::bridge::host_name());
+    c.label = format!("dp run {name} on {}", dp_bridge::host_name());
     let stop = Arc::new(AtomicBool::new(false));
     let (flag, run) = (stop.clone(), name.to_string());
     let thread = spawn_signals_blocked("dp-run-tui-bridge", move || serve_thread(c, &ipc, &run, &flag))?;
@@ -267,7 +267,7 @@ impl TuiLink {
         c.from_zenoh = TO_TUI.to_vec();
         c.peers = 1;
         c.connect_timeout = Duration::from_secs(5);
-        c.label = format!("dp tui on {}", dp_bridge::bridge::host_name());
+        c.label = format!("dp tui on {}", dp_bridge::host_name());
         let holder = hold_services(&ipc)?;
         let first = match Bridge::start(c.clone()) {
             Ok(b) => b,

@@ -117,12 +117,8 @@ pub fn run(a: Args) -> Result<()> {
     let output = a.output.output(default_output)?;
     crate::common::note_unrolled(&output, a.run.duration);
     let opts = LaunchOptions {
-        scenario: dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?,
-        gains: a
-            .gains
-            .as_deref()
-            .map(|g| dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e)))
-            .transpose()?,
+        scenario: dp_config::embedded::resolve_scenario(Some(&a.scenario))?,
+        gains: a.gains.as_deref().map(dp_config::embedded::resolve_gains).transpose()?,
         out: a.out.clone(),
         mode: a.mode,
         speed: a.speed,

@@ -1,7 +1,7 @@
 //! `dp scenarios`: the scenarios, vessel and gain files built into `dp`, and writing them out
 //! as editable TOML (with `--export`) or the vessel data (with `--export-data`).
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use dp_config::embedded::{self, CONFIG_FILES};
 use std::path::PathBuf;
 
@@ -68,11 +68,11 @@ pub fn run(a: Args) -> Result<()> {
         return Ok(());
     }
     if let Some(dir) = &a.export {
-        let written = embedded::export_config(dir, a.force).map_err(|e| anyhow!(e))?;
+        let written = embedded::export_config(dir, a.force)?;
         eprintln!("wrote {} files into {}", written.len(), dir.display());
     }
     if let Some(dir) = &a.export_data {
-        let written = embedded::export_data(dir, a.force).map_err(|e| anyhow!(e))?;
+        let written = embedded::export_data(dir, a.force)?;
         eprintln!(
             "wrote {} files into {} (with the MSS licence)",
             written.len(),

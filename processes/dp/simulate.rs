@@ -44,10 +44,8 @@ pub struct Args {
 /// Loads a scenario bundle (optionally with another gain file) and its vessel data.
 /// `scenario` and `gains` are paths or built-in names.
 pub fn load(scenario: &Path, gains: Option<&Path>, data_dir: Option<&Path>) -> Result<(ScenarioBundle, VesselData)> {
-    let scenario = dp_config::embedded::resolve_scenario(Some(scenario)).map_err(|e| anyhow!(e))?;
-    let gains = gains
-        .map(|g| dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e)))
-        .transpose()?;
+    let scenario = dp_config::embedded::resolve_scenario(Some(scenario))?;
+    let gains = gains.map(dp_config::embedded::resolve_gains).transpose()?;
     let bundle = ScenarioBundle::load_with_gains(&scenario, gains.as_deref()).map_err(|e| anyhow!("{e}"))?;
     for w in bundle.gains.passivity_warnings() {
         eprintln!("warning: {}: {w}", bundle.gains_path.display());
@@ -139,11 +137,11 @@ fn install_stop_handlers() {
 pub fn run(args: Args) -> Result<()> {
     install_stop_handlers();
     if !args.all {
-        let scenario = dp_config::embedded::resolve_scenario(args.scenario.as_deref()).map_err(|e| anyhow!(e))?;
+        let scenario = dp_config::embedded::resolve_scenario(args.scenario.as_deref())?;
         run_one(&scenario, &args.out, &args)?;
         return Ok(());
     }
-    let files = dp_config::embedded::resolve_scenarios_dir(&args.scenarios_dir).map_err(|e| anyhow!(e))?;
+    let files = dp_config::embedded::resolve_scenarios_dir(&args.scenarios_dir)?;
     let mut runs = Vec::new();
     for f in &files {
         let name = f

@@ -118,17 +118,13 @@ pub fn run(a: Args) -> Result<()> {
         .map(|v| Vary::parse(v))
         .collect::<Result<_, _>>()
         .map_err(|e| anyhow!(e))?;
-    let gains = a
-        .gains
-        .as_deref()
-        .map(|g| dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e)))
-        .transpose()?;
+    let gains = a.gains.as_deref().map(dp_config::embedded::resolve_gains).transpose()?;
     // Check every scenario and every --vary before the first run.
     let scenarios: Vec<PathBuf> = a
         .scenarios
         .iter()
-        .map(|p| dp_config::embedded::resolve_scenario(Some(p)).map_err(|e| anyhow!(e)))
-        .collect::<Result<_>>()?;
+        .map(|p| dp_config::embedded::resolve_scenario(Some(p)))
+        .collect::<Result<_, _>>()?;
     let prepared: Vec<Prepared> = scenarios
         .iter()
         .map(|p| {

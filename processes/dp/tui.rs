@@ -164,8 +164,8 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--latency-window must be at least 1 s (got {})", a.latency_window);
     }
     let scenario = match (&a.scenario, &a.attach) {
-        (Some(s), _) => Some(dp_config::embedded::resolve_scenario(Some(s)).map_err(|e| anyhow!(e))?),
-        (None, None) => Some(dp_config::embedded::resolve_scenario(None).map_err(|e| anyhow!(e))?),
+        (Some(s), _) => Some(dp_config::embedded::resolve_scenario(Some(s))?),
+        (None, None) => Some(dp_config::embedded::resolve_scenario(None)?),
         (None, Some(_)) => None,
     };
     let bundle = scenario
@@ -173,7 +173,7 @@ pub fn run(a: Args) -> Result<()> {
         .map(|s| ScenarioBundle::load(s).map_err(|e| anyhow!("{e}")))
         .transpose()?;
     let gains_file = match (&a.gains, &bundle) {
-        (Some(g), _) => dp_config::embedded::resolve_gains(g).map_err(|e| anyhow!(e))?,
+        (Some(g), _) => dp_config::embedded::resolve_gains(g)?,
         (None, Some(b)) => b.gains_path.clone(),
         (None, None) => bail!("--attach needs the scenario or --gains to know which gain file the run uses"),
     };

@@ -70,7 +70,9 @@ fn execute(app: &mut App, effect: Effect, out: &Sender<Outgoing>) -> bool {
                 None
             }
             Effect::SaveGains { file, to, gains } => {
-                let r = gainfile::save(&file, &to, &gains).map(|()| to);
+                let r = gainfile::save(&file, &to, &gains)
+                    .map(|()| to)
+                    .map_err(|e| e.to_string());
                 next = update(app, Action::Saved(r));
                 None
             }

@@ -116,29 +116,61 @@ pub fn update_document(doc: &mut DocumentMut, g: &Gains) {
     }
 }
 
+/// Why a gain file could not be written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SaveError {
+    /// The file the layout comes from could not be read.
+    #[error(transparent)]
+    Read(#[from] dp_config::ConfigError),
+    /// The new text does not load back as a valid gain file.
+    #[error(transparent)]
+    Invalid(#[from] dp_config::ConfigErrors),
+    /// It is not TOML.
+    #[error("{file} is not valid TOML: {message}")]
+    NotToml { file: String, message: String },
+    /// The new text would not load back as the same gains.
+    #[error("the written file would not read back as the same gains")]
+    NotTheSame,
+    /// The temporary file could not be written, or not renamed over the target.
+    #[error("cannot {doing} {path}: {message}")]
+    Write {
+        doing: &'static str,
+        path: String,
+        message: String,
+    },
+}
+
 /// The text of `file` with the gains `g` written into it.
-pub fn render(file: &Path, g: &Gains) -> Result<String, String> {
-    let src = dp_config::load::read_text(file).map_err(|e| e.to_string())?;
-    let mut doc: DocumentMut = src
-        .parse()
-        .map_err(|e| format!("{} is not valid TOML: {e}", file.display()))?;
+pub fn render(file: &Path, g: &Gains) -> Result<String, SaveError> {
+    let src = dp_config::load::read_text(file)?;
+    let mut doc: DocumentMut = src.parse().map_err(|e: toml_edit::TomlError| SaveError::NotToml {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    })?;
     update_document(&mut doc, g);
     Ok(doc.to_string())
 }
 
 /// Writes `g` to `to`, keeping the comments and layout of `file` (often the same path). The new
 /// text must load back as exactly `g` before it replaces `to` (atomically, by rename).
-pub fn save(file: &Path, to: &Path, g: &Gains) -> Result<(), String> {
+pub fn save(file: &Path, to: &Path, g: &Gains) -> Result<(), SaveError> {
     let text = render(file, g)?;
-    let back: Gains = dp_config::load::parse_validated(to, &text).map_err(|e| format!("{e}"))?;
+    let back: Gains = dp_config::load::parse_validated(to, &text)?;
     if back != *g {
-        return Err("the written file would not read back as the same gains".into());
+        return Err(SaveError::NotTheSame);
     }
     let mut tmp = to.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, text).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, to).map_err(|e| format!("cannot replace {}: {e}", to.display()))
+    fn failed<'p>(doing: &'static str, path: &'p Path) -> impl FnOnce(std::io::Error) -> SaveError + 'p {
+        move |e| SaveError::Write {
+            doing,
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
+    }
+    std::fs::write(&tmp, text).map_err(failed("write", &tmp))?;
+    std::fs::rename(&tmp, to).map_err(failed("replace", to))
 }
 
 #[cfg(test)]

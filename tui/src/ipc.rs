@@ -15,8 +15,8 @@ use dp_msgs::{
     Telemetry, Truth,
 };
 use dp_transport::RunIpc;
-use dp_transport::ports::{In, Out, node};
-use iceoryx2::prelude::SignalHandlingMode;
+use dp_transport::ports::{In, Out, Svc, node};
+use iceoryx2::prelude::{Node, SignalHandlingMode};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
@@ -203,113 +203,149 @@ fn outgoing(
     }
 }
 
+/// The TUI's side of a run, between its channels to the UI loop.
+struct Session<'a> {
+    tx: &'a Sender<Action>,
+    rx: &'a Receiver<Outgoing>,
+    link: LinkWatch,
+    seq: u64,
+}
+
+impl Session<'_> {
+    /// The link's state, then the UI loop's messages (sent on `ports` when open): Stop when the
+    /// loop quits.
+    fn outgoing(&mut self, ports: Option<&Ports>) -> Flow {
+        let down = self.link.poll(self.tx).err();
+        outgoing(self.rx, self.tx, ports, down.as_deref(), &mut self.seq)
+    }
+}
+
 fn run(target: &Target, name: &str, start: Instant, tx: &Sender<Action>, rx: &Receiver<Outgoing>) -> Result<()> {
     let ipc = &target.ipc;
-    let mut link = LinkWatch {
-        link: target.link.clone(),
-        last: None,
+    let mut s = Session {
+        tx,
+        rx,
+        link: LinkWatch {
+            link: target.link.clone(),
+            last: None,
+        },
+        seq: 0,
     };
-    let mut seq = 0u64;
     // 1. The launcher first.
+    if let Flow::Stop = wait_for_launcher(&mut s, target, name, start) {
+        return Ok(());
+    }
+    // 2. Our node, and the run's services once the launcher has created them.
+    let node = node(ipc, Role::Tui.name(), SignalHandlingMode::Disabled)?;
+    let Some(ports) = open_ports(&mut s, &node)? else {
+        return Ok(());
+    };
+    let _ = tx.send(Action::Note(format!("connected to run {name}")));
+    // 3. Samples in, messages out, until the loop quits or the launcher leaves.
+    let ended = forward(&mut s, &ports, target, start);
+    drop(ports);
+    drop(node);
+    if ended {
+        // The launcher could not remove the run's files while this node was alive.
+        let _ = tx.send(match ipc.remove_leftovers() {
+            Ok(()) => Action::Note("the run has ended; its iceoryx2 resources are removed".into()),
+            Err(e) => Action::Failed(format!("the run has ended; clean-up: {e:#}")),
+        });
+    }
+    Ok(())
+}
+
+/// Waits until the run's launcher is alive (saying so after 3 s); Stop if the UI quits first.
+fn wait_for_launcher(s: &mut Session, target: &Target, name: &str, start: Instant) -> Flow {
     let mut noted = false;
-    while !owner_alive(ipc, &target.owner) {
-        let down = link.poll(tx).err();
-        if let Flow::Stop = outgoing(rx, tx, None, down.as_deref(), &mut seq) {
-            return Ok(());
+    while !owner_alive(&target.ipc, &target.owner) {
+        if let Flow::Stop = s.outgoing(None) {
+            return Flow::Stop;
         }
         if !noted && start.elapsed() > Duration::from_secs(3) {
-            let _ = tx.send(Action::Note(format!(
+            let _ = s.tx.send(Action::Note(format!(
                 "waiting for a run named {name:?} (dp run --name {name})"
             )));
             noted = true;
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-    // 2. Our node, and the run's services once the launcher has created them.
-    let node = node(ipc, Role::Tui.name(), SignalHandlingMode::Disabled)?;
+    Flow::Continue
+}
+
+/// The run's ports, once the launcher has created its services (within [`OPEN_TIMEOUT`]);
+/// None if the UI quits first.
+fn open_ports(s: &mut Session, node: &Node<Svc>) -> Result<Option<Ports>> {
     let t0 = Instant::now();
-    let ports = loop {
-        match Ports::open(&node) {
-            Ok(p) => break p,
+    loop {
+        match Ports::open(node) {
+            Ok(p) => return Ok(Some(p)),
             Err(e) if t0.elapsed() > OPEN_TIMEOUT => return Err(e),
             Err(_) => {
-                let down = link.poll(tx).err();
-                if let Flow::Stop = outgoing(rx, tx, None, down.as_deref(), &mut seq) {
-                    return Ok(());
+                if let Flow::Stop = s.outgoing(None) {
+                    return Ok(None);
                 }
                 std::thread::sleep(Duration::from_millis(50));
             }
         }
-    };
-    let _ = tx.send(Action::Note(format!("connected to run {name}")));
-    // 3. Samples in, messages out, until the loop quits or the launcher leaves.
+    }
+}
+
+/// Samples in, messages out, until the UI loop quits (false) or the launcher leaves (true).
+fn forward(s: &mut Session, ports: &Ports, target: &Target, start: Instant) -> bool {
     let mut last_check = Instant::now();
     let mut rows = Assembler::default();
-    let ended = loop {
-        let down = link.poll(tx).err();
-        if let Flow::Stop = outgoing(rx, tx, Some(&ports), down.as_deref(), &mut seq) {
-            break false;
+    loop {
+        if let Flow::Stop = s.outgoing(Some(ports)) {
+            return false;
         }
         let at_ms = start.elapsed().as_millis() as u64;
         let mut gone = false;
-        let mut send = |a: Action| gone |= tx.send(a).is_err();
-        let received = (|| -> Result<()> {
-            ports.telemetry.drain(|m| send(Action::Telemetry(*m)))?;
-            ports.status.drain(|s| {
-                send(Action::Status {
-                    at_ms,
-                    status: Box::new(*s),
-                })
-            })?;
-            ports.latency.drain(|l| {
-                let n = (l.len as usize).min(HISTOGRAM_BYTES);
-                send(Action::Latency {
-                    at_ms,
-                    source: l.source,
-                    tick: l.tick,
-                    bytes: l.bytes[..n].to_vec(),
-                })
-            })?;
-            ports.ack.drain(|a| send(Action::GainAck(Box::new(*a))))?;
-            ports.truth.drain(|t| rows.truth(t))?;
-            ports.ctl.drain(|c| rows.ctl(c))?;
-            ports.meas.drain(|m| rows.meas(m))?;
-            ports.est.drain(|e| rows.est(e))?;
-            let done = rows.take();
-            if !done.is_empty() {
-                send(Action::Rows(done));
-            }
-            Ok(())
-        })();
-        if let Err(e) = received {
-            let _ = tx.send(Action::Failed(format!("IPC: {e:#}")));
+        let mut send = |a: Action| gone |= s.tx.send(a).is_err();
+        if let Err(e) = drain(ports, &mut rows, at_ms, &mut send) {
+            let _ = s.tx.send(Action::Failed(format!("IPC: {e:#}")));
             std::thread::sleep(LAUNCHER_CHECK);
         }
         if gone {
-            break false;
+            return false;
         }
         if last_check.elapsed() >= LAUNCHER_CHECK {
             last_check = Instant::now();
-            if !owner_alive(ipc, &target.owner) {
-                break true;
+            if !owner_alive(&target.ipc, &target.owner) {
+                return true;
             }
         }
         std::thread::sleep(POLL);
-    };
-    drop(ports);
-    drop(node);
-    if ended {
-        // The launcher could not remove the run's files while this node was alive.
-        match ipc.remove_leftovers() {
-            Ok(()) => {
-                let _ = tx.send(Action::Note(
-                    "the run has ended; its iceoryx2 resources are removed".into(),
-                ));
-            }
-            Err(e) => {
-                let _ = tx.send(Action::Failed(format!("the run has ended; clean-up: {e:#}")));
-            }
-        }
+    }
+}
+
+/// Everything the run's ports hold, as actions: telemetry, status, latency, acks, and the
+/// rows assembled from the tick channels.
+fn drain(ports: &Ports, rows: &mut Assembler, at_ms: u64, send: &mut dyn FnMut(Action)) -> Result<()> {
+    ports.telemetry.drain(|m| send(Action::Telemetry(*m)))?;
+    ports.status.drain(|st| {
+        send(Action::Status {
+            at_ms,
+            status: Box::new(*st),
+        })
+    })?;
+    ports.latency.drain(|l| {
+        let n = (l.len as usize).min(HISTOGRAM_BYTES);
+        send(Action::Latency {
+            at_ms,
+            source: l.source,
+            tick: l.tick,
+            bytes: l.bytes[..n].to_vec(),
+        })
+    })?;
+    ports.ack.drain(|a| send(Action::GainAck(Box::new(*a))))?;
+    ports.truth.drain(|t| rows.truth(t))?;
+    ports.ctl.drain(|c| rows.ctl(c))?;
+    ports.meas.drain(|m| rows.meas(m))?;
+    ports.est.drain(|e| rows.est(e))?;
+    let done = rows.take();
+    if !done.is_empty() {
+        send(Action::Rows(done));
     }
     Ok(())
 }

@@ -255,133 +255,167 @@ fn gain_ack(app: &mut App, ack: &GainAck) {
 
 fn key(app: &mut App, ev: &KeyEvent) -> Option<Effect> {
     let scopes = app.scopes();
-    let binding = input::dispatch(&scopes, ev)?;
-    match binding.command {
-        Command::Quit => {
-            app.quitting = true;
-            let what = if app.attached {
-                "quitting (the run keeps going)"
-            } else {
-                "stopping the pipeline…"
-            };
-            app.say(Level::Info, what);
-            Some(Effect::Quit)
-        }
-        Command::ToggleHelp => {
-            app.help = !app.help;
+    let command = input::dispatch(&scopes, ev)?.command;
+    match command {
+        Command::Quit => Some(quit(app)),
+        Command::PauseSim | Command::Faster | Command::Slower if app.replay.is_some() => {
+            replay_control(app, command);
             None
         }
-        Command::CloseHelp => {
-            app.help = false;
+        Command::PauseSim | Command::Faster | Command::Slower => Some(run_control(app, command)),
+        Command::SeekBack => {
+            seek(app, -SEEK_S);
             None
         }
-        Command::NextTab | Command::PrevTab => {
-            let n = Tab::ALL.len();
-            let i = app.tab.index();
-            let j = if binding.command == Command::NextTab {
-                (i + 1) % n
-            } else {
-                (i + n - 1) % n
-            };
-            app.tab = Tab::ALL[j];
-            None
-        }
-        Command::ShowTab(t) => {
-            app.tab = t;
-            None
-        }
-        Command::Freeze => {
-            if app.frozen.take().is_none() {
-                app.frozen = Some(app.charts.snapshot(crate::state::charts::MAX_WINDOW_S));
-            }
-            None
-        }
-        Command::ChartWindow => {
-            let i = WINDOWS_S.iter().position(|w| *w >= app.window_s).unwrap_or(0);
-            app.window_s = WINDOWS_S[(i + 1) % WINDOWS_S.len()];
-            None
-        }
-        Command::PauseSim if app.replay.is_some() => {
-            let r = app.replay.as_mut().expect("checked");
-            r.paused = !r.paused;
-            app.sim.paused = r.paused;
-            let text = if r.paused { "replay paused" } else { "replay resumed" };
-            app.say(Level::Info, text);
-            None
-        }
-        Command::Faster | Command::Slower if app.replay.is_some() => {
-            let r = app.replay.as_mut().expect("checked");
-            let factor = if binding.command == Command::Faster { 2.0 } else { 0.5 };
-            r.speed = (r.speed * factor).clamp(MIN_SPEED, MAX_SPEED);
-            app.sim.speed = r.speed;
-            let text = format!("replay at {}×", format::num(r.speed));
-            app.say(Level::Info, text);
-            None
-        }
-        Command::PauseSim => {
-            app.sim.paused = !app.sim.paused;
-            let (command, text) = if app.sim.paused {
-                (RunCommand::Pause, "pause requested")
-            } else {
-                (RunCommand::Resume, "resume requested")
-            };
-            app.say(Level::Info, text);
-            Some(Effect::Control { command, value: 0.0 })
-        }
-        Command::Faster | Command::Slower => {
-            let current = app
-                .sim
-                .requested_speed
-                .unwrap_or(if app.sim.speed > 0.0 { app.sim.speed } else { 1.0 });
-            let factor = if binding.command == Command::Faster { 2.0 } else { 0.5 };
-            let target = (current * factor).clamp(MIN_SPEED, MAX_SPEED);
-            app.sim.requested_speed = Some(target);
-            app.say(Level::Info, format!("speed {}× requested", format::num(target)));
-            Some(Effect::Control {
-                command: RunCommand::SetSpeed,
-                value: target,
-            })
-        }
-        Command::BarsSource => {
-            app.bars_cumulative = !app.bars_cumulative;
-            None
-        }
-        Command::QualityWindow => {
-            let t = &mut app.tuning;
-            t.window = (t.window + 1) % dp_model::tuning::WINDOWS_S.len();
-            t.refresh_figures();
-            let w = t.window_s();
-            app.say(Level::Info, format!("quality figures over the last {w:.0} s"));
+        Command::SeekForward => {
+            seek(app, SEEK_S);
             None
         }
         Command::SuggestOmega => {
             suggest_omega(app);
             None
         }
-        Command::SeekBack | Command::SeekForward => {
-            let by = if binding.command == Command::SeekBack {
-                -SEEK_S
-            } else {
-                SEEK_S
-            };
-            seek(app, by);
-            None
-        }
         Command::Up | Command::Down | Command::Left | Command::Right => {
-            move_selection(app, binding.command);
+            move_selection(app, command);
             None
         }
+        Command::StepUp
+        | Command::StepDown
+        | Command::FineUp
+        | Command::FineDown
+        | Command::Edit
+        | Command::Type
+        | Command::Erase
+        | Command::Cancel
+        | Command::Commit => {
+            edit(app, command, ev.code);
+            None
+        }
+        Command::Apply => apply(app),
+        Command::Save => save(app),
+        Command::Revert => {
+            revert(app);
+            None
+        }
+        Command::ToggleHelp
+        | Command::CloseHelp
+        | Command::NextTab
+        | Command::PrevTab
+        | Command::ShowTab(_)
+        | Command::Freeze
+        | Command::ChartWindow
+        | Command::BarsSource
+        | Command::QualityWindow => {
+            view(app, command);
+            None
+        }
+    }
+}
+
+fn quit(app: &mut App) -> Effect {
+    app.quitting = true;
+    let what = if app.attached {
+        "quitting (the run keeps going)"
+    } else {
+        "stopping the pipeline…"
+    };
+    app.say(Level::Info, what);
+    Effect::Quit
+}
+
+/// What the screen shows: help, tab, frozen charts, windows, bar source.
+fn view(app: &mut App, command: Command) {
+    match command {
+        Command::ToggleHelp => app.help = !app.help,
+        Command::CloseHelp => app.help = false,
+        Command::NextTab | Command::PrevTab => {
+            let n = Tab::ALL.len();
+            let i = app.tab.index();
+            let j = if command == Command::NextTab {
+                (i + 1) % n
+            } else {
+                (i + n - 1) % n
+            };
+            app.tab = Tab::ALL[j];
+        }
+        Command::ShowTab(t) => app.tab = t,
+        Command::Freeze => {
+            app.frozen = match app.frozen.take() {
+                Some(_) => None,
+                None => Some(app.charts.snapshot(crate::state::charts::MAX_WINDOW_S)),
+            };
+        }
+        Command::ChartWindow => {
+            let i = WINDOWS_S.iter().position(|w| *w >= app.window_s).unwrap_or(0);
+            app.window_s = WINDOWS_S[(i + 1) % WINDOWS_S.len()];
+        }
+        Command::BarsSource => app.bars_cumulative = !app.bars_cumulative,
+        Command::QualityWindow => {
+            let t = &mut app.tuning;
+            t.window = (t.window + 1) % dp_model::tuning::WINDOWS_S.len();
+            t.refresh_figures();
+            let w = t.window_s();
+            app.say(Level::Info, format!("quality figures over the last {w:.0} s"));
+        }
+        _ => {}
+    }
+}
+
+/// Pause/resume and speed of a replay (no pipeline to ask).
+fn replay_control(app: &mut App, command: Command) {
+    let Some(r) = app.replay.as_mut() else { return };
+    let text = if command == Command::PauseSim {
+        r.paused = !r.paused;
+        app.sim.paused = r.paused;
+        if r.paused { "replay paused" } else { "replay resumed" }.to_string()
+    } else {
+        let factor = if command == Command::Faster { 2.0 } else { 0.5 };
+        r.speed = (r.speed * factor).clamp(MIN_SPEED, MAX_SPEED);
+        app.sim.speed = r.speed;
+        format!("replay at {}×", format::num(r.speed))
+    };
+    app.say(Level::Info, text);
+}
+
+/// Pause/resume and speed of the running pipeline: a run-control command.
+fn run_control(app: &mut App, command: Command) -> Effect {
+    if command == Command::PauseSim {
+        app.sim.paused = !app.sim.paused;
+        let (command, text) = if app.sim.paused {
+            (RunCommand::Pause, "pause requested")
+        } else {
+            (RunCommand::Resume, "resume requested")
+        };
+        app.say(Level::Info, text);
+        return Effect::Control { command, value: 0.0 };
+    }
+    let current = app
+        .sim
+        .requested_speed
+        .unwrap_or(if app.sim.speed > 0.0 { app.sim.speed } else { 1.0 });
+    let factor = if command == Command::Faster { 2.0 } else { 0.5 };
+    let target = (current * factor).clamp(MIN_SPEED, MAX_SPEED);
+    app.sim.requested_speed = Some(target);
+    app.say(Level::Info, format!("speed {}× requested", format::num(target)));
+    Effect::Control {
+        command: RunCommand::SetSpeed,
+        value: target,
+    }
+}
+
+/// The gain editor's keys: step the selected cell, edit or type into it, commit or cancel.
+fn edit(app: &mut App, command: Command, code: KeyCode) {
+    match command {
         Command::StepUp | Command::StepDown | Command::FineUp | Command::FineDown => {
-            let fraction = match binding.command {
+            let fraction = match command {
                 Command::StepUp | Command::StepDown => COARSE_STEP,
                 _ => FINE_STEP,
             };
-            let up = matches!(binding.command, Command::StepUp | Command::FineUp);
+            let up = matches!(command, Command::StepUp | Command::FineUp);
             let ed = &mut app.editor;
             let (f, c) = (ed.field(), ed.col);
             ed.draft.step(f, c, fraction, up);
             draft_changed(app);
-            None
         }
         Command::Edit => {
             let ed = &mut app.editor;
@@ -392,48 +426,39 @@ fn key(app: &mut App, ev: &KeyEvent) -> Option<Effect> {
             } else {
                 ed.typing = Some(String::new());
             }
-            None
         }
         Command::Type => {
-            if let (Some(t), KeyCode::Char(c)) = (app.editor.typing.as_mut(), ev.code)
+            if let (Some(t), KeyCode::Char(c)) = (app.editor.typing.as_mut(), code)
                 && t.len() < 32
             {
                 t.push(c);
             }
-            None
         }
         Command::Erase => {
             if let Some(t) = app.editor.typing.as_mut() {
                 t.pop();
             }
-            None
         }
-        Command::Cancel => {
-            app.editor.typing = None;
-            None
-        }
-        Command::Commit => {
-            commit(app);
-            None
-        }
-        Command::Apply => apply(app),
-        Command::Save => save(app),
-        Command::Revert => {
-            let ed = &mut app.editor;
-            ed.draft = ed.in_use.clone();
-            ed.typing = None;
-            draft_changed(app);
-            let in_use = app.editor.in_use.gains.clone();
-            app.tuning.revert(&in_use);
-            let text = if app.tuning.shadow.is_some() {
-                "edits reverted to the gains in use; the shadow restarts from the active observer"
-            } else {
-                "edits reverted to the gains in use"
-            };
-            app.say(Level::Info, text);
-            None
-        }
+        Command::Cancel => app.editor.typing = None,
+        Command::Commit => commit(app),
+        _ => {}
     }
+}
+
+/// Drops the edits: the draft back to the gains in use.
+fn revert(app: &mut App) {
+    let ed = &mut app.editor;
+    ed.draft = ed.in_use.clone();
+    ed.typing = None;
+    draft_changed(app);
+    let in_use = app.editor.in_use.gains.clone();
+    app.tuning.revert(&in_use);
+    let text = if app.tuning.shadow.is_some() {
+        "edits reverted to the gains in use; the shadow restarts from the active observer"
+    } else {
+        "edits reverted to the gains in use"
+    };
+    app.say(Level::Info, text);
 }
 
 fn move_selection(app: &mut App, command: Command) {

@@ -286,7 +286,7 @@ struct Setup {
 
 /// Checks every option and loads the scenario and the data before anything starts.
 fn prepare(a: &Args) -> Result<Setup> {
-    let scenario = dp_config::embedded::resolve_scenario(Some(&a.scenario)).map_err(|e| anyhow!(e))?;
+    let scenario = dp_config::embedded::resolve_scenario(Some(&a.scenario))?;
     let bundle = ScenarioBundle::load(&scenario).map_err(|e| anyhow!("{e}"))?;
     dp_sim::run::check_duration("--duration", Some(a.duration)).map_err(|e| anyhow!(e))?;
     dp_sim::run::check_duration("--throughput-duration", a.throughput_duration).map_err(|e| anyhow!(e))?;

@@ -35,7 +35,7 @@ pub(super) fn plot(
     mode: &str,
 ) -> Result<(), String> {
     use plotters::prelude::*;
-    dp_sim::plots::register_font()?;
+    dp_sim::plots::register_font().map_err(|e| e.to_string())?;
     let colors = dp_sim::plots::SERIES_COLOURS;
     let mut top: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (s, _) in HOPS {

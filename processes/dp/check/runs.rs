@@ -143,7 +143,9 @@ fn in_process(u: &Unit, data: &VesselData) -> Option<String> {
         plots: false,
         output: Default::default(),
     };
-    simulate(&u.case.bundle, data, &opts, &mut |_, _| {}).err()
+    simulate(&u.case.bundle, data, &opts, &mut |_, _| {})
+        .err()
+        .map(|e| e.to_string())
 }
 
 /// `dp run` (this executable) with the case's options; the error of a run that failed.

@@ -75,7 +75,7 @@ impl DataDir {
 fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
     let owned;
     let text: &str = match crate::embedded::data_text(path) {
-        Some(t) => t.map_err(|e| ConfigError::new(path, e))?,
+        Some(t) => t.map_err(|e| ConfigError::new(path, e.to_string()))?,
         None => {
             owned = std::fs::read_to_string(path).map_err(|e| {
                 ConfigError::new(

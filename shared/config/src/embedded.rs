@@ -117,38 +117,78 @@ pub fn data_path(name: &str) -> PathBuf {
     Path::new(DATA_ROOT).join(name)
 }
 
+/// What a built-in file, name or folder argument can fail on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EmbeddedError {
+    /// A virtual configuration path with no built-in file behind it.
+    #[error("no such built-in file (built-in: {known}; `dp scenarios --export DIR` writes them out)")]
+    NoBuiltinFile { known: String },
+    /// A virtual data path with no built-in data file behind it.
+    #[error(
+        "is not among the built-in data files ({known}); give the folder that holds it with --data-dir or $DP_DATA_DIR"
+    )]
+    NoBuiltinData { known: String },
+    /// A file argument that is neither a file nor a built-in name.
+    #[error("{arg}: no such file, and no built-in {what} of that name (built-in: {known}; `dp scenarios` lists them)")]
+    NoSuchFile { arg: String, what: String, known: String },
+    /// A folder argument that is neither a folder nor a built-in one.
+    #[error(
+        "{arg}: no such folder, and no built-in scenario folder of that name (built-in: scenarios, scenarios/feedforward)"
+    )]
+    NoSuchFolder { arg: String },
+    /// A folder without scenario files.
+    #[error("{folder} holds no scenario files (*.toml)")]
+    NoScenarios { folder: String },
+    /// An export that would replace files (without --force).
+    #[error("would overwrite {what} (use --force to replace {them}){list}")]
+    WouldOverwrite {
+        what: String,
+        them: &'static str,
+        /// The files, after ": " (empty when `what` names the one file).
+        list: String,
+    },
+    /// A file system error: the path, what was being done, the system's message.
+    #[error("{path}: cannot {doing}: {message}")]
+    Io {
+        path: String,
+        doing: &'static str,
+        message: String,
+    },
+}
+
+fn io(path: &Path, doing: &'static str, e: std::io::Error) -> EmbeddedError {
+    EmbeddedError::Io {
+        path: path.display().to_string(),
+        doing,
+        message: e.to_string(),
+    }
+}
+
 /// The text of a virtual configuration path, normalised (`<built-in>/scenarios/../gains/x.toml`).
 /// `None` for a path outside the virtual tree; `Some(Err)` for a missing virtual file.
-pub fn config_text(p: &Path) -> Option<Result<&'static str, String>> {
+pub fn config_text(p: &Path) -> Option<Result<&'static str, EmbeddedError>> {
     let rel = below(CONFIG_ROOT, p)?;
     Some(
         CONFIG_FILES
             .iter()
             .find(|f| f.path == rel)
             .map(|f| f.text)
-            .ok_or_else(|| {
-                format!(
-                    "no such built-in file (built-in: {}; `dp scenarios --export DIR` writes them out)",
-                    CONFIG_FILES.iter().map(|f| f.path).collect::<Vec<_>>().join(", ")
-                )
+            .ok_or_else(|| EmbeddedError::NoBuiltinFile {
+                known: CONFIG_FILES.iter().map(|f| f.path).collect::<Vec<_>>().join(", "),
             }),
     )
 }
 
 /// The text of a virtual data path; as [`config_text`].
-pub fn data_text(p: &Path) -> Option<Result<&'static str, String>> {
+pub fn data_text(p: &Path) -> Option<Result<&'static str, EmbeddedError>> {
     let rel = below(DATA_ROOT, p)?;
     Some(
         DATA_FILES
             .iter()
             .find(|f| f.path == rel)
             .map(|f| f.text)
-            .ok_or_else(|| {
-                format!(
-                    "is not among the built-in data files ({}); give the folder that holds it with \
-             --data-dir or $DP_DATA_DIR",
-                    DATA_FILES.iter().map(|f| f.path).collect::<Vec<_>>().join(", ")
-                )
+            .ok_or_else(|| EmbeddedError::NoBuiltinData {
+                known: DATA_FILES.iter().map(|f| f.path).collect::<Vec<_>>().join(", "),
             }),
     )
 }
@@ -210,7 +250,7 @@ impl Resolved {
 /// Resolves a scenario or gain argument: a path that exists wins; else a built-in name of
 /// `folder` (`scenarios`, `gains`, `vessels`); else an error listing the built-in names.
 /// `what` names the argument in the message (e.g. "scenario").
-pub fn resolve_file(arg: &Path, folder: &str, what: &str) -> Result<Resolved, String> {
+pub fn resolve_file(arg: &Path, folder: &str, what: &str) -> Result<Resolved, EmbeddedError> {
     if arg.exists() || is_builtin_config(arg) {
         return Ok(if is_builtin_config(arg) {
             Resolved::Builtin(normalise(arg))
@@ -223,15 +263,15 @@ pub fn resolve_file(arg: &Path, folder: &str, what: &str) -> Result<Resolved, St
     {
         return Ok(Resolved::Builtin(p));
     }
-    Err(format!(
-        "{}: no such file, and no built-in {what} of that name (built-in: {}; `dp scenarios` lists them)",
-        arg.display(),
-        builtin_names(folder).join(", ")
-    ))
+    Err(EmbeddedError::NoSuchFile {
+        arg: arg.display().to_string(),
+        what: what.to_string(),
+        known: builtin_names(folder).join(", "),
+    })
 }
 
 /// A scenario argument: a path, a built-in name, or the default scenario when absent.
-pub fn resolve_scenario(arg: Option<&Path>) -> Result<PathBuf, String> {
+pub fn resolve_scenario(arg: Option<&Path>) -> Result<PathBuf, EmbeddedError> {
     match arg {
         Some(a) => resolve_file(a, "scenarios", "scenario").map(Resolved::into_path),
         None => Ok(config_path(&format!("scenarios/{DEFAULT_SCENARIO}.toml"))),
@@ -239,12 +279,12 @@ pub fn resolve_scenario(arg: Option<&Path>) -> Result<PathBuf, String> {
 }
 
 /// A gain-file argument: a path or a built-in name (`paper`, `default`, …).
-pub fn resolve_gains(arg: &Path) -> Result<PathBuf, String> {
+pub fn resolve_gains(arg: &Path) -> Result<PathBuf, EmbeddedError> {
     resolve_file(arg, "gains", "gain file").map(Resolved::into_path)
 }
 
 /// A vessel-file argument, or the built-in S-175 vessel when absent.
-pub fn resolve_vessel(arg: Option<&Path>) -> Result<PathBuf, String> {
+pub fn resolve_vessel(arg: Option<&Path>) -> Result<PathBuf, EmbeddedError> {
     match arg {
         Some(a) => resolve_file(a, "vessels", "vessel file").map(Resolved::into_path),
         None => Ok(config_path("vessels/s175.toml")),
@@ -253,16 +293,18 @@ pub fn resolve_vessel(arg: Option<&Path>) -> Result<PathBuf, String> {
 
 /// Resolves a folder of scenarios (`dp simulate --all --scenarios-dir`): a folder on disk wins,
 /// else a built-in folder (`scenarios`, `scenarios/feedforward`, or just `feedforward`).
-pub fn resolve_scenarios_dir(arg: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn resolve_scenarios_dir(arg: &Path) -> Result<Vec<PathBuf>, EmbeddedError> {
     if arg.is_dir() {
         let mut files: Vec<PathBuf> = std::fs::read_dir(arg)
-            .map_err(|e| format!("{}: cannot read the folder: {e}", arg.display()))?
+            .map_err(|e| io(arg, "read the folder", e))?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "toml"))
             .collect();
         files.sort();
         if files.is_empty() {
-            return Err(format!("{} holds no scenario files (*.toml)", arg.display()));
+            return Err(EmbeddedError::NoScenarios {
+                folder: arg.display().to_string(),
+            });
         }
         return Ok(files);
     }
@@ -277,17 +319,15 @@ pub fn resolve_scenarios_dir(arg: &Path) -> Result<Vec<PathBuf>, String> {
             return Ok(files);
         }
     }
-    Err(format!(
-        "{}: no such folder, and no built-in scenario folder of that name (built-in: scenarios, \
-         scenarios/feedforward)",
-        arg.display()
-    ))
+    Err(EmbeddedError::NoSuchFolder {
+        arg: arg.display().to_string(),
+    })
 }
 
 /// Writes the whole embedded configuration tree below `dir` (`dir/scenarios/…`, `dir/vessels/…`,
 /// `dir/gains/…`), so the relative references between the files stay intact. Existing files
 /// are never overwritten unless `force`; returns the files written.
-pub fn export_config(dir: &Path, force: bool) -> Result<Vec<PathBuf>, String> {
+pub fn export_config(dir: &Path, force: bool) -> Result<Vec<PathBuf>, EmbeddedError> {
     let targets: Vec<(PathBuf, &str)> = CONFIG_FILES.iter().map(|f| (dir.join(f.path), f.text)).collect();
     if !force {
         let existing: Vec<String> = targets
@@ -296,20 +336,19 @@ pub fn export_config(dir: &Path, force: bool) -> Result<Vec<PathBuf>, String> {
             .map(|(p, _)| p.display().to_string())
             .collect();
         if !existing.is_empty() {
-            return Err(format!(
-                "would overwrite {} (use --force to replace them): {}",
-                if existing.len() == 1 { "a file" } else { "files" },
-                existing.join(", ")
-            ));
+            return Err(EmbeddedError::WouldOverwrite {
+                what: if existing.len() == 1 { "a file" } else { "files" }.to_string(),
+                them: "them",
+                list: format!(": {}", existing.join(", ")),
+            });
         }
     }
     let mut written = Vec::new();
     for (p, text) in targets {
         if let Some(parent) = p.parent() {
-            std::fs::create_dir_all(parent)
-                .map_err(|e| format!("{}: cannot create the folder: {e}", parent.display()))?;
+            std::fs::create_dir_all(parent).map_err(|e| io(parent, "create the folder", e))?;
         }
-        std::fs::write(&p, text).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        std::fs::write(&p, text).map_err(|e| io(&p, "write", e))?;
         written.push(p);
     }
     Ok(written)
@@ -317,19 +356,20 @@ pub fn export_config(dir: &Path, force: bool) -> Result<Vec<PathBuf>, String> {
 
 /// Writes the embedded data files and their licence into `dir` (a data folder to edit and pass
 /// with `--data-dir`). Existing files are never overwritten unless `force`.
-pub fn export_data(dir: &Path, force: bool) -> Result<Vec<PathBuf>, String> {
+pub fn export_data(dir: &Path, force: bool) -> Result<Vec<PathBuf>, EmbeddedError> {
     let files: Vec<&EmbeddedFile> = DATA_FILES.iter().chain(std::iter::once(&DATA_LICENCE)).collect();
     if !force && let Some(f) = files.iter().find(|f| dir.join(f.path).exists()) {
-        return Err(format!(
-            "would overwrite {} (use --force to replace it)",
-            dir.join(f.path).display()
-        ));
+        return Err(EmbeddedError::WouldOverwrite {
+            what: dir.join(f.path).display().to_string(),
+            them: "it",
+            list: String::new(),
+        });
     }
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, "create the folder", e))?;
     let mut written = Vec::new();
     for f in files {
         let p = dir.join(f.path);
-        std::fs::write(&p, f.text).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        std::fs::write(&p, f.text).map_err(|e| io(&p, "write", e))?;
         written.push(p);
     }
     Ok(written)
@@ -391,7 +431,10 @@ mod tests {
             include_str!("../../../config/vessels/s175.toml")
         );
         assert!(config_text(Path::new("config/vessels/s175.toml")).is_none());
-        let missing = config_text(&config_path("gains/nope.toml")).unwrap().unwrap_err();
+        let missing = config_text(&config_path("gains/nope.toml"))
+            .unwrap()
+            .unwrap_err()
+            .to_string();
         assert!(missing.contains("gains/default.toml"), "{missing}");
     }
 
@@ -413,7 +456,9 @@ mod tests {
             resolve_file(&own, "scenarios", "scenario").unwrap(),
             Resolved::Disk(own)
         );
-        let e = resolve_file(Path::new("sea_state_9"), "scenarios", "scenario").unwrap_err();
+        let e = resolve_file(Path::new("sea_state_9"), "scenarios", "scenario")
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("sea_state_9") && e.contains("sea_state_2") && e.contains("dp scenarios"),
             "{e}"
@@ -427,6 +472,7 @@ mod tests {
         assert!(
             resolve_scenarios_dir(Path::new("nowhere"))
                 .unwrap_err()
+                .to_string()
                 .contains("nowhere")
         );
     }
@@ -439,11 +485,11 @@ mod tests {
         for f in CONFIG_FILES {
             assert_eq!(std::fs::read_to_string(dir.path().join(f.path)).unwrap(), f.text);
         }
-        let e = export_config(dir.path(), false).unwrap_err();
+        let e = export_config(dir.path(), false).unwrap_err().to_string();
         assert!(e.contains("--force") && e.contains("sea_state_2.toml"), "{e}");
         assert_eq!(export_config(dir.path(), true).unwrap().len(), CONFIG_FILES.len());
         let d = dir.path().join("data");
         assert_eq!(export_data(&d, false).unwrap().len(), DATA_FILES.len() + 1);
-        assert!(export_data(&d, false).unwrap_err().contains("--force"));
+        assert!(export_data(&d, false).unwrap_err().to_string().contains("--force"));
     }
 }

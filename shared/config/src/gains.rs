@@ -199,7 +199,56 @@ impl Gains {
     pub fn passivity_warnings(&self) -> Vec<String> {
         self.resolve().passivity_warnings()
     }
+
+    /// The one check of a gain set sent to a running observer — by the TUI before it applies
+    /// or saves, and by the observer process on every update: the gain file's validation
+    /// (finite, in range, ζ_n > λ, …; [`Validate`]) and the passivity ordering
+    /// ([`ResolvedGains::passivity`]), whose broken links refuse the set and whose "≪" is only
+    /// a warning.
+    pub fn check(&self) -> GainCheck {
+        let mut issues = Issues::default();
+        self.validate(&mut issues);
+        let p = self.resolve().passivity();
+        GainCheck {
+            errors: issues
+                .list
+                .into_iter()
+                .map(|i| format!("{}: {}", i.key, i.message))
+                .chain(p.violations)
+                .collect(),
+            warnings: p.warnings,
+        }
+    }
 }
+
+/// What [`Gains::check`] found: errors refuse the set, warnings are only shown.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GainCheck {
+    /// `key: message` of the gain file's validation, then the passivity violations
+    /// (`surge: passivity needs …`).
+    pub errors: Vec<String>,
+    pub warnings: Vec<String>,
+}
+
+impl GainCheck {
+    pub fn is_ok(&self) -> bool {
+        self.errors.is_empty()
+    }
+
+    /// The warnings if the set passes, else every error.
+    pub fn into_result(self) -> Result<Vec<String>, GainIssues> {
+        if self.errors.is_empty() {
+            Ok(self.warnings)
+        } else {
+            Err(GainIssues(self.errors))
+        }
+    }
+}
+
+/// Why a gain set is refused: every error of [`Gains::check`], joined with "; ".
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}", .0.join("; "))]
+pub struct GainIssues(pub Vec<String>);
 
 /// What [`ResolvedGains::passivity`] found.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

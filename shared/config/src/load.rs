@@ -103,7 +103,9 @@ pub trait Validate {
 /// configuration tree (`<built-in>/...`, see [`crate::embedded`]) reads the compiled-in text.
 pub fn read_text(path: &Path) -> Result<String, ConfigError> {
     if let Some(text) = crate::embedded::config_text(path) {
-        return text.map(str::to_string).map_err(|e| ConfigError::new(path, e));
+        return text
+            .map(str::to_string)
+            .map_err(|e| ConfigError::new(path, e.to_string()));
     }
     std::fs::read_to_string(path).map_err(|e| ConfigError::new(path, format!("cannot read the file: {e}")))
 }

@@ -214,16 +214,16 @@ impl<const N: usize> Ekf<N> {
         eta_ref: Vec3,
         crane: Option<CraneGeometry>,
         tuning: &EkfTuning,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, crate::ModelError> {
         if N != BASE_STATES && N != BASE_STATES + 1 {
-            return Err(format!(
-                "an EKF has {BASE_STATES} or {} states, not {N}",
-                BASE_STATES + 1
-            ));
+            return Err(crate::ModelError::EkfStates {
+                base: BASE_STATES,
+                states: N,
+            });
         }
-        let m_inv = m.try_inverse().ok_or("the EKF's mass matrix is singular")?;
+        let m_inv = m.try_inverse().ok_or(crate::ModelError::SingularMass { of: "EKF" })?;
         let crane = if N > BASE_STATES {
-            let c = crane.ok_or("the EKF with a crane state needs the crane geometry")?;
+            let c = crane.ok_or(crate::ModelError::EkfNeedsCrane)?;
             Some((Observer::new(gains, m, d, eta_ref, Some(c))?, c))
         } else {
             None

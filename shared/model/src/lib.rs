@@ -9,6 +9,7 @@ pub mod control;
 pub mod crane;
 pub mod ekf;
 pub mod env;
+pub mod error;
 pub mod hull_drag;
 pub mod math;
 pub mod observer;
@@ -27,5 +28,6 @@ pub mod warm;
 pub mod waves;
 pub mod wind;
 
+pub use error::ModelError;
 pub use math::{Mat3, Mat6, Vec3, Vec6};
 pub use plant::{ExternalLoad, Loads, Plant, PlantOutput, VesselData};

@@ -309,8 +309,10 @@ impl Observer {
         d: Mat3,
         eta_ref: Vec3,
         crane: Option<CraneGeometry>,
-    ) -> Result<Self, String> {
-        let m_inv = m.try_inverse().ok_or("the observer's mass matrix is singular")?;
+    ) -> Result<Self, crate::ModelError> {
+        let m_inv = m
+            .try_inverse()
+            .ok_or(crate::ModelError::SingularMass { of: "observer" })?;
         Ok(Self {
             mat: Matrices::new(gains, &m),
             gains: gains.clone(),

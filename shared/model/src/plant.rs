@@ -143,7 +143,7 @@ pub struct Plant {
 
 impl Plant {
     /// Builds the plant of a scenario with its vessel and data, at rest at the set-point.
-    pub fn new(scenario: &Scenario, vessel: &Vessel, data: &VesselData) -> Result<Self, String> {
+    pub fn new(scenario: &Scenario, vessel: &Vessel, data: &VesselData) -> Result<Self, crate::ModelError> {
         let dt = scenario.rates.plant_dt();
         let model =
             VesselModel::new(&data.hydro, vessel.hydrodynamics)?.with_observer_model(vessel.observer_model.as_ref());
@@ -186,10 +186,10 @@ impl Plant {
             .then(|| CraneModel::new(&vessel.crane, vessel.crane_tip_m(), &scenario.crane, model.g, sp));
         let propulsion = Propulsion::new(&vessel.propulsion, dt);
         if propulsion.len() > MAX_UNITS {
-            return Err(format!(
-                "{} thrusters; at most {MAX_UNITS} are supported",
-                propulsion.len()
-            ));
+            return Err(crate::ModelError::TooManyUnits {
+                units: propulsion.len(),
+                max: MAX_UNITS,
+            });
         }
         let ballast = match (&vessel.ballast, scenario.ballast.enabled) {
             (Some(b), true) => Some(BallastModel::new(
@@ -207,7 +207,7 @@ impl Plant {
                     .units
                     .iter()
                     .position(|u| u.name == f.unit)
-                    .ok_or_else(|| format!("failure.unit: `{}` is not a thruster of the vessel", f.unit))?;
+                    .ok_or_else(|| crate::ModelError::UnknownUnit(f.unit.clone()))?;
                 Some((i, (f.at_s / dt).round() as u64))
             }
             None => None,

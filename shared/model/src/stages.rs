@@ -55,7 +55,7 @@ pub struct Design {
 
 impl Design {
     /// The design figures of a scenario with its vessel data and seed.
-    pub fn new(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, String> {
+    pub fn new(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, crate::ModelError> {
         let mut scenario = bundle.scenario.clone();
         scenario.seed = seed;
         let mut plant = Plant::new(&scenario, &bundle.vessel, data)?;
@@ -100,7 +100,7 @@ pub struct PlantStage {
 }
 
 impl PlantStage {
-    pub fn build(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, String> {
+    pub fn build(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, crate::ModelError> {
         let mut scenario = bundle.scenario.clone();
         scenario.seed = seed;
         Ok(Self {
@@ -197,7 +197,7 @@ pub struct ObserverStage {
 impl ObserverStage {
     /// The scenario's observer (None when it is disabled): its model M, D from the design, its
     /// mass-scaled gains scaled with the nominal M, its bias initialised when asked.
-    pub fn build(bundle: &ScenarioBundle, design: &Design) -> Result<Option<Self>, String> {
+    pub fn build(bundle: &ScenarioBundle, design: &Design) -> Result<Option<Self>, crate::ModelError> {
         let s = &bundle.scenario;
         if !s.observer.enabled {
             return Ok(None);

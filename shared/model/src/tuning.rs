@@ -55,11 +55,11 @@ pub fn log_grid(from: f64, to: f64, n: usize) -> Vec<f64> {
 
 /// The linearised observer's system matrix A and input matrix G (see the module text) for the
 /// resolved set-up `spec` and the mooring stiffness k0 (N/m; 0 or no crane in `spec`: no spring).
-fn linear_system(spec: &ObserverSpec, k0: f64) -> Result<(SMatrix<f64, N, N>, SMatrix<f64, N, 3>), String> {
+fn linear_system(spec: &ObserverSpec, k0: f64) -> Result<(SMatrix<f64, N, N>, SMatrix<f64, N, 3>), crate::ModelError> {
     let m3 = |a: &[[f64; 3]; 3]| Mat3::from_fn(|i, j| a[i][j]);
     let m_inv = m3(&spec.m)
         .try_inverse()
-        .ok_or("the observer's mass matrix is singular")?;
+        .ok_or(crate::ModelError::SingularMass { of: "observer" })?;
     let d = m3(&spec.d);
     let spring = match spec.crane {
         Some((tip, _)) if k0 != 0.0 => {
@@ -109,7 +109,7 @@ fn linear_system(spec: &ObserverSpec, k0: f64) -> Result<(SMatrix<f64, N, N>, SM
 }
 
 /// The response of the linearised observer (module text) at each of `omegas` (rad/s).
-pub fn frequency_response(spec: &ObserverSpec, k0: f64, omegas: &[f64]) -> Result<Vec<Response>, String> {
+pub fn frequency_response(spec: &ObserverSpec, k0: f64, omegas: &[f64]) -> Result<Vec<Response>, crate::ModelError> {
     let (a, g) = linear_system(spec, k0)?;
     let ac = a.map(|v| C64::new(v, 0.0));
     let gc = g.map(|v| C64::new(v, 0.0));
@@ -123,7 +123,7 @@ pub fn frequency_response(spec: &ObserverSpec, k0: f64, omegas: &[f64]) -> Resul
             let x = m
                 .lu()
                 .solve(&gc)
-                .ok_or_else(|| format!("the linearised observer is singular at ω = {w} rad/s"))?;
+                .ok_or(crate::ModelError::SingularResponse { omega: w })?;
             Ok(Response {
                 omega: w,
                 position: std::array::from_fn(|i| x[(6 + i, i)].norm()),

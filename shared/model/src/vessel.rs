@@ -42,18 +42,18 @@ pub struct FluidMemory {
 }
 
 impl FluidMemory {
-    fn new(data: &HydroData) -> Result<Self, String> {
+    fn new(data: &HydroData) -> Result<Self, crate::ModelError> {
         let mut blocks = Vec::new();
         let mut offset = 0;
         for b in &data.fluid_memory {
             let n = b.ar.len();
             if n > 4 {
-                return Err(format!(
-                    "{}: fluid_memory_ss block {}{} has order {n}; at most 4 is supported",
-                    data.file.display(),
-                    b.row + 1,
-                    b.col + 1
-                ));
+                return Err(crate::ModelError::FluidMemoryOrder {
+                    file: data.file.display().to_string(),
+                    row: b.row + 1,
+                    col: b.col + 1,
+                    order: n,
+                });
             }
             let mut ar_cols = [[0.0; 4]; 4];
             let mut br = [0.0; 4];
@@ -273,7 +273,7 @@ pub fn natural_frequency(data: &HydroData, i: usize) -> f64 {
 }
 
 impl VesselModel {
-    pub fn new(data: &HydroData, hydrodynamics: Hydrodynamics) -> Result<Self, String> {
+    pub fn new(data: &HydroData, hydrodynamics: Hydrodynamics) -> Result<Self, crate::ModelError> {
         let mrb = mat6(&data.mrb);
         let w_min = data.freqs[0];
         let last = data.freqs.len() - 1;
@@ -299,7 +299,9 @@ impl VesselModel {
         let m = mrb + ma;
         let m_inv = m
             .cholesky()
-            .ok_or_else(|| format!("{}: M_RB + M_A is not symmetric positive definite", data.file.display()))?
+            .ok_or_else(|| crate::ModelError::MassNotPositive {
+                file: data.file.display().to_string(),
+            })?
             .inverse();
         let dp_mass = dp_block(&(mrb + symmetrise(&mat6(&data.a[0]))));
         let dp_damping = dp_block(&(symmetrise(&mat6(&data.b[0])) + d_viscous));
@@ -341,8 +343,9 @@ impl VesselModel {
     pub fn observer_from_files(
         vessel: &dp_config::Vessel,
         dir: &dp_config::data::DataDir,
-    ) -> Result<(Mat3, Mat3, crate::observer::CraneGeometry), String> {
-        let hydro = HydroData::load(&dir.file(&vessel.data.hydro)).map_err(|e| e.to_string())?;
+    ) -> Result<(Mat3, Mat3, crate::observer::CraneGeometry), crate::ModelError> {
+        let hydro =
+            HydroData::load(&dir.file(&vessel.data.hydro)).map_err(|e| crate::ModelError::Data(e.to_string()))?;
         let model = VesselModel::new(&hydro, vessel.hydrodynamics)?.with_observer_model(vessel.observer_model.as_ref());
         let crane = crate::observer::CraneGeometry {
             tip: crate::math::Vec3::from(vessel.crane_tip_m()),

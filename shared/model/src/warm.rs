@@ -40,15 +40,19 @@ pub fn warm_with(
     warm_s: f64,
     ticks: usize,
     mut each: impl FnMut(usize, &Measurement, &Vec3),
-) -> Result<Warm, String> {
+) -> Result<Warm, crate::ModelError> {
     let seed = bundle.scenario.seed;
     let mut plant = PlantStage::build(bundle, data, seed)?;
     let design = Design::of(bundle, &mut plant.plant);
     let mut sensors = SensorStage::build(bundle, seed);
-    let mut observer = ObserverStage::build(bundle, &design)?
-        .ok_or_else(|| format!("scenario {}: the warm loop needs an observer", bundle.scenario.name))?;
-    let mut controller = ControllerStage::build(bundle, &design)
-        .ok_or_else(|| format!("scenario {}: the warm loop needs a controller", bundle.scenario.name))?;
+    let mut observer = ObserverStage::build(bundle, &design)?.ok_or_else(|| crate::ModelError::Warm {
+        scenario: bundle.scenario.name.clone(),
+        message: "the warm loop needs an observer",
+    })?;
+    let mut controller = ControllerStage::build(bundle, &design).ok_or_else(|| crate::ModelError::Warm {
+        scenario: bundle.scenario.name.clone(),
+        message: "the warm loop needs a controller",
+    })?;
     let dt = design.control_dt;
     let warm_ticks = (warm_s / dt).round() as usize;
     let mut tau_prev = Vec3::zeros();
@@ -63,7 +67,10 @@ pub fn warm_with(
         each(k, &meas, &tau_prev);
         let est = observer
             .step(&meas, &tau_prev, k as u64, truth.t)
-            .map_err(|e| format!("the observer diverged at tick {k}: {e}"))?;
+            .map_err(|e| crate::ModelError::Diverged {
+                tick: k,
+                why: e.to_string(),
+            })?;
         let act = controller.step(&truth, Some(&est));
         if k >= warm_ticks {
             rec_meas.push(meas);
@@ -74,7 +81,10 @@ pub fn warm_with(
         plant.advance(&act.demands);
         tau_prev = act.command.tau;
     }
-    let (plant_state, observer, pid) = snapshot.ok_or("the warm loop records at least one tick")?;
+    let (plant_state, observer, pid) = snapshot.ok_or_else(|| crate::ModelError::Warm {
+        scenario: bundle.scenario.name.clone(),
+        message: "the warm loop records at least one tick",
+    })?;
     Ok(Warm {
         plant: plant_state,
         observer,
@@ -103,7 +113,7 @@ impl Warm {
     /// Replays `steps` observer steps on `obs` (a copy of [`Warm::observer`]) with the recorded
     /// inputs, cycling over them; returns the sum of the north estimates (so nothing is dropped).
     #[inline(never)]
-    pub fn replay_observer(&self, obs: &mut Observer, steps: usize) -> Result<f64, String> {
+    pub fn replay_observer(&self, obs: &mut Observer, steps: usize) -> Result<f64, crate::ModelError> {
         let mut acc = 0.0;
         for i in 0..steps {
             let k = i % self.meas.len();
@@ -113,7 +123,7 @@ impl Warm {
                     std::hint::black_box(&self.tau_prev[k]),
                     self.control_dt,
                 )
-                .map_err(|e| format!("the observer diverged in the replay: {e}"))?;
+                .map_err(crate::ModelError::Replay)?;
             acc += e.eta[0];
         }
         Ok(acc)

@@ -383,15 +383,17 @@ pub fn repaired_drift(table: &RaoTable) -> Vec<Vec<Vec<f64>>> {
     amp
 }
 
-fn check_uniform_headings(t: &RaoTable) -> Result<f64, String> {
+fn check_uniform_headings(t: &RaoTable) -> Result<f64, crate::ModelError> {
     let n = t.headings.len();
     let step = TAU / n as f64;
     for (h, b) in t.headings.iter().enumerate() {
         if (b - h as f64 * step).abs() > 1e-6 {
-            return Err(format!(
-                "{}: headings_rad must be the uniform grid 0, 2π/{n}, …; entry {h} is {b}",
-                t.file.display()
-            ));
+            return Err(crate::ModelError::HeadingGrid {
+                file: t.file.display().to_string(),
+                n,
+                index: h,
+                value: *b,
+            });
         }
     }
     Ok(step)
@@ -406,22 +408,20 @@ impl WaveLoads {
         drift_table: &RaoTable,
         first_order: bool,
         drift_on: bool,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, crate::ModelError> {
         let d_heading = check_uniform_headings(force_rao)?;
         let d_heading_drift = check_uniform_headings(drift_table)?;
         if force_rao.headings.len() != drift_table.headings.len() || (d_heading - d_heading_drift).abs() > 1e-9 {
-            return Err(format!(
-                "{} and {} must share one heading grid",
-                force_rao.file.display(),
-                drift_table.file.display()
-            ));
+            return Err(crate::ModelError::HeadingGridsDiffer {
+                first: force_rao.file.display().to_string(),
+                second: drift_table.file.display().to_string(),
+            });
         }
         let n = comps.len();
         let nh = force_rao.headings.len();
-        let phase_tab = force_rao
-            .phase
-            .as_ref()
-            .ok_or_else(|| format!("{}: the force RAO has no phase", force_rao.file.display()))?;
+        let phase_tab = force_rao.phase.as_ref().ok_or_else(|| crate::ModelError::NoPhase {
+            file: force_rao.file.display().to_string(),
+        })?;
         let mut c_re = vec![0.0; nh * 6 * n];
         let mut c_im = vec![0.0; nh * 6 * n];
         for (k, (&w, &a)) in comps.omega.iter().zip(&comps.amplitude).enumerate() {

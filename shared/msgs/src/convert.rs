@@ -286,7 +286,7 @@ impl GainUpdate {
     }
 
     /// The gain set, or why the message is not a valid one (unknown switch values).
-    pub fn to_gains(&self) -> Result<ResolvedGains, String> {
+    pub fn to_gains(&self) -> Result<ResolvedGains, UnknownCode> {
         let mut it = self.values.iter().copied();
         let omega_o = take(&mut it);
         let lambda = take(&mut it);
@@ -316,24 +316,47 @@ impl GainUpdate {
             scaling: match self.scaling {
                 0 => Scaling::Literal,
                 1 => Scaling::MassScaled,
-                x => return Err(format!("unknown K3/K4 scaling code {x}")),
+                x => {
+                    return Err(UnknownCode {
+                        what: "K3/K4 scaling",
+                        code: x,
+                    });
+                }
             },
             k5,
             k5_form: match self.k5_form {
                 0 => K5Form::Additive,
                 1 => K5Form::Relative,
-                x => return Err(format!("unknown K5 form code {x}")),
+                x => {
+                    return Err(UnknownCode {
+                        what: "K5 form",
+                        code: x,
+                    });
+                }
             },
             q,
             tip_correction: match self.tip_correction {
                 0 => TipCorrection::Rotation,
                 1 => TipCorrection::Printed,
                 2 => TipCorrection::None,
-                x => return Err(format!("unknown tip-correction code {x}")),
+                x => {
+                    return Err(UnknownCode {
+                        what: "tip-correction",
+                        code: x,
+                    });
+                }
             },
             attitude_lowpass_s,
         })
     }
+}
+
+/// A switch of a gain update with a code the layout does not know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} code {code}")]
+pub struct UnknownCode {
+    pub what: &'static str,
+    pub code: u32,
 }
 
 #[cfg(test)]

@@ -1,8 +1,7 @@
 //! Live observer gains: checking a [`GainUpdate`] with the gain file's own validation, and the
 //! readable TOML form the run's `metrics.json` logs for every adopted change.
 
-use dp_config::gains::ResolvedGains;
-use dp_config::{Issues, Validate};
+use dp_config::gains::{GainIssues, ResolvedGains};
 use dp_msgs::GainUpdate;
 
 /// The gain set as TOML (a valid gain file).
@@ -10,28 +9,32 @@ pub fn to_toml(g: &ResolvedGains, description: &str) -> String {
     toml::to_string(&g.to_gain_file(description)).unwrap_or_else(|e| format!("# gains not serialisable: {e}\n"))
 }
 
+/// Why the observer refuses a gain update.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GainRefusal {
+    /// Switch codes the update's layout does not know.
+    #[error(transparent)]
+    Codes(#[from] dp_msgs::convert::UnknownCode),
+    /// A value that is not a number (the payload's own check, before the gain check).
+    #[error("gain set version {version} holds a non-finite value ({value})")]
+    NonFinite { version: u64, value: f64 },
+    /// What the one gain check ([`dp_config::gains::Gains::check`]) refuses.
+    #[error("{0}")]
+    Gains(#[from] GainIssues),
+}
+
 /// The gain set of an update, or why it is refused: unknown switch codes, non-finite values,
-/// T_b <= 0 and everything else the gain-file validation checks, and a violation of the
-/// passivity ordering ([`ResolvedGains::passivity`]: the same rule the TUI applies).
-pub fn check_update(u: &GainUpdate) -> Result<ResolvedGains, String> {
+/// and what the one gain check refuses (the gain file's validation and the passivity ordering:
+/// what the TUI refuses before it sends).
+pub fn check_update(u: &GainUpdate) -> Result<ResolvedGains, GainRefusal> {
     let g = u.to_gains()?;
     if let Some(v) = u.values.iter().find(|v| !v.is_finite()) {
-        return Err(format!("gain set version {} holds a non-finite value ({v})", u.version));
+        return Err(GainRefusal::NonFinite {
+            version: u.version,
+            value: *v,
+        });
     }
-    let mut issues = Issues::default();
-    g.to_gain_file("").validate(&mut issues);
-    if !issues.is_empty() {
-        let list: Vec<String> = issues
-            .list
-            .iter()
-            .map(|i| format!("{}: {}", i.key, i.message))
-            .collect();
-        return Err(list.join("; "));
-    }
-    let p = g.passivity();
-    if !p.violations.is_empty() {
-        return Err(p.violations.join("; "));
-    }
+    g.to_gain_file("").check().into_result()?;
     Ok(g)
 }
 
@@ -51,18 +54,18 @@ mod tests {
         assert_eq!(check_update(&u), Ok(g.clone()));
         let mut bad = g.clone();
         bad.t_b[1] = 0.0;
-        let e = check_update(&GainUpdate::from_gains(3, &bad)).unwrap_err();
+        let e = check_update(&GainUpdate::from_gains(3, &bad)).unwrap_err().to_string();
         assert!(e.contains("bias.time_constants_s[1]"), "{e}");
         let mut nan = GainUpdate::from_gains(4, &g);
         nan.values[5] = f64::NAN;
-        assert!(check_update(&nan).unwrap_err().contains("non-finite"));
+        assert!(check_update(&nan).unwrap_err().to_string().contains("non-finite"));
         let mut code = GainUpdate::from_gains(5, &g);
         code.k5_form = 9;
         assert!(check_update(&code).is_err());
         // The observer process refuses what the TUI refuses: a broken passivity ordering.
         let mut fast = g.clone();
         fast.k2[0][0] = 0.5 * g.omega_o[0];
-        let e = check_update(&GainUpdate::from_gains(6, &fast)).unwrap_err();
+        let e = check_update(&GainUpdate::from_gains(6, &fast)).unwrap_err().to_string();
         assert!(e.starts_with("surge: passivity needs"), "{e}");
     }
 

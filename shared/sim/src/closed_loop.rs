@@ -31,7 +31,7 @@ pub struct ClosedLoop {
 }
 
 impl ClosedLoop {
-    pub fn new(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, String> {
+    pub fn new(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, dp_model::ModelError> {
         let mut plant = PlantStage::build(bundle, data, seed)?;
         let design = Design::of(bundle, &mut plant.plant);
         Ok(Self {

@@ -180,7 +180,18 @@ struct Baselines {
     ekf_crane: Option<CraneEkf>,
 }
 
-fn baselines(bundle: &ScenarioBundle, design: &Design) -> Result<Baselines, String> {
+/// What a comparison of the estimators can fail on.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    /// The scenario's model or an estimator could not be built.
+    #[error(transparent)]
+    Model(#[from] dp_model::ModelError),
+    /// A scenario the comparison cannot run (the message names it).
+    #[error("{0}")]
+    Scenario(String),
+}
+
+fn baselines(bundle: &ScenarioBundle, design: &Design) -> Result<Baselines, CompareError> {
     let s = &bundle.scenario;
     let gains = bundle.gains.resolve();
     let (m, d, setpoint) = (design.m, design.d, design.setpoint);
@@ -217,20 +228,20 @@ pub fn compare(
     data: &VesselData,
     seed: u64,
     duration: f64,
-) -> Result<ScenarioComparison, String> {
+) -> Result<ScenarioComparison, CompareError> {
     let s = &bundle.scenario;
     if !s.observer.enabled {
-        return Err(format!(
+        return Err(CompareError::Scenario(format!(
             "{}: the comparison needs the scenario's observer (observer.enabled = false)",
             s.name
-        ));
+        )));
     }
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
     let joint = lp
         .observer
         .as_ref()
         .map(|o| o.observer.clone())
-        .ok_or("the scenario has no observer")?;
+        .ok_or(CompareError::Scenario("the scenario has no observer".into()))?;
     let base = baselines(bundle, &lp.design)?;
     let info = crate::run::RunInfo::new(bundle, seed, duration);
     let ticks = info.ticks() as usize;

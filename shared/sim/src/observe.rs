@@ -64,22 +64,40 @@ pub struct Input {
 /// the column at fault and what is wrong with it.
 pub type RowCheck<'a> = &'a dyn Fn(&InputRow) -> Result<(), (String, String)>;
 
+/// What `dp observe`'s input and output can fail on; every message names the file (and the
+/// line).
+#[derive(Debug, thiserror::Error)]
+pub enum ObserveError {
+    /// The input cannot be opened.
+    #[error("cannot open: {0}")]
+    Open(#[from] crate::columnar::ReadError),
+    /// The input is not what the observer needs (its name, the line, what is wrong).
+    #[error("{0}")]
+    Input(String),
+    /// The estimates cannot be written.
+    #[error(transparent)]
+    Write(#[from] crate::record::WriteError),
+    /// The observer diverged on a row; the rows before it are written.
+    #[error("{0}")]
+    Diverged(String),
+}
+
 /// Reads and checks the measurements: a CSV, a run's Parquet log or its directory
 /// ([`crate::columnar::open_timeseries`]). With `skip_bad` false the first bad row is an error;
 /// otherwise bad rows are collected and skipped. Missing columns are always an error.
-pub fn read_input(path: &Path, skip_bad: bool) -> Result<Input, String> {
+pub fn read_input(path: &Path, skip_bad: bool) -> Result<Input, ObserveError> {
     read_input_checked(path, skip_bad, &|_| Ok(()))
 }
 
 /// [`read_input`] with `check` applied to every row that parsed (a refused row is a bad row,
 /// with its line and column).
-pub fn read_input_checked(path: &Path, skip_bad: bool, check: RowCheck) -> Result<Input, String> {
-    let (rows, name) = crate::columnar::open_timeseries(path).map_err(|e| format!("cannot open: {e}"))?;
+pub fn read_input_checked(path: &Path, skip_bad: bool, check: RowCheck) -> Result<Input, ObserveError> {
+    let (rows, name) = crate::columnar::open_timeseries(path)?;
     read_input_from_checked(rows, &name, skip_bad, check)
 }
 
 /// [`read_input`] from any reader; `name` labels the errors.
-pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -> Result<Input, String> {
+pub fn read_input_from(reader: impl std::io::Read, name: &str, skip_bad: bool) -> Result<Input, ObserveError> {
     read_input_from_checked(reader, name, skip_bad, &|_| Ok(()))
 }
 
@@ -89,23 +107,23 @@ pub fn read_input_from_checked(
     name: &str,
     skip_bad: bool,
     check: RowCheck,
-) -> Result<Input, String> {
+) -> Result<Input, ObserveError> {
     let mut rd = csv::ReaderBuilder::new().flexible(true).from_reader(reader);
     let head: Vec<String> = rd
         .headers()
-        .map_err(|e| format!("{name}: cannot read the header: {e}"))?
+        .map_err(|e| ObserveError::Input(format!("{name}: cannot read the header: {e}")))?
         .iter()
         .map(|h| h.trim().to_string())
         .collect();
     let find = |c: &str| head.iter().position(|h| h == c);
     let missing: Vec<&str> = REQUIRED.iter().copied().filter(|c| find(c).is_none()).collect();
     if !missing.is_empty() {
-        return Err(format!(
+        return Err(ObserveError::Input(format!(
             "{name}: line 1: missing column(s) {}; the input needs {} (and optionally {})",
             missing.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", "),
             REQUIRED.join(", "),
             OPTIONAL.join(", ")
-        ));
+        )));
     }
     let idx: Vec<usize> = REQUIRED.iter().map(|c| find(c).expect("checked")).collect();
     let att: Option<[usize; 2]> = match (find(OPTIONAL[0]), find(OPTIONAL[1])) {
@@ -123,7 +141,7 @@ pub fn read_input_from_checked(
     };
     let mut last_t = f64::NEG_INFINITY;
     for rec in rd.records() {
-        let rec = rec.map_err(|e| format!("{name}: {e}"))?;
+        let rec = rec.map_err(|e| ObserveError::Input(format!("{name}: {e}")))?;
         let line = rec.position().map_or(0, |p| p.line());
         let cell = |i: usize, col: &str| -> Result<f64, BadRow> {
             let raw = rec.get(i).unwrap_or("").trim();
@@ -185,11 +203,15 @@ pub fn read_input_from_checked(
                 input.rows.push(r);
             }
             Err(b) if skip_bad => input.bad.push(b),
-            Err(b) => return Err(format!("{name}: {b} (use --skip-bad-rows to skip such rows)")),
+            Err(b) => {
+                return Err(ObserveError::Input(format!(
+                    "{name}: {b} (use --skip-bad-rows to skip such rows)"
+                )));
+            }
         }
     }
     if input.rows.is_empty() {
-        return Err(format!("{name}: no usable data rows"));
+        return Err(ObserveError::Input(format!("{name}: no usable data rows")));
     }
     Ok(input)
 }
@@ -248,31 +270,31 @@ fn write_row(out: &mut String, t: f64, e: &Estimate) {
 
 /// Runs `observer` over `input` with step `dt` and writes the estimates to `out` (flushing
 /// whole rows). Stops at a divergence with the line and the reason (rows before it are kept).
-pub fn run(observer: &mut Observer, input: &Input, dt: f64, out: &Path) -> Result<u64, String> {
-    let mut f = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
+pub fn run(observer: &mut Observer, input: &Input, dt: f64, out: &Path) -> Result<u64, ObserveError> {
+    let mut f = std::fs::File::create(out).map_err(crate::record::WriteError::at(out))?;
     let mut line = OUTPUT.join(",");
     line.push('\n');
     f.write_all(line.as_bytes())
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+        .map_err(crate::record::WriteError::at(out))?;
     let mut prev = Vec3::zeros();
     let mut n = 0;
     for r in &input.rows {
         let e = observer.step(&r.meas, &prev, dt).map_err(|why| {
-            format!(
+            ObserveError::Diverged(format!(
                 "input line {} (t = {}): the observer diverged: {why}; {n} rows written to {}",
                 r.line,
                 num(r.t),
                 out.display()
-            )
+            ))
         })?;
         line.clear();
         write_row(&mut line, r.t, &e);
         f.write_all(line.as_bytes())
-            .map_err(|e| format!("{}: {e}", out.display()))?;
+            .map_err(crate::record::WriteError::at(out))?;
         prev = r.ctl;
         n += 1;
     }
-    f.sync_data().map_err(|e| format!("{}: {e}", out.display()))?;
+    f.sync_data().map_err(crate::record::WriteError::at(out))?;
     Ok(n)
 }
 
@@ -284,7 +306,9 @@ mod tests {
 
     #[test]
     fn missing_columns_are_named() {
-        let e = read_input_from("t,meas_x\n0,1\n".as_bytes(), "in.csv", false).unwrap_err();
+        let e = read_input_from("t,meas_x\n0,1\n".as_bytes(), "in.csv", false)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("`meas_y`") && e.contains("`ctl_mz`") && e.contains("line 1"),
             "{e}"
@@ -296,7 +320,9 @@ mod tests {
         let text = format!(
             "{HEAD}0,0,0,0,1,0,0,0\n0.1,0,abc,0,1,0,0,0\n0.2,0,0,NaN,1,0,0,0\n0.0,0,0,0,1,0,0,0\n0.3,0,0,0,1,0,0,0\n"
         );
-        let e = read_input_from(text.as_bytes(), "in.csv", false).unwrap_err();
+        let e = read_input_from(text.as_bytes(), "in.csv", false)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 3: column `meas_y`: `abc` is not a number"), "{e}");
         let i = read_input_from(text.as_bytes(), "in.csv", true).unwrap();
         assert_eq!(i.rows.len(), 2);

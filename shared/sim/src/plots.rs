@@ -54,45 +54,66 @@ const TENSION_C: RGBColor = RGBColor(31, 119, 180);
 const DEMAND_C: RGBColor = RGBColor(255, 150, 40);
 const LENGTH_C: RGBColor = RGBColor(44, 160, 44);
 
+/// What writing a plot can fail on: the font, the folder, a figure's file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlotError {
+    /// No font to draw the labels with, or one that cannot be used.
+    #[error("plots: {0}")]
+    Font(String),
+    /// A file or folder that could not be written (its path, the system's or plotters' message).
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+}
+
+impl PlotError {
+    /// The error of writing `path`.
+    pub fn at(path: &Path, message: impl std::fmt::Display) -> Self {
+        PlotError::File {
+            path: path.display().to_string(),
+            message: message.to_string(),
+        }
+    }
+}
+
 /// Loads and registers the font once per process; later calls return the first outcome.
-pub(crate) fn ensure_font() -> Result<(), String> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
+pub(crate) fn ensure_font() -> Result<(), PlotError> {
+    static DONE: OnceLock<Result<(), PlotError>> = OnceLock::new();
     DONE.get_or_init(load_font).clone()
 }
 
 /// Registers the plots' font (from `$DP_FONT` or [`FONT_PATHS`]) as plotters' `sans-serif`
 /// family, for other plotting code in the workspace (e.g. `dp bench`); once per process.
-pub fn register_font() -> Result<(), String> {
+pub fn register_font() -> Result<(), PlotError> {
     ensure_font()
 }
 
-fn load_font() -> Result<(), String> {
+fn load_font() -> Result<(), PlotError> {
     let (path, bytes) = read_font(std::env::var_os(FONT_ENV), FONT_PATHS)?;
     // plotters keeps a `&'static` reference to the font data: leak it (once per process).
     let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
     plotters::style::register_font(FONT, FontStyle::Normal, bytes)
-        .map_err(|_| format!("plots: `{}` is not a usable TrueType/OpenType font", path.display()))
+        .map_err(|_| PlotError::Font(format!("`{}` is not a usable TrueType/OpenType font", path.display())))
 }
 
 /// The font file named by `env` (the value of `$DP_FONT`) if set, else the first readable of
 /// `paths`.
-fn read_font(env: Option<std::ffi::OsString>, paths: &[&str]) -> Result<(PathBuf, Vec<u8>), String> {
+fn read_font(env: Option<std::ffi::OsString>, paths: &[&str]) -> Result<(PathBuf, Vec<u8>), PlotError> {
     match env {
         Some(p) if !p.is_empty() => {
             let path = PathBuf::from(p);
-            let bytes =
-                std::fs::read(&path).map_err(|e| format!("plots: font from ${FONT_ENV} `{}`: {e}", path.display()))?;
+            let bytes = std::fs::read(&path)
+                .map_err(|e| PlotError::Font(format!("font from ${FONT_ENV} `{}`: {e}", path.display())))?;
             Ok((path, bytes))
         }
         _ => paths
             .iter()
             .find_map(|p| std::fs::read(p).ok().map(|b| (PathBuf::from(p), b)))
             .ok_or_else(|| {
-                format!(
-                    "plots: no font found (tried {}); install DejaVu Sans (e.g. fonts-dejavu-core) or set \
+                PlotError::Font(format!(
+                    "no font found (tried {}); install DejaVu Sans (e.g. fonts-dejavu-core) or set \
                      ${FONT_ENV} to a TrueType font file",
                     paths.join(", ")
-                )
+                ))
             }),
     }
 }
@@ -367,16 +388,16 @@ fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), 
 }
 
 /// Writes `<dir>/<stem>.png` and `<dir>/<stem>.svg`.
-fn write_figure(fig: &Figure, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, String> {
+fn write_figure(fig: &Figure, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, PlotError> {
     let png = dir.join(format!("{stem}.png"));
     {
         let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
-        render(&root, fig).map_err(|e| format!("{}: {e}", png.display()))?;
+        render(&root, fig).map_err(|e| PlotError::at(&png, e))?;
     }
     let svg = dir.join(format!("{stem}.svg"));
     {
         let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        render(&root, fig).map_err(|e| format!("{}: {e}", svg.display()))?;
+        render(&root, fig).map_err(|e| PlotError::at(&svg, e))?;
     }
     Ok(vec![png, svg])
 }
@@ -566,15 +587,20 @@ fn comparison_figure(runs: &[(&str, &Series)], title: &str) -> Figure {
 
 /// Writes `<stem>.png` and `<stem>.svg` into `dir`: the offsets and thrust of several runs
 /// overlaid (e.g. with and without crane-force feedforward).
-pub fn write_comparison(runs: &[(&str, &Series)], title: &str, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, String> {
+pub fn write_comparison(
+    runs: &[(&str, &Series)],
+    title: &str,
+    dir: &Path,
+    stem: &str,
+) -> Result<Vec<PathBuf>, PlotError> {
     ensure_font()?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| PlotError::at(dir, e))?;
     write_figure(&comparison_figure(runs, title), dir, stem)
 }
 
-pub fn write_run_plots(s: &Series, title: &str, dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn write_run_plots(s: &Series, title: &str, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     ensure_font()?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| PlotError::at(dir, e))?;
     let mut files = write_figure(&position_figure(s, title), dir, "position")?;
     files.extend(write_figure(&crane_figure(s, title), dir, "crane_load")?);
     files.extend(write_figure(&environment_figure(s, title), dir, "environment")?);
@@ -675,12 +701,16 @@ mod tests {
 
     #[test]
     fn a_missing_font_is_a_clear_error() {
-        let e = read_font(None, &["/nonexistent/a.ttf", "/nonexistent/b.ttf"]).unwrap_err();
+        let e = read_font(None, &["/nonexistent/a.ttf", "/nonexistent/b.ttf"])
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("/nonexistent/a.ttf") && e.contains("/nonexistent/b.ttf") && e.contains("DP_FONT"),
             "{e}"
         );
-        let e = read_font(Some("/nonexistent/c.ttf".into()), FONT_PATHS).unwrap_err();
+        let e = read_font(Some("/nonexistent/c.ttf".into()), FONT_PATHS)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("DP_FONT") && e.contains("/nonexistent/c.ttf"), "{e}");
     }
 

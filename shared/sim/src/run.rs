@@ -7,6 +7,7 @@ use crate::closed_loop::ClosedLoop;
 use crate::columnar::{Identity, Output, ParquetLog};
 use crate::metrics::{Evaluator, Sample};
 pub use crate::outcome::{GainChange, GainVersions, Metrics, RunInfo, RunMetrics, WallClock};
+use crate::plots::PlotError;
 use crate::record::{RowWriter, TickRecord, WriteError};
 use crate::series::Series;
 use dp_config::ScenarioBundle;
@@ -118,13 +119,13 @@ impl Recorder {
 
     /// Closes the time series (the CSV, the last Parquet segment) and writes metrics, report
     /// and plots.
-    pub fn finish(self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, String> {
+    pub fn finish(self, out: &Path, info: &RunInfo, end: RunEnd, plots: bool) -> Result<Metrics, RunError> {
         let rows = self.evaluator.ticks();
         if let Some(w) = self.csv {
-            w.finish().map_err(|e| e.to_string())?;
+            w.finish()?;
         }
         if let Some(w) = self.parquet {
-            w.finish().map_err(|e| e.to_string())?;
+            w.finish()?;
         }
         let t_end = self.evaluator.t_end();
         let method = crate::report::Method {
@@ -151,7 +152,7 @@ impl Recorder {
         };
         write_atomic(
             &out.join("metrics.json"),
-            &(serde_json::to_string_pretty(&metrics).map_err(|e| e.to_string())? + "\n"),
+            &(serde_json::to_string_pretty(&metrics).map_err(|e| RunError::Json(e.to_string()))? + "\n"),
         )?;
         let plot_files = if plots && !self.series.is_empty() {
             crate::plots::write_run_plots(&self.series, &info.scenario, &out.join("plots"))?
@@ -174,20 +175,47 @@ pub struct RunEnd {
     pub wall_clock: WallClock,
 }
 
+/// What a run (in one process or the pipeline's recorder) can fail on.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario's model could not be built.
+    #[error(transparent)]
+    Model(#[from] dp_model::ModelError),
+    /// An output file or folder could not be written.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A plot could not be written.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// metrics.json could not be formed.
+    #[error("metrics.json: {0}")]
+    Json(String),
+    /// A run length that is not a positive number of seconds.
+    #[error("{flag} must be a positive number of seconds (got {value})")]
+    Duration { flag: String, value: f64 },
+    /// The run ended early (a signal, a divergence, a full disk) and, if `then` is set, writing
+    /// its end failed too.
+    #[error("{error}{}", then.as_ref().map_or(String::new(), |t| format!("; then {t}")))]
+    Ended { error: String, then: Option<String> },
+}
+
 /// Checks a run length given on the command line (`flag`, e.g. `--duration`): a positive,
 /// finite number of seconds, or none.
-pub fn check_duration(flag: &str, seconds: Option<f64>) -> Result<(), String> {
+pub fn check_duration(flag: &str, seconds: Option<f64>) -> Result<(), RunError> {
     match seconds {
-        Some(d) if !(d.is_finite() && d > 0.0) => Err(format!("{flag} must be a positive number of seconds (got {d})")),
+        Some(d) if !(d.is_finite() && d > 0.0) => Err(RunError::Duration {
+            flag: flag.to_string(),
+            value: d,
+        }),
         _ => Ok(()),
     }
 }
 
 /// Writes a file through a temporary name and a rename, so readers never see half a file.
-pub fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
+pub fn write_atomic(path: &Path, text: &str) -> Result<(), WriteError> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(&tmp, text).map_err(WriteError::at(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(WriteError::at(path))
 }
 
 /// Runs a scenario in one process (the reference runner) and writes its outputs.
@@ -197,13 +225,13 @@ pub fn simulate(
     data: &VesselData,
     opts: &RunOptions,
     progress: &mut dyn FnMut(u64, u64),
-) -> Result<Metrics, String> {
+) -> Result<Metrics, RunError> {
     let seed = opts.seed.unwrap_or(bundle.scenario.seed);
     let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);
     let info = RunInfo::new(bundle, seed, duration);
     let mut lp = ClosedLoop::new(bundle, data, seed)?;
     let n_units = lp.plant.units();
-    let mut rec = Recorder::create(&opts.out, n_units, &info, opts.output).map_err(|e| e.to_string())?;
+    let mut rec = Recorder::create(&opts.out, n_units, &info, opts.output)?;
     let total = info.ticks();
     let every = (bundle.scenario.rates.control_hz.round() as u64).max(1);
     let mut memory = crate::memory::MemoryWatch::new(info.control_hz);
@@ -254,8 +282,11 @@ pub fn simulate(
     };
     // The run's own error first: a full disk that stopped the rows also stops metrics.json.
     match (error, rec.finish(&opts.out, &info, end, opts.plots)) {
-        (Some(e), Err(f)) => Err(format!("{e}; then {f}")),
-        (Some(e), Ok(_)) => Err(e),
+        (Some(error), Err(f)) => Err(RunError::Ended {
+            error,
+            then: Some(f.to_string()),
+        }),
+        (Some(error), Ok(_)) => Err(RunError::Ended { error, then: None }),
         (None, m) => m,
     }
 }

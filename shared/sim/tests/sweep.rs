@@ -86,10 +86,11 @@ fn a_tiny_sweep_is_deterministic_and_its_statistics_are_those_of_the_runs() {
 
 fn err(spec: &str) -> String {
     match Vary::parse(spec) {
-        Err(e) => e,
+        Err(e) => e.to_string(),
         Ok(v) => Prepared::new(&scenario_path("sea_state_2"), vec![v])
             .map(|_| ())
-            .unwrap_err(),
+            .unwrap_err()
+            .to_string(),
     }
 }
 
@@ -125,7 +126,9 @@ fn vary_errors_name_the_key() {
     assert!(err("crane.max_load_t").contains("key=lo..hi"));
     // A key varied twice.
     let v = Vary::parse("crane.max_load_t=250..1000").unwrap();
-    let e = Prepared::new(&scenario_path("sea_state_2"), vec![v.clone(), v]).unwrap_err();
+    let e = Prepared::new(&scenario_path("sea_state_2"), vec![v.clone(), v])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("twice"), "{e}");
 }
 
@@ -299,8 +302,8 @@ fn a_sharded_sweep_merged_is_the_whole_sweep_byte_for_byte() {
 /// The error of merging `parts` (files).
 fn merge_err(parts: &[PathBuf]) -> String {
     match read_partials(parts) {
-        Err(e) => e,
-        Ok(p) => merge(p).map(|_| ()).unwrap_err(),
+        Err(e) => e.to_string(),
+        Ok(p) => merge(p).map(|_| ()).unwrap_err().to_string(),
     }
 }
 
@@ -314,7 +317,7 @@ fn bad_shards_and_bad_merges_are_refused_by_name() {
         ("a/3", "not a whole number"),
         ("1/-2", "not a whole number"),
     ] {
-        let e = Shard::parse(spec).unwrap_err();
+        let e = Shard::parse(spec).unwrap_err().to_string();
         assert!(
             e.contains(&format!("--shard `{spec}`")) && e.contains(what),
             "{spec}: {e}"
@@ -330,7 +333,9 @@ fn bad_shards_and_bad_merges_are_refused_by_name() {
 
     let g = Grid::new("250..1000");
     let plan = g.plan();
-    let e = run_shard(&plan, Shard { index: 9, count: 9 }, 1, &no_progress).unwrap_err();
+    let e = run_shard(&plan, Shard { index: 9, count: 9 }, 1, &no_progress)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--shard 9/9") && e.contains("at most 8"), "{e}");
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();

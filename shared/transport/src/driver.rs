@@ -170,11 +170,8 @@ pub fn drive<S: Stage>(
     listeners.extend_from_slice(wakers);
     let att = Attached::new(&ws, &listeners)?;
     let lead = stage.lead();
-    let leads = lead.is_some();
-    let tick_ns = lead.as_ref().map_or(0.0, |l| l.period_s * 1e9);
-    let mut pending = lead.map(|l| l.first);
     let paced = args.mode == Mode::Paced;
-    if leads && paced {
+    if lead.is_some() && paced {
         crate::pacer::check_speed("--speed", args.speed).map_err(anyhow::Error::msg)?;
     }
     if let Some(msg) = args.enter_realtime(c.role) {
@@ -183,201 +180,341 @@ pub fn drive<S: Stage>(
     if !barrier(c, mon, &att)? {
         return finish(c, mon, &att, "stopped before the start", true);
     }
-    let total = args.ticks;
-    let spin = args.spin();
-    let who = c.role.name();
-    let mut gate = match (leads, paced) {
-        (false, _) => Gate::Follow,
-        (true, false) => Gate::Lockstep,
-        (true, true) => Gate::Paced(Pacer::new(args.speed, tick_ns, dp_msgs::monotonic_ns())),
+    let mut l = Loop::new(stage, c, mon, args, &input, &output, &att, lead);
+    let end = loop {
+        if let Some(end) = l.turn()? {
+            break end;
+        }
     };
-    // Next input expected; the leader's send stamp of the output it awaits the answer to.
-    let mut k = 0u64;
-    let mut released: Option<u64> = None;
-    // When the next input is expected (paced anticipation): a follower's last arrival and the
-    // interval before it; the leader's last round trip.
-    let anticipate = if paced { args.anticipate_us * 1000 } else { 0 };
-    // With anticipation the next stage polls when this one sends: give it the CPU between the
-    // sample and its notification (on the run's one CPU it would otherwise wait for the
-    // notification's system call and this process's bookkeeping; docs/benchmarks.md).
-    let hand_over = anticipate > 0;
-    let (mut last_arrival, mut interval, mut round_trip) = (None::<u64>, None::<u64>, None::<u64>);
-    // The tick whose input the stage last warmed up for.
-    let mut warmed = None::<u64>;
-    loop {
-        // Inputs: a follower takes every queued one, the leader the answer to its release.
-        while (!leads || released.is_some()) && k < total {
-            let Some(x) = input.next()? else { break };
-            let now = dp_msgs::monotonic_ns();
-            if let Some(prev) = last_arrival {
-                interval = Some(now.saturating_sub(prev));
-            }
-            last_arrival = Some(now);
-            expect_tick(S::In::WHAT, x.tick(), k)?;
-            let refused = x
-                .check(stage.limits())
-                .err()
-                .map(|issue| Refused::new(S::In::WHAT, k, S::INPUT, issue));
-            if let Some(r) = &refused
-                && !S::HOLDS_BAD_INPUT
-            {
-                return Err(r.clone().into());
-            }
-            mon.lat.record(S::HOP, now.saturating_sub(x.stamp_ns()));
-            let sent = if leads { released.take() } else { None };
-            if let Some(sent) = sent {
-                round_trip = Some(now.saturating_sub(sent));
-            }
-            if let (Some(src), Some(sent)) = (S::ROUND_TRIP, sent) {
-                match &gate {
-                    Gate::Paced(p) => mon
-                        .lat
-                        .record_correct(src, now - sent.min(now), p.wall_period_ns() as u64),
-                    _ => mon.lat.record(src, now.saturating_sub(sent)),
-                }
-            }
-            if !leads {
-                args.fail_hook(c.role, k);
-            }
-            let mut cx = StepCx {
-                lat: &mut mon.lat,
-                refused: refused.as_ref(),
-                degraded: &mut mon.degraded,
-                note: None,
-            };
-            let flow = stage.step(k, &x, &mut cx)?;
-            if let Some(note) = cx.note.take() {
-                eprintln!("{who}: {note}");
-                mon.status(c, ProcessState::Running, &note)?;
-            }
-            match flow {
-                Flow::Publish(o) if leads => pending = (k + 1 < total).then_some(o),
-                Flow::Publish(o) => {
-                    output.send_stamped_handing_over(o, hand_over)?;
-                    mon.tick = k;
-                }
-                Flow::End {
-                    output: o,
-                    failed,
-                    message,
-                } => {
-                    mon.tick = k;
-                    if let Some(o) = o {
-                        output.send_stamped(o)?;
-                    }
-                    if let Some(why) = failed {
-                        mon.status(c, ProcessState::Failed, &why)?;
-                    }
-                    return finish(c, mon, &att, &message, false);
-                }
-            }
-            k += 1;
+    finish(c, l.mon, &att, &end.message, end.stop_seen)
+}
+
+/// How the loop ended: [`finish`]'s message, and whether a Stop was seen.
+struct End {
+    message: String,
+    stop_seen: bool,
+}
+
+impl End {
+    fn done(message: String) -> Option<End> {
+        Some(End {
+            message,
+            stop_seen: false,
+        })
+    }
+}
+
+/// The tick loop's state between turns.
+struct Loop<'a, 'w, S: Stage> {
+    stage: &'a mut S,
+    c: &'a Common,
+    mon: &'a mut Monitor,
+    args: &'a StageArgs,
+    input: &'a In<S::In>,
+    output: &'a Out<S::Out>,
+    att: &'a Attached<'w, 'w>,
+    leads: bool,
+    total: u64,
+    gate: Gate,
+    /// Next input expected; the leader's send stamp of the output it awaits the answer to.
+    k: u64,
+    released: Option<u64>,
+    /// The leader's next output, waiting for its release.
+    pending: Option<S::Out>,
+    /// Paced anticipation (ns before an input is due to start polling; 0: off). With it the
+    /// next stage polls when this one sends: give it the CPU between the sample and its
+    /// notification (on the run's one CPU it would otherwise wait for the notification's
+    /// system call and this process's bookkeeping; docs/benchmarks.md).
+    anticipate: u64,
+    hand_over: bool,
+    /// When the next input is expected: a follower's last arrival and the interval before it;
+    /// the leader's last round trip.
+    last_arrival: Option<u64>,
+    interval: Option<u64>,
+    round_trip: Option<u64>,
+    /// The tick whose input the stage last warmed up for.
+    warmed: Option<u64>,
+}
+
+impl<'a, 'w, S: Stage> Loop<'a, 'w, S> {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        stage: &'a mut S,
+        c: &'a Common,
+        mon: &'a mut Monitor,
+        args: &'a StageArgs,
+        input: &'a In<S::In>,
+        output: &'a Out<S::Out>,
+        att: &'a Attached<'w, 'w>,
+        lead: Option<Lead<S::Out>>,
+    ) -> Self {
+        let leads = lead.is_some();
+        let paced = args.mode == Mode::Paced;
+        let tick_ns = lead.as_ref().map_or(0.0, |l| l.period_s * 1e9);
+        let gate = match (leads, paced) {
+            (false, _) => Gate::Follow,
+            (true, false) => Gate::Lockstep,
+            (true, true) => Gate::Paced(Pacer::new(args.speed, tick_ns, dp_msgs::monotonic_ns())),
+        };
+        let anticipate = if paced { args.anticipate_us * 1000 } else { 0 };
+        Loop {
+            stage,
+            c,
+            mon,
+            args,
+            input,
+            output,
+            att,
+            leads,
+            total: args.ticks,
+            gate,
+            k: 0,
+            released: None,
+            pending: lead.map(|l| l.first),
+            anticipate,
+            hand_over: anticipate > 0,
+            last_arrival: None,
+            interval: None,
+            round_trip: None,
+            warmed: None,
         }
-        stage.between()?;
-        let cmds = commands(c)?;
+    }
+
+    /// One turn: the queued inputs, the commands, the leader's release, the report and the
+    /// wait. Some(end) when the stage is done.
+    fn turn(&mut self) -> Result<Option<End>> {
+        if let Some(end) = self.take_inputs()? {
+            return Ok(Some(end));
+        }
+        self.stage.between()?;
+        let cmds = commands(self.c)?;
         if cmds.stop {
-            let at = if leads {
-                format!("stopped after tick {}", k.saturating_sub(1))
+            let message = if self.leads {
+                format!("stopped after tick {}", self.k.saturating_sub(1))
             } else {
-                format!("stopped at tick {k}")
+                format!("stopped at tick {}", self.k)
             };
-            return finish(c, mon, &att, &at, true);
+            return Ok(Some(End {
+                message,
+                stop_seen: true,
+            }));
         }
-        let next = if released.is_some() { k + 1 } else { k };
+        let next = if self.released.is_some() { self.k + 1 } else { self.k };
         for cmd in &cmds.other {
-            gate.control(c, mon, cmd, next)?;
+            self.gate.control(self.c, self.mon, cmd, next)?;
         }
-        let now = dp_msgs::monotonic_ns();
-        let mut timeout = mon.due_in();
-        if released.is_none() {
-            if k == total {
-                // Done; a paced leader ends on the grid, when tick N would be due.
-                match &gate {
-                    Gate::Paced(p) if now < p.due(total) => {
-                        timeout = timeout.min(std::time::Duration::from_nanos(p.due(total) - now));
-                    }
-                    _ => break,
-                }
-            } else if let Some(o) = pending {
-                let go = match &mut gate {
-                    Gate::Paced(p) => {
-                        let r = p.release(k, now, who);
-                        mon.overruns = p.overruns;
-                        r
-                    }
-                    _ => Release::Now,
-                };
-                match go {
-                    Release::Now => {
-                        args.fail_hook(c.role, k);
-                        mon.tick = k;
-                        released = Some(output.send_stamped_handing_over(o, hand_over)?);
-                        pending = None;
-                    }
-                    // Anticipation: sleep until shortly before the due time, then spin to it
-                    // (a timer wake-up is tens of µs late, an idle CPU's more), giving the CPU
-                    // away between looks: the stages that wake for this tick meanwhile may
-                    // share it (SCHED_FIFO peers run only when the running one yields).
-                    Release::In(d) if anticipate > 0 && d.as_nanos() as u64 <= anticipate => {
-                        let due = now + d.as_nanos() as u64;
-                        while dp_msgs::monotonic_ns() < due {
-                            std::thread::yield_now();
-                        }
-                        continue;
-                    }
-                    Release::In(d) => {
-                        let early = std::time::Duration::from_nanos(anticipate);
-                        timeout = timeout.min(d.saturating_sub(early));
-                    }
-                    Release::Held => {}
-                }
+        let mut timeout = self.mon.due_in();
+        if self.released.is_none() {
+            match self.release(&mut timeout)? {
+                Released::Done => return Ok(End::done(self.done_message())),
+                Released::Again => return Ok(None),
+                Released::Wait => {}
             }
         }
-        mon.maybe_report(c)?;
-        let expecting = (!leads || released.is_some()) && k < total;
-        let wake = if expecting && anticipate > 0 {
-            // Block until shortly before the input is expected, then poll for it.
-            let expected = match released {
-                Some(sent) => round_trip.map(|r| sent + r),
-                None => last_arrival.zip(interval).map(|(a, i)| a + i),
+        self.mon.maybe_report(self.c)?;
+        self.wait(timeout)?;
+        Ok(None)
+    }
+
+    /// Inputs: a follower takes every queued one, the leader the answer to its release.
+    fn take_inputs(&mut self) -> Result<Option<End>> {
+        while (!self.leads || self.released.is_some()) && self.k < self.total {
+            let Some(x) = self.input.next()? else { break };
+            if let Some(end) = self.handle(&x)? {
+                return Ok(Some(end));
+            }
+            self.k += 1;
+        }
+        Ok(None)
+    }
+
+    /// Input k: its tick and bounds checked, its hop (and the leader's round trip) recorded,
+    /// the step, and its output published or held for release.
+    fn handle(&mut self, x: &S::In) -> Result<Option<End>> {
+        let k = self.k;
+        let now = dp_msgs::monotonic_ns();
+        if let Some(prev) = self.last_arrival {
+            self.interval = Some(now.saturating_sub(prev));
+        }
+        self.last_arrival = Some(now);
+        expect_tick(S::In::WHAT, x.tick(), k)?;
+        let refused = x
+            .check(self.stage.limits())
+            .err()
+            .map(|issue| Refused::new(S::In::WHAT, k, S::INPUT, issue));
+        if let Some(r) = &refused
+            && !S::HOLDS_BAD_INPUT
+        {
+            return Err(r.clone().into());
+        }
+        self.mon.lat.record(S::HOP, now.saturating_sub(x.stamp_ns()));
+        self.record_round_trip(now);
+        if !self.leads {
+            self.args.fail_hook(self.c.role, k);
+        }
+        let mut cx = StepCx {
+            lat: &mut self.mon.lat,
+            refused: refused.as_ref(),
+            degraded: &mut self.mon.degraded,
+            note: None,
+        };
+        let flow = self.stage.step(k, x, &mut cx)?;
+        if let Some(note) = cx.note.take() {
+            eprintln!("{}: {note}", self.c.role.name());
+            self.mon.status(self.c, ProcessState::Running, &note)?;
+        }
+        match flow {
+            Flow::Publish(o) if self.leads => self.pending = (k + 1 < self.total).then_some(o),
+            Flow::Publish(o) => {
+                self.output.send_stamped_handing_over(o, self.hand_over)?;
+                self.mon.tick = k;
+            }
+            Flow::End {
+                output: o,
+                failed,
+                message,
+            } => {
+                self.mon.tick = k;
+                if let Some(o) = o {
+                    self.output.send_stamped(o)?;
+                }
+                if let Some(why) = failed {
+                    self.mon.status(self.c, ProcessState::Failed, &why)?;
+                }
+                return Ok(End::done(message));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The leader's round trip from its release to the input that answers it.
+    fn record_round_trip(&mut self, now: u64) {
+        let sent = if self.leads { self.released.take() } else { None };
+        let Some(sent) = sent else { return };
+        self.round_trip = Some(now.saturating_sub(sent));
+        if let Some(src) = S::ROUND_TRIP {
+            match &self.gate {
+                Gate::Paced(p) => self
+                    .mon
+                    .lat
+                    .record_correct(src, now - sent.min(now), p.wall_period_ns() as u64),
+                _ => self.mon.lat.record(src, now.saturating_sub(sent)),
+            }
+        }
+    }
+
+    /// With nothing released: the end of the run (a paced leader ends on the grid, when tick N
+    /// would be due), or the leader's pending output released when the gate says; `timeout`
+    /// shortened to the release.
+    fn release(&mut self, timeout: &mut std::time::Duration) -> Result<Released> {
+        let now = dp_msgs::monotonic_ns();
+        if self.k == self.total {
+            return Ok(match &self.gate {
+                Gate::Paced(p) if now < p.due(self.total) => {
+                    *timeout = (*timeout).min(std::time::Duration::from_nanos(p.due(self.total) - now));
+                    Released::Wait
+                }
+                _ => Released::Done,
+            });
+        }
+        let Some(o) = self.pending else {
+            return Ok(Released::Wait);
+        };
+        let k = self.k;
+        let go = match &mut self.gate {
+            Gate::Paced(p) => {
+                let r = p.release(k, now, self.c.role.name());
+                self.mon.overruns = p.overruns;
+                r
+            }
+            _ => Release::Now,
+        };
+        match go {
+            Release::Now => {
+                self.args.fail_hook(self.c.role, k);
+                self.mon.tick = k;
+                self.released = Some(self.output.send_stamped_handing_over(o, self.hand_over)?);
+                self.pending = None;
+            }
+            // Anticipation: sleep until shortly before the due time, then spin to it (a timer
+            // wake-up is tens of µs late, an idle CPU's more), giving the CPU away between
+            // looks: the stages that wake for this tick meanwhile may share it (SCHED_FIFO peers
+            // run only when the running one yields).
+            Release::In(d) if self.anticipate > 0 && d.as_nanos() as u64 <= self.anticipate => {
+                let due = now + d.as_nanos() as u64;
+                while dp_msgs::monotonic_ns() < due {
+                    std::thread::yield_now();
+                }
+                return Ok(Released::Again);
+            }
+            Release::In(d) => {
+                let early = std::time::Duration::from_nanos(self.anticipate);
+                *timeout = (*timeout).min(d.saturating_sub(early));
+            }
+            Release::Held => {}
+        }
+        Ok(Released::Wait)
+    }
+
+    /// Waits for the next input, a command or the timeout; with paced anticipation blocks
+    /// until shortly before the input is expected, then polls for it.
+    fn wait(&mut self, timeout: std::time::Duration) -> Result<()> {
+        let expecting = (!self.leads || self.released.is_some()) && self.k < self.total;
+        let wake = if expecting && self.anticipate > 0 {
+            let expected = match self.released {
+                Some(sent) => self.round_trip.map(|r| sent + r),
+                None => self.last_arrival.zip(self.interval).map(|(a, i)| a + i),
             };
             let now = dp_msgs::monotonic_ns();
-            let spin_from = expected.map_or(now, |e| e.saturating_sub(anticipate));
+            let spin_from = expected.map_or(now, |e| e.saturating_sub(self.anticipate));
             if spin_from > now {
                 let until = timeout.min(std::time::Duration::from_nanos(spin_from - now));
-                match att.wait(Some(until))? {
+                match self.att.wait(Some(until))? {
                     Wake::Terminate => bail!("terminated by a signal"),
-                    Wake::Events => continue,
-                    Wake::Timeout if input.has_samples() || until < timeout => continue,
-                    Wake::Timeout => Wake::Timeout,
+                    _ => return Ok(()),
                 }
-            } else {
-                if warmed != Some(k) {
-                    warmed = Some(k);
-                    stage.warm(k);
-                }
-                // Yield between polls: the stages of a tick all expect their inputs within
-                // microseconds of each other, and on two CPUs a poller that kept its CPU (a
-                // SCHED_FIFO one is never preempted by its peers) would hold off the stage
-                // that is to send the input.
-                let poll = crate::wait::Poll {
-                    budget: std::time::Duration::from_nanos(2 * anticipate),
-                    yield_cpu: true,
-                };
-                att.wait_for(Some(timeout), Some(poll), || input.has_samples())?
             }
+            if self.warmed != Some(self.k) {
+                self.warmed = Some(self.k);
+                self.stage.warm(self.k);
+            }
+            // Yield between polls: the stages of a tick all expect their inputs within
+            // microseconds of each other, and on two CPUs a poller that kept its CPU (a
+            // SCHED_FIFO one is never preempted by its peers) would hold off the stage that is
+            // to send the input.
+            let poll = crate::wait::Poll {
+                budget: std::time::Duration::from_nanos(2 * self.anticipate),
+                yield_cpu: true,
+            };
+            let input = self.input;
+            self.att.wait_for(Some(timeout), Some(poll), || input.has_samples())?
         } else if expecting {
-            att.wait_for(Some(timeout), spin, || input.has_samples())?
+            let input = self.input;
+            self.att
+                .wait_for(Some(timeout), self.args.spin(), || input.has_samples())?
         } else {
-            att.wait(Some(timeout))?
+            self.att.wait(Some(timeout))?
         };
         if wake == Wake::Terminate {
             bail!("terminated by a signal");
         }
+        Ok(())
     }
-    let msg = match &gate {
-        Gate::Paced(p) => format!("{total} ticks done, {} overruns", p.overruns),
-        _ => format!("{total} ticks done"),
-    };
-    finish(c, mon, &att, &msg, false)
+
+    fn done_message(&self) -> String {
+        match &self.gate {
+            Gate::Paced(p) => format!("{} ticks done, {} overruns", self.total, p.overruns),
+            _ => format!("{} ticks done", self.total),
+        }
+    }
+}
+
+/// What the leader's release step decided.
+enum Released {
+    /// The run's ticks are done.
+    Done,
+    /// Spun to the due time: start the turn again (no report, no wait).
+    Again,
+    /// Go on to the report and the wait.
+    Wait,
 }

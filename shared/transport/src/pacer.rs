@@ -12,12 +12,23 @@ pub const MAX_SPEED: f64 = 10_000.0;
 const OVERRUN_LINES: u64 = 10;
 
 /// Checks a speed factor: a number in (0, [`MAX_SPEED`]].
-pub fn check_speed(what: &str, speed: f64) -> Result<(), String> {
+pub fn check_speed(what: &str, speed: f64) -> Result<(), SpeedError> {
     if speed.is_finite() && speed > 0.0 && speed <= MAX_SPEED {
         Ok(())
     } else {
-        Err(format!("{what} must be a number in (0, {MAX_SPEED}] (got {speed})"))
+        Err(SpeedError {
+            what: what.to_string(),
+            speed,
+        })
     }
+}
+
+/// A speed factor out of (0, [`MAX_SPEED`]]: the option or command that gave it, and it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{what} must be a number in (0, {MAX_SPEED}] (got {speed})")]
+pub struct SpeedError {
+    pub what: String,
+    pub speed: f64,
 }
 
 /// The paced release grid.
@@ -147,7 +158,7 @@ mod tests {
         assert!(check_speed("--speed", 10.0).is_ok());
         assert!(check_speed("--speed", MAX_SPEED).is_ok());
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, MAX_SPEED * 1.01] {
-            let e = check_speed("--speed", bad).unwrap_err();
+            let e = check_speed("--speed", bad).unwrap_err().to_string();
             assert!(e.contains("(0, 10000]"), "{e}");
         }
     }

@@ -2,8 +2,6 @@
 //! with the design parameters K1, K2 may follow (ζ_n, ω_c and the gain rule), the table rows
 //! that show it, stepping, and the checks a gain set must pass before it is sent or saved.
 
-use dp_config::Issues;
-use dp_config::Validate;
 use dp_config::gains::{
     Gains, Injection, InjectionForm, K5Form, Mat3, ResolvedGains, Scaling, TipCorrection, injection_from_design,
 };
@@ -148,18 +146,8 @@ fn mat_values(m: &Mat3) -> impl Iterator<Item = f64> + '_ {
     m.iter().flatten().copied()
 }
 
-/// Problems of a gain set: errors refuse it, warnings are only shown.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Check {
-    pub errors: Vec<String>,
-    pub warnings: Vec<String>,
-}
-
-impl Check {
-    pub fn is_ok(&self) -> bool {
-        self.errors.is_empty()
-    }
-}
+/// Problems of a gain set: errors refuse it, warnings are only shown ([`Gains::check`]).
+pub use dp_config::gains::GainCheck as Check;
 
 impl GainSet {
     /// The gain set a (validated) gain file describes, in the file's form.
@@ -390,20 +378,10 @@ impl GainSet {
         file
     }
 
-    /// The gain file's validation (finite, in range, ζ_n > λ, …) plus the passivity ordering
-    /// 1/T_b < K3/K4 < ω_o < ω_c per DOF (Fossen & Strand 1999), which a set sent to a running
-    /// observer must keep. The "≪" of 1/T_b ≪ K3/K4 (a factor of 10) is only a warning.
+    /// The one gain check ([`Gains::check`]) of the set in its file form: what a running
+    /// observer refuses is refused here before it is sent.
     pub fn check(&self) -> Check {
-        let mut c = Check::default();
-        let mut issues = Issues::default();
-        self.to_file("").validate(&mut issues);
-        c.errors
-            .extend(issues.list.into_iter().map(|i| format!("{}: {}", i.key, i.message)));
-        // The one passivity rule (dp-config); a running observer refuses a violation.
-        let p = self.gains.passivity();
-        c.errors.extend(p.violations);
-        c.warnings.extend(p.warnings);
-        c
+        self.to_file("").check()
     }
 }
 

@@ -8,6 +8,15 @@ use hdrhistogram::Histogram;
 use hdrhistogram::serialization::Deserializer;
 use std::collections::VecDeque;
 
+/// A latency message whose histogram cannot be used (hdrhistogram's message).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HistogramError {
+    #[error("{0}")]
+    Decode(String),
+    #[error("{0}")]
+    Add(String),
+}
+
 /// Lowest and highest trackable latency (ns) and significant figures, the same in every process.
 pub const LOW_NS: u64 = 1;
 pub const HIGH_NS: u64 = 60_000_000_000;
@@ -143,16 +152,18 @@ impl LatencyPane {
         }
     }
 
-    fn decode(bytes: &[u8]) -> Result<Histogram<u64>, String> {
+    fn decode(bytes: &[u8]) -> Result<Histogram<u64>, HistogramError> {
         Deserializer::new()
             .deserialize::<u64, _>(&mut &bytes[..])
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| HistogramError::Decode(format!("{e:?}")))
     }
 
-    fn add(&mut self, at_ms: u64, tick: u64, bytes: &[u8]) -> Result<(), String> {
+    fn add(&mut self, at_ms: u64, tick: u64, bytes: &[u8]) -> Result<(), HistogramError> {
         let h = Self::decode(bytes)?;
-        self.cumulative.add(&h).map_err(|e| format!("{e:?}"))?;
-        self.window.add(&h).map_err(|e| format!("{e:?}"))?;
+        self.cumulative
+            .add(&h)
+            .map_err(|e| HistogramError::Add(format!("{e:?}")))?;
+        self.window.add(&h).map_err(|e| HistogramError::Add(format!("{e:?}")))?;
         self.intervals.push_back((at_ms, bytes.to_vec()));
         self.last_tick = Some(tick);
         self.cum = Summary::of(&self.cumulative);
@@ -213,7 +224,7 @@ impl LatencyPanes {
     }
 
     /// Adds an interval histogram received at `at_ms`.
-    pub fn add(&mut self, at_ms: u64, source: LatencySource, tick: u64, bytes: &[u8]) -> Result<(), String> {
+    pub fn add(&mut self, at_ms: u64, source: LatencySource, tick: u64, bytes: &[u8]) -> Result<(), HistogramError> {
         let window_ms = self.window_ms;
         let pane = self
             .panes

@@ -136,6 +136,37 @@ pub(crate) fn prepare(opts: &LaunchOptions) -> Result<Prepared> {
     }
     let data_dir = DataDir::resolve(opts.data_dir.as_deref()).map_err(|e| anyhow!("{e}"))?;
     let data = VesselData::load(&data_dir, &bundle.vessel).map_err(|e| anyhow!("{e}"))?;
+    check_options(opts)?;
+    let seed = opts.seed.unwrap_or(bundle.scenario.seed);
+    let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);
+    let info = RunInfo::new(&bundle, seed, duration);
+    let total = info.ticks();
+    // Checks the scenario's plant before any process starts (the design builds it).
+    let design = Design::new(&bundle, &data, seed).map_err(|e| anyhow!("{}: {e}", opts.scenario.display()))?;
+    let n_units = bundle.vessel.propulsion.thrusters.len();
+    let bins = bin_dir(opts.bin_dir.as_deref())?;
+    check_programs(&bins, &opts.exec)?;
+    let (scenario, gains, data_dir) = absolute_paths(opts, &data_dir)?;
+    let run_name = opts.name.clone().unwrap_or_else(RunIpc::unique_name);
+    let ipc = claim(&run_name)?;
+    Ok(Prepared {
+        bundle,
+        design,
+        info,
+        seed,
+        ticks: total,
+        n_units,
+        bins,
+        scenario,
+        gains,
+        data_dir,
+        run_name,
+        ipc,
+    })
+}
+
+/// The run's options that the scenario does not check: duration, speed, real-time priority.
+fn check_options(opts: &LaunchOptions) -> Result<()> {
     dp_sim::run::check_duration("--duration", opts.duration).map_err(|e| anyhow!(e))?;
     if opts.mode == Mode::Paced {
         dp_transport::pacer::check_speed("--speed", opts.speed).map_err(|e| anyhow!(e))?;
@@ -150,34 +181,34 @@ pub(crate) fn prepare(opts: &LaunchOptions) -> Result<Prepared> {
             );
         }
     }
-    let seed = opts.seed.unwrap_or(bundle.scenario.seed);
-    let duration = opts.duration.unwrap_or(bundle.scenario.duration_s);
-    let info = RunInfo::new(&bundle, seed, duration);
-    let total = info.ticks();
-    // Checks the scenario's plant before any process starts (the design builds it).
-    let design = Design::new(&bundle, &data, seed).map_err(|e| anyhow!("{}: {e}", opts.scenario.display()))?;
-    let n_units = bundle.vessel.propulsion.thrusters.len();
-    let bins = bin_dir(opts.bin_dir.as_deref())?;
-    check_programs(&bins, &opts.exec)?;
-    // The children get absolute paths (their working folder does not matter); a built-in
-    // scenario keeps its virtual path, and built-in data is passed as no --data-dir at all.
-    let scenario_abs = if dp_config::embedded::is_builtin_config(&opts.scenario) {
+    Ok(())
+}
+
+/// The scenario, gains and data paths the children get: absolute (their working folder does
+/// not matter); a built-in scenario or gain file keeps its virtual path, and built-in data is
+/// passed as no --data-dir at all.
+fn absolute_paths(opts: &LaunchOptions, data_dir: &DataDir) -> Result<(PathBuf, Option<PathBuf>, Option<PathBuf>)> {
+    let scenario = if dp_config::embedded::is_builtin_config(&opts.scenario) {
         opts.scenario.clone()
     } else {
         std::fs::canonicalize(&opts.scenario).with_context(|| format!("resolving {}", opts.scenario.display()))?
     };
-    let gains_abs = match &opts.gains {
+    let gains = match &opts.gains {
         Some(g) if !dp_config::embedded::is_builtin_config(g) => {
             Some(std::fs::canonicalize(g).with_context(|| format!("resolving {}", g.display()))?)
         }
         g => g.clone(),
     };
-    let data_abs = data_dir
+    let data = data_dir
         .dir()
         .map(|d| std::fs::canonicalize(d).unwrap_or_else(|_| d.to_path_buf()));
+    Ok((scenario, gains, data))
+}
 
-    let run_name = opts.name.clone().unwrap_or_else(RunIpc::unique_name);
-    let ipc = RunIpc::for_run(&run_name)?;
+/// Claims the run's iceoryx2 domain: refused while a run of that name is active; abandoned
+/// runs' and an earlier run's leftovers removed.
+fn claim(run_name: &str) -> Result<RunIpc> {
+    let ipc = RunIpc::for_run(run_name)?;
     for old in RunIpc::abandoned(ABANDONED_AGE) {
         if old != ipc && old.remove_leftovers().is_ok() {
             eprintln!(
@@ -207,52 +238,65 @@ pub(crate) fn prepare(opts: &LaunchOptions) -> Result<Prepared> {
     ipc.remove_leftovers()
         .with_context(|| format!("removing what an earlier run named {run_name:?} left"))?;
     trace("dp run", "ipc checked");
-    Ok(Prepared {
-        bundle,
-        design,
-        info,
-        seed,
-        ticks: total,
-        n_units,
-        bins,
-        scenario: scenario_abs,
-        gains: gains_abs,
-        data_dir: data_abs,
-        run_name,
-        ipc,
-    })
+    Ok(ipc)
 }
 
 fn launch_inner(
     opts: &LaunchOptions,
-    mut split: Option<(&split::Plan, &mut split::StartLink)>,
+    split: Option<(&split::Plan, &mut split::StartLink)>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Outcome> {
     // Before anything else (and before any thread exists): these signals now arrive only
     // through the descriptor the WaitSet watches.
     let sigfd = SignalFd::new(&[libc::SIGCHLD, libc::SIGINT, libc::SIGTERM]).context("creating a signalfd")?;
     let prep = prepare(opts)?;
-    let Prepared {
-        info,
-        ticks: total,
-        n_units,
-        run_name,
-        ipc,
-        ..
-    } = &prep;
-    let (total, n_units) = (*total, *n_units);
-    let mut rec = Recorder::create(&opts.out, n_units, info, opts.output).map_err(|e| anyhow!(e))?;
+    let mut rec = Recorder::create(&opts.out, prep.n_units, &prep.info, opts.output).map_err(|e| anyhow!(e))?;
     let mut state = RunState {
-        memory: Some(dp_sim::memory::MemoryWatch::new(info.control_hz)),
+        memory: Some(dp_sim::memory::MemoryWatch::new(prep.info.control_hz)),
         ..RunState::default()
     };
-    // The processes inherit the launcher's affinity. Polling processes on one CPU would take it
-    // from the one that has work: spin-then-block, spin and a paced run's anticipation (every
-    // stage of a tick polls in the same few ms) run unpinned (docs/benchmarks.md: on one CPU
-    // the plant takes its answer only after its own notification and bookkeeping).
+    let cpus = pin_run(opts);
+    let mut procs: Vec<Proc> = Vec::new();
+    let mut run = Run {
+        opts,
+        prep: &prep,
+        rec: &mut rec,
+        state: &mut state,
+        procs: &mut procs,
+        cpus: &cpus,
+    };
+    let result = run.supervise(split, &sigfd, progress);
+    // Whatever happened (also a failure before the supervision): no process outlives the run.
+    reap_all(&mut procs);
+    let (leftovers, attached) = clean_up(&prep.ipc, &prep.run_name);
+    let error = match result {
+        Ok(()) => state.error.clone(),
+        Err(e) => Some(format!("{e:#}")),
+    };
+    let metrics = write_end(opts, &prep.info, rec, &mut state, error.clone())?;
+    Ok(Outcome {
+        metrics,
+        error,
+        latency: std::mem::take(&mut state.latency),
+        run_name: prep.run_name.clone(),
+        leftovers,
+        attached,
+    })
+}
+
+/// The CPUs of the run: pinned to the last allowed CPU (the processes inherit it) unless
+/// polling makes that unwise — spin-then-block, spin and a paced run's anticipation (every
+/// stage of a tick polls in the same few ms) run unpinned (docs/benchmarks.md: on one CPU the
+/// plant takes its answer only after its own notification and bookkeeping).
+struct Cpus {
+    pinned: bool,
+    allowed: Vec<usize>,
+}
+
+fn pin_run(opts: &LaunchOptions) -> Cpus {
     let anticipating = opts.mode == Mode::Paced && opts.anticipate_us > 0;
-    let pin = opts.pin && opts.waiting == Waiting::Block && !anticipating;
-    if opts.pin && !pin {
+    let pinned = opts.pin && opts.waiting == Waiting::Block && !anticipating;
+    if opts.pin && !pinned {
         let what = match anticipating && opts.waiting == Waiting::Block {
             true => "--anticipate-us".to_string(),
             false => format!("--waiting {}", opts.waiting.name()),
@@ -260,103 +304,137 @@ fn launch_inner(
         eprintln!("note: {what} runs without --pin (pollers on one CPU take it from the one with work)");
     }
     let allowed = dp_transport::sys::allowed_cpus();
-    if pin && let Some(&cpu) = allowed.last() {
+    if pinned && let Some(&cpu) = allowed.last() {
         match dp_transport::sys::pin_self(&[cpu]) {
             Ok(()) => trace("dp run", &format!("the run is on CPU {cpu}")),
             Err(e) => eprintln!("warning: cannot pin the run to CPU {cpu}: {e}"),
         }
     }
-    let mut procs: Vec<Proc> = Vec::new();
-    let result = (|| -> Result<()> {
-        let node = node(ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
+    Cpus { pinned, allowed }
+}
+
+impl Cpus {
+    /// The processes stay on the run's CPU; the recorder moves to the others (if any), so that
+    /// its batches never hold the control chain off its CPU.
+    fn move_recorder(&self) {
+        if !self.pinned {
+            return;
+        }
+        let others: Vec<usize> = self
+            .allowed
+            .iter()
+            .copied()
+            .filter(|&c| Some(&c) != self.allowed.last())
+            .collect();
+        if !others.is_empty()
+            && let Err(e) = dp_transport::sys::pin_self(&others)
+        {
+            eprintln!("warning: cannot move the recorder to CPUs {others:?}: {e}");
+        }
+    }
+}
+
+/// What one run's supervision works on.
+struct Run<'a> {
+    opts: &'a LaunchOptions,
+    prep: &'a Prepared,
+    rec: &'a mut Recorder,
+    state: &'a mut RunState,
+    procs: &'a mut Vec<Proc>,
+    cpus: &'a Cpus,
+}
+
+impl Run<'_> {
+    /// Creates the run's services, starts the link of a split run and the local roles, and
+    /// supervises them to the end; the children are reaped before it returns.
+    fn supervise(
+        &mut self,
+        mut split: Option<(&split::Plan, &mut split::StartLink)>,
+        sigfd: &SignalFd,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<()> {
+        let (opts, prep) = (self.opts, self.prep);
+        let node = node(&prep.ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
         let services = Services::create(&node)?;
         let ports = LauncherPorts::open(&node)?;
         let limits = dp_msgs::Limits::of(&prep.bundle);
-        let recorder = LiveRecorder::open(&node, &mut rec, limits)?;
+        let recorder = LiveRecorder::open(&node, self.rec, limits)?;
         trace("dp run", "services created");
         // A split run: the link opens this domain's services and stands in for the other
         // side's ports before any local role starts.
         let link = match &mut split {
-            Some((plan, start)) => Some((*plan, start(ipc, plan)?)),
+            Some((plan, start)) => Some((*plan, start(&prep.ipc, plan)?)),
             None => None,
         };
-        let spec = split::spec(opts, &prep);
+        let spec = split::spec(opts, prep);
         let local: Vec<Role> = match &link {
             Some((plan, _)) => plan.local.clone(),
             None => Role::PIPELINE.to_vec(),
         };
         let spawned = local
             .into_iter()
-            .try_for_each(|role| spawn(role, &spec).map(|p| procs.push(p)));
-        // The processes stay on the run's CPU; the recorder moves to the others (if any), so
-        // that its batches never hold the control chain off its CPU.
-        if pin && spawned.is_ok() {
-            let others: Vec<usize> = allowed
-                .iter()
-                .copied()
-                .filter(|&c| Some(&c) != allowed.last())
-                .collect();
-            if !others.is_empty()
-                && let Err(e) = dp_transport::sys::pin_self(&others)
-            {
-                eprintln!("warning: cannot move the recorder to CPUs {others:?}: {e}");
-            }
+            .try_for_each(|role| spawn(role, &spec).map(|p| self.procs.push(p)));
+        if spawned.is_ok() {
+            self.cpus.move_recorder();
         }
-        let r = match spawned {
-            Ok(()) => {
-                let sup = Supervisor::new(
-                    opts,
-                    &services,
-                    &ports,
-                    &mut procs,
-                    recorder,
-                    &mut state,
-                    total,
-                    info.control_hz,
-                );
-                match &link {
-                    Some((plan, l)) => sup.with_link(plan, l.as_ref()),
-                    None => sup,
-                }
-                .run(&sigfd, progress)
+        let r = spawned.and_then(|()| {
+            let sup = Supervisor::new(
+                opts,
+                &services,
+                &ports,
+                self.procs,
+                recorder,
+                self.state,
+                prep.ticks,
+                prep.info.control_hz,
+            );
+            match &link {
+                Some((plan, l)) => sup.with_link(plan, l.as_ref()),
+                None => sup,
             }
-            Err(e) => Err(e),
-        };
-        reap_all(&mut procs);
+            .run(sigfd, progress)
+        });
+        reap_all(self.procs);
         trace("dp run", "children reaped");
         if let Some((plan, l)) = link {
-            // The other side leaves once its roles got Stop: wait for it (its last reports
-            // cross meanwhile), then close the link. After a failure the other side waits for
-            // this one to leave instead.
-            if l.fault().is_none() && state.error.is_none() && !l.wait_gone(STOP_GRACE * 2) {
-                eprintln!(
-                    "note: the other side of the split run did not leave within {} ms of Stop",
-                    (STOP_GRACE * 2).as_millis()
-                );
-            }
-            let summary = serde_json::json!({
-                "side": "leader",
-                "run": run_name,
-                "roles": plan.local.iter().map(|r| role_key(*r)).collect::<Vec<_>>(),
-                "to_link": plan.to_link.iter().map(|c| c.name()).collect::<Vec<_>>(),
-                "from_link": plan.from_link.iter().map(|c| c.name()).collect::<Vec<_>>(),
-                "link": l.summary(),
-            });
-            drop(l);
-            write_atomic(
-                &opts.out.join("split.json"),
-                &(serde_json::to_string_pretty(&summary)? + "\n"),
-            )
-            .map_err(|e| anyhow!(e))?;
+            self.close_link(plan, l)?;
         }
         drop(ports);
         drop(services);
         drop(node);
         r
-    })();
-    // Whatever happened (also a failure before the supervision): no process outlives the run.
-    reap_all(&mut procs);
-    // Dead nodes (killed processes) first, then the global_mgmt segment and the root.
+    }
+
+    /// The other side leaves once its roles got Stop: wait for it (its last reports cross
+    /// meanwhile), then close the link and write `split.json`. After a failure the other side
+    /// waits for this one to leave instead.
+    fn close_link(&self, plan: &split::Plan, l: Box<dyn split::Link>) -> Result<()> {
+        if l.fault().is_none() && self.state.error.is_none() && !l.wait_gone(STOP_GRACE * 2) {
+            eprintln!(
+                "note: the other side of the split run did not leave within {} ms of Stop",
+                (STOP_GRACE * 2).as_millis()
+            );
+        }
+        let summary = serde_json::json!({
+            "side": "leader",
+            "run": self.prep.run_name,
+            "roles": plan.local.iter().map(|r| role_key(*r)).collect::<Vec<_>>(),
+            "to_link": plan.to_link.iter().map(|c| c.name()).collect::<Vec<_>>(),
+            "from_link": plan.from_link.iter().map(|c| c.name()).collect::<Vec<_>>(),
+            "link": l.summary(),
+        });
+        drop(l);
+        write_atomic(
+            &self.opts.out.join("split.json"),
+            &(serde_json::to_string_pretty(&summary)? + "\n"),
+        )
+        .map_err(|e| anyhow!(e))
+    }
+}
+
+/// Removes the run's iceoryx2 files — dead nodes (killed processes) first, then the
+/// global_mgmt segment and the root — and returns what is left and who is still attached.
+fn clean_up(ipc: &RunIpc, run_name: &str) -> (Vec<PathBuf>, Vec<String>) {
     let cleanup = ipc.remove_leftovers();
     trace("dp run", "cleaned up");
     let leftovers = ipc.leftovers();
@@ -374,10 +452,18 @@ fn launch_inner(
     } else if let Err(e) = &cleanup {
         eprintln!("warning: clean-up of run {run_name:?}: {e:#}");
     }
-    let error = match result {
-        Ok(()) => state.error.clone(),
-        Err(e) => Some(format!("{e:#}")),
-    };
+    (leftovers, attached)
+}
+
+/// metrics.json (through the recorder) and latency.json. The run's own error first: a full
+/// disk that stopped the rows also stops metrics.json.
+fn write_end(
+    opts: &LaunchOptions,
+    info: &RunInfo,
+    rec: Recorder,
+    state: &mut RunState,
+    error: Option<String>,
+) -> Result<Metrics> {
     let seconds = state.seconds();
     let simulated = rec.rows() as f64 / info.control_hz;
     let end = RunEnd {
@@ -392,7 +478,6 @@ fn launch_inner(
             memory: state.memory.take().map(|w| w.finish()).unwrap_or_default(),
         },
     };
-    // The run's own error first: a full disk that stopped the rows also stops metrics.json.
     let metrics = rec.finish(&opts.out, info, end, opts.plots).map_err(|f| match &error {
         Some(e) => anyhow!("{e}; then {f}"),
         None => anyhow!(f),
@@ -402,12 +487,5 @@ fn launch_inner(
         &state.latency.to_json(opts.mode.name(), opts.waiting.name()),
     )
     .map_err(|e| anyhow!(e))?;
-    Ok(Outcome {
-        metrics,
-        error,
-        latency: std::mem::take(&mut state.latency),
-        run_name: run_name.clone(),
-        leftovers,
-        attached,
-    })
+    Ok(metrics)
 }

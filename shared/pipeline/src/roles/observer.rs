@@ -41,7 +41,7 @@ impl GainState {
                         u.version, self.version
                     ))
                 } else {
-                    check_update(u)
+                    check_update(u).map_err(|e| e.to_string())
                 };
                 match verdict {
                     Ok(g) => {

@@ -28,7 +28,7 @@ pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, CapabilityError
 }
 
 fn from_text(text: &str) -> Result<Partial, String> {
-    let v = crate::sweep::exact_json::parse(text)?;
+    let v = crate::sweep::exact_json::parse(text).map_err(|e| e.to_string())?;
     serde_json::from_value(v).map_err(|e| e.to_string())
 }
 

@@ -44,7 +44,7 @@ pub enum CapabilityError {
     Input { key: String, message: String },
     /// The model refused a run's set-up.
     #[error("model: {0}")]
-    Model(String),
+    Model(dp_model::ModelError),
     /// A file could not be read or written, or is not what it should be.
     #[error("{path}: {message}")]
     File { path: String, message: String },

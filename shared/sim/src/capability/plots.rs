@@ -157,7 +157,7 @@ pub fn polar(r: &StudyResult, dir: &Path) -> Result<Vec<PathBuf>, CapabilityErro
         path: p.display().to_string(),
         message: m,
     };
-    crate::plots::ensure_font().map_err(|m| err(dir, m))?;
+    crate::plots::ensure_font().map_err(|m| err(dir, m.to_string()))?;
     let png = dir.join("capability.png");
     let svg = dir.join("capability.svg");
     let size = (1000, 640);
@@ -247,7 +247,7 @@ pub fn footprints(r: &StudyResult, dir: &Path) -> Result<Vec<PathBuf>, Capabilit
         path: p.display().to_string(),
         message: m,
     };
-    crate::plots::ensure_font().map_err(|m| err(dir, m))?;
+    crate::plots::ensure_font().map_err(|m| err(dir, m.to_string()))?;
     let png = dir.join("footprints.png");
     let svg = dir.join("footprints.svg");
     // Square panels, at most three a row (the footprint circle stays round).

@@ -149,7 +149,7 @@ impl GoldenFile {
             path: path.to_path_buf(),
             message: format!("{m} (bless it again with `dp check --bless`)"),
         };
-        let v = crate::sweep::exact_json::parse(&text).map_err(bad)?;
+        let v = crate::sweep::exact_json::parse(&text).map_err(|e| bad(e.to_string()))?;
         serde_json::from_value(v).map(Some).map_err(|e| bad(e.to_string()))
     }
 

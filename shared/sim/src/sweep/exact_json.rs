@@ -11,8 +11,17 @@
 
 use serde_json::{Map, Number, Value};
 
+/// Text that is not JSON: what was expected or found, and where.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} at byte {at}")]
+pub struct JsonError {
+    pub what: &'static str,
+    /// Byte offset in the text.
+    pub at: usize,
+}
+
 /// Parses JSON text with correctly rounded numbers. Errors give the byte offset.
-pub fn parse(text: &str) -> Result<Value, String> {
+pub fn parse(text: &str) -> Result<Value, JsonError> {
     let mut p = Parser {
         b: text.as_bytes(),
         i: 0,
@@ -34,8 +43,8 @@ struct Parser<'a> {
 const MAX_DEPTH: usize = 128;
 
 impl Parser<'_> {
-    fn err(&self, what: &str) -> String {
-        format!("{what} at byte {}", self.i)
+    fn err(&self, what: &'static str) -> JsonError {
+        JsonError { what, at: self.i }
     }
 
     fn ws(&mut self) {
@@ -54,7 +63,7 @@ impl Parser<'_> {
         }
     }
 
-    fn value(&mut self, depth: usize) -> Result<Value, String> {
+    fn value(&mut self, depth: usize) -> Result<Value, JsonError> {
         if depth > MAX_DEPTH {
             return Err(self.err("nesting too deep"));
         }
@@ -107,7 +116,7 @@ impl Parser<'_> {
         }
     }
 
-    fn word(&mut self, w: &str, v: Value) -> Result<Value, String> {
+    fn word(&mut self, w: &str, v: Value) -> Result<Value, JsonError> {
         if self.b[self.i..].starts_with(w.as_bytes()) {
             self.i += w.len();
             Ok(v)
@@ -116,7 +125,7 @@ impl Parser<'_> {
         }
     }
 
-    fn number(&mut self) -> Result<Value, String> {
+    fn number(&mut self) -> Result<Value, JsonError> {
         let start = self.i;
         let digits = |p: &mut Self| {
             let s = p.i;
@@ -165,7 +174,7 @@ impl Parser<'_> {
             .ok_or_else(|| self.err("number out of range"))
     }
 
-    fn hex4(&mut self) -> Result<u32, String> {
+    fn hex4(&mut self) -> Result<u32, JsonError> {
         let h = self
             .b
             .get(self.i..self.i + 4)
@@ -176,7 +185,7 @@ impl Parser<'_> {
         Ok(v)
     }
 
-    fn string(&mut self) -> Result<String, String> {
+    fn string(&mut self) -> Result<String, JsonError> {
         if self.b.get(self.i) != Some(&b'"') {
             return Err(self.err("expected a string"));
         }
@@ -299,10 +308,10 @@ mod tests {
             ("1e999", "out of range"),
             ("", "unexpected end"),
         ] {
-            let e = parse(bad).unwrap_err();
+            let e = parse(bad).unwrap_err().to_string();
             assert!(e.contains(what) && e.contains("at byte"), "{bad}: {e}");
         }
         let deep = "[".repeat(200) + &"]".repeat(200);
-        assert!(parse(&deep).unwrap_err().contains("too deep"));
+        assert!(parse(&deep).unwrap_err().to_string().contains("too deep"));
     }
 }

@@ -1,7 +1,7 @@
 //! The grid of a sweep: its identity (what makes two partials parts of one sweep), the plan
 //! that runs it, and the runs of its cells on a pool of threads.
 
-use super::{Prepared, RunClock, RunMetrics, SweepRun, Vary, shard};
+use super::{Prepared, RunClock, RunMetrics, SweepError, SweepRun, Vary, shard};
 use crate::closed_loop::ClosedLoop;
 use crate::metrics::{Evaluator, Sample};
 use crate::run::{Metrics, RunInfo, WallClock};
@@ -17,7 +17,7 @@ pub fn run_seed(
     data: &VesselData,
     seed: u64,
     duration: Option<f64>,
-) -> Result<Metrics, String> {
+) -> Result<Metrics, SweepError> {
     let duration = duration.unwrap_or(bundle.scenario.duration_s);
     let info = RunInfo::new(bundle, seed, duration);
     let start = Instant::now();
@@ -146,16 +146,22 @@ impl<'a> Plan<'a> {
         seeds: Vec<Vec<u64>>,
         duration: Option<f64>,
         command: String,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SweepError> {
         if scenarios.len() != data.len() || scenarios.len() != seeds.len() {
-            return Err("a sweep needs one data set and one seed list per scenario".into());
+            return Err(SweepError::Input(
+                "a sweep needs one data set and one seed list per scenario".into(),
+            ));
         }
         if scenarios.is_empty() || seeds.iter().any(Vec::is_empty) {
-            return Err("a sweep needs at least one scenario and one seed".into());
+            return Err(SweepError::Input(
+                "a sweep needs at least one scenario and one seed".into(),
+            ));
         }
         let vary = scenarios[0].vary.clone();
         if scenarios.iter().any(|p| p.vary != vary) {
-            return Err("every scenario of a sweep has the same --vary list".into());
+            return Err(SweepError::Input(
+                "every scenario of a sweep has the same --vary list".into(),
+            ));
         }
         let ids = scenarios
             .iter()
@@ -210,20 +216,20 @@ pub fn run_cells(
     cells: &[usize],
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<GridRun>, String> {
+) -> Result<Vec<GridRun>, SweepError> {
     let jobs = jobs.clamp(1, cells.len().max(1));
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let one = |index: usize| -> Result<GridRun, String> {
+    let one = |index: usize| -> Result<GridRun, SweepError> {
         let (scenario, seed) = plan
             .identity
             .cell(index)
-            .ok_or_else(|| format!("run {index} is not in the grid of {} runs", plan.len()))?;
+            .ok_or_else(|| SweepError::Input(format!("run {index} is not in the grid of {} runs", plan.len())))?;
         let p = &plan.scenarios[scenario];
         let values = p.values(seed);
         let bundle = p.bundle_with(&values)?;
         let metrics = run_seed(&bundle, &plan.data[scenario], seed, plan.duration)
-            .map_err(|e| format!("{}: seed {seed}: {e}", p.path.display()))?;
+            .map_err(|e| SweepError::Input(format!("{}: seed {seed}: {e}", p.path.display())))?;
         let (metrics, clock) = super::split(metrics);
         Ok(GridRun {
             index,
@@ -241,7 +247,7 @@ pub fn run_cells(
             },
         })
     };
-    let mut results: Vec<(usize, Result<GridRun, String>)> = std::thread::scope(|scope| {
+    let mut results: Vec<(usize, Result<GridRun, SweepError>)> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..jobs)
             .map(|_| {
                 scope.spawn(|| {

@@ -36,6 +36,37 @@ use dp_model::plant::VesselData;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// What a sweep can fail on. Every message names the option, file or run it is about.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A bad option or plan (`--vary`, `--shard`, the scenarios and seeds), or a partial that
+    /// does not fit the others.
+    #[error("{0}")]
+    Input(String),
+    /// A file that cannot be read, or is not what it should be: its path and why.
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+    /// An output file or folder that cannot be written.
+    #[error(transparent)]
+    Write(#[from] crate::record::WriteError),
+    /// A plot that cannot be written.
+    #[error(transparent)]
+    Plot(#[from] crate::plots::PlotError),
+    /// A scenario's model that cannot be built.
+    #[error(transparent)]
+    Model(#[from] dp_model::ModelError),
+}
+
+impl SweepError {
+    /// The error of the file at `path`.
+    pub fn file(path: &std::path::Path, message: impl std::fmt::Display) -> Self {
+        SweepError::File {
+            path: path.display().to_string(),
+            message: message.to_string(),
+        }
+    }
+}
+
 /// A run's `metrics.json` in a sweep is [`RunMetrics`]: [`Metrics`] without the wall clock
 /// (which goes to `timing.json`), the text of `dp simulate --seed S`'s `metrics.json` with the
 /// `wall_clock` object left out.
@@ -148,7 +179,7 @@ pub fn sweep(
     duration: Option<f64>,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<SweepResult, String> {
+) -> Result<SweepResult, SweepError> {
     let command = command_line(
         &[p.path.display().to_string()],
         seeds.len() as u64,

@@ -2,6 +2,7 @@
 
 use super::markdown::paper_row;
 use super::{SweepResult, aggregate, metric_values};
+use crate::plots::PlotError;
 use crate::report::{PAPER_TABLE_I, PAPER_TABLE_II, PaperRow};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -177,17 +178,17 @@ fn draw_spread<DB: DrawingBackend>(
 /// Writes `<dir>/<stem>.png` and `.svg`: per-seed points, mean ± std band and range of the
 /// signed means and RMSEs of position and crane load, one column per sweep, the paper's value
 /// in red on the signed means.
-pub fn write_spread_plot(all: &[&SweepResult], title: &str, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, String> {
+pub fn write_spread_plot(all: &[&SweepResult], title: &str, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, PlotError> {
     crate::plots::ensure_font()?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| PlotError::at(dir, e))?;
     let panels = spread_panels(all);
     let width = (1500 + 120 * all.len().saturating_sub(3)) as u32;
     let size = (width.min(2400), 1500);
     let png = dir.join(format!("{stem}.png"));
     draw_spread(&BitMapBackend::new(&png, size).into_drawing_area(), title, &panels)
-        .map_err(|e| format!("{}: {e}", png.display()))?;
+        .map_err(|e| PlotError::at(&png, e))?;
     let svg = dir.join(format!("{stem}.svg"));
     draw_spread(&SVGBackend::new(&svg, size).into_drawing_area(), title, &panels)
-        .map_err(|e| format!("{}: {e}", svg.display()))?;
+        .map_err(|e| PlotError::at(&svg, e))?;
     Ok(vec![png, svg])
 }

@@ -12,7 +12,7 @@
 //! same code as a sweep run whole ([`super::summarise`]), so every file but `timing.json` is
 //! the same bytes.
 
-use super::{GridRun, Identity, Plan, ShardClock, SweepResult, Timing, machine, run_cells, summarise};
+use super::{GridRun, Identity, Plan, ShardClock, SweepError, SweepResult, Timing, machine, run_cells, summarise};
 use dp_config::ScenarioBundle;
 use dp_model::plant::VesselData;
 use serde::{Deserialize, Serialize};
@@ -43,8 +43,12 @@ impl Shard {
     pub const WHOLE: Shard = Shard { index: 1, count: 1 };
 
     /// Parses `I/N` with 1 ≤ I ≤ N.
-    pub fn parse(spec: &str) -> Result<Self, String> {
-        let bad = |why: &str| format!("--shard `{spec}`: {why}; expected I/N with 1 ≤ I ≤ N, e.g. --shard 2/8");
+    pub fn parse(spec: &str) -> Result<Self, SweepError> {
+        let bad = |why: &str| {
+            SweepError::Input(format!(
+                "--shard `{spec}`: {why}; expected I/N with 1 ≤ I ≤ N, e.g. --shard 2/8"
+            ))
+        };
         let (i, n) = spec.split_once('/').ok_or_else(|| bad("no `/`"))?;
         let parse = |s: &str, what: &str| {
             s.trim()
@@ -120,12 +124,12 @@ pub fn run_shard(
     shard: Shard,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Partial, String> {
+) -> Result<Partial, SweepError> {
     let total = plan.len();
     if shard.count > total {
-        return Err(format!(
+        return Err(SweepError::Input(format!(
             "--shard {shard}: the sweep has {total} run(s), so at most {total} shards (N ≤ {total})"
-        ));
+        )));
     }
     let start = Instant::now();
     let cells = shard.cells(total);
@@ -151,11 +155,12 @@ pub fn run_shard(
 
 /// Writes the partial as `dir/shard-I-of-N.json`, after checking that the text parses back to
 /// exactly the runs (a non-finite number, which JSON cannot hold, is refused here).
-pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, SweepError> {
+    std::fs::create_dir_all(dir).map_err(|e| SweepError::Input(format!("{}: {e}", dir.display())))?;
     let path = dir.join(p.shard.file_name());
-    let text = serde_json::to_string_pretty(p).map_err(|e| format!("{}: {e}", path.display()))? + "\n";
-    let back = from_text(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text =
+        serde_json::to_string_pretty(p).map_err(|e| SweepError::Input(format!("{}: {e}", path.display())))? + "\n";
+    let back = from_text(&text).map_err(|e| SweepError::Input(format!("{}: {e}", path.display())))?;
     if back != *p {
         let bad = p
             .runs
@@ -163,10 +168,10 @@ pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, String> {
             .zip(&back.runs)
             .find(|(a, b)| a != b)
             .map_or(String::new(), |(a, _)| format!(" (first: seed {})", a.run.seed));
-        return Err(format!(
+        return Err(SweepError::Input(format!(
             "{}: a run's metrics do not survive JSON (a NaN or infinite value?){bad}",
             path.display()
-        ));
+        )));
     }
     crate::run::write_atomic(&path, &text)?;
     Ok(path)
@@ -175,7 +180,9 @@ pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, String> {
 /// A partial from its text, every number to the bit ([`super::exact_json`]); a file that is not
 /// one is reported with serde_json's line and column.
 fn from_text(text: &str) -> Result<Partial, String> {
-    let exact = super::exact_json::parse(text).and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()));
+    let exact = super::exact_json::parse(text)
+        .map_err(|e| e.to_string())
+        .and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()));
     exact.map_err(|e| match serde_json::from_str::<Partial>(text) {
         Err(located) => located.to_string(),
         Ok(_) => e,
@@ -194,20 +201,20 @@ fn is_partial_name(name: &str) -> bool {
 
 /// Reads the partials at `paths`: a file is read as a partial, a directory for every
 /// `shard-*-of-*.json` in it (in name order).
-pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>, String> {
+pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>, SweepError> {
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
+                .map_err(|e| SweepError::Input(format!("{}: {e}", p.display())))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| f.is_file() && f.file_name().and_then(|n| n.to_str()).is_some_and(is_partial_name))
                 .collect();
             if found.is_empty() {
-                return Err(format!(
+                return Err(SweepError::Input(format!(
                     "{}: no shard-I-of-N.json partial in this directory (written by dp sweep ... --shard I/N --out DIR)",
                     p.display()
-                ));
+                )));
             }
             found.sort();
             files.extend(found);
@@ -218,26 +225,26 @@ pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>, Strin
     files
         .into_iter()
         .map(|f| {
-            let text =
-                std::fs::read_to_string(&f).map_err(|e| format!("{}: cannot read the file: {e}", f.display()))?;
-            let v: serde_json::Value =
-                serde_json::from_str(&text).map_err(|e| format!("{}: not JSON: {e}", f.display()))?;
+            let text = std::fs::read_to_string(&f)
+                .map_err(|e| SweepError::Input(format!("{}: cannot read the file: {e}", f.display())))?;
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| SweepError::Input(format!("{}: not JSON: {e}", f.display())))?;
             match v.get("format").and_then(|x| x.as_str()) {
                 Some(FORMAT) => {}
                 Some(other) => {
-                    return Err(format!(
+                    return Err(SweepError::Input(format!(
                         "{}: format `{other}`, but this dp reads `{FORMAT}` partials",
                         f.display()
-                    ));
+                    )));
                 }
                 None => {
-                    return Err(format!(
+                    return Err(SweepError::Input(format!(
                         "{}: not a sweep partial (no `format` field; written by dp sweep ... --shard I/N)",
                         f.display()
-                    ));
+                    )));
                 }
             }
-            let p = from_text(&text).map_err(|e| format!("{}: {e}", f.display()))?;
+            let p = from_text(&text).map_err(|e| SweepError::Input(format!("{}: {e}", f.display())))?;
             Ok((f, p))
         })
         .collect()
@@ -306,9 +313,11 @@ pub struct Merged {
 /// Merges partials (from [`read_partials`], or a [`run_shard`] of `Shard::WHOLE` with any
 /// path): they must be shards 1..N of one sweep, each exactly once, written by this `dp`
 /// version, each with exactly its cells.
-pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
+pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, SweepError> {
     let Some((first_path, first)) = parts.first() else {
-        return Err("nothing to merge: give the partials' directories or files".into());
+        return Err(SweepError::Input(
+            "nothing to merge: give the partials' directories or files".into(),
+        ));
     };
     let ours = env!("CARGO_PKG_VERSION");
     let n = first.shard.count;
@@ -316,35 +325,45 @@ pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
     for (path, p) in &parts {
         let f = path.display();
         if p.identity.dp_version != ours {
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "{f}: written by dp {}, this is dp {ours}: merge with the version that ran the shards",
                 p.identity.dp_version
-            ));
+            )));
         }
         if p.identity != first.identity {
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "{f}: not the same sweep as {}: {}",
                 first_path.display(),
                 identity_difference(&first.identity, &p.identity)
-            ));
+            )));
         }
         if p.shard.count != n {
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "{f}: shard {}, but {} is shard {}: all shards of a sweep have the same N",
                 p.shard,
                 first_path.display(),
                 first.shard
-            ));
+            )));
         }
         if p.shard.index == 0 || p.shard.index > n {
-            return Err(format!("{f}: shard {} is not one of 1..{n}", p.shard));
+            return Err(SweepError::Input(format!(
+                "{f}: shard {} is not one of 1..{n}",
+                p.shard
+            )));
         }
         if let Some(other) = by_index.insert(p.shard.index, path) {
-            return Err(format!("shard {} given twice: {} and {f}", p.shard, other.display()));
+            return Err(SweepError::Input(format!(
+                "shard {} given twice: {} and {f}",
+                p.shard,
+                other.display()
+            )));
         }
         let grid = p.identity.len();
         if p.grid != grid {
-            return Err(format!("{f}: a grid of {} runs, but its sweep has {grid}", p.grid));
+            return Err(SweepError::Input(format!(
+                "{f}: a grid of {} runs, but its sweep has {grid}",
+                p.grid
+            )));
         }
         let expect = p.shard.cells(grid);
         let got: Vec<usize> = p.runs.iter().map(|r| r.index).collect();
@@ -359,7 +378,7 @@ pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
                 .filter(|k| !expect.contains(k))
                 .map(usize::to_string)
                 .collect();
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "{f}: shard {} of a grid of {grid} must hold its {} runs (k mod {n} = {}) once each, in order; \
                  missing: [{}]; not its own: [{}]{}",
                 p.shard,
@@ -372,15 +391,15 @@ pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
                 } else {
                     ""
                 }
-            ));
+            )));
         }
         for r in &p.runs {
             let cell = p.identity.cell(r.index);
             if cell != Some((r.scenario, r.run.seed)) || r.run.metrics.seed != r.run.seed {
-                return Err(format!(
+                return Err(SweepError::Input(format!(
                     "{f}: run {} is scenario {} seed {}, but that cell of the grid is {cell:?}",
                     r.index, r.scenario, r.run.seed
-                ));
+                )));
             }
         }
     }
@@ -389,7 +408,7 @@ pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
         .map(|i| format!("{i}/{n}"))
         .collect();
     if !missing.is_empty() {
-        return Err(format!(
+        return Err(SweepError::Input(format!(
             "shard(s) {} missing (have {} of {n}: {})",
             missing.join(", "),
             by_index.len(),
@@ -398,7 +417,7 @@ pub fn merge(parts: Vec<(PathBuf, Partial)>) -> Result<Merged, String> {
                 .map(|(i, p)| format!("{i}/{n} in {}", p.display()))
                 .collect::<Vec<_>>()
                 .join(", ")
-        ));
+        )));
     }
     let identity = first.identity.clone();
     let mut shards = Vec::new();

@@ -6,6 +6,7 @@
 //! a bad key or value is the same located error as in a scenario file, prefixed with the
 //! `--vary` it came from. Both ends of every range are checked before any run starts.
 
+use super::SweepError;
 use dp_config::ScenarioBundle;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -21,18 +22,22 @@ pub struct Vary {
 
 impl Vary {
     /// Parses `key=lo..hi` (lo ≤ hi, both finite).
-    pub fn parse(spec: &str) -> Result<Self, String> {
-        let (key, range) = spec
-            .split_once('=')
-            .ok_or_else(|| format!("--vary `{spec}`: expected key=lo..hi, e.g. crane.max_load_t=250..1000"))?;
+    pub fn parse(spec: &str) -> Result<Self, SweepError> {
+        let (key, range) = spec.split_once('=').ok_or_else(|| {
+            SweepError::Input(format!(
+                "--vary `{spec}`: expected key=lo..hi, e.g. crane.max_load_t=250..1000"
+            ))
+        })?;
         let key = key.trim();
         if key.is_empty() {
-            return Err(format!("--vary `{spec}`: the key is empty; expected key=lo..hi"));
+            return Err(SweepError::Input(format!(
+                "--vary `{spec}`: the key is empty; expected key=lo..hi"
+            )));
         }
         let bad = || {
-            format!(
+            SweepError::Input(format!(
                 "--vary `{spec}`: key `{key}`: the range `{range}` is not lo..hi with two finite numbers, e.g. 0.2..0.5"
-            )
+            ))
         };
         let (lo, hi) = range.split_once("..").ok_or_else(bad)?;
         let (lo, hi): (f64, f64) = (
@@ -43,14 +48,14 @@ impl Vary {
             return Err(bad());
         }
         if lo > hi {
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "--vary `{spec}`: key `{key}`: the range {lo}..{hi} is empty (lo > hi)"
-            ));
+            )));
         }
         if key == "seed" {
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "--vary `{spec}`: key `seed`: the sweep sets the seed itself (--seeds, --first-seed)"
-            ));
+            )));
         }
         Ok(Self {
             key: key.to_string(),
@@ -80,7 +85,7 @@ pub fn draw(seed: u64, index: usize) -> f64 {
 }
 
 /// One path segment: a key and an optional array index.
-fn segments(key: &str) -> Result<Vec<(&str, Option<usize>)>, String> {
+fn segments(key: &str) -> Result<Vec<(&str, Option<usize>)>, SweepError> {
     key.split('.')
         .map(|s| {
             let s = s.trim();
@@ -89,8 +94,8 @@ fn segments(key: &str) -> Result<Vec<(&str, Option<usize>)>, String> {
                 Some((name, rest)) if !name.is_empty() && rest.ends_with(']') => rest[..rest.len() - 1]
                     .parse()
                     .map(|i| (name, Some(i)))
-                    .map_err(|_| format!("`{s}` has a bad array index")),
-                _ => Err(format!("`{s}` is not a key")),
+                    .map_err(|_| SweepError::Input(format!("`{s}` has a bad array index"))),
+                _ => Err(SweepError::Input(format!("`{s}` is not a key"))),
             }
         })
         .collect()
@@ -98,9 +103,9 @@ fn segments(key: &str) -> Result<Vec<(&str, Option<usize>)>, String> {
 
 /// Writes `value` at the dotted `key` of the TOML document (creating missing tables), as an
 /// integer if `integer`.
-fn set_value(doc: &mut DocumentMut, key: &str, value: f64, integer: bool) -> Result<(), String> {
+fn set_value(doc: &mut DocumentMut, key: &str, value: f64, integer: bool) -> Result<(), SweepError> {
     let segs = segments(key)?;
-    let (last, parents) = segs.split_last().ok_or("empty key")?;
+    let (last, parents) = segs.split_last().ok_or(SweepError::Input("empty key".into()))?;
     let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
     let mut path = String::new();
     for (name, index) in parents {
@@ -109,7 +114,9 @@ fn set_value(doc: &mut DocumentMut, key: &str, value: f64, integer: bool) -> Res
         }
         path.push_str(name);
         if index.is_some() {
-            return Err(format!("`{path}`: array elements can only be the last part of the key"));
+            return Err(SweepError::Input(format!(
+                "`{path}`: array elements can only be the last part of the key"
+            )));
         }
         if table.get(name).is_none() {
             let mut t = Table::new();
@@ -119,7 +126,7 @@ fn set_value(doc: &mut DocumentMut, key: &str, value: f64, integer: bool) -> Res
         table = table
             .get_mut(name)
             .and_then(Item::as_table_like_mut)
-            .ok_or_else(|| format!("`{path}` is a value, not a table"))?;
+            .ok_or_else(|| SweepError::Input(format!("`{path}` is a value, not a table")))?;
     }
     let (name, index) = last;
     let new = || {
@@ -137,26 +144,30 @@ fn set_value(doc: &mut DocumentMut, key: &str, value: f64, integer: bool) -> Res
     match (table.get_mut(name), index) {
         (Some(item), None) => match item.as_value_mut() {
             Some(v) if !v.is_array() && !v.is_inline_table() => replace(v),
-            _ => return Err(format!("`{key}` is not a number (it is a table or an array)")),
+            _ => {
+                return Err(SweepError::Input(format!(
+                    "`{key}` is not a number (it is a table or an array)"
+                )));
+            }
         },
         (Some(item), Some(i)) => {
             let a = item
                 .as_value_mut()
                 .and_then(Value::as_array_mut)
-                .ok_or_else(|| format!("`{name}` is not an array"))?;
+                .ok_or_else(|| SweepError::Input(format!("`{name}` is not an array")))?;
             let n = a.len();
             let v = a
                 .get_mut(*i)
-                .ok_or_else(|| format!("`{name}` has {n} elements; index {i} is out of range"))?;
+                .ok_or_else(|| SweepError::Input(format!("`{name}` has {n} elements; index {i} is out of range")))?;
             replace(v);
         }
         (None, None) => {
             table.insert(name, Item::Value(new()));
         }
         (None, Some(_)) => {
-            return Err(format!(
+            return Err(SweepError::Input(format!(
                 "`{name}` is not in the scenario: give the whole array in the file"
-            ));
+            )));
         }
     }
     Ok(())
@@ -202,13 +213,17 @@ fn is_integer(scenario: &dp_config::Scenario, key: &str) -> bool {
 
 impl Prepared {
     /// Reads the scenario and checks every `--vary` at both ends of its range.
-    pub fn new(path: &Path, vary: Vec<Vary>) -> Result<Self, String> {
-        let src = dp_config::load::read_text(path).map_err(|e| e.to_string())?;
-        let base = ScenarioBundle::from_source(path, &src).map_err(|e| e.to_string())?;
+    pub fn new(path: &Path, vary: Vec<Vary>) -> Result<Self, SweepError> {
+        let src = dp_config::load::read_text(path).map_err(|e| SweepError::Input(e.to_string()))?;
+        let base = ScenarioBundle::from_source(path, &src).map_err(|e| SweepError::Input(e.to_string()))?;
         let mut seen = std::collections::BTreeSet::new();
         for v in &vary {
             if !seen.insert(v.key.clone()) {
-                return Err(format!("--vary `{}`: key `{}` is varied twice", v.spec(), v.key));
+                return Err(SweepError::Input(format!(
+                    "--vary `{}`: key `{}` is varied twice",
+                    v.spec(),
+                    v.key
+                )));
             }
         }
         let integer = vary.iter().map(|v| is_integer(&base.scenario, &v.key)).collect();
@@ -245,8 +260,8 @@ impl Prepared {
 
     /// The bundle with the varied keys set to `values` (in `--vary` order).
     /// Every run uses the gain file at `path` instead of the scenario's own.
-    pub fn with_gains(mut self, path: &Path) -> Result<Self, String> {
-        let g = ScenarioBundle::load_gains(path).map_err(|e| e.to_string())?;
+    pub fn with_gains(mut self, path: &Path) -> Result<Self, SweepError> {
+        let g = ScenarioBundle::load_gains(path).map_err(|e| SweepError::Input(e.to_string()))?;
         self.base.gains = g.clone();
         self.base.gains_path = path.to_path_buf();
         self.gains = Some((path.to_path_buf(), g));
@@ -262,7 +277,7 @@ impl Prepared {
 
     /// The bundle with the varied keys set to `values` (in `--vary` order), the `--gains`
     /// file and the `--plant` model, if any.
-    pub fn bundle_with(&self, values: &[f64]) -> Result<ScenarioBundle, String> {
+    pub fn bundle_with(&self, values: &[f64]) -> Result<ScenarioBundle, SweepError> {
         let mut b = self.bundle_varied(values)?;
         if let Some((path, g)) = &self.gains {
             b.gains = g.clone();
@@ -274,14 +289,17 @@ impl Prepared {
         Ok(b)
     }
 
-    fn bundle_varied(&self, values: &[f64]) -> Result<ScenarioBundle, String> {
+    fn bundle_varied(&self, values: &[f64]) -> Result<ScenarioBundle, SweepError> {
         if self.vary.is_empty() {
             return Ok(self.base.clone());
         }
-        let mut doc: DocumentMut = self.src.parse().map_err(|e| format!("{}: {e}", self.path.display()))?;
+        let mut doc: DocumentMut = self
+            .src
+            .parse()
+            .map_err(|e| SweepError::Input(format!("{}: {e}", self.path.display())))?;
         for ((v, x), int) in self.vary.iter().zip(values).zip(&self.integer) {
             set_value(&mut doc, &v.key, *x, *int)
-                .map_err(|e| format!("--vary `{}`: key `{}`: {e}", v.spec(), v.key))?;
+                .map_err(|e| SweepError::Input(format!("--vary `{}`: key `{}`: {e}", v.spec(), v.key)))?;
         }
         let text = doc.to_string();
         ScenarioBundle::from_source(&self.path, &text).map_err(|e| {
@@ -291,7 +309,7 @@ impl Prepared {
                 .zip(values)
                 .map(|(v, x)| format!("key `{}` = {x}", v.key))
                 .collect();
-            format!("--vary with {}: {e}", keys.join(", "))
+            SweepError::Input(format!("--vary with {}: {e}", keys.join(", ")))
         })
     }
 
