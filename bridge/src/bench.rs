@@ -356,28 +356,74 @@ fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) -> Result<()> {
     Ok(())
 }
 
+/// A Zenoh session of the raw ping-pong: the file's configuration with the bench's lease and
+/// no multicast scouting.
+fn raw_session(mut z: zenoh::Config) -> Result<zenoh::Session> {
+    for (k, v) in [
+        ("scouting/multicast/enabled", "false"),
+        ("transport/link/tx/lease", &BENCH_LEASE.as_millis().to_string()),
+        ("transport/link/tx/keep_alive", "4"),
+    ] {
+        z.insert_json5(k, v).map_err(|e| anyhow!("{e}"))?;
+    }
+    zenoh::open(z).wait().map_err(|e| anyhow!("{e}"))
+}
+
+/// Writes `tick` and the send stamp at bytes 0 and 8 (the payloads' layout); returns the stamp.
+fn stamp_into(buf: &mut [u8], tick: u64) -> u64 {
+    let now = dp_msgs::monotonic_ns();
+    buf[0..8].copy_from_slice(&tick.to_ne_bytes());
+    buf[8..16].copy_from_slice(&now.to_ne_bytes());
+    now
+}
+
+/// (tick, send stamp) of a raw sample.
+fn read_stamp(b: &[u8]) -> (u64, u64) {
+    (
+        u64::from_ne_bytes(b[0..8].try_into().expect("8 bytes")),
+        u64::from_ne_bytes(b[8..16].try_into().expect("8 bytes")),
+    )
+}
+
+/// B's side: answers each of `total` pings with a `reply_size`-byte pong; the one-way times of
+/// the pings after `warm`.
+fn raw_echo(
+    ping_sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    pong_pub: zenoh::pubsub::Publisher<'static>,
+    total: u64,
+    warm: u64,
+    reply_size: usize,
+) -> Result<Histogram<u64>> {
+    let mut h = histogram();
+    let mut reply = vec![3u8; reply_size];
+    for _ in 0..total {
+        let s = ping_sub
+            .recv_timeout(Duration::from_secs(10))
+            .map_err(|e| anyhow!("{e}"))?
+            .ok_or_else(|| anyhow!("no raw ping within 10 s"))?;
+        let now = dp_msgs::monotonic_ns();
+        let (tick, stamp) = read_stamp(&s.payload().to_bytes());
+        if tick >= warm {
+            h.record(now.saturating_sub(stamp).max(1))?;
+        }
+        stamp_into(&mut reply, tick);
+        pong_pub.put(reply.clone()).wait().map_err(|e| anyhow!("{e}"))?;
+    }
+    Ok(h)
+}
+
 fn raw_pingpong(
     run: &str,
     listen: zenoh::Config,
     connect: zenoh::Config,
     opts: &BenchOptions,
 ) -> Result<Vec<HopStats>> {
-    let prep = |mut z: zenoh::Config| -> Result<zenoh::Config> {
-        for (k, v) in [
-            ("scouting/multicast/enabled", "false"),
-            ("transport/link/tx/lease", &BENCH_LEASE.as_millis().to_string()),
-            ("transport/link/tx/keep_alive", "4"),
-        ] {
-            z.insert_json5(k, v).map_err(|e| anyhow!("{e}"))?;
-        }
-        Ok(z)
-    };
     let ping_key = format!("dp/{run}/raw-ping");
     let pong_key = format!("dp/{run}/raw-pong");
     keys::check_run_name(run)?;
     let zerr = |e: zenoh::Error| anyhow!("{e}");
-    let p = zenoh::open(prep(listen)?).wait().map_err(zerr)?;
-    let q = zenoh::open(prep(connect)?).wait().map_err(zerr)?;
+    let p = raw_session(listen)?;
+    let q = raw_session(connect)?;
     let qos = |s: &zenoh::Session, k: &str| {
         s.declare_publisher(k.to_string())
             .congestion_control(CongestionControl::Block)
@@ -395,38 +441,7 @@ fn raw_pingpong(
     let total = (opts.samples + opts.warmup) as u64;
     let warm = opts.warmup as u64;
     let (tsize, csize) = (std::mem::size_of::<Truth>(), std::mem::size_of::<Ctl>());
-    // The same layout as the payloads: tick at byte 0, stamp at byte 8.
-    let stamp_into = |buf: &mut [u8], tick: u64| -> u64 {
-        let now = dp_msgs::monotonic_ns();
-        buf[0..8].copy_from_slice(&tick.to_ne_bytes());
-        buf[8..16].copy_from_slice(&now.to_ne_bytes());
-        now
-    };
-    let read = |b: &[u8]| -> (u64, u64) {
-        (
-            u64::from_ne_bytes(b[0..8].try_into().expect("8 bytes")),
-            u64::from_ne_bytes(b[8..16].try_into().expect("8 bytes")),
-        )
-    };
-    let echo = std::thread::spawn(move || -> Result<Histogram<u64>> {
-        let mut h = histogram();
-        let mut reply = vec![3u8; csize];
-        for _ in 0..total {
-            let s = ping_sub
-                .recv_timeout(Duration::from_secs(10))
-                .map_err(|e| anyhow!("{e}"))?
-                .ok_or_else(|| anyhow!("no raw ping within 10 s"))?;
-            let now = dp_msgs::monotonic_ns();
-            let b = s.payload().to_bytes();
-            let (tick, stamp) = read(&b);
-            if tick >= warm {
-                h.record(now.saturating_sub(stamp).max(1))?;
-            }
-            stamp_into(&mut reply, tick);
-            pong_pub.put(reply.clone()).wait().map_err(|e| anyhow!("{e}"))?;
-        }
-        Ok(h)
-    });
+    let echo = std::thread::spawn(move || raw_echo(ping_sub, pong_pub, total, warm, csize));
     let (mut back, mut rtt) = (histogram(), histogram());
     let mut ping = vec![5u8; tsize];
     for k in 0..total {
@@ -437,7 +452,7 @@ fn raw_pingpong(
             .map_err(|e| anyhow!("{e}"))?
             .ok_or_else(|| anyhow!("no raw pong for {k} within 10 s"))?;
         let now = dp_msgs::monotonic_ns();
-        let (tick, stamp) = read(&s.payload().to_bytes());
+        let (tick, stamp) = read_stamp(&s.payload().to_bytes());
         if tick != k {
             bail!("raw pong of {tick} came back for {k}");
         }

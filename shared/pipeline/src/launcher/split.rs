@@ -210,59 +210,26 @@ pub fn follow(opts: &LaunchOptions, plan: &Plan, start_link: &mut StartLink) -> 
     }
     let p = prepare(opts)?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
-    let ipc = p.ipc.clone();
     let mut procs: Vec<Proc> = Vec::new();
-    let mut link_summary = serde_json::Value::Null;
-    let mut last_tick: Option<u64> = None;
-    let result = (|| -> Result<Option<String>> {
-        let node = node(&ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
-        let services = Services::create(&node)?;
-        let status_in = In::<Status>::open(&node, Channel::Status, true)?;
-        let control_in = In::<RunControl>::open(&node, Channel::Control, true)?;
-        let control = Out::<RunControl>::open(&node, Channel::Control)?;
-        let status = Out::<Status>::open(&node, Channel::Status)?;
-        let link = start_link(&ipc, plan)?;
-        let spec = spec(opts, &p);
-        for &role in &plan.local {
-            procs.push(spawn(role, &spec)?);
-        }
-        let mut f = Follower {
-            plan,
-            procs: &mut procs,
-            services: &services,
-            status_in: &status_in,
-            control_in: &control_in,
-            control: &control,
-            status: &status,
-            link: link.as_ref(),
-            phase: Phase::Starting,
-            error: None,
-            stop_deadline: None,
-            last_tick: None,
-            started: Instant::now(),
-            next_ready: Instant::now(),
-        };
-        let r = f.run(&sigfd);
-        if f.error.is_some() {
-            // The `Failed` status naming the cause is on its way to the leader, which stops and
-            // leaves: wait for that (at most 1 s) so the link does not close before it crosses.
-            link.wait_gone(Duration::from_secs(1));
-        }
-        last_tick = f.last_tick;
-        let error = f.error.take();
-        reap_all(&mut procs);
-        link_summary = link.summary();
-        drop(link);
-        r.map(|()| error)
-    })();
+    let result = follow_run(opts, plan, &p, start_link, &sigfd, &mut procs);
     reap_all(&mut procs);
-    let cleanup = ipc.remove_leftovers();
-    if let Err(e) = &cleanup {
+    if let Err(e) = &p.ipc.remove_leftovers() {
         eprintln!("warning: clean-up of run {:?}: {e:#}", p.run_name);
     }
-    let error = match result {
-        Ok(e) => e,
-        Err(e) => Some(format!("{e:#}")),
+    let (error, last_tick, link) = match result {
+        Ok(Followed {
+            run: Ok(()),
+            error,
+            last_tick,
+            link,
+        }) => (error, last_tick, link),
+        Ok(Followed {
+            run: Err(e),
+            last_tick,
+            link,
+            ..
+        }) => (Some(format!("{e:#}")), last_tick, link),
+        Err(e) => (Some(format!("{e:#}")), None, serde_json::Value::Null),
     };
     let summary = serde_json::json!({
         "side": "follower",
@@ -273,7 +240,7 @@ pub fn follow(opts: &LaunchOptions, plan: &Plan, start_link: &mut StartLink) -> 
         "ticks": p.ticks,
         "last_tick": last_tick,
         "error": error,
-        "link": link_summary,
+        "link": link,
     });
     dp_sim::run::write_atomic(
         &opts.out.join("split.json"),
@@ -285,7 +252,72 @@ pub fn follow(opts: &LaunchOptions, plan: &Plan, start_link: &mut StartLink) -> 
         error,
         last_tick,
         ticks: p.ticks,
-        leftovers: ipc.leftovers(),
+        leftovers: p.ipc.leftovers(),
+    })
+}
+
+/// How the follower's supervision ended: its result, the error it reported, the last tick seen
+/// and the link's counters.
+struct Followed {
+    run: Result<()>,
+    error: Option<String>,
+    last_tick: Option<u64>,
+    link: serde_json::Value,
+}
+
+/// The follower's run: its services and ports, the link, its roles, supervised to the end (an
+/// error here is one of the set-up).
+fn follow_run(
+    opts: &LaunchOptions,
+    plan: &Plan,
+    p: &Prepared,
+    start_link: &mut StartLink,
+    sigfd: &SignalFd,
+    procs: &mut Vec<Proc>,
+) -> Result<Followed> {
+    let node = node(&p.ipc, Role::Launcher.name(), SignalHandlingMode::Disabled)?;
+    let services = Services::create(&node)?;
+    let status_in = In::<Status>::open(&node, Channel::Status, true)?;
+    let control_in = In::<RunControl>::open(&node, Channel::Control, true)?;
+    let control = Out::<RunControl>::open(&node, Channel::Control)?;
+    let status = Out::<Status>::open(&node, Channel::Status)?;
+    let link = start_link(&p.ipc, plan)?;
+    let spec = spec(opts, p);
+    for &role in &plan.local {
+        procs.push(spawn(role, &spec)?);
+    }
+    let mut f = Follower {
+        plan,
+        procs,
+        services: &services,
+        status_in: &status_in,
+        control_in: &control_in,
+        control: &control,
+        status: &status,
+        link: link.as_ref(),
+        phase: Phase::Starting,
+        error: None,
+        stop_deadline: None,
+        last_tick: None,
+        started: Instant::now(),
+        next_ready: Instant::now(),
+    };
+    let r = f.run(sigfd);
+    if f.error.is_some() {
+        // The `Failed` status naming the cause is on its way to the leader, which stops and
+        // leaves: wait for that (at most 1 s) so the link does not close before it crosses.
+        link.wait_gone(Duration::from_secs(1));
+    }
+    let last_tick = f.last_tick;
+    let error = f.error.take();
+    reap_all(f.procs);
+    let summary = link.summary();
+    drop(link);
+    Ok(Followed {
+        run: r,
+        error,
+        last_tick,
+        link: summary,
     })
 }
 
