@@ -2,7 +2,8 @@
 //! (the graph of `crate::<module>` references between the top-level modules of each crate,
 //! comments and test modules left out, has no cycle); the TUI's dependency tree has no plotting,
 //! CSV or runner crate; the four roles share one tick loop (the stage driver) instead of each
-//! writing its own.
+//! writing its own; a gain set's live check (validation + passivity) is written once, in
+//! dp-config's `Gains::check`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
