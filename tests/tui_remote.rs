@@ -169,6 +169,11 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
         (s.contains("link up") && !s.contains("LINK DOWN")).then_some(())
     });
     wait_log(&log, "left run", Duration::from_secs(10));
+    // The rest of the run at 80×, asked for over Zenoh (the run's speed is the TUI's too).
+    tmux.keys(&["]", "]", "]"]);
+    tmux.wait_for("the speed-up", Duration::from_secs(10), |s| {
+        s.contains("speed 80× requested").then_some(())
+    });
 
     tmux.keys(&["q"]);
     let screen = tmux.wait_for("the TUI to exit", Duration::from_secs(30), |s| {
