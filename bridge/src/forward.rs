@@ -70,6 +70,25 @@ impl<T: Payload> Source for In<T> {
     }
 }
 
+/// Tells the bridge's start whether a forwarding thread opened its ports: the ports, or None
+/// after the error went to `ready` (the node is gone; if it was the domain's only one, no run
+/// is there, so nothing of the domain is left behind).
+fn opened<T>(open: Result<T>, ipc: &RunIpc, ready: &SyncSender<Result<()>>) -> Option<T> {
+    match open {
+        Ok(x) => {
+            let _ = ready.send(Ok(()));
+            Some(x)
+        }
+        Err(e) => {
+            let _ = ipc.remove_leftovers();
+            let _ = ready.send(Err(
+                e.context(format!("opening the run's services in {}", ipc.root().display()))
+            ));
+            None
+        }
+    }
+}
+
 pub(crate) fn to_zenoh_thread(
     ipc: RunIpc,
     channels: Vec<Channel>,
@@ -85,19 +104,8 @@ pub(crate) fn to_zenoh_thread(
         }
         Ok((n, v))
     };
-    let (_node, sources) = match open() {
-        Ok(x) => {
-            let _ = ready.send(Ok(()));
-            x
-        }
-        Err(e) => {
-            // The node is gone; if it was the domain's only one (no run there), leave nothing.
-            let _ = ipc.remove_leftovers();
-            let _ = ready.send(Err(
-                e.context(format!("opening the run's services in {}", ipc.root().display()))
-            ));
-            return;
-        }
+    let Some((_node, sources)) = opened(open(), &ipc, &ready) else {
+        return;
     };
     let Ok(publishers) = go.recv() else { return };
     let run = || -> Result<()> {
@@ -204,19 +212,8 @@ pub(crate) fn from_zenoh_thread(
         }
         Ok((n, v))
     };
-    let (_node, sinks) = match open() {
-        Ok(x) => {
-            let _ = ready.send(Ok(()));
-            x
-        }
-        Err(e) => {
-            // The node is gone; if it was the domain's only one (no run there), leave nothing.
-            let _ = ipc.remove_leftovers();
-            let _ = ready.send(Err(
-                e.context(format!("opening the run's services in {}", ipc.root().display()))
-            ));
-            return;
-        }
+    let Some((_node, sinks)) = opened(open(), &ipc, &ready) else {
+        return;
     };
     while !shared.stop.load(Ordering::SeqCst) {
         let (i, bytes) = match rx.recv_timeout(POLL) {

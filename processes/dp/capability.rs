@@ -380,10 +380,10 @@ fn watch_beside(dir: &std::path::Path, study: impl FnOnce() -> Result<String> + 
 fn run_watch(w: WatchArgs) -> Result<()> {
     if w.print {
         let view = Watch::read(&w.dir)?;
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64());
-        print!("{}", crate::capability_watch::text(&view, now));
+        print!(
+            "{}",
+            crate::capability_watch::text(&view, crate::capability_watch::now_unix_s())
+        );
         return Ok(());
     }
     if !(std::io::stdout().is_terminal() && std::io::stdin().is_terminal()) {

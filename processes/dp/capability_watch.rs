@@ -174,7 +174,7 @@ fn table(frame: &mut Frame, area: Rect, w: &Watch) {
 
 fn footer(frame: &mut Frame, area: Rect, w: &Watch, s: &Status) {
     let [gauge, text] = Layout::vertical([Constraint::Length(1), Constraint::Length(1)]).areas(area);
-    let all = w.steps_total_expected().max(w.steps_total).max(1);
+    let all = w.steps_total_expected().max(1);
     let ratio = (w.steps_done as f64 / all as f64).clamp(0.0, 1.0);
     let eta = match (w.finished(), w.eta_s(s.now_unix_s)) {
         (true, _) => "done".to_string(),
@@ -252,24 +252,18 @@ fn legend(frame: &mut Frame, area: Rect, w: &Watch) {
     frame.render_widget(Paragraph::new(lines).block(Block::bordered().title(" curves ")), area);
 }
 
-fn now_unix_s() -> f64 {
+pub fn now_unix_s() -> f64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
-/// Reads the directory until the progress files appear (the study may not have started yet).
+/// The study so far; None until its progress files appear (it may not have started yet).
 fn read(dir: &Path) -> Result<Option<Watch>> {
-    if !dir.is_dir() {
+    if !dir.is_dir() || dp_sim::capability::progress::progress_files(dir)?.is_empty() {
         return Ok(None);
     }
-    match Watch::read(dir) {
-        Ok(w) => Ok(Some(w)),
-        Err(dp_sim::capability::CapabilityError::File { message, .. }) if message.starts_with("no progress") => {
-            Ok(None)
-        }
-        Err(e) => Err(e.into()),
-    }
+    Ok(Some(Watch::read(dir)?))
 }
 
 /// What ended the view.
@@ -359,7 +353,7 @@ pub fn text(w: &Watch, now_unix_s: f64) -> String {
         w.cells_done(),
         w.cells.len(),
         w.steps_done,
-        w.steps_total_expected().max(w.steps_total),
+        w.steps_total_expected(),
         w.shards_ended,
         w.shard_count
     ));

@@ -221,12 +221,8 @@ struct Loop<'a, 'w, S: Stage> {
     released: Option<u64>,
     /// The leader's next output, waiting for its release.
     pending: Option<S::Out>,
-    /// Paced anticipation (ns before an input is due to start polling; 0: off). With it the
-    /// next stage polls when this one sends: give it the CPU between the sample and its
-    /// notification (on the run's one CPU it would otherwise wait for the notification's
-    /// system call and this process's bookkeeping; docs/benchmarks.md).
+    /// Paced anticipation (ns before an input is due to start polling; 0: off).
     anticipate: u64,
-    hand_over: bool,
     /// When the next input is expected: a follower's last arrival and the interval before it;
     /// the leader's last round trip.
     last_arrival: Option<u64>,
@@ -237,7 +233,6 @@ struct Loop<'a, 'w, S: Stage> {
 }
 
 impl<'a, 'w, S: Stage> Loop<'a, 'w, S> {
-    #[allow(clippy::too_many_arguments)]
     fn new(
         stage: &'a mut S,
         c: &'a Common,
@@ -272,7 +267,6 @@ impl<'a, 'w, S: Stage> Loop<'a, 'w, S> {
             released: None,
             pending: lead.map(|l| l.first),
             anticipate,
-            hand_over: anticipate > 0,
             last_arrival: None,
             interval: None,
             round_trip: None,
@@ -366,7 +360,7 @@ impl<'a, 'w, S: Stage> Loop<'a, 'w, S> {
         match flow {
             Flow::Publish(o) if self.leads => self.pending = (k + 1 < self.total).then_some(o),
             Flow::Publish(o) => {
-                self.output.send_stamped_handing_over(o, self.hand_over)?;
+                self.output.send_stamped_handing_over(o, self.hand_over())?;
                 self.mon.tick = k;
             }
             Flow::End {
@@ -433,7 +427,7 @@ impl<'a, 'w, S: Stage> Loop<'a, 'w, S> {
             Release::Now => {
                 self.args.fail_hook(self.c.role, k);
                 self.mon.tick = k;
-                self.released = Some(self.output.send_stamped_handing_over(o, self.hand_over)?);
+                self.released = Some(self.output.send_stamped_handing_over(o, self.hand_over())?);
                 self.pending = None;
             }
             // Anticipation: sleep until shortly before the due time, then spin to it (a timer
@@ -499,6 +493,13 @@ impl<'a, 'w, S: Stage> Loop<'a, 'w, S> {
             bail!("terminated by a signal");
         }
         Ok(())
+    }
+
+    /// With anticipation the next stage polls when this one sends: give it the CPU between the
+    /// sample and its notification (on the run's one CPU it would otherwise wait for the
+    /// notification's system call and this process's bookkeeping; docs/benchmarks.md).
+    fn hand_over(&self) -> bool {
+        self.anticipate > 0
     }
 
     fn done_message(&self) -> String {

@@ -5,25 +5,36 @@ use super::{CapabilityError, KEYS, Partial, StudyResult};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-fn file_err(path: &Path, e: impl std::fmt::Display) -> CapabilityError {
-    CapabilityError::File {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
+/// The files of `dir` whose names start with `prefix` and end with `suffix`, in name order.
+pub(super) fn files_named(dir: &Path, prefix: &str, suffix: &str) -> Result<Vec<PathBuf>, CapabilityError> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| CapabilityError::file(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|f| {
+            f.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(prefix) && n.ends_with(suffix))
+        })
+        .collect();
+    found.sort();
+    Ok(found)
 }
 
 /// Writes `dir/shard-I-of-N.json` (through a temporary file, renamed), after checking that the
 /// text reads back to exactly the partial (numbers to the bit: the sweep's exact reader).
 pub fn write_partial(p: &Partial, dir: &Path) -> Result<PathBuf, CapabilityError> {
-    std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(|e| CapabilityError::file(dir, e))?;
     let path = dir.join(p.shard.file_name());
-    let text = serde_json::to_string_pretty(p).map_err(|e| file_err(&path, e))? + "\n";
-    if from_text(&text).map_err(|e| file_err(&path, e))? != *p {
-        return Err(file_err(&path, "the partial does not read back to the same values"));
+    let text = serde_json::to_string_pretty(p).map_err(|e| CapabilityError::file(&path, e))? + "\n";
+    if from_text(&text).map_err(|e| CapabilityError::file(&path, e))? != *p {
+        return Err(CapabilityError::file(
+            &path,
+            "the partial does not read back to the same values",
+        ));
     }
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).map_err(|e| file_err(&tmp, e))?;
-    std::fs::rename(&tmp, &path).map_err(|e| file_err(&path, e))?;
+    std::fs::write(&tmp, text).map_err(|e| CapabilityError::file(&tmp, e))?;
+    std::fs::rename(&tmp, &path).map_err(|e| CapabilityError::file(&path, e))?;
     Ok(path)
 }
 
@@ -37,19 +48,13 @@ pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(String, Partial)>, Capabi
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| file_err(p, e))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.file_name()
-                        .and_then(|n| n.to_str())
-                        .is_some_and(|n| n.starts_with("shard-") && n.ends_with(".json"))
-                })
-                .collect();
+            let found = files_named(p, "shard-", ".json")?;
             if found.is_empty() {
-                return Err(file_err(p, "no shard-*-of-*.json partial in this directory"));
+                return Err(CapabilityError::file(
+                    p,
+                    "no shard-*-of-*.json partial in this directory",
+                ));
             }
-            found.sort();
             files.extend(found);
         } else {
             files.push(p.clone());
@@ -58,8 +63,9 @@ pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(String, Partial)>, Capabi
     files
         .into_iter()
         .map(|f| {
-            let text = std::fs::read_to_string(&f).map_err(|e| file_err(&f, e))?;
-            let p = from_text(&text).map_err(|e| file_err(&f, format!("not a capability partial: {e}")))?;
+            let text = std::fs::read_to_string(&f).map_err(|e| CapabilityError::file(&f, e))?;
+            let p =
+                from_text(&text).map_err(|e| CapabilityError::file(&f, format!("not a capability partial: {e}")))?;
             Ok((f.display().to_string(), p))
         })
         .collect()
@@ -68,15 +74,15 @@ pub fn read_partials(paths: &[PathBuf]) -> Result<Vec<(String, Partial)>, Capabi
 /// Writes capability.json, capability.md and (unless `no_plots`) capability.png and .svg into
 /// `dir`; returns the files written.
 pub fn write_outputs(r: &StudyResult, dir: &Path, no_plots: bool) -> Result<Vec<PathBuf>, CapabilityError> {
-    std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(|e| CapabilityError::file(dir, e))?;
     let json = dir.join("capability.json");
     std::fs::write(
         &json,
-        serde_json::to_string_pretty(r).map_err(|e| file_err(&json, e))? + "\n",
+        serde_json::to_string_pretty(r).map_err(|e| CapabilityError::file(&json, e))? + "\n",
     )
-    .map_err(|e| file_err(&json, e))?;
+    .map_err(|e| CapabilityError::file(&json, e))?;
     let md = dir.join("capability.md");
-    std::fs::write(&md, markdown(r)).map_err(|e| file_err(&md, e))?;
+    std::fs::write(&md, markdown(r)).map_err(|e| CapabilityError::file(&md, e))?;
     let mut out = vec![json, md];
     if !no_plots {
         out.extend(super::plots::polar(r, dir)?);

@@ -50,6 +50,16 @@ pub enum CapabilityError {
     File { path: String, message: String },
 }
 
+impl CapabilityError {
+    /// The error of the file at `path`.
+    pub(crate) fn file(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+        CapabilityError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
+    }
+}
+
 fn input(key: &str, message: impl Into<String>) -> CapabilityError {
     CapabilityError::Input {
         key: key.into(),

@@ -62,11 +62,24 @@ pub fn progress_file(dir: &Path, shard: Shard) -> PathBuf {
     }
 }
 
-fn file_err(path: &Path, e: impl std::fmt::Display) -> CapabilityError {
-    CapabilityError::File {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
+/// The progress files of `dir` (every shard's), in name order; none before a study starts.
+pub fn progress_files(dir: &Path) -> Result<Vec<PathBuf>, CapabilityError> {
+    super::files::files_named(dir, "progress", ".jsonl")
+}
+
+/// A progress line that does not fit the study the files describe.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FoldError {
+    #[error("the first line must be the `start` event")]
+    NoStart,
+    #[error("format `{0}`, expected `{PROGRESS_FORMAT}`")]
+    Format(String),
+    #[error("a start of another study (cases, directions or shard count differ)")]
+    OtherStudy,
+    #[error("cell {0} is not in the study")]
+    NoSuchCell(usize),
+    #[error("cell {0} is reported by another progress file too")]
+    ReportedTwice(usize),
 }
 
 /// Appends a study's events to its progress file, a whole line per write. A write that fails
@@ -79,9 +92,9 @@ pub struct ProgressLog {
 impl ProgressLog {
     /// Creates (truncates) the shard's progress file in `dir` and writes the `start` line.
     pub fn create(dir: &Path, shard: Shard, spec: &StudySpec) -> Result<Self, CapabilityError> {
-        std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+        std::fs::create_dir_all(dir).map_err(|e| CapabilityError::file(dir, e))?;
         let path = progress_file(dir, shard);
-        let file = std::fs::File::create(&path).map_err(|e| file_err(&path, e))?;
+        let file = std::fs::File::create(&path).map_err(|e| CapabilityError::file(&path, e))?;
         let log = ProgressLog {
             path,
             state: Mutex::new((file, None)),
@@ -121,7 +134,8 @@ impl ProgressLog {
     pub fn finish(&self, wall_clock_s: f64) -> Result<(), CapabilityError> {
         self.write(&Event::End { wall_clock_s });
         let s = self.state.lock().unwrap_or_else(|p| p.into_inner());
-        s.1.as_ref().map_or(Ok(()), |e| Err(file_err(&self.path, e)))
+        s.1.as_ref()
+            .map_or(Ok(()), |e| Err(CapabilityError::file(&self.path, e)))
     }
 }
 
@@ -173,9 +187,8 @@ pub struct Watch {
     pub statics: Vec<StaticResult>,
     /// Case-major, `cases × directions`.
     pub cells: Vec<CellState>,
-    /// Bisection steps done and in all (over the shards seen).
+    /// Bisection steps done, over the shards seen ([`Watch::steps_total_expected`]: in all).
     pub steps_done: usize,
-    pub steps_total: usize,
     /// Shards: of how many, how many files seen, how many ended.
     pub shard_count: usize,
     pub shards_seen: usize,
@@ -192,41 +205,32 @@ impl Watch {
     /// and is left for the next read; any other line that is not an event is an error naming
     /// the file and line.
     pub fn read(dir: &Path) -> Result<Watch, CapabilityError> {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| file_err(dir, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with("progress") && n.ends_with(".jsonl"))
-            })
-            .collect();
-        files.sort();
+        let files = progress_files(dir)?;
         if files.is_empty() {
-            return Err(file_err(
+            return Err(CapabilityError::file(
                 dir,
                 "no progress*.jsonl here yet (a study writes it in its --out directory)",
             ));
         }
         let mut w: Option<Watch> = None;
         for f in &files {
-            let text = std::fs::read_to_string(f).map_err(|e| file_err(f, e))?;
+            let text = std::fs::read_to_string(f).map_err(|e| CapabilityError::file(f, e))?;
             let whole = text.rfind('\n').map_or("", |i| &text[..i]);
             for (i, line) in whole.lines().enumerate() {
                 let event: Event = serde_json::from_str(line)
-                    .map_err(|e| file_err(f, format!("line {}: not a progress event: {e}", i + 1)))?;
-                let at = |m: String| file_err(f, format!("line {}: {m}", i + 1));
+                    .map_err(|e| CapabilityError::file(f, format!("line {}: not a progress event: {e}", i + 1)))?;
+                let at = |m: FoldError| CapabilityError::file(f, format!("line {}: {m}", i + 1));
                 match (&mut w, event) {
                     (None, e @ Event::Start { .. }) => w = Some(Watch::start(e).map_err(at)?),
-                    (None, _) => return Err(at("the first line must be the `start` event".into())),
+                    (None, _) => return Err(at(FoldError::NoStart)),
                     (Some(w), e) => w.take(e).map_err(at)?,
                 }
             }
         }
-        w.ok_or_else(|| file_err(dir, "the progress files are empty"))
+        w.ok_or_else(|| CapabilityError::file(dir, "the progress files are empty"))
     }
 
-    fn start(e: Event) -> Result<Watch, String> {
+    fn start(e: Event) -> Result<Watch, FoldError> {
         let mut w = Watch {
             cases: Vec::new(),
             directions_deg: Vec::new(),
@@ -234,7 +238,6 @@ impl Watch {
             statics: Vec::new(),
             cells: Vec::new(),
             steps_done: 0,
-            steps_total: 0,
             shard_count: 0,
             shards_seen: 0,
             shards_ended: 0,
@@ -262,7 +265,7 @@ impl Watch {
     }
 
     /// One event into the state.
-    fn take(&mut self, e: Event) -> Result<(), String> {
+    fn take(&mut self, e: Event) -> Result<(), FoldError> {
         match e {
             Event::Start {
                 format,
@@ -275,23 +278,22 @@ impl Watch {
                 ..
             } => {
                 if format != PROGRESS_FORMAT {
-                    return Err(format!("format `{format}`, expected `{PROGRESS_FORMAT}`"));
+                    return Err(FoldError::Format(format));
                 }
                 if cases != self.cases || directions_deg != self.directions_deg || shard.count != self.shard_count {
-                    return Err("a start of another study (cases, directions or shard count differ)".into());
+                    return Err(FoldError::OtherStudy);
                 }
-                if let Some(k) = cells.iter().find(|k| **k >= self.cells.len()) {
-                    return Err(format!("cell {k} is not in the study"));
+                if let Some(&k) = cells.iter().find(|k| **k >= self.cells.len()) {
+                    return Err(FoldError::NoSuchCell(k));
                 }
-                if let Some(k) = cells.iter().find(|k| self.reported[**k]) {
-                    return Err(format!("cell {k} is reported by another progress file too"));
+                if let Some(&k) = cells.iter().find(|k| self.reported[**k]) {
+                    return Err(FoldError::ReportedTwice(k));
                 }
                 for k in &cells {
                     self.reported[*k] = true;
                 }
                 self.steps_per_cell = steps_per_cell;
                 self.shards_seen += 1;
-                self.steps_total += cells.len() * steps_per_cell;
                 self.started_unix_s = self.started_unix_s.min(started_unix_s);
             }
             Event::Statics { statics } => self.statics = statics,
@@ -301,10 +303,7 @@ impl Watch {
                 held: ok,
                 ..
             } => {
-                let c = self
-                    .cells
-                    .get_mut(cell)
-                    .ok_or(format!("cell {cell} is not in the study"))?;
+                let c = self.cells.get_mut(cell).ok_or(FoldError::NoSuchCell(cell))?;
                 if let CellState::Pending = c {
                     *c = CellState::Running {
                         held: None,
@@ -327,10 +326,7 @@ impl Watch {
                 limit_m_s,
                 limited_by,
             } => {
-                let c = self
-                    .cells
-                    .get_mut(cell)
-                    .ok_or(format!("cell {cell} is not in the study"))?;
+                let c = self.cells.get_mut(cell).ok_or(FoldError::NoSuchCell(cell))?;
                 let tried = match c {
                     CellState::Running { trials, .. } => *trials,
                     _ => 0,
@@ -373,7 +369,7 @@ impl Watch {
     pub fn eta_s(&self, now_unix_s: f64) -> Option<f64> {
         let elapsed = now_unix_s - self.started_unix_s;
         (self.steps_done > 0 && elapsed.is_finite() && elapsed > 0.0).then(|| {
-            let all = self.steps_total_expected().max(self.steps_total) as f64;
+            let all = self.steps_total_expected() as f64;
             elapsed * (all - self.steps_done as f64).max(0.0) / self.steps_done as f64
         })
     }
