@@ -303,9 +303,9 @@ fn a_gain_set_is_checked_in_one_place() {
         "the gain check (validation + passivity) is written in dp-config's `Gains::check`; also in {found:?}"
     );
     // Its two users call it.
-    for user in ["tui/src/state/gains.rs", "shared/pipeline/src/gains.rs"] {
+    for user in ["tui/src/state/gains.rs", "shared/pipeline/src/roles/observer.rs"] {
         let text = std::fs::read_to_string(root.join(user)).unwrap();
-        assert!(text.contains(".check()"), "{user} should use Gains::check");
+        assert!(text.contains(".check()"), "{user} should use the one gain check");
     }
     // The rule can fail: a second copy of the check is found.
     assert_eq!(

@@ -87,9 +87,9 @@ fn bad_measurements_from_an_outside_sensors_stage_are_refused_and_named() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     for (tag, args, field) in [
-        ("nan", "values 0 nan 50", "values[0] (north) is NaN"),
-        ("neg-inf", "values 5 -inf 50", "values[5] (tension) is -inf"),
-        ("absurd", "values 5 -1e300 50", "values[5] (tension) = -1.000000e300 N"),
+        ("nan", "body.north -1 nan 50", "north is NaN"),
+        ("neg-inf", "body.tension -1 -inf 50", "tension is -inf"),
+        ("absurd", "body.tension -1 -1e300 50", "tension = -1.000000e300 N"),
     ] {
         let (out, ok, err) = run_bad(&py, tmp.path(), tag, "sensors", args);
         assert_refused(
@@ -108,9 +108,9 @@ fn bad_commands_from_an_outside_controller_are_refused_before_the_plant_takes_th
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     for (tag, args, field) in [
-        ("nan", "demands 0 nan 50", "demands[0] is NaN"),
-        ("inf", "tau 1 inf 50", "tau[1] is inf"),
-        ("absurd", "demands 2 1e300 50", "demands[2] = 1.000000e300 N"),
+        ("nan", "body.demands 0 nan 50", "demands[0] is NaN"),
+        ("inf", "body.command.tau 1 inf 50", "command.tau[1] is inf"),
+        ("absurd", "body.demands 2 1e300 50", "demands[2] = 1.000000e300 N"),
     ] {
         let (out, ok, err) = run_bad(&py, tmp.path(), tag, "controller", args);
         assert_refused(
@@ -131,10 +131,14 @@ fn bad_estimates_are_ridden_through_for_three_seconds_then_refused() {
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
     for (tag, args, field) in [
-        ("nan", "values 0 nan 50", "values[0] (η̂ north) is NaN"),
-        ("inf", "values 3 inf 50", "values[3] (ν̂ surge) is inf"),
-        ("absurd", "values 1 1e300 50", "values[1] (η̂ east) = 1.000000e300 m"),
-        ("code", "status -1 7 50", "status = 7 is not a valid code"),
+        ("nan", "body.estimate.eta 0 nan 50", "estimate.eta[0] (η̂ north) is NaN"),
+        ("inf", "body.estimate.nu 0 inf 50", "estimate.nu[0] (ν̂ surge) is inf"),
+        (
+            "absurd",
+            "body.estimate.eta 1 1e300 50",
+            "estimate.eta[1] (η̂ east) = 1.000000e300 m",
+        ),
+        ("code", "body.status -1 7 50", "status = 7 is not a valid code"),
     ] {
         let (out, ok, err) = run_bad(&py, tmp.path(), tag, "observer", args);
         assert_refused(
@@ -164,7 +168,7 @@ fn a_short_glitch_in_the_estimates_is_held_through_and_reported() {
     let Some(py) = python() else { return };
     let _serial = serial();
     let tmp = tempfile::tempdir().unwrap();
-    let (out, ok, err) = run_bad(&py, tmp.path(), "glitch", "observer", "values 2 nan 50 55");
+    let (out, ok, err) = run_bad(&py, tmp.path(), "glitch", "observer", "body.estimate.eta 2 nan 50 55");
     assert!(ok, "{err}");
     assert_eq!(assert_all_finite(&out), 200);
     assert!(
@@ -177,7 +181,10 @@ fn a_short_glitch_in_the_estimates_is_held_through_and_reported() {
     assert_eq!(m["complete"], true);
     let f = m["fallbacks"].as_array().expect("fallbacks in metrics.json");
     assert_eq!(f.len(), 1, "{f:?}");
-    assert!(f[0].as_str().unwrap().contains("values[2] (η̂ heading) is NaN"), "{f:?}");
+    assert!(
+        f[0].as_str().unwrap().contains("estimate.eta[2] (η̂ heading) is NaN"),
+        "{f:?}"
+    );
     // The rows of the held ticks carry no estimate; the others do.
     let (header, rows) = csv_lines(&out);
     let i = header.split(',').position(|c| c == "est_x").unwrap();

@@ -63,10 +63,10 @@ fn gain_updates_are_adopted_at_a_tick_acknowledged_refused_and_logged() {
     let base = ScenarioBundle::load_gains(&workspace().join("config/gains/default.toml"))
         .unwrap()
         .resolve();
-    let mut faster = base.clone();
+    let mut faster = base;
     faster.k2[0][0] = 1.2;
     faster.k2[1][1] = 1.2;
-    let mut bad = base.clone();
+    let mut bad = base;
     bad.t_b[1] = -5.0;
     let (acks, telemetry) = {
         let ipc = RunIpc::for_run(&name).unwrap();
@@ -74,9 +74,19 @@ fn gain_updates_are_adopted_at_a_tick_acknowledged_refused_and_logged() {
         let gains: Out<GainUpdate> = Out::open(&n, Channel::Gains).unwrap();
         let ack_in: In<GainAck> = In::open(&n, Channel::GainAck, false).unwrap();
         let tel: In<Telemetry> = In::open(&n, Channel::Telemetry, false).unwrap();
-        gains.send(GainUpdate::from_gains(1, &faster)).unwrap();
-        gains.send(GainUpdate::from_gains(2, &bad)).unwrap();
-        gains.send(GainUpdate::from_gains(1, &base)).unwrap();
+        gains
+            .send(GainUpdate {
+                version: 1,
+                gains: faster,
+            })
+            .unwrap();
+        gains.send(GainUpdate { version: 2, gains: bad }).unwrap();
+        gains
+            .send(GainUpdate {
+                version: 1,
+                gains: base,
+            })
+            .unwrap();
         let mut acks = Vec::new();
         let mut telemetry = Vec::new();
         let t0 = Instant::now();
@@ -97,14 +107,14 @@ fn gain_updates_are_adopted_at_a_tick_acknowledged_refused_and_logged() {
     let (ok, refused, stale) = (&acks[0], &acks[1], &acks[2]);
     assert_eq!((ok.version, ok.accepted), (1, 1), "{ok:?}");
     assert!(ok.message.as_str().contains("adopted from tick"), "{ok:?}");
-    assert_eq!(ok.gains.to_gains().unwrap(), faster);
+    assert_eq!(ok.gains.gains, faster);
     assert_eq!((refused.version, refused.accepted), (2, 0));
     assert!(
         refused.message.as_str().contains("bias.time_constants_s[1]"),
         "{:?}",
         refused.message
     );
-    assert_eq!(refused.gains.to_gains().unwrap(), faster, "a refusal leaves the gains");
+    assert_eq!(refused.gains.gains, faster, "a refusal leaves the gains");
     assert_eq!(stale.accepted, 0);
     assert!(stale.message.as_str().contains("not newer"), "{:?}", stale.message);
 

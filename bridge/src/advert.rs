@@ -199,7 +199,7 @@ mod tests {
             )),
             "{d:?}"
         );
-        assert!(d[1].contains(&format!("step_ns at {last}")), "{d:?}");
+        assert!(d[1].contains(&format!("body.wind at {last}")), "{d:?}");
 
         let mut renamed = b;
         renamed.services[0].1 = "dp.v1.Truth2".into();

@@ -195,7 +195,7 @@ mod tests {
                 .contains("expected")
         );
         let mut b = vec![0u8; c.size];
-        let off = std::mem::offset_of!(dp_msgs::Est, status);
+        let off = std::mem::offset_of!(dp_msgs::Est, body.status);
         b[off..off + 4].copy_from_slice(&7u32.to_ne_bytes());
         let e = c.check(&b).unwrap_err().to_string();
         assert!(e.contains("EstStatus") && e.contains('7'), "{e}");

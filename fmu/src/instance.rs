@@ -294,7 +294,10 @@ impl Core {
         }
         let s = Setup::from_values(&self.values);
         let mut is = Issues::default();
-        s.gains.to_gain_file("").validate(&mut is);
+        match s.gains.to_gain_file("") {
+            Ok(file) => file.validate(&mut is),
+            Err(e) => is.push("gains", e.to_string()),
+        }
         let rows = |m: &dp_model::Mat3| [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]);
         dp_config::vessel::check_model_matrix(&mut is, "model.M", &rows(&s.m), true);
         dp_config::vessel::check_model_matrix(&mut is, "model.D", &rows(&s.d), false);

@@ -22,7 +22,7 @@ pub struct FmuError(pub String);
 pub use vars::{MODEL_IDENTIFIER, Setup};
 
 use dp_config::data::DataDir;
-use dp_config::gains::ResolvedGains;
+use dp_config::gains::ObserverGains;
 use dp_model::Vec3;
 use dp_model::vessel::VesselModel;
 
@@ -32,7 +32,7 @@ impl Setup {
     /// term and the wind term (eq. 24, the vessel's wind coefficients) on, and the observer
     /// step `step` (s).
     pub fn from_files(
-        gains: &ResolvedGains,
+        gains: &ObserverGains,
         vessel: &dp_config::Vessel,
         dir: &DataDir,
         step: f64,
@@ -43,7 +43,7 @@ impl Setup {
         // The FMU carries the wind model's figures, not the ship type's name they came from.
         wind.areas.blendermann_type.clear();
         Ok(Setup {
-            gains: gains.clone(),
+            gains: *gains,
             m,
             d,
             crane,

@@ -8,7 +8,7 @@
 
 use crate::FmuError;
 use dp_config::data::{Blendermann, WindCoefficients};
-use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use dp_config::gains::{K5Form, ObserverGains, Scaling, Switch, SwitchValue, TipCorrection};
 use dp_config::vessel::WindAreas;
 use dp_model::observer::CraneGeometry;
 use dp_model::wind::WindLoadModel;
@@ -541,7 +541,7 @@ pub fn table_for(values: &[f64]) -> &'static [Var] {
 /// initial bias and the step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setup {
-    pub gains: ResolvedGains,
+    pub gains: ObserverGains,
     /// Inertia M (kg, kg m, kg m²) and damping D (N s/m, N s, N m s), surge-sway-yaw.
     pub m: Mat3,
     pub d: Mat3,
@@ -557,8 +557,9 @@ pub struct Setup {
     pub wind: Option<WindLoadModel>,
 }
 
-fn enum_code<T: PartialEq + Copy>(v: T, all: &[T]) -> f64 {
-    (all.iter().position(|x| *x == v).expect("listed") + 1) as f64
+/// A switch's FMI enumeration value: its code plus one (FMI enumerations count from 1).
+fn enum_code<E: SwitchValue>(v: Switch<E>) -> f64 {
+    f64::from(v.code() + 1)
 }
 
 const SCALINGS: [Scaling; 2] = [Scaling::Literal, Scaling::MassScaled];
@@ -586,7 +587,7 @@ impl Setup {
         put_m(&mut v, V_K4, &g.k4);
         put_m(&mut v, V_K5, &g.k5);
         put_m(&mut v, V_Q, &g.q);
-        v[V_TIP_CORR] = enum_code(g.tip_correction, &TIPS);
+        v[V_TIP_CORR] = enum_code(g.tip_correction);
         v[V_ATT] = g.attitude_lowpass_s;
         let rows = |m: &Mat3| [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]);
         put_m(&mut v, V_M, &rows(&self.m));
@@ -597,8 +598,8 @@ impl Setup {
         put3(&mut v, V_ETA_REF, self.eta_ref.into());
         put3(&mut v, V_BIAS0, self.bias0.into());
         put3(&mut v, V_BIAS, self.bias0.into());
-        v[V_SCALING] = enum_code(g.scaling, &SCALINGS);
-        v[V_K5_FORM] = enum_code(g.k5_form, &K5_FORMS);
+        v[V_SCALING] = enum_code(g.scaling);
+        v[V_K5_FORM] = enum_code(g.k5_form);
         if let Some(w) = &self.wind {
             v[V_WIND_ON] = 1.0;
             let (b, a) = (&w.coeff.blendermann, &w.areas);
@@ -630,7 +631,7 @@ impl Setup {
         }
         let m3 = |at: usize| Mat3::from_fn(|i, j| v[at + 3 * i + j]);
         Setup {
-            gains: ResolvedGains {
+            gains: ObserverGains {
                 omega_o: get3(V_OMEGA),
                 lambda: get3(V_LAMBDA),
                 k1,
@@ -638,11 +639,11 @@ impl Setup {
                 t_b: get3(V_TB),
                 k3: get_m(V_K3),
                 k4: get_m(V_K4),
-                scaling: SCALINGS[pick(V_SCALING, 2)],
+                scaling: SCALINGS[pick(V_SCALING, 2)].into(),
                 k5: get_m(V_K5),
-                k5_form: K5_FORMS[pick(V_K5_FORM, 2)],
+                k5_form: K5_FORMS[pick(V_K5_FORM, 2)].into(),
                 q: get_m(V_Q),
-                tip_correction: TIPS[pick(V_TIP_CORR, 3)],
+                tip_correction: TIPS[pick(V_TIP_CORR, 3)].into(),
                 attitude_lowpass_s: v[V_ATT],
             },
             m: m3(V_M),

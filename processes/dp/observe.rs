@@ -7,7 +7,7 @@ use dp_model::Vec3;
 use dp_model::control::{Actuation, Command};
 use dp_model::observer::Observer;
 use dp_model::vessel::VesselModel;
-use dp_msgs::{Ctl, Limits, Meas};
+use dp_msgs::{Ctl, Limits, Meas, PayloadIssue};
 use dp_sim::observe::{InputRow, infer_dt, read_input_checked, run as run_observer};
 use std::path::PathBuf;
 
@@ -149,26 +149,31 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// The input columns of the measurement payload's values, in its order.
-const MEAS_COLUMNS: [&str; 6] = ["meas_x", "meas_y", "meas_psi", "meas_phi", "meas_theta", "meas_tension"];
-/// The input columns of the command's τ.
-const CTL_COLUMNS: [&str; 3] = ["ctl_fx", "ctl_fy", "ctl_mz"];
+/// The input column of each checked field: the measurement's, then the command's τ.
+const COLUMNS: [(&str, &str); 11] = [
+    ("north", "meas_x"),
+    ("east", "meas_y"),
+    ("heading", "meas_psi"),
+    ("roll", "meas_phi"),
+    ("pitch", "meas_theta"),
+    ("tension", "meas_tension"),
+    ("wind_speed", "meas_wind_speed"),
+    ("wind_from", "meas_wind_from"),
+    ("command.tau[0]", "ctl_fx"),
+    ("command.tau[1]", "ctl_fy"),
+    ("command.tau[2]", "ctl_mz"),
+];
 
 /// A row's values within the physical bounds, by the same checks the pipeline's readers apply
 /// to the measurement and command payloads ([`Meas::check`], [`Ctl::check`]); the column at
 /// fault and why.
 fn physical(limits: &Limits, r: &InputRow) -> Result<(), (String, String)> {
-    let column = |field: &str, names: &[&str]| -> String {
-        let i = field
-            .split_once('[')
-            .and_then(|(_, rest)| rest.split(']').next())
-            .and_then(|d| d.parse::<usize>().ok());
-        i.and_then(|i| names.get(i).map(|c| c.to_string()))
-            .unwrap_or_else(|| field.to_string())
+    let column = |e: &PayloadIssue| {
+        let f = e.field();
+        let c = COLUMNS.iter().find(|(name, _)| *name == f).map_or(f, |(_, c)| *c);
+        (c.to_string(), e.problem())
     };
-    Meas::from_measurement(0, &r.meas)
-        .check(limits)
-        .map_err(|e| (column(e.field(), &MEAS_COLUMNS), e.problem()))?;
+    Meas::new(0, r.meas).check(limits).map_err(|e| column(&e))?;
     let act = Actuation {
         command: Command {
             tau: r.ctl,
@@ -176,7 +181,5 @@ fn physical(limits: &Limits, r: &InputRow) -> Result<(), (String, String)> {
         },
         ..Actuation::default()
     };
-    Ctl::from_actuation(0, &act)
-        .check(limits)
-        .map_err(|e| (column(e.field(), &CTL_COLUMNS), e.problem()))
+    Ctl::new(0, act).check(limits).map_err(|e| column(&e))
 }

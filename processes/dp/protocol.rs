@@ -60,10 +60,10 @@ pub fn run(a: Args) -> Result<()> {
         return Ok(());
     }
     println!("dp wire protocol v{} (docs/protocol.md)\n", layout::PROTOCOL_VERSION);
-    println!("{:<16} {:<22} {:<10} buffer", "service", "type", "kind");
+    println!("{:<18} {:<22} {:<10} buffer", "service", "type", "kind");
     for s in layout::services() {
         let kind = if s.lossless { "lossless" } else { "monitoring" };
-        println!("{:<16} {:<22} {:<10} {}", s.name, s.type_name, kind, s.buffer);
+        println!("{:<18} {:<22} {:<10} {}", s.name, s.type_name, kind, s.buffer);
     }
     for p in layout::payloads() {
         println!("\n{} ({} bytes, align {})", p.type_name, p.size, p.align);
@@ -73,7 +73,7 @@ pub fn run(a: Args) -> Result<()> {
             } else {
                 format!("{:?}", f.shape)
             };
-            println!("  {:>6}  {:<18} {}{}", f.offset, f.name, f.elem, shape);
+            println!("  {:>6}  {:<32} {}{}", f.offset, f.name, f.elem, shape);
         }
     }
     Ok(())

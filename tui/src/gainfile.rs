@@ -199,7 +199,7 @@ mod tests {
         set.set(Field::K1(3), 0, 0.7);
         set.set(Field::Tb, 2, 500.0);
         set.cycle(Field::Scaling, true);
-        let new = set.to_file(&g.description);
+        let new = set.to_file(&g.description).unwrap();
         let text = render(&path, &new).unwrap();
         assert_eq!(comments(&text), comments(&src));
         assert!(text.contains("    [0.7, 0.0, 0.0],\n"), "{text}");
@@ -214,7 +214,7 @@ mod tests {
         let g = dp_config::ScenarioBundle::load_gains(&path).unwrap();
         let mut set = GainSet::from_file(&g);
         set.step(Field::OmegaC, 1, 0.1, true);
-        let design = set.to_file(&g.description);
+        let design = set.to_file(&g.description).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("tuned.toml");
         save(&path, &out, &design).unwrap();
@@ -225,7 +225,7 @@ mod tests {
         assert_eq!(dp_config::ScenarioBundle::load_gains(&out).unwrap(), design);
         // And back to matrices: k1 comes back one row per line.
         set.cycle(Field::InjectionForm, true);
-        let matrices = set.to_file(&g.description);
+        let matrices = set.to_file(&g.description).unwrap();
         save(&out, &out, &matrices).unwrap();
         let text = std::fs::read_to_string(&out).unwrap();
         assert!(text.contains("k1 = [\n    ["), "{text}");

@@ -46,7 +46,7 @@ impl Assembler {
     }
 
     pub fn ctl(&mut self, c: &Ctl) {
-        self.commands.insert(c.tick, c.tau);
+        self.commands.insert(c.tick, c.body.command.tau.into());
     }
 
     /// Ticks dropped as incomplete so far.
@@ -74,20 +74,20 @@ impl Assembler {
                 let ctl = if k == 0 { [0.0; 3] } else { self.commands[&(k - 1)] };
                 out.push(TickRow {
                     tick: k,
-                    t: t.t,
-                    meas: m.to_measurement(),
+                    t: t.body.t,
+                    meas: m.body,
                     ctl_prev: Vec3::from(ctl),
-                    active: (e.status == EstStatus::Valid)
-                        .then(|| e.to_estimate())
+                    active: (e.body.status == EstStatus::Valid)
+                        .then(|| e.estimate())
                         .flatten()
-                        .map(|x| (x, e.gains_version)),
+                        .map(|x| (x, e.body.gains_version)),
                     truth: Some([
-                        t.eta[0],
-                        t.eta[1],
-                        t.eta[5],
-                        t.crane_horizontal[0],
-                        t.crane_horizontal[1],
-                        t.crane_horizontal[2],
+                        t.body.eta[0],
+                        t.body.eta[1],
+                        t.body.eta[5],
+                        t.body.loads.crane_horizontal[0],
+                        t.body.loads.crane_horizontal[1],
+                        t.body.loads.crane_horizontal[2],
                     ]),
                 });
                 // The command of tick k is the next tick's input; older ones are done.
@@ -111,30 +111,34 @@ impl Assembler {
 mod tests {
     use super::*;
     use dp_model::observer::Estimate;
+    use dp_model::sensors::Measurement;
 
     fn meas(k: u64) -> Meas {
-        Meas {
-            tick: k,
-            stamp_ns: 0,
-            values: [k as f64, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        }
+        Meas::new(
+            k,
+            Measurement {
+                north: k as f64,
+                tension: 1.0,
+                ..Default::default()
+            },
+        )
     }
 
     fn est(k: u64) -> Est {
-        Est::from_estimate(k, &Estimate::default(), 0, 0)
+        Est::valid(k, Estimate::default(), 0)
     }
 
     fn truth(k: u64) -> Truth {
         use dp_msgs::probe::Probe;
         let mut t = Truth::probe(k);
-        t.t = k as f64 * 0.1;
+        t.body.t = k as f64 * 0.1;
         t
     }
 
     fn ctl(k: u64) -> Ctl {
         use dp_msgs::probe::Probe;
         let mut c = Ctl::probe(k);
-        c.tau = [k as f64, 0.0, 0.0];
+        c.body.command.tau = dp_model::Vec3::new(k as f64, 0.0, 0.0);
         c
     }
 

@@ -121,18 +121,18 @@ pub fn filled_app(seconds: f64) -> App {
 }
 
 /// A GainAck for `version` adopted at `tick` (gains as in `g`).
-pub fn ack(version: u64, tick: u64, accepted: bool, g: &dp_config::gains::ResolvedGains) -> GainAck {
+pub fn ack(version: u64, tick: u64, accepted: bool, g: &dp_config::gains::ObserverGains) -> GainAck {
     GainAck {
         version,
         tick,
         accepted: accepted as u32,
         message: FixedText::new(if accepted { "adopted" } else { "K4 must be > 0" }),
-        gains: GainUpdate::from_gains(version, g),
+        gains: GainUpdate { version, gains: *g },
     }
 }
 
 /// The observer set-up of the shadow tests: M, D of the S-175 data set's low-frequency model, no crane.
-pub fn s175_observer(g: &dp_config::gains::ResolvedGains) -> dp_model::observer::Observer {
+pub fn s175_observer(g: &dp_config::gains::ObserverGains) -> dp_model::observer::Observer {
     use dp_model::{Mat3, Vec3};
     let m = Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10);
     let d = Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9));
@@ -190,7 +190,7 @@ pub fn tick_rows(
 /// [`tick_rows`] from an "active" observer stepped here.
 pub fn tuned_app(seconds: f64) -> App {
     let mut app = filled_app(seconds);
-    let g = app.editor.in_use.gains.clone();
+    let g = app.editor.in_use.gains;
     let mut active = s175_observer(&g);
     app.tuning = crate::state::tuning::Tuning::new(Some(active.clone()), 0.1, Some(0.8), false);
     app.tuning.set_in_use(&g);

@@ -231,14 +231,14 @@ fn gain_ack(app: &mut App, ack: &GainAck) {
     if accepted {
         let set = match ours {
             Some(s) => Some(s),
-            None => ack.gains.to_gains().ok().map(GainSet::from_resolved),
+            None => Some(GainSet::from_resolved(ack.gains.gains)),
         };
         if let Some(set) = set {
             ed.in_use = set;
         }
         ed.in_use_version = ack.version;
         ed.in_use_tick = Some(ack.tick);
-        let g = ed.in_use.gains.clone();
+        let g = ed.in_use.gains;
         app.tuning.set_in_use(&g);
         app.tuning.note_version_gains(ack.version, g.omega_o);
         app.say(
@@ -451,7 +451,7 @@ fn revert(app: &mut App) {
     ed.draft = ed.in_use.clone();
     ed.typing = None;
     draft_changed(app);
-    let in_use = app.editor.in_use.gains.clone();
+    let in_use = app.editor.in_use.gains;
     app.tuning.revert(&in_use);
     let text = if app.tuning.shadow.is_some() {
         "edits reverted to the gains in use; the shadow restarts from the active observer"
@@ -476,7 +476,7 @@ fn move_selection(app: &mut App, command: Command) {
 fn draft_changed(app: &mut App) {
     app.editor.check = app.editor.draft.check();
     if app.editor.check.is_ok() {
-        let g = app.editor.draft.gains.clone();
+        let g = app.editor.draft.gains;
         app.tuning.set_draft(&g);
     }
 }
@@ -542,7 +542,10 @@ fn apply(app: &mut App) -> Option<Effect> {
     let version = ed.next_version;
     ed.next_version += 1;
     ed.sent.push((version, ed.draft.clone()));
-    let msg = GainUpdate::from_gains(version, &ed.draft.gains);
+    let msg = GainUpdate {
+        version,
+        gains: ed.draft.gains,
+    };
     if app.replay.is_some() {
         // No observer process: the replay's active observer adopts the set from the next row.
         let tick = app.tuning.last_tick.map_or(0, |k| k + 1);
@@ -568,10 +571,17 @@ fn save(app: &mut App) -> Option<Effect> {
         app.say(Level::Error, text);
         return None;
     }
+    let gains = match ed.draft.to_file(&ed.description) {
+        Ok(g) => g,
+        Err(e) => {
+            app.say(Level::Error, format!("refused, not saved: {e}"));
+            return None;
+        }
+    };
     let effect = Effect::SaveGains {
         file: ed.file.clone(),
         to: ed.save_to.clone(),
-        gains: Box::new(ed.draft.to_file(&ed.description)),
+        gains: Box::new(gains),
     };
     app.say(Level::Info, format!("saving to {}…", ed.save_to.display()));
     Some(effect)
@@ -683,7 +693,7 @@ fn seek(app: &mut App, by_s: f64) {
         let t = &app.tuning;
         let mut fresh = crate::state::tuning::Tuning::new(t.template.clone(), t.dt, t.scenario_omega_p, true);
         fresh.window = t.window;
-        let (in_use, draft) = (app.editor.in_use.gains.clone(), app.editor.draft.gains.clone());
+        let (in_use, draft) = (app.editor.in_use.gains, app.editor.draft.gains);
         fresh.set_in_use(&in_use);
         fresh.set_draft(&draft);
         fresh.active_version = app.editor.in_use_version;

@@ -10,8 +10,6 @@ import ctypes
 
 #: Most thrusters a vessel file may have (dp_model::plant::MAX_UNITS).
 MAX_UNITS = 8
-#: Values in a gain set (dp_msgs::GAIN_VALUES).
-GAIN_VALUES = 73
 #: Capacity of a serialised latency histogram (dp_msgs::HISTOGRAM_BYTES).
 HISTOGRAM_BYTES = 16 * 1024
 
@@ -85,78 +83,162 @@ class RunCommand:
     START, STOP, SET_SPEED, PAUSE, RESUME = range(5)
 
 
-class Truth(_Payload):
-    """dp/truth: the plant's truth at tick k (SI units, body-axis loads)."""
+class Loads(ctypes.Structure):
+    """Every load on the vessel, body axes about the body origin (N, N m)."""
 
-    TYPE_NAME = "dp.v1.Truth"
     _fields_ = [
-        ("tick", u64),
-        ("stamp_ns", u64),
+        ("wind", f64 * 6),
+        ("wave1", f64 * 6),
+        ("wave2", f64 * 6),
+        ("current", f64 * 6),
+        ("crane", f64 * 6),
+        ("thrust", f64 * 6),
+        ("external", f64 * 6),
+        ("ballast", f64 * 6),
+        # The horizontal crane load in the level frame (N, N, N m).
+        ("crane_horizontal", f64 * 3),
+    ]
+
+
+class BallastOutput(ctypes.Structure):
+    _fields_ = [
+        ("trim_t", f64),
+        ("heel_t", f64),
+        ("trim_rate_t_per_h", f64),
+        ("heel_rate_t_per_h", f64),
+        ("trim_target_t", f64),
+        ("heel_target_t", f64),
+    ]
+
+
+class PlantOutput(ctypes.Structure):
+    """dp_model::plant::PlantOutput: the truth at one instant (SI units)."""
+
+    _fields_ = [
         ("t", f64),
         ("eta", f64 * 6),
         ("nu", f64 * 6),
-        ("loads", _arr(f64, 8, 6)),
-        ("crane_horizontal", f64 * 3),
+        ("loads", Loads),
         ("tension", f64),
         ("wire_length", f64),
         ("wire_unstretched", f64),
         ("tension_demand", f64),
         ("unit_demand", f64 * MAX_UNITS),
+        # Per unit: speed (rev/s), thrust (N), engine torque (N m), fuel index.
         ("units", _arr(f64, MAX_UNITS, 4)),
         ("n_units", u64),
-        ("ballast", f64 * 6),
+        ("ballast", BallastOutput),
+        # The true wind: speed (m/s) and the direction it comes from (rad).
         ("wind", f64 * 2),
-        ("step_ns", u64),
     ]
+
+
+class Measurement(ctypes.Structure):
+    """dp_model::sensors::Measurement."""
+
+    _fields_ = [
+        ("north", f64),
+        ("east", f64),
+        ("heading", f64),
+        ("roll", f64),
+        ("pitch", f64),
+        ("tension", f64),
+        ("wind_speed", f64),
+        ("wind_from", f64),
+    ]
+
+
+class Estimate(ctypes.Structure):
+    """dp_model::observer::Estimate: η̂, ν̂, b̂, the crane load, its part at the set-point, k0,
+    the innovation, the wave-filter state ξ̂ and the low-passed roll and pitch."""
+
+    _fields_ = [
+        ("eta", f64 * 3),
+        ("nu", f64 * 3),
+        ("bias", f64 * 3),
+        ("crane", f64 * 3),
+        ("crane_at_setpoint", f64 * 3),
+        ("k0", f64),
+        ("innovation", f64 * 3),
+        ("xi", f64 * 6),
+        ("attitude", f64 * 2),
+    ]
+
+
+class Estimated(ctypes.Structure):
+    """dp_msgs::Estimated: the estimate and whether it is one."""
+
+    _fields_ = [("status", u32), ("gains_version", u64), ("estimate", Estimate), ("fault", Text512)]
+
+
+class Command(ctypes.Structure):
+    """dp_model::control::Command: τ (N, N, N m), its feed-forward and integral parts."""
+
+    _fields_ = [("tau", f64 * 3), ("feedforward", f64 * 3), ("integral", f64 * 3)]
+
+
+class Actuation(ctypes.Structure):
+    """dp_model::control::Actuation: the command and each unit's thrust demand (N)."""
+
+    _fields_ = [("command", Command), ("demands", f64 * MAX_UNITS)]
+
+
+def _tick(body):
+    """The `Tick<T>` envelope of a tick channel's payload."""
+    return [("tick", u64), ("stamp_ns", u64), ("step_ns", u64), ("body", body)]
+
+
+class Truth(_Payload):
+    """dp/truth: Tick<PlantOutput>."""
+
+    TYPE_NAME = "dp.v1.Truth"
+    _fields_ = _tick(PlantOutput)
 
 
 class Meas(_Payload):
-    """dp/measurement: north, east (m), heading, roll, pitch (rad), tension (N), wind speed (m/s),
-    the direction the wind comes from (rad)."""
+    """dp/measurement: Tick<Measurement>."""
 
     TYPE_NAME = "dp.v1.Measurement"
-    _fields_ = [("tick", u64), ("stamp_ns", u64), ("values", f64 * 8)]
+    _fields_ = _tick(Measurement)
 
 
 class Est(_Payload):
-    """dp/estimate: η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at
-    the set-point (3), wave-filter state ξ̂ (6), low-passed roll and pitch (2)."""
+    """dp/estimate: Tick<Estimated>."""
 
     TYPE_NAME = "dp.v1.Estimate"
-    _fields_ = [
-        ("tick", u64),
-        ("stamp_ns", u64),
-        ("status", u32),
-        ("values", f64 * 27),
-        ("gains_version", u64),
-        ("step_ns", u64),
-        ("fault", Text512),
-    ]
+    _fields_ = _tick(Estimated)
 
 
 class Ctl(_Payload):
-    """dp/command: τ (N, N, N m), feed-forward, integral, thruster demands."""
+    """dp/command: Tick<Actuation>."""
 
     TYPE_NAME = "dp.v1.Command"
+    _fields_ = _tick(Actuation)
+
+
+class ObserverGains(ctypes.Structure):
+    """dp_config::gains::ObserverGains: the one gains type (switch codes as u32)."""
+
     _fields_ = [
-        ("tick", u64),
-        ("stamp_ns", u64),
-        ("tau", f64 * 3),
-        ("feedforward", f64 * 3),
-        ("integral", f64 * 3),
-        ("demands", f64 * MAX_UNITS),
+        ("omega_o", f64 * 3),
+        ("lambda", f64 * 3),  # a keyword: getattr(g, "lambda")
+        ("k1", _arr(f64, 6, 3)),
+        ("k2", _arr(f64, 3, 3)),
+        ("t_b", f64 * 3),
+        ("k3", _arr(f64, 3, 3)),
+        ("k4", _arr(f64, 3, 3)),
+        ("scaling", u32),
+        ("k5", _arr(f64, 3, 3)),
+        ("k5_form", u32),
+        ("q", _arr(f64, 3, 3)),
+        ("tip_correction", u32),
+        ("attitude_lowpass_s", f64),
     ]
 
 
 class GainUpdate(_Payload):
     TYPE_NAME = "dp.v1.GainUpdate"
-    _fields_ = [
-        ("version", u64),
-        ("values", f64 * GAIN_VALUES),
-        ("scaling", u32),
-        ("k5_form", u32),
-        ("tip_correction", u32),
-    ]
+    _fields_ = [("version", u64), ("gains", ObserverGains)]
 
 
 class GainAck(_Payload):

@@ -179,14 +179,23 @@ def main():
     dt = stage.dt
 
     def step(k, inputs):
-        meas = inputs["measurement"]
+        m = inputs["measurement"].body
         ctl = inputs["command"]
-        tau = np.zeros(3) if ctl is None else np.array(ctl.tau[:])
-        values = obs.step(list(meas.values), tau, dt)
+        tau = np.zeros(3) if ctl is None else np.array(ctl.body.command.tau[:])
+        y = [m.north, m.east, m.heading, m.roll, m.pitch, m.tension, m.wind_speed, m.wind_from]
+        values = [float(v) for v in obs.step(y, tau, dt)]
         est = p.Est()
-        est.status = p.EstStatus.VALID
-        for i, v in enumerate(values):
-            est.values[i] = float(v)
+        est.body.status = p.EstStatus.VALID
+        e = est.body.estimate
+        # The order obs.step returns them in: η̂, ν̂, b̂, crane load, k0, innovation, crane load
+        # at the set-point, ξ̂, low-passed roll and pitch.
+        for name, n in [("eta", 3), ("nu", 3), ("bias", 3), ("crane", 3), ("k0", 1), ("innovation", 3),
+                        ("crane_at_setpoint", 3), ("xi", 6), ("attitude", 2)]:
+            part, values = values[:n], values[n:]
+            if n == 1:
+                setattr(e, name, part[0])
+            else:
+                getattr(e, name)[:] = part
         return est
 
     stage.run(step)

@@ -14,16 +14,31 @@ def protocol(dp):
     return json.loads(out.stdout)
 
 
+def leaves(mirror, prefix="", base=0):
+    """The mirror's fields as `dp protocol` lists them: nested structs field by field, their
+    path joined with dots, each with its offset from the payload's start and its size."""
+    out = {}
+    for name, _ in mirror._fields_:
+        desc = getattr(mirror, name)
+        t = dict(mirror._fields_)[name]
+        path = prefix + name
+        if isinstance(t, type) and issubclass(t, ctypes.Structure) and t not in p.TEXTS.values():
+            out.update(leaves(t, path + ".", base + desc.offset))
+        else:
+            out[path] = (base + desc.offset, desc.size)
+    return out
+
+
 def check_struct(mirror, layout):
     name = layout["type_name"]
     assert ctypes.sizeof(mirror) == layout["size"], f"{name}: size"
     assert ctypes.alignment(mirror) == layout["align"], f"{name}: alignment"
-    fields = {f[0] for f in mirror._fields_}
-    assert fields == {f["name"] for f in layout["fields"]}, f"{name}: field names"
+    fields = leaves(mirror)
+    assert set(fields) == {f["name"] for f in layout["fields"]}, f"{name}: field names"
     for f in layout["fields"]:
-        desc = getattr(mirror, f["name"])
-        assert desc.offset == f["offset"], f"{name}.{f['name']}: offset {desc.offset} != {f['offset']}"
-        assert desc.size == f["size"], f"{name}.{f['name']}: size {desc.size} != {f['size']}"
+        offset, size = fields[f["name"]]
+        assert offset == f["offset"], f"{name}.{f['name']}: offset {offset} != {f['offset']}"
+        assert size == f["size"], f"{name}.{f['name']}: size {size} != {f['size']}"
 
 
 def test_every_payload_mirror_matches_the_rust_layout(dp):

@@ -64,7 +64,8 @@ pub enum Scaling {
 }
 
 /// The TOML spelling of each switch value (the serde names), the one mapping every writer and
-/// display of a gain file uses.
+/// display of a gain file uses; for the switches of [`ObserverGains`] also their wire codes
+/// (the position in the list: 0, 1, …).
 macro_rules! switch_names {
     ($t:ty: $($v:ident => $s:literal),*) => {
         impl $t {
@@ -76,11 +77,108 @@ macro_rules! switch_names {
             }
         }
     };
+    ($t:ty, $what:literal: $($v:ident => $s:literal),*) => {
+        switch_names!($t: $($v => $s),*);
+        impl SwitchValue for $t {
+            const ALL: &'static [Self] = &[$(Self::$v),*];
+            const WHAT: &'static str = $what;
+            fn name(self) -> &'static str {
+                self.as_str()
+            }
+        }
+    };
 }
 switch_names!(InjectionForm: Matrices => "matrices", Design => "design");
-switch_names!(Scaling: Literal => "literal", MassScaled => "mass_scaled");
-switch_names!(K5Form: Additive => "additive", Relative => "relative");
-switch_names!(TipCorrection: Rotation => "rotation", Printed => "printed", None => "none");
+switch_names!(Scaling, "K3/K4 scaling": Literal => "literal", MassScaled => "mass_scaled");
+switch_names!(K5Form, "K5 form": Additive => "additive", Relative => "relative");
+switch_names!(TipCorrection, "tip-correction": Rotation => "rotation", Printed => "printed", None => "none");
+
+/// A switch of [`ObserverGains`]: its values in code order.
+pub trait SwitchValue: Copy + PartialEq + 'static {
+    /// Every value; a value's code is its index.
+    const ALL: &'static [Self];
+    /// What the switch is, for an error: `K5 form`.
+    const WHAT: &'static str;
+    /// The value as written in a gain file.
+    fn name(self) -> &'static str;
+}
+
+/// A switch as [`ObserverGains`] holds it, from the gain file to the wire: the code of one
+/// of `E`'s values (a `u32`, its index in [`SwitchValue::ALL`]). Made from a value it holds a
+/// known code; bytes from another process may hold any, so it is read with [`Switch::get`]
+/// and checked by [`ObserverGains::check`].
+#[repr(transparent)]
+pub struct Switch<E>(u32, std::marker::PhantomData<E>);
+
+impl<E: SwitchValue> Switch<E> {
+    pub fn new(value: E) -> Self {
+        let code = E::ALL.iter().position(|v| *v == value).unwrap_or(0);
+        Self(code as u32, std::marker::PhantomData)
+    }
+
+    /// The value, or why the code is none of `E`'s.
+    pub fn get(self) -> Result<E, UnknownCode> {
+        E::ALL.get(self.0 as usize).copied().ok_or(UnknownCode {
+            what: E::WHAT,
+            code: self.0,
+        })
+    }
+
+    /// The code as sent.
+    pub fn code(self) -> u32 {
+        self.0
+    }
+
+    /// The value as written in a gain file (`unknown` for an unknown code).
+    pub fn name(self) -> &'static str {
+        self.get().map_or("unknown", E::name)
+    }
+
+    /// The next value in code order (`forward`) or the one before, wrapping: how a view
+    /// steps through the switch's values.
+    pub fn step(self, forward: bool) -> Self {
+        let n = E::ALL.len() as u32;
+        let i = self.0.min(n - 1);
+        Self(
+            if forward { (i + 1) % n } else { (i + n - 1) % n },
+            std::marker::PhantomData,
+        )
+    }
+}
+
+impl<E> Clone for Switch<E> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<E> Copy for Switch<E> {}
+impl<E> PartialEq for Switch<E> {
+    fn eq(&self, other: &Self) -> bool {
+        self.0 == other.0
+    }
+}
+impl<E> Eq for Switch<E> {}
+impl<E: SwitchValue + std::fmt::Debug> std::fmt::Debug for Switch<E> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.get() {
+            Ok(v) => v.fmt(f),
+            Err(e) => write!(f, "{e}"),
+        }
+    }
+}
+impl<E: SwitchValue> From<E> for Switch<E> {
+    fn from(value: E) -> Self {
+        Self::new(value)
+    }
+}
+
+/// A switch code that is none of its switch's values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} code {code}")]
+pub struct UnknownCode {
+    pub what: &'static str,
+    pub code: u32,
+}
 
 /// Bias model (eq. 39) and its injection gains K3 (eq. 61), K4 (eq. 62).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -144,27 +242,40 @@ pub fn injection_from_design(
     (k1, k2)
 }
 
-/// The gains with K1, K2 as matrices, whatever form the file used.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ResolvedGains {
+/// The observer's gains (eqs. 57–64) with K1, K2 as matrices, whatever form the file used:
+/// the one gains type, from the gain file through the TUI and the wire (`dp.v1.GainUpdate`
+/// carries it as it is, hence `#[repr(C)]`) to the observer's matrices, checked by
+/// [`ObserverGains::check`]. The fields follow the gain file's sections.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct ObserverGains {
+    /// Wave-filter frequency ω_o per DOF (rad/s), `wave_filter.omega_o_rad_s`.
     pub omega_o: [f64; 3],
+    /// Relative damping λ of the wave model (-), `wave_filter.lambda`.
     pub lambda: [f64; 3],
+    /// Output injection K1 (6×3, eq. 59).
     pub k1: Mat63,
+    /// Output injection K2 (3×3, eq. 60).
     pub k2: Mat3,
+    /// Bias time constants T_b (s), `bias.time_constants_s`.
     pub t_b: [f64; 3],
+    /// Bias injection K3 (eq. 61) and K4 (eq. 62).
     pub k3: Mat3,
     pub k4: Mat3,
-    pub scaling: Scaling,
+    pub scaling: Switch<Scaling>,
+    /// Crane-force injection K5 (eq. 63).
     pub k5: Mat3,
-    pub k5_form: K5Form,
+    pub k5_form: Switch<K5Form>,
+    /// Tip-shift weight q (eq. 64).
     pub q: Mat3,
-    pub tip_correction: TipCorrection,
+    pub tip_correction: Switch<TipCorrection>,
+    /// Attitude low-pass time constant (s), `crane.attitude_lowpass_s`.
     pub attitude_lowpass_s: f64,
 }
 
 impl Gains {
     /// K1, K2 as matrices. Call after validation (the design form has all its parameters then).
-    pub fn resolve(&self) -> ResolvedGains {
+    pub fn resolve(&self) -> ObserverGains {
         let wf = &self.wave_filter;
         let (k1, k2) = match self.injection.form {
             InjectionForm::Matrices => (
@@ -178,7 +289,7 @@ impl Gains {
                 self.injection.omega_c_rad_s.unwrap_or([0.0; 3]),
             ),
         };
-        ResolvedGains {
+        ObserverGains {
             omega_o: wf.omega_o_rad_s,
             lambda: wf.lambda,
             k1,
@@ -186,11 +297,11 @@ impl Gains {
             t_b: self.bias.time_constants_s,
             k3: self.bias.k3,
             k4: self.bias.k4,
-            scaling: self.bias.scaling,
+            scaling: self.bias.scaling.into(),
             k5: self.crane.k5,
-            k5_form: self.crane.k5_form,
+            k5_form: self.crane.k5_form.into(),
             q: self.crane.q,
-            tip_correction: self.crane.tip_correction,
+            tip_correction: self.crane.tip_correction.into(),
             attitude_lowpass_s: self.crane.attitude_lowpass_s,
         }
     }
@@ -203,7 +314,7 @@ impl Gains {
     /// The one check of a gain set sent to a running observer — by the TUI before it applies
     /// or saves, and by the observer process on every update: the gain file's validation
     /// (finite, in range, ζ_n > λ, …; [`Validate`]) and the passivity ordering
-    /// ([`ResolvedGains::passivity`]), whose broken links refuse the set and whose "≪" is only
+    /// ([`ObserverGains::passivity`]), whose broken links refuse the set and whose "≪" is only
     /// a warning.
     pub fn check(&self) -> GainCheck {
         let mut issues = Issues::default();
@@ -250,7 +361,7 @@ impl GainCheck {
 #[error("{}", .0.join("; "))]
 pub struct GainIssues(pub Vec<String>);
 
-/// What [`ResolvedGains::passivity`] found.
+/// What [`ObserverGains::passivity`] found.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Passivity {
     /// Broken links of 1/T_b < K3/K4 < ω_o < ω_c (a live update with one is refused).
@@ -259,11 +370,36 @@ pub struct Passivity {
     pub warnings: Vec<String>,
 }
 
-impl ResolvedGains {
+impl ObserverGains {
+    /// The one check of a gain set sent to a running observer — by the TUI before it applies
+    /// or saves, by the observer process on every update, by the FMU and `dp observe`: the
+    /// switch codes, then [`Gains::check`] (the gain file's validation and the passivity
+    /// ordering).
+    pub fn check(&self) -> GainCheck {
+        match self.to_gain_file("") {
+            Ok(file) => file.check(),
+            Err(e) => GainCheck {
+                errors: vec![e.to_string()],
+                warnings: Vec::new(),
+            },
+        }
+    }
+
+    /// The gain set as TOML (a valid gain file), as the run's `metrics.json` logs every adopted
+    /// change.
+    pub fn to_toml(&self, description: &str) -> String {
+        let text = self.to_gain_file(description).map(|f| toml::to_string(&f));
+        match text {
+            Ok(Ok(t)) => t,
+            Ok(Err(e)) => format!("# gains not serialisable: {e}\n"),
+            Err(e) => format!("# gains not serialisable: {e}\n"),
+        }
+    }
+
     /// The gain set as a gain file with K1, K2 as matrices (the inverse of [`Gains::resolve`]),
-    /// so that it reads like `config/gains/*.toml`.
-    pub fn to_gain_file(&self, description: &str) -> Gains {
-        Gains {
+    /// so that it reads like `config/gains/*.toml`; an unknown switch code has no file form.
+    pub fn to_gain_file(&self, description: &str) -> Result<Gains, UnknownCode> {
+        Ok(Gains {
             description: description.to_string(),
             wave_filter: WaveFilter {
                 omega_o_rad_s: self.omega_o,
@@ -280,16 +416,16 @@ impl ResolvedGains {
                 time_constants_s: self.t_b,
                 k3: self.k3,
                 k4: self.k4,
-                scaling: self.scaling,
+                scaling: self.scaling.get()?,
             },
             crane: CraneGains {
                 k5: self.k5,
-                k5_form: self.k5_form,
+                k5_form: self.k5_form.get()?,
                 q: self.q,
-                tip_correction: self.tip_correction,
+                tip_correction: self.tip_correction.get()?,
                 attitude_lowpass_s: self.attitude_lowpass_s,
             },
-        }
+        })
     }
 
     /// The passivity rule, the one place it is written (Fossen & Strand 1999): in each DOF
@@ -467,6 +603,43 @@ impl Validate for Gains {
 mod tests {
     use super::*;
     use std::path::Path;
+
+    #[test]
+    fn the_one_check_passes_a_gain_file_and_says_why_it_refuses_a_bad_set() {
+        let g = gain_file("default.toml").resolve();
+        assert_eq!(g.check().into_result().map(|_| ()), Ok(()));
+        let refused = |g: ObserverGains| g.check().into_result().unwrap_err().to_string();
+        let mut bad = g;
+        bad.t_b[1] = 0.0;
+        assert!(refused(bad).contains("bias.time_constants_s[1]"), "{}", refused(bad));
+        let mut nan = g;
+        nan.lambda[2] = f64::NAN;
+        assert!(refused(nan).contains("wave_filter.lambda[2]"), "{}", refused(nan));
+        // An unknown switch code, as bytes from another process may carry it.
+        let mut code = g;
+        code.k5_form = Switch(9, std::marker::PhantomData);
+        assert_eq!(refused(code), "unknown K5 form code 9");
+        // What the TUI and the observer process refuse: a broken passivity ordering.
+        let mut fast = g;
+        fast.k2[0][0] = 0.5 * g.omega_o[0];
+        assert!(refused(fast).starts_with("surge: passivity needs"), "{}", refused(fast));
+    }
+
+    #[test]
+    fn the_toml_form_reads_back_as_the_same_gains() {
+        let g = gain_file("default.toml").resolve();
+        let back: Gains = toml::from_str(&g.to_toml("adopted at tick 10")).unwrap();
+        assert_eq!(back.resolve(), g);
+    }
+
+    #[test]
+    fn a_switch_holds_its_value_as_its_index() {
+        for (i, t) in TipCorrection::ALL.iter().enumerate() {
+            assert_eq!(Switch::new(*t).code(), i as u32);
+            assert_eq!(Switch::new(*t).get(), Ok(*t));
+        }
+        assert_eq!(std::mem::size_of::<Switch<Scaling>>(), 4);
+    }
 
     fn gain_file(name: &str) -> Gains {
         let p = Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -28,8 +28,9 @@ use dp_config::vessel::Ballast;
 /// Number of ballast states.
 pub const BALLAST_STATES: usize = 6;
 
-/// What the levelling system does at one instant.
+/// What the levelling system does at one instant (`#[repr(C)]`: part of the truth payload).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct BallastOutput {
     /// Water moved forward (trim pair) and to starboard (heel pair) from the start (t).
     pub trim_t: f64,

@@ -10,8 +10,9 @@
 use crate::math::{Mat3, Vec3, rot_z, ssa};
 use dp_config::scenario::{Controller as ControllerCfg, FeedforwardMode};
 
-/// The command of one control tick.
+/// The command of one control tick. `#[repr(C)]`: part of the command payload.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct Command {
     /// Generalised force τ_ctl = [X, Y, N] in body axes (N, N, N m), feedforward included.
     pub tau: Vec3,
@@ -21,8 +22,10 @@ pub struct Command {
     pub integral: Vec3,
 }
 
-/// What the controller issues at one tick: the command and its allocation.
+/// What the controller issues at one tick: the command and its allocation. `#[repr(C)]`: the
+/// body of the command payload (`dp.v1.Command`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct Actuation {
     pub command: Command,
     /// Thrust demand per unit (N), B_TA τ_ctl.

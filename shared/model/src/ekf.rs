@@ -28,7 +28,7 @@
 use crate::math::{Mat3, Vec3, rot_z, ssa};
 use crate::observer::{CraneGeometry, Divergence, Estimate, Observer};
 use crate::sensors::Measurement;
-use dp_config::gains::ResolvedGains;
+use dp_config::gains::ObserverGains;
 use nalgebra::{SMatrix, SVector};
 
 /// States without the crane state: ξ (6), η (3), b (3), ν (3).
@@ -208,7 +208,7 @@ impl<const N: usize> Ekf<N> {
     /// correction and the attitude low-pass of `gains`, the set-point η_ref and the crane
     /// (used only with the crane state, N = 16).
     pub fn new(
-        gains: &ResolvedGains,
+        gains: &ObserverGains,
         m: Mat3,
         d: Mat3,
         eta_ref: Vec3,
@@ -477,7 +477,7 @@ mod tests {
     use crate::test_support::{meas, paper_crane as crane, paper_gains, s175_model as model};
     use dp_config::gains::{K5Form, Scaling, TipCorrection};
 
-    fn gains() -> ResolvedGains {
+    fn gains() -> ObserverGains {
         paper_gains(Scaling::MassScaled, K5Form::Additive, TipCorrection::Rotation)
     }
 

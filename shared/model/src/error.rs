@@ -9,6 +9,9 @@ pub enum ModelError {
     /// A data or configuration file that could not be read (its own message names it).
     #[error("{0}")]
     Data(String),
+    /// A gain set with a switch code that is none of the switch's values.
+    #[error("gains: {0}")]
+    Gains(#[from] dp_config::gains::UnknownCode),
     /// More thrusters than the fixed-size allocation holds.
     #[error("{units} thrusters; at most {max} are supported")]
     TooManyUnits { units: usize, max: usize },

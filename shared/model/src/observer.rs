@@ -19,7 +19,7 @@ use crate::env::flow_velocity_ned;
 use crate::math::{Mat3, Vec3, rot_yx_small, rot_z, small_sin_cos, ssa};
 use crate::sensors::Measurement;
 use crate::wind::{WindLoadModel, relative_wind_velocity};
-use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use dp_config::gains::{K5Form, ObserverGains, Scaling, TipCorrection, UnknownCode};
 use nalgebra::{SMatrix, SVector};
 
 type Mat63 = SMatrix<f64, 6, 3>;
@@ -63,8 +63,10 @@ impl CraneGeometry {
     }
 }
 
-/// What the observer estimates at one tick.
+/// What the observer estimates at one tick. `#[repr(C)]`: part of the estimate payload
+/// (`dp.v1.Estimate`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct Estimate {
     /// Low-frequency pose η̂ = [N, E, ψ] (m, m, rad).
     pub eta: Vec3,
@@ -199,12 +201,11 @@ struct Matrices {
     k4: Mat3,
     tb_inv: Vec3,
     k5: Mat3,
-    k5_form: K5Form,
+    switches: Switches,
     q: Mat3,
     /// q's diagonal when its other entries are zero (every gain file's q): q c by the three
     /// multiplies, the same values up to the sign of an exact zero.
     q_diagonal: Option<Vec3>,
-    tip: TipCorrection,
     attitude_tc: f64,
     /// [K1; K2; K3; K4; K5] (K3, K4 as applied): each row's product with ỹ is summed in the
     /// same order as the separate products', so one 18 × 3 product gives the same bits.
@@ -218,7 +219,7 @@ struct Matrices {
 #[derive(Debug, Clone)]
 pub struct Observer {
     mat: Matrices,
-    gains: ResolvedGains,
+    gains: ObserverGains,
     /// The design (nominal) inertia that `mass_scaled` K3, K4 are scaled with (kg, kg m²).
     gain_mass: Mat3,
     /// The model inertia M of eq. 35 (kg, kg m²) and its inverse.
@@ -257,9 +258,27 @@ fn m3(a: &[[f64; 3]; 3]) -> Mat3 {
     Mat3::from_fn(|i, j| a[i][j])
 }
 
+/// The gain set's switches, read: an unknown code (bytes from another process) refuses the set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Switches {
+    scaling: Scaling,
+    k5_form: K5Form,
+    tip: TipCorrection,
+}
+
+impl Switches {
+    fn of(g: &ObserverGains) -> Result<Self, UnknownCode> {
+        Ok(Self {
+            scaling: g.scaling.get()?,
+            k5_form: g.k5_form.get()?,
+            tip: g.tip_correction.get()?,
+        })
+    }
+}
+
 impl Matrices {
-    fn new(g: &ResolvedGains, m: &Mat3) -> Self {
-        let scale = match g.scaling {
+    fn new(g: &ObserverGains, switches: Switches, m: &Mat3) -> Self {
+        let scale = match switches.scaling {
             Scaling::Literal => Mat3::identity(),
             Scaling::MassScaled => Mat3::from_diagonal(&m.diagonal()),
         };
@@ -285,12 +304,11 @@ impl Matrices {
             k4,
             tb_inv: Vec3::from_fn(|i, _| 1.0 / g.t_b[i]),
             k5,
-            k5_form: g.k5_form,
+            switches,
             q: m3(&g.q),
             q_diagonal: (0..3)
                 .all(|i| (0..3).all(|j| i == j || g.q[i][j] == 0.0))
                 .then(|| Vec3::new(g.q[0][0], g.q[1][1], g.q[2][2])),
-            tip: g.tip_correction,
             attitude_tc: g.attitude_lowpass_s,
             stacked,
             diagonal,
@@ -304,7 +322,7 @@ impl Observer {
     /// (`None`: the plain passive observer without the crane term). Mass-scaled K3, K4 are
     /// scaled with `m` unless [`Observer::with_gain_mass`] names the design inertia.
     pub fn new(
-        gains: &ResolvedGains,
+        gains: &ObserverGains,
         m: Mat3,
         d: Mat3,
         eta_ref: Vec3,
@@ -314,8 +332,8 @@ impl Observer {
             .try_inverse()
             .ok_or(crate::ModelError::SingularMass { of: "observer" })?;
         Ok(Self {
-            mat: Matrices::new(gains, &m),
-            gains: gains.clone(),
+            mat: Matrices::new(gains, Switches::of(gains)?, &m),
+            gains: *gains,
             gain_mass: m,
             m,
             m_inv,
@@ -358,7 +376,7 @@ impl Observer {
         }
     }
 
-    pub fn gains(&self) -> &ResolvedGains {
+    pub fn gains(&self) -> &ObserverGains {
         &self.gains
     }
 
@@ -369,7 +387,7 @@ impl Observer {
     /// model error in K⁻¹-weighted terms.
     pub fn with_gain_mass(mut self, nominal: Mat3) -> Self {
         self.gain_mass = nominal;
-        self.mat = Matrices::new(&self.gains, &nominal);
+        self.mat = Matrices::new(&self.gains, self.mat.switches, &nominal);
         self
     }
 
@@ -383,10 +401,12 @@ impl Observer {
         (self.mat.k3, self.mat.k4)
     }
 
-    /// Adopts a new gain set from the next step on; the state is kept.
-    pub fn set_gains(&mut self, gains: &ResolvedGains) {
-        self.mat = Matrices::new(gains, &self.gain_mass);
-        self.gains = gains.clone();
+    /// Adopts a new gain set from the next step on; the state is kept. A set with an unknown
+    /// switch code is refused and the running gains stay.
+    pub fn set_gains(&mut self, gains: &ObserverGains) -> Result<(), UnknownCode> {
+        self.mat = Matrices::new(gains, Switches::of(gains)?, &self.gain_mass);
+        self.gains = *gains;
+        Ok(())
     }
 
     /// Takes the state of another observer of the same set-up after its step (`e`: ξ̂, η̂, b̂,
@@ -413,7 +433,7 @@ impl Observer {
         let r = crane.tip;
         let inv_x = tip_inv_x(&r);
         let yaw_equiv = |dy: f64| dy * inv_x;
-        match self.mat.tip {
+        match self.mat.switches.tip {
             TipCorrection::None => Vec3::zeros(),
             TipCorrection::Rotation => {
                 let d = rot_yx_small(phi, theta) * r - r;
@@ -437,7 +457,7 @@ impl Observer {
     /// products', up to the sign of an exact zero).
     #[inline(always)]
     fn setpoint_shift(&self, c: &CraneGeometry, phi: f64, theta: f64) -> Vec3 {
-        let shift = match self.mat.tip {
+        let shift = match self.mat.switches.tip {
             TipCorrection::Rotation => {
                 let r = c.tip;
                 let (sf, cf) = small_sin_cos(phi);
@@ -487,7 +507,7 @@ impl Observer {
         let rc = self.crane_radius;
         let kp = Mat3::new(k0, 0.0, 0.0, 0.0, k0, -rc * k0, 0.0, -rc * k0, rc * rc * k0);
         let corr = Mat3::from_diagonal(k5_innovation);
-        let k_hat = match self.mat.k5_form {
+        let k_hat = match self.mat.switches.k5_form {
             K5Form::Additive => kp + corr,
             K5Form::Relative => kp * (Mat3::identity() + corr),
         };
@@ -495,7 +515,7 @@ impl Observer {
         off[2] = ssa(off[2]);
         let shift = self.setpoint_shift(c, attitude[0], attitude[1]);
         // The additive k̂ has the zeros of k′ off the diagonal: its products without them.
-        let apply = |v: &Vec3| match self.mat.k5_form {
+        let apply = |v: &Vec3| match self.mat.switches.k5_form {
             K5Form::Additive => Vec3::new(
                 k_hat[(0, 0)] * v[0],
                 k_hat[(1, 1)] * v[1] + k_hat[(1, 2)] * v[2],
@@ -615,9 +635,9 @@ impl Observer {
             k4: a3(&self.mat.k4),
             t_b: self.gains.t_b,
             k5: a3(&self.mat.k5),
-            k5_form: self.mat.k5_form.as_str(),
+            k5_form: self.mat.switches.k5_form.as_str(),
             q: a3(&self.mat.q),
-            tip_correction: self.mat.tip.as_str(),
+            tip_correction: self.mat.switches.tip.as_str(),
             attitude_lowpass_s: self.mat.attitude_tc,
             eta_ref: v3(&self.eta_ref),
             crane: self.crane.map(|c| (v3(&c.tip), c.l0)),
@@ -638,7 +658,7 @@ mod tests {
     use dp_config::gains::{K5Form, Scaling, TipCorrection};
 
     /// The paper's gains (eqs. 57–64) with the given K3/K4 scaling.
-    fn paper(scaling: Scaling) -> ResolvedGains {
+    fn paper(scaling: Scaling) -> ObserverGains {
         paper_gains(scaling, K5Form::Additive, TipCorrection::Rotation)
     }
 
@@ -697,7 +717,7 @@ mod tests {
     fn crane_term_is_the_mooring_stiffness_times_the_offset() {
         let (m, d) = model();
         let mut g = paper(Scaling::MassScaled);
-        g.tip_correction = TipCorrection::None;
+        g.tip_correction = TipCorrection::None.into();
         let crane = paper_crane();
         let o = Observer::new(&g, m, d, Vec3::zeros(), Some(crane)).unwrap();
         let f = 4.905e6;
@@ -732,7 +752,7 @@ mod tests {
                 [[1.0, 0.2, 0.0], [-0.1, 1.0, 0.0], [0.0, 0.3, 0.5]],
             ] {
                 let mut g = paper(Scaling::MassScaled);
-                g.tip_correction = tip;
+                g.tip_correction = tip.into();
                 g.q = q;
                 let o = Observer::new(&g, m, d, Vec3::zeros(), Some(crane)).unwrap();
                 assert_eq!(o.mat.q_diagonal.is_some(), q[0][1] == 0.0, "{q:?}");

@@ -46,19 +46,21 @@ impl VesselData {
 }
 
 /// Every load on the vessel at one instant, body axes about the body origin (N, N m).
+/// `#[repr(C)]`: part of the truth payload (`dp.v1.Truth`) as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct Loads {
     pub wind: Vec6,
     pub wave1: Vec6,
     pub wave2: Vec6,
     pub current: Vec6,
     pub crane: Vec6,
-    /// Horizontal crane load in the level (yaw-only) frame: X, Y (N), N about the vertical (N m).
-    pub crane_horizontal: Vec3,
     pub thrust: Vec6,
     pub external: Vec6,
     /// Weight couple of the ballast water moved by the levelling system (roll, pitch, N m).
     pub ballast: Vec6,
+    /// Horizontal crane load in the level (yaw-only) frame: X, Y (N), N about the vertical (N m).
+    pub crane_horizontal: Vec3,
 }
 
 /// A constant extra load for analyses and tests: a body-axes load plus a force of fixed
@@ -71,7 +73,9 @@ pub struct ExternalLoad {
 }
 
 /// What the plant shows at one instant: the truth every other part is compared with.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// `#[repr(C)]`: the body of the truth payload (`dp.v1.Truth`), sent as it is.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct PlantOutput {
     /// Time (s).
     pub t: f64,
@@ -89,12 +93,13 @@ pub struct PlantOutput {
     /// Per unit: the delayed demand it acts on (N) and what it does.
     pub unit_demand: [f64; MAX_UNITS],
     pub units: [UnitOutput; MAX_UNITS],
-    pub n_units: usize,
+    /// Units in use (the first `n_units` of `units`).
+    pub n_units: u64,
     /// The ballast levelling system (zeros without one).
     pub ballast: BallastOutput,
     /// The true wind at the ship: speed (m/s) and the compass direction it comes from (rad);
     /// zeros without wind.
-    pub wind: (f64, f64),
+    pub wind: [f64; 2],
 }
 
 /// Offsets of the parts of the state vector.
@@ -119,7 +124,7 @@ pub struct Plant {
     wind_model: WindLoadModel,
     wind: Option<WindField>,
     wind_rng: ChaCha8Rng,
-    step_wind: (f64, f64),
+    step_wind: [f64; 2],
     /// The wind's NED velocity (m/s) of `step_wind`, fixed for the step.
     step_wind_ned: Vec3,
     current: Option<(f64, f64)>,
@@ -241,7 +246,7 @@ impl Plant {
             },
             wind,
             wind_rng: stream(scenario.seed, Stream::WindVariation),
-            step_wind: (0.0, 0.0),
+            step_wind: [0.0; 2],
             step_wind_ned: Vec3::zeros(),
             current_ned: current.map_or(Vec3::zeros(), |(speed, from)| flow_velocity_ned(speed, from)),
             current,
@@ -363,8 +368,8 @@ impl Plant {
             self.stage_wave = w.stage_loads();
         }
         if let Some(f) = &self.wind {
-            self.step_wind = f.now();
-            let (speed, from) = self.step_wind;
+            let (speed, from) = f.now();
+            self.step_wind = [speed, from];
             self.step_wind_ned = flow_velocity_ned(speed, from);
         }
     }
@@ -559,7 +564,7 @@ impl Plant {
             tension_demand: self.crane.as_ref().map_or(0.0, |c| c.profile.demand(t)),
             unit_demand: pending,
             units,
-            n_units: n,
+            n_units: n as u64,
             ballast,
             wind: self.step_wind,
         }

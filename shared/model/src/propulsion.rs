@@ -68,8 +68,9 @@ pub struct Propulsion {
     tripped: [bool; MAX_UNITS],
 }
 
-/// What one unit does at an instant.
+/// What one unit does at an instant (`#[repr(C)]`: part of the truth payload).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct UnitOutput {
     /// Propeller speed n (rev/s).
     pub speed: f64,

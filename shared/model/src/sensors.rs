@@ -12,8 +12,10 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// One sample of every sensor.
+/// One sample of every sensor. `#[repr(C)]`: the body of the measurement payload
+/// (`dp.v1.Measurement`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct Measurement {
     /// Position fix north, east (m) and heading (rad).
     pub north: f64,
@@ -69,7 +71,7 @@ impl Sensors {
         roll: f64,
         pitch: f64,
         tension: f64,
-        wind: (f64, f64),
+        wind: [f64; 2],
     ) -> Measurement {
         let n = self.normal();
         let e = self.normal();
@@ -89,8 +91,8 @@ impl Sensors {
             roll: roll + self.attitude_sigma[0] * r,
             pitch: pitch + self.attitude_sigma[1] * p,
             tension: (tension + noise).max(0.0),
-            wind_speed: (wind.0 + self.wind_sigma[0] * ws).abs(),
-            wind_from: crate::math::ssa(wind.1 + self.wind_sigma[1] * wd),
+            wind_speed: (wind[0] + self.wind_sigma[0] * ws).abs(),
+            wind_from: crate::math::ssa(wind[1] + self.wind_sigma[1] * wd),
         }
     }
 }
@@ -113,7 +115,7 @@ mod tests {
         let (mut sx, mut sy, mut max_t) = (0.0, 0.0, 0.0f64);
         let (mut ws, mut wd) = (0.0, 0.0);
         for _ in 0..n {
-            let m = s.sample(0.0, 0.0, 0.0, 0.0, 0.0, 1.0e6, (5.0, 1.0));
+            let m = s.sample(0.0, 0.0, 0.0, 0.0, 0.0, 1.0e6, [5.0, 1.0]);
             sx += m.north * m.north;
             sy += m.east * m.east;
             max_t = max_t.max((m.tension - 1.0e6).abs());

@@ -3,14 +3,14 @@
 use crate::math::{Mat3, Vec3};
 use crate::observer::CraneGeometry;
 use crate::sensors::Measurement;
-use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection, injection_from_design};
+use dp_config::gains::{K5Form, ObserverGains, Scaling, TipCorrection, injection_from_design};
 
 /// The paper's gains (eqs. 57–64: ω_o 0.8, λ 0.4, ζ_n 0.8, ω_c 1 rad/s, T_b 1000 s, K3, K4, K5)
 /// with q = diag(1, 1, 0) and the given scaling and crane-term readings.
-pub fn paper_gains(scaling: Scaling, k5_form: K5Form, tip_correction: TipCorrection) -> ResolvedGains {
+pub fn paper_gains(scaling: Scaling, k5_form: K5Form, tip_correction: TipCorrection) -> ObserverGains {
     let (k1, k2) = injection_from_design([0.8; 3], [0.4; 3], [0.8; 3], [1.0; 3]);
     let diag = |a: [f64; 3]| [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]];
-    ResolvedGains {
+    ObserverGains {
         omega_o: [0.8; 3],
         lambda: [0.4; 3],
         k1,
@@ -18,11 +18,11 @@ pub fn paper_gains(scaling: Scaling, k5_form: K5Form, tip_correction: TipCorrect
         t_b: [1000.0; 3],
         k3: diag([0.1, 0.1, 0.01]),
         k4: diag([1.0, 1.0, 0.1]),
-        scaling,
+        scaling: scaling.into(),
         k5: diag([10.0, 10.0, 1.0]),
-        k5_form,
+        k5_form: k5_form.into(),
         q: diag([1.0, 1.0, 0.0]),
-        tip_correction,
+        tip_correction: tip_correction.into(),
         attitude_lowpass_s: 10.0,
     }
 }

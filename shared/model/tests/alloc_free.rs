@@ -140,7 +140,7 @@ fn ekf_steps_do_not_allocate() {
     let w = warm();
     let v = w.plant.vessel();
     let crane = w.plant.crane_geometry().expect("the warm loop has the crane");
-    let g = w.observer.gains().clone();
+    let g = *w.observer.gains();
     let sigma = [0.02, 0.02, 1e-3];
     let mut plain = PlainEkf::new(
         &g,

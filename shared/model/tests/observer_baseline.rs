@@ -4,7 +4,7 @@
 #[path = "../benches/common/observer_baseline.rs"]
 mod observer_baseline;
 
-use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use dp_config::gains::{K5Form, ObserverGains, Scaling, TipCorrection};
 use dp_model::math::{Mat3, Vec3};
 use dp_model::observer::Observer;
 use dp_model::sensors::Measurement;
@@ -14,7 +14,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-fn gains(k5_form: K5Form, tip_correction: TipCorrection) -> ResolvedGains {
+fn gains(k5_form: K5Form, tip_correction: TipCorrection) -> ObserverGains {
     paper_gains(Scaling::MassScaled, k5_form, tip_correction)
 }
 

@@ -9,7 +9,7 @@ use dp_model::observer::{CraneGeometry, Observer};
 use dp_model::sensors::Measurement;
 use proptest::prelude::*;
 
-fn gains(file: &str) -> dp_config::gains::ResolvedGains {
+fn gains(file: &str) -> dp_config::gains::ObserverGains {
     let p = workspace().join("config/gains").join(file);
     dp_config::ScenarioBundle::load_gains(&p).unwrap().resolve()
 }

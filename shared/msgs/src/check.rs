@@ -8,10 +8,11 @@
 //! thrusters and its crane can physically do): they refuse what cannot be a state of this
 //! vessel — NaN, ±inf, −1e300 N — never an unusual but physical one.
 
-use crate::payload::{Ctl, EST_VALUES, Est, EstStatus, Meas, ProcessState, Role, Status, Truth};
+use crate::payload::{Ctl, Est, EstStatus, Meas, ProcessState, Role, Status, Truth};
 use crate::services::Channel;
 use dp_config::{ScenarioBundle, Vessel};
 use dp_model::plant::MAX_UNITS;
+use dp_model::propulsion::UnitOutput;
 use thiserror::Error;
 
 /// Standard gravity (m/s²), for the crane rating in tonnes.
@@ -129,7 +130,7 @@ impl PayloadIssue {
             .to_string()
     }
 
-    /// The field the issue is about, e.g. `values[0] (η̂ north)`.
+    /// The field the issue is about, e.g. `estimate.eta[0] (η̂ north)`.
     pub fn field(&self) -> &str {
         match self {
             Self::NotFinite { field, .. } | Self::OutOfBounds { field, .. } | Self::BadCode { field, .. } => field,
@@ -292,57 +293,31 @@ impl Meas {
     /// short of capsizing, tension between zero and ten times the crane's rating. One line per
     /// field, in the payload's order.
     pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
-        let v = &self.values;
+        let m = &self.body;
         let sp = &lim.setpoint;
-        position(|| "values[0] (north)".into(), v[0], sp[0])?;
-        position(|| "values[1] (east)".into(), v[1], sp[1])?;
-        heading(|| "values[2] (heading)".into(), v[2], sp[2])?;
-        attitude(|| "values[3] (roll)".into(), v[3])?;
-        attitude(|| "values[4] (pitch)".into(), v[4])?;
-        tension(|| "values[5] (tension)".into(), v[5], lim)?;
-        wind_speed(|| "values[6] (wind speed)".into(), v[6])?;
-        wind_from(|| "values[7] (wind from)".into(), v[7])?;
+        position(|| "north".into(), m.north, sp[0])?;
+        position(|| "east".into(), m.east, sp[1])?;
+        heading(|| "heading".into(), m.heading, sp[2])?;
+        attitude(|| "roll".into(), m.roll)?;
+        attitude(|| "pitch".into(), m.pitch)?;
+        tension(|| "tension".into(), m.tension, lim)?;
+        wind_speed(|| "wind_speed".into(), m.wind_speed)?;
+        wind_from(|| "wind_from".into(), m.wind_from)?;
         Ok(())
     }
 }
 
-/// The estimate's values by index: (name, what its bound is).
-const EST_NAMES: [&str; EST_VALUES] = [
-    "η̂ north",
-    "η̂ east",
-    "η̂ heading",
-    "ν̂ surge",
-    "ν̂ sway",
-    "ν̂ yaw rate",
-    "b̂ north",
-    "b̂ east",
-    "b̂ yaw",
-    "crane load X",
-    "crane load Y",
-    "crane load N",
-    "k0",
-    "innovation north",
-    "innovation east",
-    "innovation heading",
-    "crane load at the set-point X",
-    "crane load at the set-point Y",
-    "crane load at the set-point N",
-    "ξ̂[0]",
-    "ξ̂[1]",
-    "ξ̂[2]",
-    "ξ̂[3]",
-    "ξ̂[4]",
-    "ξ̂[5]",
-    "low-passed roll",
-    "low-passed pitch",
-];
+/// `estimate.name[i] (what)`: one component of a vector field of the estimate.
+fn est_field(name: &'static str, i: usize, what: [&'static str; 3]) -> impl FnOnce() -> String {
+    move || format!("estimate.{name}[{i}] ({})", what[i])
+}
 
 impl Est {
     /// The status code as sent: read as the u32 the C enum is, so that a code no variant has
     /// (possible from an outside process) is seen before it is matched on.
     pub fn status_code(&self) -> u32 {
         // SAFETY: EstStatus is a #[repr(C)] field-less enum, stored as a 4-byte integer.
-        unsafe { std::ptr::addr_of!(self.status).cast::<u32>().read() }
+        unsafe { std::ptr::addr_of!(self.body.status).cast::<u32>().read() }
     }
 
     /// A valid status code and, for a valid estimate, every value finite and physical (the
@@ -357,34 +332,59 @@ impl Est {
                 valid: "0 valid, 1 absent, 2 diverged",
             });
         }
-        if self.status != EstStatus::Valid {
+        if self.body.status != EstStatus::Valid {
             return Ok(());
         }
-        let v = &self.values;
-        let n = |i: usize| move || format!("values[{i}] ({})", EST_NAMES[i]);
+        let e = &self.body.estimate;
         let sp = &lim.setpoint;
-        position(n(0), v[0], sp[0])?;
-        position(n(1), v[1], sp[1])?;
-        heading(n(2), v[2], sp[2])?;
-        symmetric(n(3), v[3], SPEED_RANGE_M_S, "m/s", "100 kn")?;
-        symmetric(n(4), v[4], SPEED_RANGE_M_S, "m/s", "100 kn")?;
-        symmetric(n(5), v[5], RATE_RANGE_RAD_S, "rad/s", "a turn in 0.6 s")?;
-        for i in [6, 7, 9, 10, 16, 17] {
-            symmetric(n(i), v[i], lim.force_n, "N", FORCE_WHY)?;
-        }
-        for i in [8, 11, 18] {
-            symmetric(n(i), v[i], lim.moment_n_m, "N m", MOMENT_WHY)?;
+        const POSE: [&str; 3] = ["η̂ north", "η̂ east", "η̂ heading"];
+        position(est_field("eta", 0, POSE), e.eta[0], sp[0])?;
+        position(est_field("eta", 1, POSE), e.eta[1], sp[1])?;
+        heading(est_field("eta", 2, POSE), e.eta[2], sp[2])?;
+        const VEL: [&str; 3] = ["ν̂ surge", "ν̂ sway", "ν̂ yaw rate"];
+        symmetric(est_field("nu", 0, VEL), e.nu[0], SPEED_RANGE_M_S, "m/s", "100 kn")?;
+        symmetric(est_field("nu", 1, VEL), e.nu[1], SPEED_RANGE_M_S, "m/s", "100 kn")?;
+        symmetric(
+            est_field("nu", 2, VEL),
+            e.nu[2],
+            RATE_RANGE_RAD_S,
+            "rad/s",
+            "a turn in 0.6 s",
+        )?;
+        const XYN: [&str; 3] = ["X", "Y", "N"];
+        for (name, v) in [
+            ("bias", &e.bias),
+            ("crane", &e.crane),
+            ("crane_at_setpoint", &e.crane_at_setpoint),
+        ] {
+            symmetric(est_field(name, 0, XYN), v[0], lim.force_n, "N", FORCE_WHY)?;
+            symmetric(est_field(name, 1, XYN), v[1], lim.force_n, "N", FORCE_WHY)?;
+            symmetric(est_field(name, 2, XYN), v[2], lim.moment_n_m, "N m", MOMENT_WHY)?;
         }
         // k0 = tension / wire length: at most the tension limit over one metre of wire.
-        symmetric(n(12), v[12], lim.tension_n, "N/m", "the tension limit over 1 m of wire")?;
-        symmetric(n(13), v[13], POSITION_RANGE_M, "m", POS_WHY)?;
-        symmetric(n(14), v[14], POSITION_RANGE_M, "m", POS_WHY)?;
-        symmetric(n(15), v[15], HEADING_RANGE_RAD, "rad", HEADING_WHY)?;
-        for i in 19..25 {
-            symmetric(n(i), v[i], LOAD_RANGE, "m s or m", "finite and not absurd")?;
-        }
-        attitude(n(25), v[25])?;
-        attitude(n(26), v[26])
+        symmetric(
+            || "estimate.k0".into(),
+            e.k0,
+            lim.tension_n,
+            "N/m",
+            "the tension limit over 1 m of wire",
+        )?;
+        const INNOV: [&str; 3] = ["innovation north", "innovation east", "innovation heading"];
+        let innov = |i: usize, range: f64, unit: &'static str, why: &'static str| {
+            symmetric(est_field("innovation", i, INNOV), e.innovation[i], range, unit, why)
+        };
+        innov(0, POSITION_RANGE_M, "m", POS_WHY)?;
+        innov(1, POSITION_RANGE_M, "m", POS_WHY)?;
+        innov(2, HEADING_RANGE_RAD, "rad", HEADING_WHY)?;
+        all(
+            "estimate.xi",
+            e.xi.as_slice(),
+            LOAD_RANGE,
+            "m s or m",
+            "finite and not absurd",
+        )?;
+        attitude(|| "estimate.attitude[0] (low-passed roll)".into(), e.attitude[0])?;
+        attitude(|| "estimate.attitude[1] (low-passed pitch)".into(), e.attitude[1])
     }
 }
 
@@ -399,12 +399,13 @@ impl Ctl {
             moment_n_m: COMMAND_FACTOR * lim.moment_n_m,
             ..*lim
         };
-        force3("tau", &self.tau, &wide)?;
-        force3("feedforward", &self.feedforward, &wide)?;
-        force3("integral", &self.integral, &wide)?;
+        let c = &self.body.command;
+        force3("command.tau", c.tau.as_slice(), &wide)?;
+        force3("command.feedforward", c.feedforward.as_slice(), &wide)?;
+        force3("command.integral", c.integral.as_slice(), &wide)?;
         all(
             "demands",
-            &self.demands,
+            &self.body.demands,
             wide.unit_thrust_n,
             "N",
             "a thousand times a unit's bollard thrust",
@@ -416,8 +417,9 @@ impl Truth {
     /// The plant's output finite and physical. The truth is read by the sensors, the
     /// controller, the observer (its time) and the recorder.
     pub fn check(&self, lim: &Limits) -> Result<(), PayloadIssue> {
-        within(|| "t".into(), self.t, 0.0, f64::MAX, "s", "time runs forward from 0")?;
-        let (e, sp) = (&self.eta, &lim.setpoint);
+        let o = &self.body;
+        within(|| "t".into(), o.t, 0.0, f64::MAX, "s", "time runs forward from 0")?;
+        let (e, sp) = (&o.eta, &lim.setpoint);
         position(|| "eta[0] (north)".into(), e[0], sp[0])?;
         position(|| "eta[1] (east)".into(), e[1], sp[1])?;
         symmetric(
@@ -430,66 +432,82 @@ impl Truth {
         attitude(|| "eta[3] (roll)".into(), e[3])?;
         attitude(|| "eta[4] (pitch)".into(), e[4])?;
         heading(|| "eta[5] (yaw)".into(), e[5], sp[2])?;
-        all("nu[0..3] (m/s)", &self.nu[0..3], SPEED_RANGE_M_S, "m/s", "100 kn")?;
+        all(
+            "nu[0..3] (m/s)",
+            &o.nu.as_slice()[0..3],
+            SPEED_RANGE_M_S,
+            "m/s",
+            "100 kn",
+        )?;
         all(
             "nu[3..6] (rad/s)",
-            &self.nu[3..6],
+            &o.nu.as_slice()[3..6],
             RATE_RANGE_RAD_S,
             "rad/s",
             "a turn in 0.6 s",
         )?;
-        for (i, l) in self.loads.iter().enumerate() {
-            for (j, &x) in l.iter().enumerate() {
-                symmetric(
-                    || format!("loads[{i}][{j}]"),
-                    x,
-                    LOAD_RANGE,
-                    "N or N m",
-                    "finite and not absurd",
-                )?;
-            }
+        let l = &o.loads;
+        for (name, load) in [
+            ("loads.wind", &l.wind),
+            ("loads.wave1", &l.wave1),
+            ("loads.wave2", &l.wave2),
+            ("loads.current", &l.current),
+            ("loads.crane", &l.crane),
+            ("loads.thrust", &l.thrust),
+            ("loads.external", &l.external),
+            ("loads.ballast", &l.ballast),
+        ] {
+            all(name, load.as_slice(), LOAD_RANGE, "N or N m", "finite and not absurd")?;
         }
-        force3("crane_horizontal", &self.crane_horizontal, lim)?;
-        tension(|| "tension".into(), self.tension, lim)?;
-        tension(|| "tension_demand".into(), self.tension_demand, lim)?;
-        wind_speed(|| "wind[0] (speed)".into(), self.wind[0])?;
-        wind_from(|| "wind[1] (from)".into(), self.wind[1])?;
+        force3("loads.crane_horizontal", l.crane_horizontal.as_slice(), lim)?;
+        tension(|| "tension".into(), o.tension, lim)?;
+        tension(|| "tension_demand".into(), o.tension_demand, lim)?;
+        wind_speed(|| "wind[0] (speed)".into(), o.wind[0])?;
+        wind_from(|| "wind[1] (from)".into(), o.wind[1])?;
         let wire = |f: &'static str, v| within(|| f.into(), v, 0.0, WIRE_RANGE_M, "m", "10 km of wire");
-        wire("wire_length", self.wire_length)?;
-        wire("wire_unstretched", self.wire_unstretched)?;
+        wire("wire_length", o.wire_length)?;
+        wire("wire_unstretched", o.wire_unstretched)?;
         // The demands the units act on are the controller's, bounded as commands are.
         all(
             "unit_demand",
-            &self.unit_demand,
+            &o.unit_demand,
             COMMAND_FACTOR * lim.unit_thrust_n,
             "N",
             "a thousand times a unit's bollard thrust",
         )?;
-        if self.n_units > MAX_UNITS as u64 {
+        if o.n_units > MAX_UNITS as u64 {
             return Err(PayloadIssue::BadCode {
                 field: "n_units".into(),
-                code: self.n_units,
+                code: o.n_units,
                 valid: "at most MAX_UNITS (8)",
             });
         }
-        for (i, u) in self.units.iter().enumerate() {
-            all_named(i, u)?;
+        for (i, u) in o.units.iter().enumerate() {
+            unit(i, u)?;
         }
-        all(
-            "ballast",
-            &self.ballast,
-            LOAD_RANGE,
-            "t or t/h",
-            "finite and not absurd",
-        )
+        let b = &o.ballast;
+        let ballast = [
+            b.trim_t,
+            b.heel_t,
+            b.trim_rate_t_per_h,
+            b.heel_rate_t_per_h,
+            b.trim_target_t,
+            b.heel_target_t,
+        ];
+        all("ballast", &ballast, LOAD_RANGE, "t or t/h", "finite and not absurd")
     }
 }
 
 /// One unit's state (speed rev/s, thrust N, torque N m, fuel index): finite and not absurd.
-fn all_named(unit: usize, u: &[f64; 4]) -> Result<(), PayloadIssue> {
-    for (j, &x) in u.iter().enumerate() {
+fn unit(i: usize, u: &UnitOutput) -> Result<(), PayloadIssue> {
+    for (name, x) in [
+        ("speed", u.speed),
+        ("thrust", u.thrust),
+        ("engine_torque", u.engine_torque),
+        ("fuel_index", u.fuel_index),
+    ] {
         symmetric(
-            || format!("units[{unit}][{j}]"),
+            || format!("units[{i}].{name}"),
             x,
             LOAD_RANGE,
             "",
@@ -531,7 +549,8 @@ impl Status {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::FixedText;
+    use crate::Tick;
+    use dp_model::sensors::Measurement;
 
     fn limits() -> Limits {
         Limits {
@@ -544,33 +563,43 @@ mod tests {
     }
 
     fn meas() -> Meas {
-        Meas {
-            tick: 3,
-            stamp_ns: 0,
-            values: [1.0, -2.0, 0.1, 0.01, -0.02, 4.0e6, 2.5, 3.66],
-        }
+        Tick::new(
+            3,
+            Measurement {
+                north: 1.0,
+                east: -2.0,
+                heading: 0.1,
+                roll: 0.01,
+                pitch: -0.02,
+                tension: 4.0e6,
+                wind_speed: 2.5,
+                wind_from: 3.66,
+            },
+        )
     }
 
     #[test]
     fn a_physical_measurement_passes_and_each_bad_value_is_named() {
         let lim = limits();
         assert_eq!(meas().check(&lim), Ok(()));
-        for (i, bad) in [
-            (0, f64::NAN),
-            (2, f64::INFINITY),
-            (5, -1e300),
-            (5, -1.0),
-            (3, 2.0),
-            (6, -0.1),
-            (7, f64::NAN),
-        ] {
+        type Set = fn(&mut Measurement, f64);
+        let cases: [(&str, Set, f64); 7] = [
+            ("north", |m, v| m.north = v, f64::NAN),
+            ("heading", |m, v| m.heading = v, f64::INFINITY),
+            ("tension", |m, v| m.tension = v, -1e300),
+            ("tension", |m, v| m.tension = v, -1.0),
+            ("roll", |m, v| m.roll = v, 2.0),
+            ("wind_speed", |m, v| m.wind_speed = v, -0.1),
+            ("wind_from", |m, v| m.wind_from = v, f64::NAN),
+        ];
+        for (field, set, bad) in cases {
             let mut m = meas();
-            m.values[i] = bad;
+            set(&mut m.body, bad);
             let e = m.check(&lim).expect_err("refused");
-            assert!(e.field().starts_with(&format!("values[{i}]")), "{e}");
+            assert_eq!(e.field(), field, "{e}");
         }
         let mut m = meas();
-        m.values[5] = -1e300;
+        m.body.tension = -1e300;
         let text = m.check(&lim).unwrap_err().to_string();
         assert!(text.contains("-1.000000e300 N"), "{text}");
         assert!(
@@ -582,52 +611,42 @@ mod tests {
     #[test]
     fn an_estimate_is_checked_only_when_valid_and_its_status_code_always() {
         let lim = limits();
-        let mut e = Est {
-            tick: 0,
-            stamp_ns: 0,
-            status: EstStatus::Valid,
-            values: [0.0; EST_VALUES],
-            gains_version: 0,
-            step_ns: 0,
-            fault: FixedText::default(),
-        };
+        let mut e = Est::valid(0, Default::default(), 0);
         assert_eq!(e.check(&lim), Ok(()));
-        e.values[0] = f64::NAN;
-        assert_eq!(e.check(&lim).unwrap_err().field(), "values[0] (η̂ north)");
-        e.status = EstStatus::Diverged;
+        e.body.estimate.eta[0] = f64::NAN;
+        assert_eq!(e.check(&lim).unwrap_err().field(), "estimate.eta[0] (η̂ north)");
+        e.body.estimate.eta[0] = 0.0;
+        e.body.estimate.xi[4] = 1e300;
+        assert_eq!(e.check(&lim).unwrap_err().field(), "estimate.xi[4]");
+        e.body.status = EstStatus::Diverged;
         assert_eq!(e.check(&lim), Ok(()));
         // SAFETY (test): writes the code 7 the way an outside process's bytes would carry it.
-        unsafe { std::ptr::addr_of_mut!(e.status).cast::<u32>().write(7) };
+        unsafe { std::ptr::addr_of_mut!(e.body.status).cast::<u32>().write(7) };
         assert!(matches!(e.check(&lim), Err(PayloadIssue::BadCode { code: 7, .. })));
     }
 
     #[test]
     fn a_command_beyond_the_thrusters_is_refused() {
         let lim = limits();
-        let mut c = Ctl {
-            tick: 0,
-            stamp_ns: 0,
-            tau: [1e5, -1e5, 1e7],
-            feedforward: [0.0; 3],
-            integral: [0.0; 3],
-            demands: [2e5; MAX_UNITS],
-        };
+        let mut c = Ctl::new(0, Default::default());
+        c.body.command.tau = dp_model::Vec3::new(1e5, -1e5, 1e7);
+        c.body.demands = [2e5; MAX_UNITS];
         assert_eq!(c.check(&lim), Ok(()));
-        c.demands[2] = 1e300;
+        c.body.demands[2] = 1e300;
         assert_eq!(c.check(&lim).unwrap_err().field(), "demands[2]");
-        c.demands[2] = 0.0;
-        c.tau[0] = f64::NEG_INFINITY;
+        c.body.demands[2] = 0.0;
+        c.body.command.tau[0] = f64::NEG_INFINITY;
         assert!(matches!(c.check(&lim), Err(PayloadIssue::NotFinite { .. })));
     }
 
     #[test]
     fn a_refusal_names_the_sender_the_channel_the_field_and_the_tick() {
         let mut m = meas();
-        m.values[5] = f64::NAN;
+        m.body.tension = f64::NAN;
         let r = Refused::new("Meas", 42, Channel::Meas, m.check(&limits()).unwrap_err());
         assert_eq!(
             r.to_string(),
-            "refused Meas of tick 42 on dp/measurement from the sensors role: values[5] (tension) is NaN, not a finite number"
+            "refused Meas of tick 42 on dp/measurement from the sensors role: tension is NaN, not a finite number"
         );
     }
 }

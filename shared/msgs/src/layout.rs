@@ -8,22 +8,24 @@
 use crate::payload::*;
 use crate::services::{Channel, ChannelKind};
 use crate::text::FixedText;
+use dp_config::gains::{K5Form, Scaling, Switch, SwitchValue, TipCorrection};
 use iceoryx2::prelude::ZeroCopySend;
 use std::mem::{align_of, offset_of, size_of};
 
 /// Version of the wire protocol: the `v1` of every type name.
 pub const PROTOCOL_VERSION: u32 = 1;
 
-/// One field of a payload.
+/// One field of a payload: a number or an array of numbers (a nested struct is listed field
+/// by field, its path joined with dots: `body.loads.wind`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FieldLayout {
-    pub name: &'static str,
+    pub name: String,
     /// Byte offset from the start of the payload.
     pub offset: usize,
     /// Size in bytes.
     pub size: usize,
-    /// Element type: `u8`, `u32`, `u64`, `f64`, `enum u32 <Name>` (a C enum, 4 bytes) or a
-    /// nested struct by its type name (`dp.v1.GainUpdate`, `text` for a [`FixedText`]).
+    /// Element type: `u8`, `u32`, `u64`, `f64`, `enum u32 <Name>` (a C enum, 4 bytes),
+    /// `switch u32 <Name>` (a gain switch's code) or `text256`/`text512` (a [`FixedText`]).
     pub elem: String,
     /// Array shape (empty for a scalar), e.g. `[7, 6]` for `[[f64; 6]; 7]`.
     pub shape: Vec<usize>,
@@ -66,18 +68,18 @@ fn type_name<T: ZeroCopySend>() -> String {
     unsafe { <T as ZeroCopySend>::type_name() }.to_string()
 }
 
-/// `field!(Struct, field, elem, [shape...])`: a field's layout from the type itself.
+/// `field!(Struct, path.to.field, elem, [shape...])`: a field's layout from the type itself.
 macro_rules! field {
-    ($t:ty, $f:ident, $elem:expr) => {
-        field!($t, $f, $elem, [])
+    ($t:ty, $($f:ident).+, $elem:expr) => {
+        field!($t, $($f).+, $elem, [])
     };
-    ($t:ty, $f:ident, $elem:expr, [$($n:expr),*]) => {{
+    ($t:ty, $($f:ident).+, $elem:expr, [$($n:expr),*]) => {{
         let shape: Vec<usize> = vec![$($n),*];
         let elem: String = $elem.to_string();
         let count: usize = shape.iter().product();
         FieldLayout {
-            name: stringify!($f),
-            offset: offset_of!($t, $f),
+            name: [$(stringify!($f)),+].join("."),
+            offset: offset_of!($t, $($f).+),
             size: elem_size(&elem) * count,
             elem,
             shape,
@@ -92,8 +94,7 @@ fn elem_size(elem: &str) -> usize {
         "u64" | "f64" => 8,
         "text256" => size_of::<FixedText<256>>(),
         "text512" => size_of::<FixedText<512>>(),
-        "dp.v1.GainUpdate" => size_of::<GainUpdate>(),
-        e if e.starts_with("enum u32") => 4,
+        e if e.starts_with("enum u32") || e.starts_with("switch u32") => 4,
         e => panic!("unknown element type {e}"),
     }
 }
@@ -108,83 +109,144 @@ fn payload<T: ZeroCopySend>(rust_name: &'static str, fields: Vec<FieldLayout>) -
     }
 }
 
+/// The fields of [`ObserverGains`] under `gains` of a payload `$t` (a gain update, or the
+/// update inside an acknowledgement).
+macro_rules! gains {
+    ($t:ty, $($p:ident).+) => {
+        vec![
+            field!($t, $($p).+.omega_o, "f64", [3]),
+            field!($t, $($p).+.lambda, "f64", [3]),
+            field!($t, $($p).+.k1, "f64", [6, 3]),
+            field!($t, $($p).+.k2, "f64", [3, 3]),
+            field!($t, $($p).+.t_b, "f64", [3]),
+            field!($t, $($p).+.k3, "f64", [3, 3]),
+            field!($t, $($p).+.k4, "f64", [3, 3]),
+            field!($t, $($p).+.scaling, "switch u32 Scaling"),
+            field!($t, $($p).+.k5, "f64", [3, 3]),
+            field!($t, $($p).+.k5_form, "switch u32 K5Form"),
+            field!($t, $($p).+.q, "f64", [3, 3]),
+            field!($t, $($p).+.tip_correction, "switch u32 TipCorrection"),
+            field!($t, $($p).+.attitude_lowpass_s, "f64"),
+        ]
+    };
+}
+
+/// The envelope of a [`Tick`] payload.
+macro_rules! envelope {
+    ($t:ty) => {
+        vec![
+            field!($t, tick, "u64"),
+            field!($t, stamp_ns, "u64"),
+            field!($t, step_ns, "u64"),
+        ]
+    };
+}
+
 /// Every payload that travels on a run's services, in the order of [`Channel::ALL`].
 pub fn payloads() -> Vec<PayloadLayout> {
     use dp_model::plant::MAX_UNITS as U;
+    let gain_update = [vec![field!(GainUpdate, version, "u64")], gains!(GainUpdate, gains)].concat();
+    let gain_ack = [
+        vec![
+            field!(GainAck, version, "u64"),
+            field!(GainAck, tick, "u64"),
+            field!(GainAck, accepted, "u32"),
+            field!(GainAck, message, "text256"),
+            field!(GainAck, gains.version, "u64"),
+        ],
+        gains!(GainAck, gains.gains),
+    ]
+    .concat();
     vec![
         payload::<Truth>(
-            "Truth",
-            vec![
-                field!(Truth, tick, "u64"),
-                field!(Truth, stamp_ns, "u64"),
-                field!(Truth, t, "f64"),
-                field!(Truth, eta, "f64", [6]),
-                field!(Truth, nu, "f64", [6]),
-                field!(Truth, loads, "f64", [8, 6]),
-                field!(Truth, crane_horizontal, "f64", [3]),
-                field!(Truth, tension, "f64"),
-                field!(Truth, wire_length, "f64"),
-                field!(Truth, wire_unstretched, "f64"),
-                field!(Truth, tension_demand, "f64"),
-                field!(Truth, unit_demand, "f64", [U]),
-                field!(Truth, units, "f64", [U, 4]),
-                field!(Truth, n_units, "u64"),
-                field!(Truth, ballast, "f64", [6]),
-                field!(Truth, wind, "f64", [2]),
-                field!(Truth, step_ns, "u64"),
-            ],
+            "Tick<PlantOutput>",
+            [
+                envelope!(Truth),
+                vec![
+                    field!(Truth, body.t, "f64"),
+                    field!(Truth, body.eta, "f64", [6]),
+                    field!(Truth, body.nu, "f64", [6]),
+                    field!(Truth, body.loads.wind, "f64", [6]),
+                    field!(Truth, body.loads.wave1, "f64", [6]),
+                    field!(Truth, body.loads.wave2, "f64", [6]),
+                    field!(Truth, body.loads.current, "f64", [6]),
+                    field!(Truth, body.loads.crane, "f64", [6]),
+                    field!(Truth, body.loads.thrust, "f64", [6]),
+                    field!(Truth, body.loads.external, "f64", [6]),
+                    field!(Truth, body.loads.ballast, "f64", [6]),
+                    field!(Truth, body.loads.crane_horizontal, "f64", [3]),
+                    field!(Truth, body.tension, "f64"),
+                    field!(Truth, body.wire_length, "f64"),
+                    field!(Truth, body.wire_unstretched, "f64"),
+                    field!(Truth, body.tension_demand, "f64"),
+                    field!(Truth, body.unit_demand, "f64", [U]),
+                    // Per unit: speed (rev/s), thrust (N), engine torque (N m), fuel index.
+                    field!(Truth, body.units, "f64", [U, 4]),
+                    field!(Truth, body.n_units, "u64"),
+                    field!(Truth, body.ballast.trim_t, "f64"),
+                    field!(Truth, body.ballast.heel_t, "f64"),
+                    field!(Truth, body.ballast.trim_rate_t_per_h, "f64"),
+                    field!(Truth, body.ballast.heel_rate_t_per_h, "f64"),
+                    field!(Truth, body.ballast.trim_target_t, "f64"),
+                    field!(Truth, body.ballast.heel_target_t, "f64"),
+                    field!(Truth, body.wind, "f64", [2]),
+                ],
+            ]
+            .concat(),
         ),
         payload::<Meas>(
-            "Meas",
-            vec![
-                field!(Meas, tick, "u64"),
-                field!(Meas, stamp_ns, "u64"),
-                field!(Meas, values, "f64", [8]),
-            ],
+            "Tick<Measurement>",
+            [
+                envelope!(Meas),
+                vec![
+                    field!(Meas, body.north, "f64"),
+                    field!(Meas, body.east, "f64"),
+                    field!(Meas, body.heading, "f64"),
+                    field!(Meas, body.roll, "f64"),
+                    field!(Meas, body.pitch, "f64"),
+                    field!(Meas, body.tension, "f64"),
+                    field!(Meas, body.wind_speed, "f64"),
+                    field!(Meas, body.wind_from, "f64"),
+                ],
+            ]
+            .concat(),
         ),
         payload::<Est>(
-            "Est",
-            vec![
-                field!(Est, tick, "u64"),
-                field!(Est, stamp_ns, "u64"),
-                field!(Est, status, "enum u32 EstStatus"),
-                field!(Est, values, "f64", [EST_VALUES]),
-                field!(Est, gains_version, "u64"),
-                field!(Est, step_ns, "u64"),
-                field!(Est, fault, "text512"),
-            ],
+            "Tick<Estimated>",
+            [
+                envelope!(Est),
+                vec![
+                    field!(Est, body.status, "enum u32 EstStatus"),
+                    field!(Est, body.gains_version, "u64"),
+                    field!(Est, body.estimate.eta, "f64", [3]),
+                    field!(Est, body.estimate.nu, "f64", [3]),
+                    field!(Est, body.estimate.bias, "f64", [3]),
+                    field!(Est, body.estimate.crane, "f64", [3]),
+                    field!(Est, body.estimate.crane_at_setpoint, "f64", [3]),
+                    field!(Est, body.estimate.k0, "f64"),
+                    field!(Est, body.estimate.innovation, "f64", [3]),
+                    field!(Est, body.estimate.xi, "f64", [6]),
+                    field!(Est, body.estimate.attitude, "f64", [2]),
+                    field!(Est, body.fault, "text512"),
+                ],
+            ]
+            .concat(),
         ),
         payload::<Ctl>(
-            "Ctl",
-            vec![
-                field!(Ctl, tick, "u64"),
-                field!(Ctl, stamp_ns, "u64"),
-                field!(Ctl, tau, "f64", [3]),
-                field!(Ctl, feedforward, "f64", [3]),
-                field!(Ctl, integral, "f64", [3]),
-                field!(Ctl, demands, "f64", [U]),
-            ],
+            "Tick<Actuation>",
+            [
+                envelope!(Ctl),
+                vec![
+                    field!(Ctl, body.command.tau, "f64", [3]),
+                    field!(Ctl, body.command.feedforward, "f64", [3]),
+                    field!(Ctl, body.command.integral, "f64", [3]),
+                    field!(Ctl, body.demands, "f64", [U]),
+                ],
+            ]
+            .concat(),
         ),
-        payload::<GainUpdate>(
-            "GainUpdate",
-            vec![
-                field!(GainUpdate, version, "u64"),
-                field!(GainUpdate, values, "f64", [GAIN_VALUES]),
-                field!(GainUpdate, scaling, "u32"),
-                field!(GainUpdate, k5_form, "u32"),
-                field!(GainUpdate, tip_correction, "u32"),
-            ],
-        ),
-        payload::<GainAck>(
-            "GainAck",
-            vec![
-                field!(GainAck, version, "u64"),
-                field!(GainAck, tick, "u64"),
-                field!(GainAck, accepted, "u32"),
-                field!(GainAck, message, "text256"),
-                field!(GainAck, gains, "dp.v1.GainUpdate"),
-            ],
-        ),
+        payload::<GainUpdate>("GainUpdate", gain_update),
+        payload::<GainAck>("GainAck", gain_ack),
         payload::<Latency>(
             "Latency",
             vec![
@@ -244,14 +306,14 @@ pub fn text_layouts() -> Vec<PayloadLayout> {
             align: align_of::<FixedText<N>>(),
             fields: vec![
                 FieldLayout {
-                    name: "len",
+                    name: "len".into(),
                     offset: 0,
                     size: 4,
                     elem: "u32".into(),
                     shape: vec![],
                 },
                 FieldLayout {
-                    name: "bytes",
+                    name: "bytes".into(),
                     offset: 4,
                     size: N,
                     elem: "u8".into(),
@@ -290,7 +352,19 @@ pub fn enums() -> Vec<EnumLayout> {
         enum_layout!(Role: Plant, Sensors, Observer, Controller, Launcher, Tui),
         enum_layout!(ProcessState: Starting, Ready, Running, Finished, Failed, Degraded),
         enum_layout!(RunCommand: Start, Stop, SetSpeed, Pause, Resume),
+        switch::<Scaling>("Scaling"),
+        switch::<K5Form>("K5Form"),
+        switch::<TipCorrection>("TipCorrection"),
     ]
+}
+
+/// A gain switch ([`Switch`]): its codes, by the value's gain-file spelling.
+fn switch<E: SwitchValue>(name: &'static str) -> EnumLayout {
+    EnumLayout {
+        name,
+        size: size_of::<Switch<E>>(),
+        values: E::ALL.iter().map(|v| (v.name(), Switch::new(*v).code())).collect(),
+    }
 }
 
 /// The payload type of each channel.
@@ -372,7 +446,7 @@ mod tests {
         // The sizes documented in docs/architecture.md.
         let size = |n: &str| payloads().into_iter().find(|p| p.type_name == n).unwrap().size;
         assert_eq!(size("dp.v1.Truth"), 960);
-        assert_eq!(size("dp.v1.Measurement"), 80);
+        assert_eq!(size("dp.v1.Measurement"), 88);
         assert_eq!(size("dp.v1.Telemetry"), 184);
     }
 }

@@ -1,13 +1,12 @@
-//! The payloads every pipeline process exchanges over iceoryx2, their conversion to and from
-//! the model's types (bit-exact: only f64 copies), the service names, and the one QoS helper
-//! from which the launcher creates every service.
+//! The payloads every pipeline process exchanges over iceoryx2 (the model's own step types in
+//! a [`Tick`] envelope, and the one gains type), the check of every payload a process reads,
+//! the service names, and the one QoS helper from which the launcher creates every service.
 //!
 //! Every payload is `#[repr(C)]`, `ZeroCopySend`, fixed-size, with a stable versioned
 //! `type_name`, and carries the control tick it belongs to and a `CLOCK_MONOTONIC` stamp taken
 //! just before publishing (for latency measurement only: no wall-clock time enters the maths).
 
 pub mod check;
-pub mod convert;
 pub mod layout;
 pub mod payload;
 pub mod probe;

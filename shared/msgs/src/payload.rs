@@ -2,50 +2,98 @@
 //! heave, roll, pitch, yaw; 3-DOF order surge, sway, yaw; thrusters in the vessel file's order).
 
 use crate::text::FixedText;
-use dp_model::plant::MAX_UNITS;
+use dp_config::gains::ObserverGains;
+pub use dp_model::control::Actuation;
+pub use dp_model::observer::Estimate;
+pub use dp_model::plant::PlantOutput;
+pub use dp_model::sensors::Measurement;
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Plant → sensors, controller (truth feedback) and recorder: the truth at tick k.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+/// A tick channel's payload: the model's value of tick k as it is, in an envelope.
+///
+/// The body is the model's own step output ([`PlantOutput`], [`Measurement`], [`Actuation`];
+/// the observer's [`Estimate`] inside [`Estimated`]): one type per quantity from the model to
+/// the wire, no copies into and out of arrays. Every body is `#[repr(C)]` of `f64`/`u64`
+/// fields and arrays (nalgebra's fixed vectors are `#[repr(C)]` arrays), so the bytes are the
+/// same in every process and language (`dp protocol`).
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
-#[type_name("dp.v1.Truth")]
-pub struct Truth {
+pub struct Tick<T> {
     pub tick: u64,
+    /// Publish time (ns since the run's epoch), set by the port when it sends.
     pub stamp_ns: u64,
-    pub t: f64,
-    pub eta: [f64; 6],
-    pub nu: [f64; 6],
-    /// Loads in body axes: wind, wave1, wave2, current, crane, thrust, external, ballast.
-    pub loads: [[f64; 6]; 8],
-    /// Horizontal crane load in the level frame (N, N, N m).
-    pub crane_horizontal: [f64; 3],
-    pub tension: f64,
-    pub wire_length: f64,
-    pub wire_unstretched: f64,
-    pub tension_demand: f64,
-    pub unit_demand: [f64; MAX_UNITS],
-    /// Per unit: speed (rev/s), thrust (N), engine torque (N m), fuel index (-).
-    pub units: [[f64; 4]; MAX_UNITS],
-    pub n_units: u64,
-    /// Ballast levelling: trim and heel transfer (t), pump flows (t/h), targets (t).
-    pub ballast: [f64; 6],
-    /// The true wind at the ship: speed (m/s) and the direction it comes from (rad).
-    pub wind: [f64; 2],
-    /// Wall-clock time the plant needed for this tick's sub-steps (ns), for the latency panes.
+    /// Wall-clock time the sending stage's step took (ns), for the latency panes (0 where
+    /// the stage does not measure it).
     pub step_ns: u64,
+    pub body: T,
 }
 
-/// Sensors → observer, controller and recorder: the measurement of tick k.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[repr(C)]
-#[type_name("dp.v1.Measurement")]
-pub struct Meas {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    /// North, east (m), heading, roll, pitch (rad), tension (N), wind speed (m/s), the
-    /// direction the wind comes from (rad).
-    pub values: [f64; 8],
+impl<T> Tick<T> {
+    /// Tick `tick` carrying `body` (the port stamps it when it sends).
+    pub fn new(tick: u64, body: T) -> Self {
+        Self {
+            tick,
+            stamp_ns: 0,
+            step_ns: 0,
+            body,
+        }
+    }
+
+    /// The same with the step's duration.
+    pub fn timed(mut self, step_ns: u64) -> Self {
+        self.step_ns = step_ns;
+        self
+    }
 }
+
+/// A body a [`Tick`] may carry, with the wire type name of its payload.
+///
+/// # Safety
+/// The type must be `#[repr(C)]`, made only of `f64`, `u64`, `u32` fields, arrays of them,
+/// `#[repr(C)]` enums and structs of the same (no pointers, references or heap data): its
+/// bytes must mean the same in another process.
+pub unsafe trait Body: Copy {
+    /// The iceoryx2 type name of `Tick<Self>` (`dp.v1.Truth`).
+    const TYPE_NAME: &'static str;
+}
+
+// SAFETY: `PlantOutput`, `Measurement`, `Actuation` and `Estimated` are `#[repr(C)]` structs
+// of f64/u64 fields, f64 arrays and nalgebra fixed vectors (`#[repr(C)]` over a
+// `#[repr(transparent)]` array), `#[repr(C)]` sub-structs of the same, a `#[repr(C)]` enum and
+// a `FixedText` (a u32 and a byte array): no pointers. `layout::payloads` lists every byte.
+unsafe impl Body for PlantOutput {
+    const TYPE_NAME: &'static str = "dp.v1.Truth";
+}
+unsafe impl Body for Measurement {
+    const TYPE_NAME: &'static str = "dp.v1.Measurement";
+}
+unsafe impl Body for Estimated {
+    const TYPE_NAME: &'static str = "dp.v1.Estimate";
+}
+unsafe impl Body for Actuation {
+    const TYPE_NAME: &'static str = "dp.v1.Command";
+}
+
+// SAFETY: `Tick<T>` is `#[repr(C)]` of three u64 and a `Body` (see [`Body`]).
+unsafe impl<T: Body> ZeroCopySend for Tick<T> {
+    unsafe fn type_name() -> &'static str {
+        T::TYPE_NAME
+    }
+}
+
+/// Plant → sensors, controller (truth feedback) and recorder: the truth at tick k; `step_ns`
+/// is the plant's sub-steps of the tick.
+pub type Truth = Tick<PlantOutput>;
+
+/// Sensors → observer, controller and recorder: the measurement of tick k.
+pub type Meas = Tick<Measurement>;
+
+/// Observer → controller and recorder: the estimate after the observer step of tick k;
+/// `step_ns` is the observer step in the observer process.
+pub type Est = Tick<Estimated>;
+
+/// Controller → plant, observer and recorder: the command of tick k.
+pub type Ctl = Tick<Actuation>;
 
 /// What an estimate message carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
@@ -59,61 +107,79 @@ pub enum EstStatus {
     Diverged = 2,
 }
 
-/// Observer → controller and recorder: the estimate after the observer step of tick k.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+/// The body of an estimate message: the observer's [`Estimate`] (η̂, ν̂, b̂, the crane load,
+/// k0, the innovation, the crane load at the set-point, ξ̂ and the low-passed roll and pitch:
+/// with η̂, ν̂, b̂ the observer's whole state, from which a shadow observer restarts) and
+/// whether it is one.
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
-#[type_name("dp.v1.Estimate")]
-pub struct Est {
-    pub tick: u64,
-    pub stamp_ns: u64,
+pub struct Estimated {
     pub status: EstStatus,
-    /// η̂ (3), ν̂ (3), b̂ (3), crane load (3), k0, innovation (3), crane load at the set-point (3),
-    /// the wave-filter state ξ̂ (6) and the low-passed roll and pitch (2): with η̂, ν̂, b̂ the
-    /// observer's whole state, from which a shadow observer restarts.
-    pub values: [f64; EST_VALUES],
     /// Version of the gain set this step used.
     pub gains_version: u64,
-    /// Duration of the observer step in the observer process (ns).
-    pub step_ns: u64,
+    /// Read only when `status` is valid.
+    pub estimate: Estimate,
     /// Why the observer diverged (the full reference-runner message, so both runners log the
     /// same error).
     pub fault: FixedText<512>,
 }
 
-/// Number of f64 values in an estimate message.
-pub const EST_VALUES: usize = 27;
+impl Est {
+    fn with_status(tick: u64, status: EstStatus) -> Self {
+        Tick::new(
+            tick,
+            Estimated {
+                status,
+                gains_version: 0,
+                estimate: Estimate::default(),
+                fault: FixedText::default(),
+            },
+        )
+    }
 
-/// Controller → plant, observer and recorder: the command of tick k.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[repr(C)]
-#[type_name("dp.v1.Command")]
-pub struct Ctl {
-    pub tick: u64,
-    pub stamp_ns: u64,
-    pub tau: [f64; 3],
-    pub feedforward: [f64; 3],
-    pub integral: [f64; 3],
-    pub demands: [f64; MAX_UNITS],
+    /// A valid estimate of tick `tick`, made with gain set `gains_version`.
+    pub fn valid(tick: u64, estimate: Estimate, gains_version: u64) -> Self {
+        let mut e = Self::with_status(tick, EstStatus::Valid);
+        e.body.estimate = estimate;
+        e.body.gains_version = gains_version;
+        e
+    }
+
+    /// The run has no observer.
+    pub fn absent(tick: u64) -> Self {
+        Self::with_status(tick, EstStatus::Absent)
+    }
+
+    /// The observer diverged: `why` is shown to the user.
+    pub fn diverged(tick: u64, why: &str) -> Self {
+        let mut e = Self::with_status(tick, EstStatus::Diverged);
+        e.body.fault = FixedText::new(why);
+        e
+    }
+
+    /// The estimate, if the message carries a valid one.
+    pub fn estimate(&self) -> Option<Estimate> {
+        (self.body.status == EstStatus::Valid).then_some(self.body.estimate)
+    }
 }
 
-/// Number of f64 values in a gain set: ω_o 3, λ 3, K1 18, K2 9, T_b 3, K3 9, K4 9, K5 9, q 9,
-/// attitude low-pass 1.
-pub const GAIN_VALUES: usize = 73;
-
-/// TUI → observer: a new gain set, to be adopted at the next tick boundary.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+/// TUI → observer: a new gain set, to be adopted at the next tick boundary. The set is the
+/// one gains type as it is ([`ObserverGains`]); the observer checks it
+/// ([`ObserverGains::check`]) before it adopts it.
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
-#[type_name("dp.v1.GainUpdate")]
 pub struct GainUpdate {
     /// Increasing version chosen by the sender.
     pub version: u64,
-    pub values: [f64; GAIN_VALUES],
-    /// 0 literal, 1 mass-scaled.
-    pub scaling: u32,
-    /// 0 additive, 1 relative.
-    pub k5_form: u32,
-    /// 0 rotation, 1 printed, 2 none.
-    pub tip_correction: u32,
+    pub gains: ObserverGains,
+}
+
+// SAFETY: `#[repr(C)]` of a u64 and `ObserverGains`, a `#[repr(C)]` struct of f64 arrays and
+// `Switch` codes (`#[repr(transparent)]` u32): no pointers.
+unsafe impl ZeroCopySend for GainUpdate {
+    unsafe fn type_name() -> &'static str {
+        "dp.v1.GainUpdate"
+    }
 }
 
 /// Observer → TUI and recorder: whether a gain update was adopted, and from which tick.

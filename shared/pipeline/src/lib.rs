@@ -12,7 +12,6 @@
 
 pub mod bench;
 pub mod child;
-pub mod gains;
 pub mod launcher;
 pub mod recorder;
 pub mod roles;

@@ -125,8 +125,8 @@ impl Rows {
         if t.tick != k || m.tick != k || e.tick != k {
             return None;
         }
-        if e.status == EstStatus::Diverged {
-            return Some(Next::Diverged(e.fault.as_str().to_string()));
+        if e.body.status == EstStatus::Diverged {
+            return Some(Next::Diverged(e.body.fault.as_str().to_string()));
         }
         let c = self.ctl.front()?;
         if c.tick != k {
@@ -134,12 +134,12 @@ impl Rows {
         }
         let r = TickRecord {
             tick: k,
-            truth: t.to_output(),
-            meas: m.to_measurement(),
-            est: e.to_estimate(),
-            act: c.to_actuation(),
+            truth: t.body,
+            meas: m.body,
+            est: e.estimate(),
+            act: c.body,
         };
-        let gains_version = e.gains_version;
+        let gains_version = e.body.gains_version;
         let raw = (
             self.truth.pop_front()?,
             self.meas.pop_front()?,

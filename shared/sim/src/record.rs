@@ -59,8 +59,8 @@ fn truth_columns() -> Vec<(&'static str, Getter)> {
         ("r", |r| r.truth.nu[5]),
     ];
     c.extend([
-        ("wind_speed", (|r: &TickRecord| r.truth.wind.0) as Getter),
-        ("wind_from", |r| r.truth.wind.1),
+        ("wind_speed", (|r: &TickRecord| r.truth.wind[0]) as Getter),
+        ("wind_from", |r| r.truth.wind[1]),
     ]);
     c.extend(six!("wind", wind));
     c.extend(six!("wave1", wave1));

@@ -2,9 +2,7 @@
 //! with the design parameters K1, K2 may follow (ζ_n, ω_c and the gain rule), the table rows
 //! that show it, stepping, and the checks a gain set must pass before it is sent or saved.
 
-use dp_config::gains::{
-    Gains, Injection, InjectionForm, K5Form, Mat3, ResolvedGains, Scaling, TipCorrection, injection_from_design,
-};
+use dp_config::gains::{Gains, Injection, InjectionForm, Mat3, ObserverGains, UnknownCode, injection_from_design};
 
 /// The design parameters of K1, K2 (Fossen & Strand 1999 gain rule, per DOF).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,7 +16,7 @@ pub struct Design {
 /// A complete gain set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GainSet {
-    pub gains: ResolvedGains,
+    pub gains: ObserverGains,
     /// `Some`: K1, K2 follow the gain rule from these parameters (the file form "design");
     /// `None`: K1, K2 are matrices in their own right.
     pub design: Option<Design>,
@@ -166,7 +164,7 @@ impl GainSet {
     }
 
     /// A gain set received as matrices (e.g. from a GainAck).
-    pub fn from_resolved(gains: ResolvedGains) -> Self {
+    pub fn from_resolved(gains: ObserverGains) -> Self {
         Self { gains, design: None }
     }
 
@@ -236,11 +234,11 @@ impl GainSet {
             Field::Tb => n(g.t_b[col]),
             Field::K3(r) => n(g.k3[r][col]),
             Field::K4(r) => n(g.k4[r][col]),
-            Field::Scaling => CellValue::Switch(g.scaling.as_str()),
+            Field::Scaling => CellValue::Switch(g.scaling.name()),
             Field::K5(r) => n(g.k5[r][col]),
-            Field::K5Form => CellValue::Switch(g.k5_form.as_str()),
+            Field::K5Form => CellValue::Switch(g.k5_form.name()),
             Field::Q(r) => n(g.q[r][col]),
-            Field::Tip => CellValue::Switch(g.tip_correction.as_str()),
+            Field::Tip => CellValue::Switch(g.tip_correction.name()),
             Field::AttitudeLowpass => n(g.attitude_lowpass_s),
         }
     }
@@ -302,24 +300,9 @@ impl GainSet {
                     self.apply_rule();
                 }
             }
-            Field::Scaling => {
-                g.scaling = match g.scaling {
-                    Scaling::Literal => Scaling::MassScaled,
-                    Scaling::MassScaled => Scaling::Literal,
-                }
-            }
-            Field::K5Form => {
-                g.k5_form = match g.k5_form {
-                    K5Form::Additive => K5Form::Relative,
-                    K5Form::Relative => K5Form::Additive,
-                }
-            }
-            Field::Tip => {
-                let order = [TipCorrection::Rotation, TipCorrection::Printed, TipCorrection::None];
-                let i = order.iter().position(|t| *t == g.tip_correction).unwrap_or(0);
-                let j = if forward { (i + 1) % 3 } else { (i + 2) % 3 };
-                g.tip_correction = order[j];
-            }
+            Field::Scaling => g.scaling = g.scaling.step(forward),
+            Field::K5Form => g.k5_form = g.k5_form.step(forward),
+            Field::Tip => g.tip_correction = g.tip_correction.step(forward),
             _ => {}
         }
     }
@@ -363,9 +346,10 @@ impl GainSet {
         self.set(field, col, round_sig(v + delta));
     }
 
-    /// The gain file this set is written as (the form follows `design`).
-    pub fn to_file(&self, description: &str) -> Gains {
-        let mut file = self.gains.to_gain_file(description);
+    /// The gain file this set is written as (the form follows `design`); a switch with an
+    /// unknown code (from another process's acknowledgement) has no file form.
+    pub fn to_file(&self, description: &str) -> Result<Gains, UnknownCode> {
+        let mut file = self.gains.to_gain_file(description)?;
         if let Some(d) = self.design {
             file.injection = Injection {
                 form: InjectionForm::Design,
@@ -375,13 +359,14 @@ impl GainSet {
                 omega_c_rad_s: Some(d.omega_c),
             };
         }
-        file
+        Ok(file)
     }
 
-    /// The one gain check ([`Gains::check`]) of the set in its file form: what a running
-    /// observer refuses is refused here before it is sent.
+    /// The one gain check ([`Gains::check`]) of the set in its file form (the design form's
+    /// rules too): what a running observer refuses is refused here before it is sent. A set
+    /// without a file form is refused by [`ObserverGains::check`] for its switch codes.
     pub fn check(&self) -> Check {
-        self.to_file("").check()
+        self.to_file("").map_or_else(|_| self.gains.check(), |f| f.check())
     }
 }
 
@@ -435,7 +420,7 @@ mod tests {
         s.step(Field::Lambda, 0, 0.01, false);
         assert_eq!(s.gains.lambda[0], 0.396);
         s.step(Field::Tip, 0, 0.1, false);
-        assert_eq!(s.gains.tip_correction, TipCorrection::None);
+        assert_eq!(s.gains.tip_correction, dp_config::gains::TipCorrection::None.into());
     }
 
     #[test]
@@ -463,11 +448,11 @@ mod tests {
     #[test]
     fn the_file_form_follows_the_design_switch() {
         let mut s = GainSet::from_file(&default_file());
-        let f = s.to_file("x");
+        let f = s.to_file("x").unwrap();
         assert_eq!(f.injection.form, InjectionForm::Matrices);
         assert_eq!(f.resolve(), s.gains);
         s.cycle(Field::InjectionForm, true);
-        let f = s.to_file("x");
+        let f = s.to_file("x").unwrap();
         assert_eq!(f.injection.form, InjectionForm::Design);
         assert_eq!(f.resolve(), s.gains);
         assert_eq!(GainSet::from_file(&f), s);

@@ -314,7 +314,7 @@ impl App {
             link: None,
         };
         // The shadow starts with the draft, the replay's active observer with the gains in use.
-        let (in_use, draft) = (app.editor.in_use.gains.clone(), app.editor.draft.gains.clone());
+        let (in_use, draft) = (app.editor.in_use.gains, app.editor.draft.gains);
         app.tuning.set_in_use(&in_use);
         app.tuning.set_draft(&draft);
         app

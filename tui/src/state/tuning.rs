@@ -11,7 +11,7 @@
 //! In replay (`dp tui --replay`) there is no observer process: the active observer also runs
 //! here, on the logged rows, with the gains in use.
 
-use dp_config::gains::ResolvedGains;
+use dp_config::gains::ObserverGains;
 use dp_model::Vec3;
 use dp_model::observer::{Estimate, Observer};
 use dp_model::sensors::Measurement;
@@ -77,7 +77,7 @@ pub struct Tuning {
     pub replay: bool,
     pub shadow: Option<Observer>,
     /// The gains the shadow runs with (the last valid draft).
-    pub shadow_gains: Option<ResolvedGains>,
+    pub shadow_gains: Option<ObserverGains>,
     pub last_tick: Option<u64>,
     /// The active estimate of the newest row.
     pub last_active: Option<Estimate>,
@@ -116,7 +116,7 @@ impl Tuning {
         let longest = tuning::WINDOWS_S[tuning::WINDOWS_S.len() - 1];
         let mut t = Self {
             local_active: if replay { template.clone() } else { None },
-            shadow_gains: template.as_ref().map(|o| o.gains().clone()),
+            shadow_gains: template.as_ref().map(|o| *o.gains()),
             template,
             dt,
             scenario_omega_p,
@@ -160,35 +160,39 @@ impl Tuning {
     }
 
     /// A new draft (valid): the shadow runs with it from the next row, state kept.
-    pub fn set_draft(&mut self, gains: &ResolvedGains) {
-        self.shadow_gains = Some(gains.clone());
+    ///
+    /// Here and below, a set whose switch codes the observer refuses (only an outside
+    /// observer's acknowledgement can carry one) leaves an observer's gains as they were;
+    /// the gain check has said why.
+    pub fn set_draft(&mut self, gains: &ObserverGains) {
+        self.shadow_gains = Some(*gains);
         if let Some(s) = self.shadow.as_mut() {
-            s.set_gains(gains);
+            let _ = s.set_gains(gains);
         }
         self.response_draft = self.response(gains);
     }
 
     /// The gains in use changed (acknowledged, or applied in replay).
-    pub fn set_in_use(&mut self, gains: &ResolvedGains) {
+    pub fn set_in_use(&mut self, gains: &ObserverGains) {
         self.in_use_omega_o = gains.omega_o;
         if let Some(a) = self.local_active.as_mut() {
-            a.set_gains(gains);
+            let _ = a.set_gains(gains);
         }
         self.response_active = self.response(gains);
     }
 
     /// Both responses, for the gains in use and the draft.
-    pub fn responses(&mut self, in_use: &ResolvedGains, draft: &ResolvedGains) {
+    pub fn responses(&mut self, in_use: &ObserverGains, draft: &ObserverGains) {
         self.response_active = self.response(in_use);
         self.response_draft = self.response(draft);
     }
 
-    fn response(&self, gains: &ResolvedGains) -> Vec<Response> {
+    fn response(&self, gains: &ObserverGains) -> Vec<Response> {
         let Some(t) = &self.template else {
             return Vec::new();
         };
         let mut o = t.clone();
-        o.set_gains(gains);
+        let _ = o.set_gains(gains);
         let grid = tuning::log_grid(RESPONSE_FROM, RESPONSE_TO, RESPONSE_POINTS);
         tuning::frequency_response(&o.spec(), self.k0, &grid).unwrap_or_default()
     }
@@ -201,7 +205,7 @@ impl Tuning {
         };
         let mut o = t.clone();
         if let Some(g) = &self.shadow_gains {
-            o.set_gains(g);
+            let _ = o.set_gains(g);
         }
         o.restore(e);
         self.shadow = Some(o);
@@ -212,8 +216,8 @@ impl Tuning {
     }
 
     /// Reverting: the shadow takes the gains in use and the active observer's newest state.
-    pub fn revert(&mut self, in_use: &ResolvedGains) {
-        self.shadow_gains = Some(in_use.clone());
+    pub fn revert(&mut self, in_use: &ObserverGains) {
+        self.shadow_gains = Some(*in_use);
         self.response_draft = self.response(in_use);
         if let (Some(e), Some(k)) = (self.last_active, self.last_tick) {
             self.restart_shadow(k, &e, "reverted: restarted from the active observer".into());
@@ -272,7 +276,7 @@ impl Tuning {
                 // Replay starts both observers from the same set-up at the first row.
                 let mut o = self.template.clone().expect("checked");
                 if let Some(g) = &self.shadow_gains {
-                    o.set_gains(g);
+                    let _ = o.set_gains(g);
                 }
                 self.shadow = Some(o);
             }

@@ -50,11 +50,10 @@ fn step_apply_and_ack_adopts_the_gains_at_the_reported_tick() {
         panic!("apply must publish");
     };
     assert_eq!(msg.version, 1);
-    // K2 starts after ω_o (3), λ (3) and K1 (18).
-    assert_eq!(msg.values[24], 1.1);
-    assert_eq!(msg.to_gains().unwrap(), a.editor.draft.gains);
+    assert_eq!(msg.gains.k2[0][0], 1.1);
+    assert_eq!(msg.gains, a.editor.draft.gains);
     assert_eq!(a.editor.sent.len(), 1);
-    let sent = a.editor.draft.gains.clone();
+    let sent = a.editor.draft.gains;
     update(&mut a, Action::GainAck(Box::new(ack(1, 1234, true, &sent))));
     assert!(a.editor.sent.is_empty());
     assert_eq!(a.editor.in_use, a.editor.draft);
@@ -243,7 +242,7 @@ fn save_is_an_effect_and_its_outcome_a_message() {
 #[test]
 fn acks_of_other_clients_and_refusals() {
     let mut a = app();
-    let mut other = a.editor.in_use.gains.clone();
+    let mut other = a.editor.in_use.gains;
     other.q[0][0] = 0.5;
     update(&mut a, Action::GainAck(Box::new(ack(7, 50, true, &other))));
     assert_eq!(a.editor.in_use.gains.q[0][0], 0.5);
@@ -328,7 +327,7 @@ mod shadow {
     use dp_model::sensors::Measurement;
     use dp_model::{Mat3, Vec3};
 
-    fn template(gains: &dp_config::gains::ResolvedGains) -> Observer {
+    fn template(gains: &dp_config::gains::ObserverGains) -> Observer {
         let m = Mat3::new(2.6415e7, 0.0, 0.0, 0.0, 3.9720e7, 1.2129e7, 0.0, 1.2129e7, 7.6400e10);
         let d = Mat3::from_diagonal(&Vec3::new(4.759e5, 3.588e5, 3.442e9));
         Observer::new(gains, m, d, Vec3::zeros(), None).unwrap()
@@ -337,7 +336,7 @@ mod shadow {
     /// An app with a shadow, and its "observer process".
     fn setup() -> (App, Observer) {
         let mut a = app();
-        let g = a.editor.in_use.gains.clone();
+        let g = a.editor.in_use.gains;
         a.tuning = Tuning::new(Some(template(&g)), 0.1, Some(0.8), false);
         a.tuning.set_in_use(&g);
         a.tuning.set_draft(&g);
@@ -422,8 +421,8 @@ mod shadow {
         let Some(Effect::PublishGains(msg)) = update(&mut a, ch('a')) else {
             panic!("nothing sent")
         };
-        let sent = msg.to_gains().unwrap();
-        o.set_gains(&sent);
+        let sent = msg.gains;
+        o.set_gains(&sent).unwrap();
         update(&mut a, Action::GainAck(Box::new(ack(msg.version, 900, true, &sent))));
         feed(&mut a, &mut o, 900..1500, msg.version);
         a.tuning.refresh_figures();
@@ -506,7 +505,7 @@ fn the_sea_peak_becomes_a_draft_and_its_version_carries_it() {
     let Some(Effect::PublishGains(msg)) = update(&mut a, ch('a')) else {
         panic!("nothing sent: {:?}", a.message)
     };
-    let sent = msg.to_gains().unwrap();
+    let sent = msg.gains;
     update(&mut a, Action::GainAck(Box::new(ack(msg.version, 7000, true, &sent))));
     // The first row of the new version, after the ack.
     let e = a.tuning.last_active.unwrap();
@@ -540,7 +539,7 @@ fn replay_plays_pauses_and_seeks() {
     use crate::tests_support::{s175_observer, tick_rows};
     let replay_app = || {
         let mut a = app();
-        let g = a.editor.in_use.gains.clone();
+        let g = a.editor.in_use.gains;
         a.tuning = Tuning::new(Some(s175_observer(&g)), 0.1, Some(0.8), true);
         a.tuning.set_in_use(&g);
         a.tuning.set_draft(&g);

@@ -288,7 +288,7 @@ pub(super) fn gain_lines(set: &GainSet) -> Vec<(String, String)> {
             v.push(("K2 diag".into(), diag(&g.k2)));
         }
     }
-    let (scaling, k5_form) = (g.scaling.as_str(), g.k5_form.as_str());
+    let (scaling, k5_form) = (g.scaling.name(), g.k5_form.name());
     v.push(("T_b".into(), vec3(&g.t_b)));
     v.push(("K3 diag".into(), format!("{} ({scaling})", diag(&g.k3))));
     v.push(("K4 diag".into(), diag(&g.k4)));

@@ -43,7 +43,7 @@ fn gain_editor() {
     }
     press(&mut app, KeyCode::Char('+'));
     press(&mut app, KeyCode::Char('a'));
-    let sent = app.editor.draft.gains.clone();
+    let sent = app.editor.draft.gains;
     update(&mut app, Action::GainAck(Box::new(ack(1, 412, true, &sent))));
     // A second edit, not applied, that breaks the passivity ordering in sway.
     press(&mut app, KeyCode::Right);
@@ -121,7 +121,7 @@ fn terminal_too_small() {
 #[test]
 fn no_color_uses_no_colour_and_tells_lines_apart_by_marks() {
     let mut app = filled_app(60.0);
-    let sent = app.editor.draft.gains.clone();
+    let sent = app.editor.draft.gains;
     update(&mut app, Action::GainAck(Box::new(ack(1, 10, false, &sent))));
     for tab in ['1', '2', '3', '4'] {
         press(&mut app, KeyCode::Char(tab));

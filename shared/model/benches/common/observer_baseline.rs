@@ -8,7 +8,7 @@
 //!
 //! Not used by any runner.
 
-use dp_config::gains::{K5Form, ResolvedGains, Scaling, TipCorrection};
+use dp_config::gains::{K5Form, ObserverGains, Scaling, TipCorrection};
 use dp_model::math::{self, Mat3, Vec3, ssa};
 use dp_model::observer::{CraneGeometry, Divergence, Estimate};
 use dp_model::sensors::Measurement;
@@ -65,7 +65,7 @@ pub struct BaselineObserver {
 impl BaselineObserver {
     /// Same arguments as [`dp_model::observer::Observer::new`]; `m` and `d` row-major 3×3.
     pub fn new(
-        g: &ResolvedGains,
+        g: &ObserverGains,
         m: &[[f64; 3]; 3],
         d: &[[f64; 3]; 3],
         eta_ref: [f64; 3],
@@ -83,7 +83,7 @@ impl BaselineObserver {
             aw[(i + 3, i)] = stiffness[i];
             aw[(i + 3, i + 3)] = damping[i];
         }
-        let scale = match g.scaling {
+        let scale = match g.scaling.get().expect("a known scaling") {
             Scaling::Literal => DMatrix::identity(3, 3),
             Scaling::MassScaled => DMatrix::from_diagonal(&m.diagonal()),
         };
@@ -95,9 +95,9 @@ impl BaselineObserver {
             k4: &scale * dm(3, 3, |i, j| g.k4[i][j]),
             tb_inv: DVector::from_fn(3, |i, _| 1.0 / g.t_b[i]),
             k5: dm(3, 3, |i, j| g.k5[i][j]),
-            k5_form: g.k5_form,
+            k5_form: g.k5_form.get().expect("a known K5 form"),
             q: dm(3, 3, |i, j| g.q[i][j]),
-            tip_correction: g.tip_correction,
+            tip_correction: g.tip_correction.get().expect("a known tip correction"),
             attitude_tc: g.attitude_lowpass_s,
             m_inv,
             d: dm(3, 3, |i, j| d[i][j]),

@@ -5,7 +5,6 @@
 use super::LaunchOptions;
 use super::spawn::{Proc, reap_exited, stopping};
 use super::split::{Link, Plan, check_ports};
-use crate::gains::to_toml;
 use crate::recorder::{Batch, LiveRecorder};
 use anyhow::{Result, anyhow, bail};
 use dp_msgs::{Channel, FixedText, GainAck, Latency, ProcessState, Role, RunCommand, RunControl, Status};
@@ -372,17 +371,11 @@ impl<'a, 'r> Supervisor<'a, 'r> {
         self.ports.latency.drain(|m| state.latency.add(m))?;
         self.ports.ack.drain(|a| {
             if a.accepted == 1 {
-                let g = a.gains.to_gains();
+                let about = format!("gain set version {} adopted from tick {}", a.version, a.tick);
                 state.gain_changes.push(GainChange {
                     tick: a.tick,
                     version: a.version,
-                    gains_toml: match g {
-                        Ok(g) => to_toml(
-                            &g,
-                            &format!("gain set version {} adopted from tick {}", a.version, a.tick),
-                        ),
-                        Err(e) => format!("# {e}\n"),
-                    },
+                    gains_toml: a.gains.gains.to_toml(&about),
                 });
             }
         })?;

@@ -134,7 +134,7 @@ impl Stage for Running {
         // A refused estimate may carry a status code no variant has: its status is not read.
         let estimate = match cx.refused {
             Some(r) => Some(self.hold.refused(k, r, cx)?),
-            None if est.status == EstStatus::Diverged => {
+            None if est.body.status == EstStatus::Diverged => {
                 return Ok(Flow::End {
                     output: None,
                     failed: None,
@@ -142,17 +142,17 @@ impl Stage for Running {
                 });
             }
             None => {
-                let e = est.to_estimate();
+                let e = est.estimate();
                 self.hold.valid(k, e, cx);
                 e
             }
         };
         let truth = self.truth.take(k, "Est", k)?;
         let act = match self.stage.as_mut() {
-            Some(s) => s.step(&truth.to_output(), estimate.as_ref()),
+            Some(s) => s.step(&truth.body, estimate.as_ref()),
             None => Actuation::default(),
         };
-        Ok(Flow::Publish(Ctl::from_actuation(k, &act)))
+        Ok(Flow::Publish(Ctl::new(k, act)))
     }
 
     fn between(&mut self) -> Result<()> {

@@ -8,7 +8,6 @@
 //! their publisher is still delivering them to its subscribers one by one, a few µs away.
 
 use crate::child::{ChildArgs, Process};
-use crate::gains::check_update;
 use anyhow::Result;
 use dp_model::Vec3;
 use dp_model::observer::Observer;
@@ -41,18 +40,25 @@ impl GainState {
                         u.version, self.version
                     ))
                 } else {
-                    check_update(u).map_err(|e| e.to_string())
+                    // The one gain check (what the TUI refuses before it sends), then the
+                    // switch codes as the observer reads them.
+                    (u.gains.check().into_result().map(|_| ()))
+                        .map_err(|e| e.to_string())
+                        .and_then(|()| o.set_gains(&u.gains).map_err(|e| e.to_string()))
                 };
                 match verdict {
-                    Ok(g) => {
-                        o.set_gains(&g);
+                    Ok(()) => {
                         self.version = u.version;
-                        (true, format!("version {} adopted from tick {k}", u.version), Some(g))
+                        (
+                            true,
+                            format!("version {} adopted from tick {k}", u.version),
+                            Some(*o.gains()),
+                        )
                     }
                     Err(why) => (
                         false,
                         format!("version {} refused, gains unchanged: {why}", u.version),
-                        Some(o.gains().clone()),
+                        Some(*o.gains()),
                     ),
                 }
             }
@@ -63,7 +69,10 @@ impl GainState {
             accepted: accepted as u32,
             message: FixedText::new(&message),
             // The gains in force after this update (the refused set is not echoed).
-            gains: running.map_or(*u, |g| GainUpdate::from_gains(self.version, &g)),
+            gains: running.map_or(*u, |gains| GainUpdate {
+                version: self.version,
+                gains,
+            }),
         }
     }
 }
@@ -133,13 +142,13 @@ impl Stage for Running<'_> {
         let tau = if k == 0 {
             Vec3::zeros()
         } else {
-            Vec3::from(self.ctl.take(k - 1, "Meas", k)?.tau)
+            Vec3::from(self.ctl.take(k - 1, "Meas", k)?.body.command.tau)
         };
-        let t = self.truth.take(k, "Meas", k)?.t;
+        let t = self.truth.take(k, "Meas", k)?.body.t;
         let Some(stage) = self.stage.as_mut() else {
             return Ok(Flow::Publish(Est::absent(k)));
         };
-        let m = meas.to_measurement();
+        let m = meas.body;
         let t0 = dp_msgs::monotonic_ns();
         let r = stage.step(&m, &tau, k, t);
         let step_ns = dp_msgs::monotonic_ns().saturating_sub(t0);
@@ -149,7 +158,7 @@ impl Stage for Running<'_> {
         }
         cx.lat.record(LatencySource::ObserverStep, step_ns);
         Ok(match r {
-            Ok(e) => Flow::Publish(Est::from_estimate(k, &e, self.gains.version, step_ns)),
+            Ok(e) => Flow::Publish(Est::valid(k, e, self.gains.version).timed(step_ns)),
             Err(e) => {
                 let why = e.to_string();
                 Flow::End {

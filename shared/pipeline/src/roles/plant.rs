@@ -53,16 +53,16 @@ impl Stage for PlantRole {
 
     fn lead(&mut self) -> Option<Lead<Truth>> {
         Some(Lead {
-            first: Truth::from_output(0, &self.stage.output(), 0),
+            first: Truth::new(0, self.stage.output()).timed(0),
             period_s: self.period_s,
         })
     }
 
     fn step(&mut self, k: u64, ctl: &Ctl, cx: &mut StepCx) -> Result<Flow<Truth>> {
         let t0 = dp_msgs::monotonic_ns();
-        self.stage.advance(&ctl.demands);
+        self.stage.advance(&ctl.body.demands);
         let step_ns = dp_msgs::monotonic_ns().saturating_sub(t0);
         cx.lat.record(LatencySource::PlantTick, step_ns);
-        Ok(Flow::Publish(Truth::from_output(k + 1, &self.stage.output(), step_ns)))
+        Ok(Flow::Publish(Truth::new(k + 1, self.stage.output()).timed(step_ns)))
     }
 }

@@ -41,7 +41,7 @@ impl Stage for SensorsRole {
     }
 
     fn step(&mut self, k: u64, truth: &Truth, _: &mut StepCx) -> Result<Flow<Meas>> {
-        let m = self.stage.step(&truth.to_output());
-        Ok(Flow::Publish(Meas::from_measurement(k, &m)))
+        let m = self.stage.step(&truth.body);
+        Ok(Flow::Publish(Meas::new(k, m)))
     }
 }
