@@ -82,6 +82,11 @@ pub struct PlantSetup {
     /// `fluid_memory`).
     #[serde(default)]
     pub hydrodynamics: Option<crate::vessel::Hydrodynamics>,
+    /// Drop the data's heave–pitch restoring coupling (C35 = C53 = 0): an experiment of
+    /// docs/reproduction.md "Calm water", not a reading of the paper (its eq. 1 takes G from
+    /// the data).
+    #[serde(default)]
+    pub drop_heave_pitch_coupling: bool,
 }
 
 fn default_vessel() -> PathBuf {
@@ -264,6 +269,13 @@ pub struct CraneLoad {
     pub ramp_up_s: [f64; 2],
     #[serde(default = "default_ramp_down")]
     pub ramp_down_s: [f64; 2],
+    /// Whether the wire's upper end, the crane tip, moves with the vessel's pitch
+    /// (R_nb(φ, θ, ψ) r_ct, the default: a rigid crane on a pitching hull) or not
+    /// (R_nb(φ, 0, ψ) r_ct: a wire that does not see the pitch, the reading of the paper's
+    /// "the pitch angle … can be neglected"; an experiment of docs/reproduction.md "Calm
+    /// water", not a physical option).
+    #[serde(default = "yes")]
+    pub tip_moves_with_pitch: bool,
 }
 
 fn default_ramp_up() -> [f64; 2] {
@@ -301,6 +313,12 @@ pub struct Sensors {
     /// (assumptions: an ultrasonic anemometer's ±0.1 m/s and ±2°; the paper gives none).
     #[serde(default = "default_wind_sigma")]
     pub wind_sigma: [f64; 2],
+    /// Where the position reference (the GNSS antenna) sits on the vessel: body axes from the
+    /// body origin (m; x forward, y starboard, z down). The default, the origin itself, is the
+    /// paper's reading (its position is the origin's); a raised antenna (z < 0) moves with roll
+    /// and pitch, `(R_nb(φ, θ, ψ) r_a)` north and east, as a real one does (docs/model.md).
+    #[serde(default)]
+    pub antenna_body_m: [f64; 3],
 }
 
 fn default_pos_sigma() -> [f64; 3] {
@@ -327,6 +345,7 @@ impl Default for Sensors {
             tension_noise_fraction: default_tension_fraction(),
             tension_noise: default_noise_shape(),
             wind_sigma: default_wind_sigma(),
+            antenna_body_m: [0.0; 3],
         }
     }
 }
@@ -593,6 +612,15 @@ impl Validate for Scenario {
         }
         is.non_negative("sensors.wind_sigma[0]", s.wind_sigma[0], ">= 0 m/s");
         is.range("sensors.wind_sigma[1]", s.wind_sigma[1], 0.0, 0.5, "0 to 0.5 rad");
+        for (i, v) in s.antenna_body_m.iter().enumerate() {
+            is.range(
+                &format!("sensors.antenna_body_m[{i}]"),
+                *v,
+                -200.0,
+                200.0,
+                "-200 to 200 m (on the vessel)",
+            );
+        }
         is.range(
             "sensors.tension_noise_fraction",
             s.tension_noise_fraction,

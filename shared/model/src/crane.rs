@@ -90,6 +90,8 @@ pub struct CraneModel {
     pub ki: f64,
     /// Drum speed of the slack take-up, v_take / r (rad/s, hauling in).
     pub take_up_omega: f64,
+    /// The tip moves with the pitch (R_nb r_ct); `false`: not (R_nb(φ, 0, ψ) r_ct).
+    pub tip_moves_with_pitch: bool,
     pub profile: LoadProfile,
 }
 
@@ -123,6 +125,7 @@ impl CraneModel {
             kp: w.kp,
             ki: w.ki,
             take_up_omega: w.take_up_speed_m_s / w.drum_radius_m,
+            tip_moves_with_pitch: load.tip_moves_with_pitch,
             profile: LoadProfile::new(load, g),
         }
     }
@@ -143,7 +146,14 @@ impl CraneModel {
     #[inline]
     pub fn wire_with(&self, eta: &Vec6, nu: &Vec6, l_ini: f64, l_ini_rate: f64, att: &Attitude, r: &Mat3) -> WireState {
         let r = *r;
-        let tip_ned = Vec3::new(eta[0], eta[1], eta[2]) + r * self.tip_body;
+        // The wire's upper end: the tip as the hull carries it, or (the experiment's reading)
+        // as a hull without its pitch would.
+        let r_tip = if self.tip_moves_with_pitch {
+            r
+        } else {
+            crate::math::rot_nb(eta[3], 0.0, eta[5])
+        };
+        let tip_ned = Vec3::new(eta[0], eta[1], eta[2]) + r_tip * self.tip_body;
         let d = self.attach_ned - tip_ned;
         let length = d.norm();
         let e = d / length;
@@ -264,8 +274,37 @@ mod tests {
             max_load_t: load_t,
             ramp_up_s: [50.0, 800.0],
             ramp_down_s: [1000.0, 1750.0],
+            tip_moves_with_pitch: true,
         };
         CraneModel::new(&vessel, [-115.0, 0.0, -79.282032302755], &load, 9.81, [0.0; 3])
+    }
+
+    #[test]
+    fn a_pitched_tip_tilts_the_wire_unless_the_reading_drops_the_pitch() {
+        // Bow up 0.011 rad at the set-point: the rigid crane's tip moves h_tip sin θ ≈ 0.87 m
+        // aft and the wire pulls the hull forward-and-down by F × 0.87 m / l; without the
+        // pitch the tip stays above the attachment and the wire pulls straight down.
+        let mut c = crane(500.0);
+        let f = 500.0e3 * 9.81;
+        let eta = Vec6::new(0.0, 0.0, 0.0, 0.0, 0.011, 0.0);
+        // The winch has hauled in what the stern's sinking (115 m × θ) slackened.
+        let l_ini = c.wire(&eta, &Vec6::zeros(), 70.0, 0.0).length - f / c.wire_stiffness;
+        let w = c.wire(&eta, &Vec6::zeros(), l_ini, 0.0);
+        assert!(w.tension > 0.9 * f, "{}", w.tension);
+        let shift = 79.282032302755 * 0.011f64.sin() - 115.0 * (1.0 - 0.011f64.cos());
+        assert!((w.tip_ned.x - (-115.0 - shift)).abs() < 1e-9, "{}", w.tip_ned.x);
+        assert!(
+            (w.horizontal[0] - w.tension * shift / w.length).abs() < 1e-6 * w.tension,
+            "{:?} {} {}",
+            w.horizontal,
+            w.tension,
+            w.length
+        );
+        c.tip_moves_with_pitch = false;
+        let w = c.wire(&eta, &Vec6::zeros(), 70.0 - f / c.wire_stiffness, 0.0);
+        assert!(w.tension > 0.9 * f, "{}", w.tension);
+        assert_eq!(w.tip_ned.x, -115.0);
+        assert!(w.horizontal[0].abs() < 1e-9 * w.tension, "{}", w.horizontal[0]);
     }
 
     #[test]

@@ -150,8 +150,12 @@ impl Plant {
     /// Builds the plant of a scenario with its vessel and data, at rest at the set-point.
     pub fn new(scenario: &Scenario, vessel: &Vessel, data: &VesselData) -> Result<Self, crate::ModelError> {
         let dt = scenario.rates.plant_dt();
-        let model =
+        let mut model =
             VesselModel::new(&data.hydro, vessel.hydrodynamics)?.with_observer_model(vessel.observer_model.as_ref());
+        if scenario.plant.drop_heave_pitch_coupling {
+            model.g_restoring[(2, 4)] = 0.0;
+            model.g_restoring[(4, 2)] = 0.0;
+        }
         let env = &scenario.environment;
         let mut wave_travel = 0.0;
         let waves = match &env.waves {

@@ -40,6 +40,8 @@ pub struct Sensors {
     fraction: f64,
     shape: NoiseShape,
     wind_sigma: [f64; 2],
+    /// The position reference in body axes (m); `None` at the body origin.
+    antenna: Option<crate::Vec3>,
     rng: ChaCha8Rng,
     wind_rng: ChaCha8Rng,
 }
@@ -52,6 +54,7 @@ impl Sensors {
             fraction: cfg.tension_noise_fraction,
             shape: cfg.tension_noise,
             wind_sigma: cfg.wind_sigma,
+            antenna: (cfg.antenna_body_m != [0.0; 3]).then(|| crate::Vec3::from(cfg.antenna_body_m)),
             rng: stream(seed, Stream::Sensors),
             wind_rng: stream(seed, Stream::WindSensor),
         }
@@ -84,6 +87,14 @@ impl Sensors {
         };
         let ws: f64 = StandardNormal.sample(&mut self.wind_rng);
         let wd: f64 = StandardNormal.sample(&mut self.wind_rng);
+        // The antenna's horizontal offset from the origin, R_nb(φ, θ, ψ) r_a (north, east).
+        let (north, east) = match self.antenna {
+            None => (north, east),
+            Some(r) => {
+                let a = crate::math::rot_nb(roll, pitch, heading) * r;
+                (north + a.x, east + a.y)
+            }
+        };
         Measurement {
             north: north + self.sigma[0] * n,
             east: east + self.sigma[1] * e,
@@ -109,6 +120,7 @@ mod tests {
             tension_noise_fraction: 0.02,
             tension_noise: NoiseShape::Uniform,
             wind_sigma: [0.1, 0.03],
+            antenna_body_m: [0.0; 3],
         };
         let mut s = Sensors::new(&cfg, 4);
         let n = 50_000;
@@ -128,5 +140,25 @@ mod tests {
         assert!(((sx / n as f64).sqrt() - 0.05).abs() < 0.002);
         assert!(((sy / n as f64).sqrt() - 0.02).abs() < 0.001);
         assert!(max_t <= 0.02 * 1.0e6 && max_t > 0.019 * 1.0e6, "{max_t}");
+    }
+
+    #[test]
+    fn a_raised_antenna_moves_aft_as_the_bow_rises() {
+        let cfg = SensorsCfg {
+            position_sigma: [0.0; 3],
+            attitude_sigma_rad: [0.0; 2],
+            tension_noise_fraction: 0.0,
+            tension_noise: NoiseShape::Uniform,
+            wind_sigma: [0.0; 2],
+            antenna_body_m: [0.0, 0.0, -79.3],
+        };
+        let mut s = Sensors::new(&cfg, 1);
+        // Bow up 0.011 rad, heading north: the antenna 79.3 m up is h sin θ aft of the origin.
+        let m = s.sample(1.0, 2.0, 0.0, 0.0, 0.011, 1.0e6, [0.0; 2]);
+        assert!((m.north - (1.0 - 79.3 * 0.011f64.sin())).abs() < 1e-12, "{}", m.north);
+        assert!((m.east - 2.0).abs() < 1e-12);
+        // Heading east: the same shift is to the west.
+        let m = s.sample(0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.011, 1.0e6, [0.0; 2]);
+        assert!((m.east + 79.3 * 0.011f64.sin()).abs() < 1e-9, "{}", m.east);
     }
 }
