@@ -228,17 +228,34 @@ impl Tuning {
     /// for the footer when the shadow restarted.
     pub fn row(&mut self, r: &TickRow) -> (Option<Estimate>, Option<Estimate>, Option<String>) {
         self.rows += 1;
-        let mut note = None;
-        let truth3 = r.truth.map(|t| [t[0], t[1], t[2]]);
+        self.record_sea(r);
+        let gap = self.last_tick.is_some_and(|k| r.tick != k + 1) || self.last_tick.is_none();
+        let (active, mut note) = self.active_row(r, gap);
+        let mut shadow_est = None;
+        if self.template.is_some() {
+            let (e, shadow_note) = self.shadow_row(r, active, gap);
+            shadow_est = e;
+            note = shadow_note.or(note);
+        }
+        self.last_tick = Some(r.tick);
+        self.last_active = active;
+        (active, shadow_est, note)
+    }
+
+    /// The measured pose into the sea-state record (the last [`SEA_RECORD_S`]).
+    fn record_sea(&mut self, r: &TickRow) {
         for (buf, v) in self.sea.iter_mut().zip([r.meas.north, r.meas.east, r.meas.heading]) {
             buf.push_back(v);
             if buf.len() as f64 * self.dt > SEA_RECORD_S {
                 buf.pop_front();
             }
         }
-        let gap = self.last_tick.is_some_and(|k| r.tick != k + 1) || self.last_tick.is_none();
-        let missing = self.last_tick.map(|k| (k + 1, r.tick));
-        // The active estimate: from the observer process, or stepped here in replay.
+    }
+
+    /// The active estimate of the row: from the observer process, or stepped here in replay;
+    /// into the active quality window. A note when the local active observer diverged.
+    fn active_row(&mut self, r: &TickRow, gap: bool) -> (Option<Estimate>, Option<String>) {
+        let mut note = None;
         let (active, version) = match (&r.active, self.local_active.as_mut()) {
             (Some((e, v)), _) => (Some(*e), *v),
             (None, Some(a)) => match a.step(&r.meas, &r.ctl_prev, self.dt) {
@@ -253,75 +270,71 @@ impl Tuning {
         };
         if let Some(e) = &active {
             self.k0 = e.k0;
-            let s = Sample::new(
-                [e.eta[0], e.eta[1], e.eta[2]],
-                truth3,
-                [e.innovation[0], e.innovation[1], e.innovation[2]],
-            );
+            let s = sample(e, r);
             if gap && !self.replay && self.last_tick.is_some() {
                 self.active_q.clear();
             }
             self.active_q.push(s);
             self.version_row(version, r, &s);
         }
-        // The shadow: restarted on a gap (live), else stepped on the same inputs.
-        let mut shadow_est = None;
-        if self.template.is_some() {
-            let restart_from = if !self.replay && (gap || self.shadow.is_none()) {
-                active
-            } else {
-                None
-            };
-            if self.replay && self.last_tick.is_none() {
-                // Replay starts both observers from the same set-up at the first row.
-                let mut o = self.template.clone().expect("checked");
-                if let Some(g) = &self.shadow_gains {
-                    let _ = o.set_gains(g);
-                }
-                self.shadow = Some(o);
+        (active, note)
+    }
+
+    /// The shadow on the row: restarted from the active estimate on a gap (live), else stepped
+    /// on the same inputs; into the shadow's quality window. Its estimate, and a note when it
+    /// restarted or diverged.
+    fn shadow_row(&mut self, r: &TickRow, active: Option<Estimate>, gap: bool) -> (Option<Estimate>, Option<String>) {
+        let mut note = None;
+        let restart_from = if !self.replay && (gap || self.shadow.is_none()) {
+            active
+        } else {
+            None
+        };
+        if self.replay && self.last_tick.is_none() {
+            // Replay starts both observers from the same set-up at the first row.
+            let mut o = self.template.clone().expect("checked");
+            if let Some(g) = &self.shadow_gains {
+                let _ = o.set_gains(g);
             }
-            if let Some(e) = restart_from {
-                let why = match missing {
-                    Some((a, b)) if b > a => format!("ticks {a}–{} missing: restarted from the active observer", b - 1),
-                    Some(_) => "ticks out of order: restarted from the active observer".to_string(),
-                    None => "started from the active observer".to_string(),
-                };
-                if missing.is_some() {
-                    note = Some(format!("shadow at tick {}: {why}", r.tick));
-                }
-                self.restart_shadow(r.tick, &e, why);
-                shadow_est = Some(e);
-            } else if let Some(s) = self.shadow.as_mut() {
-                match s.step(&r.meas, &r.ctl_prev, self.dt) {
-                    Ok(e) => shadow_est = Some(e),
-                    Err(why) => {
-                        let why = format!("the shadow diverged ({why})");
-                        self.shadow = None;
-                        match active {
-                            Some(a) if !self.replay => {
-                                note = Some(format!("{why}: restarted from the active observer"));
-                                self.restart_shadow(r.tick, &a, format!("{why}: restarted"));
-                            }
-                            _ => {
-                                note = Some(why.clone());
-                                self.shadow_note = Some(why);
-                            }
+            self.shadow = Some(o);
+        }
+        let mut shadow_est = None;
+        if let Some(e) = restart_from {
+            let missing = self.last_tick.map(|k| (k + 1, r.tick));
+            let why = match missing {
+                Some((a, b)) if b > a => format!("ticks {a}–{} missing: restarted from the active observer", b - 1),
+                Some(_) => "ticks out of order: restarted from the active observer".to_string(),
+                None => "started from the active observer".to_string(),
+            };
+            if missing.is_some() {
+                note = Some(format!("shadow at tick {}: {why}", r.tick));
+            }
+            self.restart_shadow(r.tick, &e, why);
+            shadow_est = Some(e);
+        } else if let Some(s) = self.shadow.as_mut() {
+            match s.step(&r.meas, &r.ctl_prev, self.dt) {
+                Ok(e) => shadow_est = Some(e),
+                Err(why) => {
+                    let why = format!("the shadow diverged ({why})");
+                    self.shadow = None;
+                    match active {
+                        Some(a) if !self.replay => {
+                            note = Some(format!("{why}: restarted from the active observer"));
+                            self.restart_shadow(r.tick, &a, format!("{why}: restarted"));
+                        }
+                        _ => {
+                            note = Some(why.clone());
+                            self.shadow_note = Some(why);
                         }
                     }
                 }
             }
-            if let Some(e) = &shadow_est {
-                self.shadow_steps += 1;
-                self.shadow_q.push(Sample::new(
-                    [e.eta[0], e.eta[1], e.eta[2]],
-                    truth3,
-                    [e.innovation[0], e.innovation[1], e.innovation[2]],
-                ));
-            }
         }
-        self.last_tick = Some(r.tick);
-        self.last_active = active;
-        (active, shadow_est, note)
+        if let Some(e) = &shadow_est {
+            self.shadow_steps += 1;
+            self.shadow_q.push(sample(e, r));
+        }
+        (shadow_est, note)
     }
 
     fn version_row(&mut self, version: u64, r: &TickRow, s: &Sample) {
@@ -409,4 +422,13 @@ impl Tuning {
         s.push_str("  ]\n}\n");
         s
     }
+}
+
+/// An estimate's pose and innovation beside the row's truth, for a quality window.
+fn sample(e: &Estimate, r: &TickRow) -> Sample {
+    Sample::new(
+        [e.eta[0], e.eta[1], e.eta[2]],
+        r.truth.map(|t| [t[0], t[1], t[2]]),
+        [e.innovation[0], e.innovation[1], e.innovation[2]],
+    )
 }
