@@ -3,7 +3,7 @@
 //! comments and test modules left out, has no cycle); the TUI's dependency tree has no plotting,
 //! CSV or runner crate; the four roles share one tick loop (the stage driver) instead of each
 //! writing its own; a gain set's live check (validation + passivity) is written once, in
-//! dp-config's `Gains::check`.
+//! dp-config's `ObserverGains::check`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -300,7 +300,7 @@ fn a_gain_set_is_checked_in_one_place() {
     }
     assert!(
         found.is_empty(),
-        "the gain check (validation + passivity) is written in dp-config's `Gains::check`; also in {found:?}"
+        "the gain check (validation + passivity) is written in dp-config's `ObserverGains::check`; also in {found:?}"
     );
     // Its two users call it.
     for user in ["tui/src/state/gains.rs", "shared/pipeline/src/roles/observer.rs"] {

@@ -3,7 +3,7 @@
 //! (`ffi`) turns it into an `fmi2Status` and a logger message.
 
 use crate::vars::{Causality, N_VARS, Setup, Type, Var, *};
-use dp_config::load::{Issues, Validate};
+use dp_config::load::Issues;
 use dp_model::Vec3;
 use dp_model::observer::Observer;
 use dp_model::sensors::Measurement;
@@ -294,10 +294,7 @@ impl Core {
         }
         let s = Setup::from_values(&self.values);
         let mut is = Issues::default();
-        match s.gains.to_gain_file("") {
-            Ok(file) => file.validate(&mut is),
-            Err(e) => is.push("gains", e.to_string()),
-        }
+        s.gains.validate_values(&mut is);
         let rows = |m: &dp_model::Mat3| [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]);
         dp_config::vessel::check_model_matrix(&mut is, "model.M", &rows(&s.m), true);
         dp_config::vessel::check_model_matrix(&mut is, "model.D", &rows(&s.d), false);

@@ -311,28 +311,20 @@ impl Gains {
         self.resolve().passivity_warnings()
     }
 
-    /// The one check of a gain set sent to a running observer — by the TUI before it applies
-    /// or saves, and by the observer process on every update: the gain file's validation
-    /// (finite, in range, ζ_n > λ, …; [`Validate`]) and the passivity ordering
-    /// ([`ObserverGains::passivity`]), whose broken links refuse the set and whose "≪" is only
-    /// a warning.
+    /// The gain file's form (the design parameters: ζ_n, ω_c, ζ_n > λ), then the one check of
+    /// the set it resolves to ([`ObserverGains::check`]): how the TUI checks a set it edits in
+    /// the design form.
     pub fn check(&self) -> GainCheck {
-        let mut issues = Issues::default();
-        self.validate(&mut issues);
-        let p = self.resolve().passivity();
-        GainCheck {
-            errors: issues
-                .list
-                .into_iter()
-                .map(|i| format!("{}: {}", i.key, i.message))
-                .chain(p.violations)
-                .collect(),
-            warnings: p.warnings,
-        }
+        let mut form = Issues::default();
+        self.validate_form(&mut form);
+        let mut c = self.resolve().check();
+        let form = form.list.into_iter().map(|i| format!("{}: {}", i.key, i.message));
+        c.errors.splice(0..0, form);
+        c
     }
 }
 
-/// What [`Gains::check`] found: errors refuse the set, warnings are only shown.
+/// What [`ObserverGains::check`] found: errors refuse the set, warnings are only shown.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct GainCheck {
     /// `key: message` of the gain file's validation, then the passivity violations
@@ -356,7 +348,7 @@ impl GainCheck {
     }
 }
 
-/// Why a gain set is refused: every error of [`Gains::check`], joined with "; ".
+/// Why a gain set is refused: every error of [`ObserverGains::check`], joined with "; ".
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{}", .0.join("; "))]
 pub struct GainIssues(pub Vec<String>);
@@ -372,16 +364,72 @@ pub struct Passivity {
 
 impl ObserverGains {
     /// The one check of a gain set sent to a running observer — by the TUI before it applies
-    /// or saves, by the observer process on every update, by the FMU and `dp observe`: the
-    /// switch codes, then [`Gains::check`] (the gain file's validation and the passivity
-    /// ordering).
+    /// or saves, and by the observer process on every update: the switch codes, every value's
+    /// rule ([`ObserverGains::validate_values`], also what a gain file's values are checked
+    /// with) and the passivity ordering ([`ObserverGains::passivity`]), whose broken links
+    /// refuse the set and whose "≪" is only a warning.
     pub fn check(&self) -> GainCheck {
-        match self.to_gain_file("") {
-            Ok(file) => file.check(),
-            Err(e) => GainCheck {
-                errors: vec![e.to_string()],
-                warnings: Vec::new(),
-            },
+        let codes = [
+            self.scaling.get().err(),
+            self.k5_form.get().err(),
+            self.tip_correction.get().err(),
+        ];
+        let mut is = Issues::default();
+        self.validate_values(&mut is);
+        let p = self.passivity();
+        GainCheck {
+            errors: codes
+                .into_iter()
+                .flatten()
+                .map(|e| e.to_string())
+                .chain(is.list.into_iter().map(|i| format!("{}: {}", i.key, i.message)))
+                .chain(p.violations)
+                .collect(),
+            warnings: p.warnings,
+        }
+    }
+
+    /// Every value's rule — finite, in range, the signs K3/K4 need — keyed as the gain file
+    /// spells it (`bias.time_constants_s[1]`): the one place a gain value is validated, for a
+    /// gain file (through [`Gains::resolve`]) and for a set sent to a running observer alike.
+    pub fn validate_values(&self, is: &mut Issues) {
+        for i in 0..3 {
+            is.range(
+                &format!("wave_filter.omega_o_rad_s[{i}]"),
+                self.omega_o[i],
+                0.05,
+                5.0,
+                "0.05 to 5 rad/s",
+            );
+            is.range(&format!("wave_filter.lambda[{i}]"), self.lambda[i], 0.0, 2.0, "0 to 2");
+        }
+        is.matrix_finite("injection.k1", &self.k1);
+        is.matrix_finite("injection.k2", &self.k2);
+        for i in 0..3 {
+            is.positive(&format!("bias.time_constants_s[{i}]"), self.t_b[i], "T_b > 0 s");
+        }
+        is.matrix_finite("bias.k3", &self.k3);
+        is.matrix_finite("bias.k4", &self.k4);
+        for i in 0..3 {
+            if self.k4[i][i].is_finite() && self.k4[i][i] <= 0.0 {
+                is.push(
+                    format!("bias.k4[{i}][{i}]"),
+                    format!("{} must be > 0 (K4 enters K3/K4)", self.k4[i][i]),
+                );
+            }
+            is.non_negative(&format!("bias.k3[{i}][{i}]"), self.k3[i][i], ">= 0");
+        }
+        is.matrix_finite("crane.k5", &self.k5);
+        is.matrix_finite("crane.q", &self.q);
+        is.range(
+            "crane.attitude_lowpass_s",
+            self.attitude_lowpass_s,
+            0.0,
+            600.0,
+            "0 to 600 s (0: no filter)",
+        );
+        for i in 0..3 {
+            is.range(&format!("crane.q[{i}][{i}]"), self.q[i][i], 0.0, 10.0, "0 to 10");
         }
     }
 
@@ -498,28 +546,27 @@ impl ObserverGains {
 }
 
 impl Validate for Gains {
+    /// The file's form (which injection keys go with which form, the design parameters), then
+    /// the values of the set it resolves to ([`ObserverGains::validate_values`]).
     fn validate(&self, is: &mut Issues) {
+        self.validate_form(is);
+        self.resolve().validate_values(is);
+    }
+}
+
+impl Gains {
+    /// What only the file form has: the injection form's keys and the design parameters
+    /// (ζ_n, ω_c and ζ_n > λ).
+    fn validate_form(&self, is: &mut Issues) {
         let wf = &self.wave_filter;
-        for i in 0..3 {
-            is.range(
-                &format!("wave_filter.omega_o_rad_s[{i}]"),
-                wf.omega_o_rad_s[i],
-                0.05,
-                5.0,
-                "0.05 to 5 rad/s",
-            );
-            is.range(&format!("wave_filter.lambda[{i}]"), wf.lambda[i], 0.0, 2.0, "0 to 2");
-        }
         let inj = &self.injection;
         match inj.form {
             InjectionForm::Matrices => {
-                match &inj.k1 {
-                    Some(k1) => is.matrix_finite("injection.k1", k1),
-                    None => is.push("injection", "form = \"matrices\" needs k1 (6 rows of 3)"),
+                if inj.k1.is_none() {
+                    is.push("injection", "form = \"matrices\" needs k1 (6 rows of 3)");
                 }
-                match &inj.k2 {
-                    Some(k2) => is.matrix_finite("injection.k2", k2),
-                    None => is.push("injection", "form = \"matrices\" needs k2 (3 rows of 3)"),
+                if inj.k2.is_none() {
+                    is.push("injection", "form = \"matrices\" needs k2 (3 rows of 3)");
                 }
                 if inj.zeta_n.is_some() || inj.omega_c_rad_s.is_some() {
                     is.push(
@@ -563,38 +610,6 @@ impl Validate for Gains {
                     );
                 }
             }
-        }
-        let b = &self.bias;
-        for i in 0..3 {
-            is.positive(
-                &format!("bias.time_constants_s[{i}]"),
-                b.time_constants_s[i],
-                "T_b > 0 s",
-            );
-        }
-        is.matrix_finite("bias.k3", &b.k3);
-        is.matrix_finite("bias.k4", &b.k4);
-        for i in 0..3 {
-            if b.k4[i][i].is_finite() && b.k4[i][i] <= 0.0 {
-                is.push(
-                    format!("bias.k4[{i}][{i}]"),
-                    format!("{} must be > 0 (K4 enters K3/K4)", b.k4[i][i]),
-                );
-            }
-            is.non_negative(&format!("bias.k3[{i}][{i}]"), b.k3[i][i], ">= 0");
-        }
-        let c = &self.crane;
-        is.matrix_finite("crane.k5", &c.k5);
-        is.matrix_finite("crane.q", &c.q);
-        is.range(
-            "crane.attitude_lowpass_s",
-            c.attitude_lowpass_s,
-            0.0,
-            600.0,
-            "0 to 600 s (0: no filter)",
-        );
-        for i in 0..3 {
-            is.range(&format!("crane.q[{i}][{i}]"), c.q[i][i], 0.0, 10.0, "0 to 10");
         }
     }
 }

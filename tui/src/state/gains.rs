@@ -144,7 +144,7 @@ fn mat_values(m: &Mat3) -> impl Iterator<Item = f64> + '_ {
     m.iter().flatten().copied()
 }
 
-/// Problems of a gain set: errors refuse it, warnings are only shown ([`Gains::check`]).
+/// Problems of a gain set: errors refuse it, warnings are only shown ([`ObserverGains::check`]).
 pub use dp_config::gains::GainCheck as Check;
 
 impl GainSet {
@@ -362,11 +362,14 @@ impl GainSet {
         Ok(file)
     }
 
-    /// The one gain check ([`Gains::check`]) of the set in its file form (the design form's
-    /// rules too): what a running observer refuses is refused here before it is sent. A set
-    /// without a file form is refused by [`ObserverGains::check`] for its switch codes.
+    /// The one gain check ([`ObserverGains::check`]): what a running observer refuses is
+    /// refused here before it is sent. Edited in the design form, the file form's own rules
+    /// come first ([`Gains::check`]: ζ_n, ω_c and ζ_n > λ).
     pub fn check(&self) -> Check {
-        self.to_file("").map_or_else(|_| self.gains.check(), |f| f.check())
+        match (self.design, self.to_file("")) {
+            (Some(_), Ok(file)) => file.check(),
+            _ => self.gains.check(),
+        }
     }
 }
 
