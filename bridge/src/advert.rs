@@ -177,16 +177,16 @@ mod tests {
         assert!(a.differences(&b).is_empty());
         a.check_peer(&b).unwrap();
 
-        let mut v2 = b.clone();
-        v2.protocol_version = 2;
-        let e = a.check_peer(&v2).unwrap_err().to_string();
+        let mut v3 = b.clone();
+        v3.protocol_version = 3;
+        let e = a.check_peer(&v3).unwrap_err().to_string();
         assert!(
-            e.contains("protocol version 1 here, 2 there") && e.contains("host-b"),
+            e.contains("protocol version 2 here, 3 there") && e.contains("host-b"),
             "{e}"
         );
 
         let mut big = b.clone();
-        let t = big.payloads.iter_mut().find(|p| p.type_name == "dp.v1.Truth").unwrap();
+        let t = big.payloads.iter_mut().find(|p| p.type_name == "dp.v2.Truth").unwrap();
         let (size, last) = (t.size, t.fields.last().unwrap().offset);
         t.size += 8;
         t.fields.last_mut().unwrap().offset += 8;
@@ -194,7 +194,7 @@ mod tests {
         assert_eq!(d.len(), 2, "{d:?}");
         assert!(
             d[0].contains(&format!(
-                "dp.v1.Truth is {size} bytes (align 8) here, {} bytes",
+                "dp.v2.Truth is {size} bytes (align 8) here, {} bytes",
                 size + 8
             )),
             "{d:?}"
@@ -202,7 +202,7 @@ mod tests {
         assert!(d[1].contains(&format!("body.wind at {last}")), "{d:?}");
 
         let mut renamed = b;
-        renamed.services[0].1 = "dp.v1.Truth2".into();
-        assert!(a.differences(&renamed)[0].contains("dp/truth carries dp.v1.Truth here, dp.v1.Truth2 there"));
+        renamed.services[0].1 = "dp.v2.Truth2".into();
+        assert!(a.differences(&renamed)[0].contains("dp/truth carries dp.v2.Truth here, dp.v2.Truth2 there"));
     }
 }

@@ -185,12 +185,20 @@ fn write_pems(dir: &Path, names: &[String]) -> Result<()> {
 /// The four Zenoh configuration files' texts (listen, connect, listen-tcp, connect-tcp) for the
 /// set in `dir`: QUIC with mutual TLS and user/password, and plain TCP with user/password.
 fn zenoh_configs(dir: &Path, listen_addr: &str, password: &str) -> (String, String, String, String) {
-    let p = |n: &str| dir.join(n);
-    let s = |path: PathBuf| serde_json::to_string(&path.display().to_string()).expect("a string");
-    let (host_port, tcp_addr) = match listen_addr.split_once('/') {
-        Some((_, rest)) => (rest.to_string(), rest.to_string()),
-        None => (listen_addr.to_string(), listen_addr.to_string()),
-    };
+    let addr = listen_addr.split_once('/').map_or(listen_addr, |(_, rest)| rest);
+    let (listen, connect) = tls_configs(dir, addr, password);
+    let (listen_tcp, connect_tcp) = tcp_configs(dir, addr, password);
+    (listen, connect, listen_tcp, connect_tcp)
+}
+
+/// A path of the set as a JSON5 string.
+fn json_path(dir: &Path, name: &str) -> String {
+    serde_json::to_string(&dir.join(name).display().to_string()).expect("a string")
+}
+
+/// The listening and connecting QUIC configurations: mutual TLS and user/password.
+fn tls_configs(dir: &Path, host_port: &str, password: &str) -> (String, String) {
+    let s = |n: &str| json_path(dir, n);
     let listen = format!(
         r#"// dp-bridge, listening host: mutual TLS (a client certificate signed by ca.pem is required)
 // and user/password (users.txt). Written by `dp-bridge certs`; Zenoh's own JSON5 format.
@@ -213,10 +221,10 @@ fn zenoh_configs(dir: &Path, listen_addr: &str, password: &str) -> (String, Stri
   }},
 }}
 "#,
-        ca = s(p("ca.pem")),
-        cert = s(p("server.pem")),
-        key = s(p("server-key.pem")),
-        users = s(p("users.txt")),
+        ca = s("ca.pem"),
+        cert = s("server.pem"),
+        key = s("server-key.pem"),
+        users = s("users.txt"),
     );
     let connect = format!(
         r#"// dp-bridge, connecting host: checks the listener's certificate against ca.pem, shows its
@@ -241,10 +249,16 @@ fn zenoh_configs(dir: &Path, listen_addr: &str, password: &str) -> (String, Stri
   }},
 }}
 "#,
-        ca = s(p("ca.pem")),
-        cert = s(p("client.pem")),
-        key = s(p("client-key.pem")),
+        ca = s("ca.pem"),
+        cert = s("client.pem"),
+        key = s("client-key.pem"),
     );
+    (listen, connect)
+}
+
+/// The listening and connecting plain-TCP configurations: user/password only.
+fn tcp_configs(dir: &Path, tcp_addr: &str, password: &str) -> (String, String) {
+    let s = |n: &str| json_path(dir, n);
     let listen_tcp = format!(
         r#"// dp-bridge, listening host over plain TCP: user/password only (authenticated, NOT
 // encrypted). Written by `dp-bridge certs`; Zenoh's JSON5 format.
@@ -256,7 +270,7 @@ fn zenoh_configs(dir: &Path, listen_addr: &str, password: &str) -> (String, Stri
   transport: {{ auth: {{ usrpwd: {{ user: "{USER}", password: "{password}", dictionary_file: {users} }} }} }},
 }}
 "#,
-        users = s(p("users.txt")),
+        users = s("users.txt"),
     );
     let connect_tcp = format!(
         r#"// dp-bridge, connecting host over plain TCP: user/password only. Written by
@@ -270,7 +284,7 @@ fn zenoh_configs(dir: &Path, listen_addr: &str, password: &str) -> (String, Stri
 }}
 "#
     );
-    (listen, connect, listen_tcp, connect_tcp)
+    (listen_tcp, connect_tcp)
 }
 
 /// The default names of the server certificate.

@@ -222,11 +222,11 @@ fn a_layout_mismatch_is_refused() {
     let s = zenoh::open(z).wait().unwrap();
     let zid = s.zid().to_string();
     let mut advert = dp_bridge::advert::Advert::local(&zid, "old-build", &[], &[Channel::Truth]);
-    advert.protocol_version = 2;
+    advert.protocol_version = 3;
     let t = advert
         .payloads
         .iter_mut()
-        .find(|p| p.type_name == "dp.v1.Truth")
+        .find(|p| p.type_name == "dp.v2.Truth")
         .unwrap();
     let size = t.size;
     t.size += 8;
@@ -258,8 +258,8 @@ fn a_layout_mismatch_is_refused() {
         t0.elapsed()
     );
     assert!(e.contains("refusing the peer bridge old-build"), "{e}");
-    assert!(e.contains("protocol version 1 here, 2 there"), "{e}");
-    let sizes = format!("dp.v1.Truth is {size} bytes (align 8) here, {} bytes", size + 8);
+    assert!(e.contains("protocol version 2 here, 3 there"), "{e}");
+    let sizes = format!("dp.v2.Truth is {size} bytes (align 8) here, {} bytes", size + 8);
     assert!(e.contains(&sizes), "{e}");
 }
 

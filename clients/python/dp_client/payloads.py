@@ -1,4 +1,4 @@
-"""ctypes mirrors of the dp.v1 payloads (docs/protocol.md).
+"""ctypes mirrors of the dp.v2 payloads (docs/protocol.md).
 
 Each mirror has the byte layout of its Rust `#[repr(C)]` type in `shared/msgs/src/payload.rs`
 and a `type_name()` returning the iceoryx2 type name, which a service checks when it is
@@ -191,28 +191,28 @@ def _tick(body):
 class Truth(_Payload):
     """dp/truth: Tick<PlantOutput>."""
 
-    TYPE_NAME = "dp.v1.Truth"
+    TYPE_NAME = "dp.v2.Truth"
     _fields_ = _tick(PlantOutput)
 
 
 class Meas(_Payload):
     """dp/measurement: Tick<Measurement>."""
 
-    TYPE_NAME = "dp.v1.Measurement"
+    TYPE_NAME = "dp.v2.Measurement"
     _fields_ = _tick(Measurement)
 
 
 class Est(_Payload):
     """dp/estimate: Tick<Estimated>."""
 
-    TYPE_NAME = "dp.v1.Estimate"
+    TYPE_NAME = "dp.v2.Estimate"
     _fields_ = _tick(Estimated)
 
 
 class Ctl(_Payload):
     """dp/command: Tick<Actuation>."""
 
-    TYPE_NAME = "dp.v1.Command"
+    TYPE_NAME = "dp.v2.Command"
     _fields_ = _tick(Actuation)
 
 
@@ -237,12 +237,12 @@ class ObserverGains(ctypes.Structure):
 
 
 class GainUpdate(_Payload):
-    TYPE_NAME = "dp.v1.GainUpdate"
+    TYPE_NAME = "dp.v2.GainUpdate"
     _fields_ = [("version", u64), ("gains", ObserverGains)]
 
 
 class GainAck(_Payload):
-    TYPE_NAME = "dp.v1.GainAck"
+    TYPE_NAME = "dp.v2.GainAck"
     _fields_ = [
         ("version", u64),
         ("tick", u64),
@@ -253,12 +253,12 @@ class GainAck(_Payload):
 
 
 class Latency(_Payload):
-    TYPE_NAME = "dp.v1.Latency"
+    TYPE_NAME = "dp.v2.Latency"
     _fields_ = [("source", u32), ("tick", u64), ("len", u32), ("bytes", u8 * HISTOGRAM_BYTES)]
 
 
 class Status(_Payload):
-    TYPE_NAME = "dp.v1.Status"
+    TYPE_NAME = "dp.v2.Status"
     _fields_ = [
         ("role", u32),
         ("pid", u32),
@@ -270,14 +270,14 @@ class Status(_Payload):
 
 
 class RunControl(_Payload):
-    TYPE_NAME = "dp.v1.RunControl"
+    TYPE_NAME = "dp.v2.RunControl"
     _fields_ = [("seq", u64), ("command", u32), ("value", f64)]
 
 
 class Telemetry(_Payload):
     """dp/telemetry: one row per tick for live views."""
 
-    TYPE_NAME = "dp.v1.Telemetry"
+    TYPE_NAME = "dp.v2.Telemetry"
     _fields_ = [
         ("tick", u64),
         ("t", f64),

@@ -43,7 +43,7 @@ def check_struct(mirror, layout):
 
 def test_every_payload_mirror_matches_the_rust_layout(dp):
     doc = protocol(dp)
-    assert doc["protocol_version"] == 1
+    assert doc["protocol_version"] == 2
     names = {pl["type_name"] for pl in doc["payloads"]}
     assert names == set(p.PAYLOADS), "a mirror for every payload and no other"
     for layout in doc["payloads"]:

@@ -37,36 +37,8 @@ pub(super) fn plot(
     use plotters::prelude::*;
     dp_sim::plots::register_font().map_err(|e| e.to_string())?;
     let colors = dp_sim::plots::SERIES_COLOURS;
-    let mut top: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for (s, _) in HOPS {
-        if let Some(h) = lat.histogram(s) {
-            top.push((format!("{} (pipeline)", source_key(s)), log_bins(h)));
-        }
-    }
-    for s in [LatencySource::EndToEnd, LatencySource::ObserverStep] {
-        if let Some(h) = lat.histogram(s) {
-            top.push((source_key(s).to_string(), log_bins(h)));
-        }
-    }
-    let bottom: Vec<(String, Vec<(f64, f64)>)> = pp
-        .iter()
-        .map(|x| (format!("{} (RTT/2)", x.label()), log_bins(&x.one_way)))
-        .collect();
-    let all = top.iter().chain(&bottom).flat_map(|(_, p)| p.iter());
-    let (mut xmin, mut xmax, mut ymax) = (f64::MAX, f64::MIN, 0.0f64);
-    for &(x, y) in all {
-        if y > 0.0 {
-            xmin = xmin.min(x);
-            xmax = xmax.max(x);
-        }
-        ymax = ymax.max(y);
-    }
-    if xmin >= xmax {
-        xmin = 0.1;
-        xmax = 1e4;
-    }
-    let xr = (xmin / 1.5)..(xmax * 1.5);
-    let yr = 0.0..(ymax * 1.1).max(1.0);
+    let (top, bottom) = curves(lat, pp);
+    let (xr, yr) = ranges(&top, &bottom);
     let err = |e: DrawingAreaErrorKind<_>| format!("{}: {e}", path.display());
     let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
@@ -113,4 +85,46 @@ pub(super) fn plot(
     }
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// A labelled curve: (latency µs, % of samples) per log bin.
+type Curve = (String, Vec<(f64, f64)>);
+
+/// The pipeline's curves (its hops, the end-to-end tick, the observer step) and the raw
+/// ping-pong baselines' one-way curves.
+fn curves(lat: &dp_transport::latency::LatencyTotals, pp: &[&PpAcc]) -> (Vec<Curve>, Vec<Curve>) {
+    let mut top: Vec<Curve> = Vec::new();
+    for (s, _) in HOPS {
+        if let Some(h) = lat.histogram(s) {
+            top.push((format!("{} (pipeline)", source_key(s)), log_bins(h)));
+        }
+    }
+    for s in [LatencySource::EndToEnd, LatencySource::ObserverStep] {
+        if let Some(h) = lat.histogram(s) {
+            top.push((source_key(s).to_string(), log_bins(h)));
+        }
+    }
+    let bottom: Vec<Curve> = pp
+        .iter()
+        .map(|x| (format!("{} (RTT/2)", x.label()), log_bins(&x.one_way)))
+        .collect();
+    (top, bottom)
+}
+
+/// Both panels' axis ranges: latency (log, with a margin) and the largest share.
+fn ranges(top: &[Curve], bottom: &[Curve]) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let all = top.iter().chain(bottom).flat_map(|(_, p)| p.iter());
+    let (mut xmin, mut xmax, mut ymax) = (f64::MAX, f64::MIN, 0.0f64);
+    for &(x, y) in all {
+        if y > 0.0 {
+            xmin = xmin.min(x);
+            xmax = xmax.max(x);
+        }
+        ymax = ymax.max(y);
+    }
+    if xmin >= xmax {
+        xmin = 0.1;
+        xmax = 1e4;
+    }
+    ((xmin / 1.5)..(xmax * 1.5), 0.0..(ymax * 1.1).max(1.0))
 }

@@ -243,7 +243,7 @@ pub fn injection_from_design(
 }
 
 /// The observer's gains (eqs. 57–64) with K1, K2 as matrices, whatever form the file used:
-/// the one gains type, from the gain file through the TUI and the wire (`dp.v1.GainUpdate`
+/// the one gains type, from the gain file through the TUI and the wire (`dp.v2.GainUpdate`
 /// carries it as it is, hence `#[repr(C)]`) to the observer's matrices, checked by
 /// [`ObserverGains::check`]. The fields follow the gain file's sections.
 #[derive(Debug, Clone, Copy, PartialEq)]

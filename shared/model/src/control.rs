@@ -23,7 +23,7 @@ pub struct Command {
 }
 
 /// What the controller issues at one tick: the command and its allocation. `#[repr(C)]`: the
-/// body of the command payload (`dp.v1.Command`), sent as it is.
+/// body of the command payload (`dp.v2.Command`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub struct Actuation {

@@ -64,7 +64,7 @@ impl CraneGeometry {
 }
 
 /// What the observer estimates at one tick. `#[repr(C)]`: part of the estimate payload
-/// (`dp.v1.Estimate`), sent as it is.
+/// (`dp.v2.Estimate`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub struct Estimate {

@@ -46,7 +46,7 @@ impl VesselData {
 }
 
 /// Every load on the vessel at one instant, body axes about the body origin (N, N m).
-/// `#[repr(C)]`: part of the truth payload (`dp.v1.Truth`) as it is.
+/// `#[repr(C)]`: part of the truth payload (`dp.v2.Truth`) as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub struct Loads {
@@ -73,7 +73,7 @@ pub struct ExternalLoad {
 }
 
 /// What the plant shows at one instant: the truth every other part is compared with.
-/// `#[repr(C)]`: the body of the truth payload (`dp.v1.Truth`), sent as it is.
+/// `#[repr(C)]`: the body of the truth payload (`dp.v2.Truth`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub struct PlantOutput {

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 /// One sample of every sensor. `#[repr(C)]`: the body of the measurement payload
-/// (`dp.v1.Measurement`), sent as it is.
+/// (`dp.v2.Measurement`), sent as it is.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub struct Measurement {

@@ -12,8 +12,10 @@ use dp_config::gains::{K5Form, Scaling, Switch, SwitchValue, TipCorrection};
 use iceoryx2::prelude::ZeroCopySend;
 use std::mem::{align_of, offset_of, size_of};
 
-/// Version of the wire protocol: the `v1` of every type name.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// Version of the wire protocol: the `v2` of every type name. 2 since the tick payloads carry
+/// the model's own types (`Tick<T>`) and a gain update the one gains type: the same names with
+/// v1's bytes would be misread, so the names changed with the layouts.
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// One field of a payload: a number or an array of numbers (a nested struct is listed field
 /// by field, its path joined with dots: `body.loads.wind`).
@@ -34,7 +36,7 @@ pub struct FieldLayout {
 /// One payload type.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PayloadLayout {
-    /// The iceoryx2 type name (`dp.v1.Truth`); services refuse a mismatching name.
+    /// The iceoryx2 type name (`dp.v2.Truth`); services refuse a mismatching name.
     pub type_name: String,
     /// The Rust type (`dp_msgs::Truth`).
     pub rust_name: &'static str,
@@ -445,8 +447,8 @@ mod tests {
         }
         // The sizes documented in docs/architecture.md.
         let size = |n: &str| payloads().into_iter().find(|p| p.type_name == n).unwrap().size;
-        assert_eq!(size("dp.v1.Truth"), 960);
-        assert_eq!(size("dp.v1.Measurement"), 88);
-        assert_eq!(size("dp.v1.Telemetry"), 184);
+        assert_eq!(size("dp.v2.Truth"), 960);
+        assert_eq!(size("dp.v2.Measurement"), 88);
+        assert_eq!(size("dp.v2.Telemetry"), 184);
     }
 }

@@ -53,7 +53,7 @@ impl<T> Tick<T> {
 /// `#[repr(C)]` enums and structs of the same (no pointers, references or heap data): its
 /// bytes must mean the same in another process.
 pub unsafe trait Body: Copy {
-    /// The iceoryx2 type name of `Tick<Self>` (`dp.v1.Truth`).
+    /// The iceoryx2 type name of `Tick<Self>` (`dp.v2.Truth`).
     const TYPE_NAME: &'static str;
 }
 
@@ -62,16 +62,16 @@ pub unsafe trait Body: Copy {
 // `#[repr(transparent)]` array), `#[repr(C)]` sub-structs of the same, a `#[repr(C)]` enum and
 // a `FixedText` (a u32 and a byte array): no pointers. `layout::payloads` lists every byte.
 unsafe impl Body for PlantOutput {
-    const TYPE_NAME: &'static str = "dp.v1.Truth";
+    const TYPE_NAME: &'static str = "dp.v2.Truth";
 }
 unsafe impl Body for Measurement {
-    const TYPE_NAME: &'static str = "dp.v1.Measurement";
+    const TYPE_NAME: &'static str = "dp.v2.Measurement";
 }
 unsafe impl Body for Estimated {
-    const TYPE_NAME: &'static str = "dp.v1.Estimate";
+    const TYPE_NAME: &'static str = "dp.v2.Estimate";
 }
 unsafe impl Body for Actuation {
-    const TYPE_NAME: &'static str = "dp.v1.Command";
+    const TYPE_NAME: &'static str = "dp.v2.Command";
 }
 
 // SAFETY: `Tick<T>` is `#[repr(C)]` of three u64 and a `Body` (see [`Body`]).
@@ -178,14 +178,14 @@ pub struct GainUpdate {
 // `Switch` codes (`#[repr(transparent)]` u32): no pointers.
 unsafe impl ZeroCopySend for GainUpdate {
     unsafe fn type_name() -> &'static str {
-        "dp.v1.GainUpdate"
+        "dp.v2.GainUpdate"
     }
 }
 
 /// Observer → TUI and recorder: whether a gain update was adopted, and from which tick.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("dp.v1.GainAck")]
+#[type_name("dp.v2.GainAck")]
 pub struct GainAck {
     pub version: u64,
     /// First tick whose observer step used the new gains.
@@ -223,7 +223,7 @@ pub const HISTOGRAM_BYTES: usize = 16 * 1024;
 /// Any process → TUI, launcher: an interval histogram (ns) since the previous message.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("dp.v1.Latency")]
+#[type_name("dp.v2.Latency")]
 pub struct Latency {
     pub source: LatencySource,
     /// Last tick covered.
@@ -276,7 +276,7 @@ pub enum ProcessState {
 /// Any process → launcher, TUI: state and progress, at start-up, every second and at the end.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("dp.v1.Status")]
+#[type_name("dp.v2.Status")]
 pub struct Status {
     pub role: Role,
     pub pid: u32,
@@ -303,7 +303,7 @@ pub enum RunCommand {
 /// Launcher or TUI → processes: run control.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("dp.v1.RunControl")]
+#[type_name("dp.v2.RunControl")]
 pub struct RunControl {
     pub seq: u64,
     pub command: RunCommand,
@@ -313,7 +313,7 @@ pub struct RunControl {
 /// Launcher → TUI: one decimated row for the live charts.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("dp.v1.Telemetry")]
+#[type_name("dp.v2.Telemetry")]
 pub struct Telemetry {
     pub tick: u64,
     pub t: f64,

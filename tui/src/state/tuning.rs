@@ -400,7 +400,7 @@ impl Tuning {
             None => "null".to_string(),
         };
         let mut s = String::from(
-            "{\n  \"what\": \"gain versions of the active observer and their figures while in force (dp tui, issue 17)\",\n  \"units\": \"error and innovation: m, m, rad (north, east, heading)\",\n  \"versions\": [\n",
+            "{\n  \"what\": \"gain versions of the active observer and their figures while in force (dp tui)\",\n  \"units\": \"error and innovation: m, m, rad (north, east, heading)\",\n  \"versions\": [\n",
         );
         for (i, v) in self.versions.iter().enumerate() {
             let r = &v.running;

@@ -6,6 +6,7 @@
 use super::{Theme, block};
 use crate::format::num;
 use crate::state::App;
+use crate::state::tuning::Tuning;
 use dp_model::tuning::{DofFigures, Figures, Response};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -205,30 +206,12 @@ fn draw_spectrum(frame: &mut Frame, area: Rect, app: &App, theme: &Theme, dof: u
     let m_o = marker(omega_o, 0.0, hi);
     let m_p = t.scenario_omega_p.map(|w| marker(w, 0.0, hi));
     let mut sets = vec![
-        Dataset::default()
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(theme.fg(Color::Gray))
-            .data(&pts),
-        Dataset::default()
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(theme.fg(Color::Magenta))
-            .data(&m_peak),
-        Dataset::default()
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(theme.fg(Color::Yellow))
-            .data(&m_o),
+        trace(&pts, theme.fg(Color::Gray)),
+        trace(&m_peak, theme.fg(Color::Magenta)),
+        trace(&m_o, theme.fg(Color::Yellow)),
     ];
     if let Some(m) = &m_p {
-        sets.push(
-            Dataset::default()
-                .marker(Marker::Braille)
-                .graph_type(GraphType::Line)
-                .style(theme.fg(Color::Green))
-                .data(m),
-        );
+        sets.push(trace(m, theme.fg(Color::Green)));
     }
     let title = Line::from(vec![
         Span::styled(format!("Spectrum {} ", DOFS[dof]), theme.bold()),
@@ -297,48 +280,20 @@ pub fn draw_response(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     let m_o = marker(wo.log10(), 0.0, hi);
     let m_c = wc.map(|w| marker(w.log10(), 0.0, hi));
     let m_p = t.scenario_omega_p.map(|w| marker(w.log10(), 0.0, hi));
-    fn set(data: &[(f64, f64)], style: Style) -> Dataset<'_> {
-        Dataset::default()
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(style)
-            .data(data)
-    }
     let mut sets = vec![
-        set(&a_pos, theme.fg(Color::Yellow)),
-        set(&a_wave, theme.fg(Color::Yellow)),
-        set(&d_pos, theme.fg(Color::Magenta)),
-        set(&d_wave, theme.fg(Color::Magenta)),
-        set(&m_o, theme.fg(Color::Cyan)),
+        trace(&a_pos, theme.fg(Color::Yellow)),
+        trace(&a_wave, theme.fg(Color::Yellow)),
+        trace(&d_pos, theme.fg(Color::Magenta)),
+        trace(&d_wave, theme.fg(Color::Magenta)),
+        trace(&m_o, theme.fg(Color::Cyan)),
     ];
     if let Some(m) = &m_c {
-        sets.push(set(m, theme.fg(Color::Blue)));
+        sets.push(trace(m, theme.fg(Color::Blue)));
     }
     if let Some(m) = &m_p {
-        sets.push(set(m, theme.fg(Color::Green)));
+        sets.push(trace(m, theme.fg(Color::Green)));
     }
-    let at = |r: &[Response]| {
-        r.iter()
-            .min_by(|a, b| (a.omega - wo).abs().total_cmp(&(b.omega - wo).abs()))
-            .map_or("–".into(), |x| format!("{:.2}", x.position[dof]))
-    };
-    let title = Line::from(vec![
-        Span::styled(format!("|η̂/y|, |ŷw/y| {} ", DOFS[dof]), theme.bold()),
-        Span::styled(format!("in use {}", at(&t.response_active)), theme.fg(Color::Yellow)),
-        Span::styled(
-            format!(" draft {} @ω_o", at(&t.response_draft)),
-            theme.fg(Color::Magenta),
-        ),
-        Span::styled(format!(" ω_o {}", num(wo)), theme.fg(Color::Cyan)),
-        Span::styled(
-            wc.map_or(String::new(), |w| format!(" ω_c {}", num(w))),
-            theme.fg(Color::Blue),
-        ),
-        Span::styled(
-            t.scenario_omega_p.map_or(String::new(), |w| format!(" ω_p {}", num(w))),
-            theme.fg(Color::Green),
-        ),
-    ]);
+    let title = response_title(t, dof, wo, wc, theme);
     let chart = Chart::new(sets)
         .block(block(title))
         .legend_position(None)
@@ -359,4 +314,40 @@ pub fn draw_response(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
                 .style(theme.dim()),
         );
     frame.render_widget(chart, area);
+}
+
+/// One line of a chart.
+fn trace(data: &[(f64, f64)], style: Style) -> Dataset<'_> {
+    Dataset::default()
+        .marker(Marker::Braille)
+        .graph_type(GraphType::Line)
+        .style(style)
+        .data(data)
+}
+
+/// The response chart's title: |η̂/y| at ω_o for the gains in use and the draft, and the
+/// marked frequencies.
+fn response_title(t: &Tuning, dof: usize, wo: f64, wc: Option<f64>, theme: &Theme) -> Line<'static> {
+    let at = |r: &[Response]| {
+        r.iter()
+            .min_by(|a, b| (a.omega - wo).abs().total_cmp(&(b.omega - wo).abs()))
+            .map_or("–".into(), |x| format!("{:.2}", x.position[dof]))
+    };
+    Line::from(vec![
+        Span::styled(format!("|η̂/y|, |ŷw/y| {} ", DOFS[dof]), theme.bold()),
+        Span::styled(format!("in use {}", at(&t.response_active)), theme.fg(Color::Yellow)),
+        Span::styled(
+            format!(" draft {} @ω_o", at(&t.response_draft)),
+            theme.fg(Color::Magenta),
+        ),
+        Span::styled(format!(" ω_o {}", num(wo)), theme.fg(Color::Cyan)),
+        Span::styled(
+            wc.map_or(String::new(), |w| format!(" ω_c {}", num(w))),
+            theme.fg(Color::Blue),
+        ),
+        Span::styled(
+            t.scenario_omega_p.map_or(String::new(), |w| format!(" ω_p {}", num(w))),
+            theme.fg(Color::Green),
+        ),
+    ])
 }
