@@ -377,12 +377,19 @@ fn stamp_into(buf: &mut [u8], tick: u64) -> u64 {
     now
 }
 
-/// (tick, send stamp) of a raw sample.
-fn read_stamp(b: &[u8]) -> (u64, u64) {
-    (
-        u64::from_ne_bytes(b[0..8].try_into().expect("8 bytes")),
-        u64::from_ne_bytes(b[8..16].try_into().expect("8 bytes")),
-    )
+/// The next raw sample within 10 s: (tick, send stamp, receive time).
+fn recv_raw(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    what: &str,
+) -> Result<(u64, u64, u64)> {
+    let s = sub
+        .recv_timeout(Duration::from_secs(10))
+        .map_err(|e| anyhow!("{e}"))?
+        .ok_or_else(|| anyhow!("no {what} within 10 s"))?;
+    let now = dp_msgs::monotonic_ns();
+    let b = s.payload().to_bytes();
+    let word = |i: usize| u64::from_ne_bytes(b[i..i + 8].try_into().expect("8 bytes"));
+    Ok((word(0), word(8), now))
 }
 
 /// B's side: answers each of `total` pings with a `reply_size`-byte pong; the one-way times of
@@ -397,12 +404,7 @@ fn raw_echo(
     let mut h = histogram();
     let mut reply = vec![3u8; reply_size];
     for _ in 0..total {
-        let s = ping_sub
-            .recv_timeout(Duration::from_secs(10))
-            .map_err(|e| anyhow!("{e}"))?
-            .ok_or_else(|| anyhow!("no raw ping within 10 s"))?;
-        let now = dp_msgs::monotonic_ns();
-        let (tick, stamp) = read_stamp(&s.payload().to_bytes());
+        let (tick, stamp, now) = recv_raw(&ping_sub, "raw ping")?;
         if tick >= warm {
             h.record(now.saturating_sub(stamp).max(1))?;
         }
@@ -447,12 +449,7 @@ fn raw_pingpong(
     for k in 0..total {
         let sent = stamp_into(&mut ping, k);
         ping_pub.put(ping.clone()).wait().map_err(zerr)?;
-        let s = pong_sub
-            .recv_timeout(Duration::from_secs(10))
-            .map_err(|e| anyhow!("{e}"))?
-            .ok_or_else(|| anyhow!("no raw pong for {k} within 10 s"))?;
-        let now = dp_msgs::monotonic_ns();
-        let (tick, stamp) = read_stamp(&s.payload().to_bytes());
+        let (tick, stamp, now) = recv_raw(&pong_sub, &format!("raw pong for {k}"))?;
         if tick != k {
             bail!("raw pong of {tick} came back for {k}");
         }

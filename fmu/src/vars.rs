@@ -8,7 +8,7 @@
 
 use crate::FmuError;
 use dp_config::data::{Blendermann, WindCoefficients};
-use dp_config::gains::{K5Form, ObserverGains, Scaling, Switch, SwitchValue, TipCorrection};
+use dp_config::gains::{K5Form, ObserverGains, Scaling, Switch, SwitchValue};
 use dp_config::vessel::WindAreas;
 use dp_model::observer::CraneGeometry;
 use dp_model::wind::WindLoadModel;
@@ -562,9 +562,10 @@ fn enum_code<E: SwitchValue>(v: Switch<E>) -> f64 {
     f64::from(v.code() + 1)
 }
 
-const SCALINGS: [Scaling; 2] = [Scaling::Literal, Scaling::MassScaled];
-const K5_FORMS: [K5Form; 2] = [K5Form::Additive, K5Form::Relative];
-const TIPS: [TipCorrection; 3] = [TipCorrection::Rotation, TipCorrection::Printed, TipCorrection::None];
+/// The switch of an FMI enumeration value (clamped to the enumeration: checked when set).
+fn switch_of<E: SwitchValue>(v: f64) -> Switch<E> {
+    Switch::new(E::ALL[(v as usize).clamp(1, E::ALL.len()) - 1])
+}
 
 impl Setup {
     /// The variables' values (inputs zero, outputs the state before the first step).
@@ -624,7 +625,6 @@ impl Setup {
     pub fn from_values(v: &[f64]) -> Setup {
         let get3 = |at: usize| [v[at], v[at + 1], v[at + 2]];
         let get_m = |at: usize| [0, 1, 2].map(|i| get3(at + 3 * i));
-        let pick = |at: usize, n: usize| (v[at] as usize).clamp(1, n) - 1;
         let mut k1 = [[0.0; 3]; 6];
         for (i, row) in k1.iter_mut().enumerate() {
             *row = get3(V_K1 + 3 * i);
@@ -639,11 +639,11 @@ impl Setup {
                 t_b: get3(V_TB),
                 k3: get_m(V_K3),
                 k4: get_m(V_K4),
-                scaling: SCALINGS[pick(V_SCALING, 2)].into(),
+                scaling: switch_of(v[V_SCALING]),
                 k5: get_m(V_K5),
-                k5_form: K5_FORMS[pick(V_K5_FORM, 2)].into(),
+                k5_form: switch_of(v[V_K5_FORM]),
                 q: get_m(V_Q),
-                tip_correction: TIPS[pick(V_TIP_CORR, 3)].into(),
+                tip_correction: switch_of(v[V_TIP_CORR]),
                 attitude_lowpass_s: v[V_ATT],
             },
             m: m3(V_M),
@@ -974,8 +974,8 @@ mod tests {
 
     #[test]
     fn value_references_are_positions_and_names_unique() {
-        for s in SCALINGS {
-            for k in K5_FORMS {
+        for &s in Scaling::ALL {
+            for &k in K5Form::ALL {
                 let t = build(s, k);
                 assert_eq!(t.len(), N_VARS);
                 let mut names: Vec<&str> = t.iter().map(|v| v.name.as_str()).collect();

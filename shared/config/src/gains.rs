@@ -436,12 +436,11 @@ impl ObserverGains {
     /// The gain set as TOML (a valid gain file), as the run's `metrics.json` logs every adopted
     /// change.
     pub fn to_toml(&self, description: &str) -> String {
-        let text = self.to_gain_file(description).map(|f| toml::to_string(&f));
-        match text {
-            Ok(Ok(t)) => t,
-            Ok(Err(e)) => format!("# gains not serialisable: {e}\n"),
-            Err(e) => format!("# gains not serialisable: {e}\n"),
-        }
+        let text = match self.to_gain_file(description) {
+            Ok(f) => toml::to_string(&f).map_err(|e| e.to_string()),
+            Err(e) => Err(e.to_string()),
+        };
+        text.unwrap_or_else(|e| format!("# gains not serialisable: {e}\n"))
     }
 
     /// The gain set as a gain file with K1, K2 as matrices (the inverse of [`Gains::resolve`]),

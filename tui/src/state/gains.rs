@@ -366,9 +366,9 @@ impl GainSet {
     /// refused here before it is sent. Edited in the design form, the file form's own rules
     /// come first ([`Gains::check`]: ζ_n, ω_c and ζ_n > λ).
     pub fn check(&self) -> Check {
-        match (self.design, self.to_file("")) {
-            (Some(_), Ok(file)) => file.check(),
-            _ => self.gains.check(),
+        match self.design.and_then(|_| self.to_file("").ok()) {
+            Some(file) => file.check(),
+            None => self.gains.check(),
         }
     }
 }

@@ -42,9 +42,11 @@ impl GainState {
                 } else {
                     // The one gain check (what the TUI refuses before it sends), then the
                     // switch codes as the observer reads them.
-                    (u.gains.check().into_result().map(|_| ()))
+                    u.gains
+                        .check()
+                        .into_result()
                         .map_err(|e| e.to_string())
-                        .and_then(|()| o.set_gains(&u.gains).map_err(|e| e.to_string()))
+                        .and_then(|_| o.set_gains(&u.gains).map_err(|e| e.to_string()))
                 };
                 match verdict {
                     Ok(()) => {
