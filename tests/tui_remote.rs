@@ -165,9 +165,11 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
             .then_some(())
     });
     kill(pid, libc::SIGCONT);
-    tmux.wait_for("the link back", Duration::from_secs(20), |s| {
-        (s.contains("link up") && !s.contains("LINK DOWN")).then_some(())
+    let screen = tmux.wait_for("the link back", Duration::from_secs(20), |s| {
+        (s.contains("link up") && !s.contains("LINK DOWN")).then(|| s.to_string())
     });
+    // The new bridge's lines ("peer bridge … checked") go to the session log, not the frames.
+    assert!(!screen.contains("dp-bridge:"), "stderr on the TUI's screen:\n{screen}");
     wait_log(&log, "left run", Duration::from_secs(10));
     // The rest of the run at 80×, asked for over Zenoh (the run's speed is the TUI's too).
     tmux.keys(&["]", "]", "]"]);
@@ -180,6 +182,11 @@ fn a_remote_tui_applies_a_gain_over_zenoh_and_shows_a_lost_link() {
         s.contains("TUI-EXIT=").then(|| s.to_string())
     });
     assert!(screen.contains("TUI-EXIT=0"), "{screen}");
+    // ... and to the terminal once the TUI has left it.
+    assert!(
+        screen.contains("peer bridge dp run"),
+        "the session log's lines:\n{screen}"
+    );
     let status = wait_timeout(&mut run, Duration::from_secs(120)).expect("dp run ends");
     let log_text = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "dp run: {status}\n{log_text}");

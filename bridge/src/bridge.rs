@@ -347,8 +347,11 @@ impl Bridge {
         let closing = std::thread::Builder::new()
             .name("dp-bridge-close".into())
             .spawn(move || {
-                let _ = session.close().wait();
-                let _ = done_tx.send(());
+                // A panic inside Zenoh's close (seen once, in CI) ends only this thread.
+                let closed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let _ = session.close().wait();
+                }));
+                let _ = done_tx.send(closed.is_ok());
             });
         // With the peer lost there is no one left to tell: a short wait only.
         let peer_lost = matches!(
@@ -360,13 +363,21 @@ impl Bridge {
         } else {
             self.config.lease
         };
-        if closing.is_ok() && done_rx.recv_timeout(wait).is_err() && !peer_lost {
-            eprintln!(
-                "dp-bridge: run {}: leaving Zenoh without waiting further for the goodbye to the peers \
-                 (not done within the {} ms lease)",
-                self.config.run,
-                self.config.lease.as_millis()
-            );
+        if closing.is_ok() {
+            match done_rx.recv_timeout(wait) {
+                Ok(true) => {}
+                Ok(false) => eprintln!(
+                    "dp-bridge: run {}: Zenoh's close of the session panicked (reported above); leaving anyway",
+                    self.config.run
+                ),
+                Err(_) if peer_lost => {}
+                Err(_) => eprintln!(
+                    "dp-bridge: run {}: leaving Zenoh without waiting further for the goodbye to the peers \
+                     (not done within the {} ms lease)",
+                    self.config.run,
+                    self.config.lease.as_millis()
+                ),
+            }
         }
         for t in self.threads.drain(..) {
             let _ = t.join();

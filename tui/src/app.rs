@@ -1,13 +1,14 @@
 //! The runtime: one loop owns the state. One channel carries every [`Action`] — key presses from
 //! the input thread, samples from the IPC thread — and the loop drains it, runs the effects
 //! `update` returns, and draws at a fixed rate (never once per message). On the way out it stops
-//! the pipeline it started, closes its iceoryx2 node and restores the terminal (`ratatui::init`
-//! also restores it on a panic).
+//! the pipeline it started, closes its iceoryx2 node and restores the terminal ([`Screen`]
+//! also restores it on a panic of the loop's thread, and keeps stderr off the frames).
 
 use crate::gainfile;
 use crate::ipc::{self, Outgoing};
 use crate::pipeline::{Pipeline, describe, pid_alive};
 use crate::state::{App, Level};
+use crate::terminal::Screen;
 use crate::update::{Action, Effect, update};
 use crate::view::{self, Theme};
 use anyhow::{Result, anyhow};
@@ -179,6 +180,19 @@ fn spawn_input_thread(tx: Sender<Action>) {
         .expect("spawning the input thread");
 }
 
+/// The TUI's screen, with its session log in the run's output directory when there is one
+/// (kept), else in the temporary directory (removed once its lines are on stderr).
+fn enter_screen(app: &App, tx: Sender<Action>) -> Result<(Screen, ratatui::DefaultTerminal)> {
+    let (log, keep) = match &app.out_dir {
+        Some(dir) if dir.is_dir() => (dir.join("tui.log"), true),
+        _ => (
+            std::env::temp_dir().join(format!("dp-tui-{}.log", std::process::id())),
+            false,
+        ),
+    };
+    Screen::enter(&log, keep, tx)
+}
+
 /// Runs the TUI until quit. Whatever ends the loop (a key, a signal, an error), the pipeline it
 /// started is stopped and the terminal restored.
 pub fn run(session: Session) -> Result<()> {
@@ -204,7 +218,7 @@ pub fn run(session: Session) -> Result<()> {
         }
         Some(_) => None,
     };
-    let mut terminal = ratatui::init();
+    let (screen, mut terminal) = enter_screen(&app, tx.clone())?;
     spawn_input_thread(tx);
     let io = LoopIo {
         actions: &rx,
@@ -238,7 +252,7 @@ pub fn run(session: Session) -> Result<()> {
     if running && let Some(p) = pipeline.as_mut() {
         exit = Some(p.stop(STOP_GRACE));
     }
-    ratatui::restore();
+    drop(screen);
     if let Some(p) = pipeline.as_mut() {
         let st = exit.or_else(|| p.poll());
         eprintln!(

@@ -13,6 +13,7 @@ pub mod ipc;
 pub mod pipeline;
 pub mod rows;
 pub mod state;
+pub mod terminal;
 pub mod update;
 pub mod view;
 
