@@ -5,6 +5,7 @@
 use dp_config::ScenarioBundle;
 use dp_config::scenario::{Feedback, GustSpectrum, Wind};
 use dp_config::vessel::Hydrodynamics;
+use dp_model::plant::VesselData;
 use dp_sim::ClosedLoop;
 use dp_sim::record::TickRecord;
 
@@ -135,4 +136,51 @@ fn no_scenario_snatches_the_wire_beyond_its_dynamics() {
             );
         }
     }
+}
+
+/// The largest |sway| (m) and |heading| (rad) of the 1000 t hold (800–1500 s) of `high_load`
+/// with `change` applied to the scenario and the vessel data.
+fn high_load_hold(change: impl FnOnce(&mut ScenarioBundle, &mut VesselData)) -> (f64, f64) {
+    let mut b = common::scenario("high_load");
+    let mut d = data(&b);
+    change(&mut b, &mut d);
+    let mut lp = ClosedLoop::new(&b, &d, b.scenario.seed).unwrap();
+    let hold = (800.0 * b.scenario.rates.control_hz) as usize;
+    let end = (1500.0 * b.scenario.rates.control_hz) as usize;
+    (0..end).fold((0.0, 0.0), |(y, psi), i| {
+        let r = lp.tick().expect("no divergence");
+        if i < hold {
+            return (y, psi);
+        }
+        (f64::max(y, r.truth.eta[1].abs()), f64::max(psi, r.truth.eta[5].abs()))
+    })
+}
+
+#[test]
+fn the_high_load_sway_oscillation_is_the_dp_sway_damping_and_the_roll_not_the_observer() {
+    // docs/reproduction.md, "What is not done yet": on eq. 1's plant the DP's sway mode keeps a
+    // few percent of damping (B₂₂(ω_min) + B_v,22 ≈ 3.6e5 N s/m against 2 m ω_n ≈ 5.6e6, the
+    // paper's K_d 500 N s/m, the 1 s thrust delay taking ≈ K_p τ = 2e5 back), and with the
+    // 1000 t wire at the 79 m tip against a GM_T of 1.0 m the vessel swings about the tip by
+    // metres. The paper scenario keeps it; these runs pin the cause. The reproduction: 4.2 m,
+    // 0.035 rad; the other figures are in that table.
+    let (y, psi) = high_load_hold(|_, _| {});
+    assert!(y > 2.0 && psi > 0.015, "the reproduction: {y:.2} m, {psi:.4} rad");
+    // Not the observer: the PID on the true state swings as far (4.9 m).
+    let (y_truth, _) = high_load_hold(|b, _| b.scenario.controller.feedback = Feedback::Truth);
+    assert!(y_truth > 2.0, "PID on the truth: {y_truth:.2} m");
+    // The sway damping: K_d,sway 1e6 N s/m (+0.18 of damping ratio) leaves the hold's wave
+    // motion and noise (0.13 m).
+    let (y_kd, psi_kd) = high_load_hold(|b, _| b.scenario.controller.kd[1] = 1.0e6);
+    assert!(
+        y_kd < 0.3 && psi_kd < 0.01,
+        "sway K_d 1e6: {y_kd:.2} m, {psi_kd:.4} rad"
+    );
+    // The roll: three times C₄₄ (GM_T 3 m) as well (0.03 m in the hold).
+    let (y_gm, psi_gm) = high_load_hold(|_, d| d.hydro.c[3][3] *= 3.0);
+    eprintln!(
+        "1000 t hold, max |y| / |ψ|: reproduction {y:.2} m / {psi:.4} rad, PID on truth {y_truth:.2} m, \
+         sway K_d 1e6 {y_kd:.2} m / {psi_kd:.4}, C44 × 3 {y_gm:.2} m / {psi_gm:.4}"
+    );
+    assert!(y_gm < 0.3 && psi_gm < 0.01, "C44 × 3: {y_gm:.2} m, {psi_gm:.4} rad");
 }
