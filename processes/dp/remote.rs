@@ -21,7 +21,7 @@ use dp_bridge::{Bridge, BridgeConfig};
 use dp_msgs::{Channel, Role};
 use dp_transport::RunIpc;
 use dp_transport::ports::{Services, node};
-use dp_tui::ipc::{Link, Target};
+use dp_tui::ipc::{Link, LinkState, Target};
 use iceoryx2::prelude::SignalHandlingMode;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -203,14 +203,14 @@ pub struct TuiLink {
 }
 
 struct LinkShared {
-    state: Mutex<Result<String, String>>,
+    state: Mutex<LinkState>,
     stop: AtomicBool,
 }
 
 struct LinkView(Arc<LinkShared>);
 
 impl Link for LinkView {
-    fn state(&self) -> Result<String, String> {
+    fn state(&self) -> LinkState {
         self.0.state.lock().expect("link state").clone()
     }
 }
@@ -285,7 +285,7 @@ impl TuiLink {
             }
         };
         let shared = Arc::new(LinkShared {
-            state: Mutex::new(Ok(peer_text(&first))),
+            state: Mutex::new(LinkState::Up(peer_text(&first))),
             stop: AtomicBool::new(false),
         });
         let sh = shared.clone();
@@ -319,13 +319,13 @@ fn release((t, stop): (JoinHandle<()>, std::sync::mpsc::Sender<()>)) {
 fn link_thread(first: Bridge, c: BridgeConfig, sh: &LinkShared) {
     let mut bridge = Some(first);
     let mut lost = String::new();
-    let set = |v: Result<String, String>| *sh.state.lock().expect("link state") = v;
+    let set = |v: LinkState| *sh.state.lock().expect("link state") = v;
     while !sh.stop.load(Ordering::SeqCst) {
         match &bridge {
             Some(b) => {
                 if let Some(f) = b.wait_fault(Duration::from_millis(50)) {
                     lost = f.to_string();
-                    set(Err(format!("{lost}; reconnecting")));
+                    set(LinkState::Down(format!("{lost}; reconnecting")));
                     if let Some(b) = bridge.take() {
                         b.stop();
                     }
@@ -338,13 +338,13 @@ fn link_thread(first: Bridge, c: BridgeConfig, sh: &LinkShared) {
                 }
                 match Bridge::start(c.clone()) {
                     Ok(b) => {
-                        set(Ok(peer_text(&b)));
+                        set(LinkState::Up(peer_text(&b)));
                         bridge = Some(b);
                     }
                     Err(e) => {
                         let why = format!("{e:#}");
                         let first = why.split(". ").next().unwrap_or(&why).to_string();
-                        set(Err(format!("{lost}; reconnecting (last attempt: {first})")));
+                        set(LinkState::Down(format!("{lost}; reconnecting (last attempt: {first})")));
                     }
                 }
             }

@@ -161,8 +161,7 @@ pub fn run(args: Args) -> Result<()> {
                     .unwrap_or_default();
                 dp_sim::Series::read(&args.out.join(&name)).map(|s| (name, s))
             })
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| anyhow!(e))?;
+            .collect::<Result<Vec<_>, _>>()?;
         let refs: Vec<(&str, &dp_sim::Series)> = series.iter().map(|(n, s)| (n.as_str(), s)).collect();
         let title = args
             .scenarios_dir

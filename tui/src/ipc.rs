@@ -78,10 +78,18 @@ fn owner_alive(ipc: &RunIpc, owner: &str) -> bool {
         .is_ok_and(|nodes| nodes.iter().any(|(_, name)| name == owner))
 }
 
-/// The link of a remote TUI to its run (a Zenoh bridge, `dp tui --attach NAME --zenoh-connect`):
-/// `Ok(peer)` while it carries the run's channels, `Err(why)` while it does not.
+/// The link of a remote TUI to its run (a Zenoh bridge, `dp tui --attach NAME --zenoh-connect`).
 pub trait Link: Send + Sync {
-    fn state(&self) -> Result<String, String>;
+    fn state(&self) -> LinkState;
+}
+
+/// A remote TUI's link as its bridge last saw it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkState {
+    /// It carries the run's channels: the peer and the transport.
+    Up(String),
+    /// It does not: why, and whether it is reconnecting.
+    Down(String),
 }
 
 /// Where the IPC thread finds the run.
@@ -127,28 +135,31 @@ pub fn spawn(
 /// The link's state, reported to the loop when it changes.
 struct LinkWatch {
     link: Option<Arc<dyn Link>>,
-    last: Option<Result<String, String>>,
+    last: Option<LinkState>,
 }
 
 impl LinkWatch {
-    /// `Err(why)` while the link is down.
-    fn poll(&mut self, tx: &Sender<Action>) -> Result<(), String> {
-        let Some(link) = &self.link else { return Ok(()) };
+    /// Why the link is down, `None` while it is up (or there is no link).
+    fn poll(&mut self, tx: &Sender<Action>) -> Option<String> {
+        let link = self.link.as_ref()?;
         let now = link.state();
         if self.last.as_ref() != Some(&now) {
             let _ = tx.send(match &now {
-                Ok(peer) => Action::Link {
+                LinkState::Up(peer) => Action::Link {
                     up: true,
                     text: peer.clone(),
                 },
-                Err(why) => Action::Link {
+                LinkState::Down(why) => Action::Link {
                     up: false,
                     text: why.clone(),
                 },
             });
             self.last = Some(now.clone());
         }
-        now.map(|_| ())
+        match now {
+            LinkState::Up(_) => None,
+            LinkState::Down(why) => Some(why),
+        }
     }
 }
 enum Flow {
@@ -215,7 +226,7 @@ impl Session<'_> {
     /// The link's state, then the UI loop's messages (sent on `ports` when open): Stop when the
     /// loop quits.
     fn outgoing(&mut self, ports: Option<&Ports>) -> Flow {
-        let down = self.link.poll(self.tx).err();
+        let down = self.link.poll(self.tx);
         outgoing(self.rx, self.tx, ports, down.as_deref(), &mut self.seq)
     }
 }

@@ -4,6 +4,7 @@
 //! value of each bucket of ticks (min/max decimation), so a plot of any run length still shows
 //! every peak, in constant memory.
 
+use crate::columnar::ReadError;
 use crate::record::TickRecord;
 use std::path::Path;
 
@@ -261,12 +262,16 @@ impl Series {
 
     /// Reads the series back from a run's time series, CSV or Parquet (a file, an index or the
     /// run's directory: [`crate::columnar::open_timeseries`]).
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let (rows, _) = crate::columnar::open_timeseries(path).map_err(|e| e.to_string())?;
+    pub fn read(path: &Path) -> Result<Self, ReadError> {
+        let (rows, _) = crate::columnar::open_timeseries(path)?;
+        let fail = |message: String| ReadError {
+            path: path.to_path_buf(),
+            message,
+        };
         let mut rd = csv::Reader::from_reader(rows);
         let head: Vec<String> = rd
             .headers()
-            .map_err(|e| format!("{}: {e}", path.display()))?
+            .map_err(|e| fail(e.to_string()))?
             .iter()
             .map(str::to_string)
             .collect();
@@ -274,19 +279,18 @@ impl Series {
         let mut s = Series::default();
         let found: Vec<(usize, Column)> = COLUMNS.iter().filter_map(|(n, f, _)| idx(n).map(|i| (i, *f))).collect();
         for (line, rec) in rd.records().enumerate() {
-            let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+            let rec = rec.map_err(|e| fail(e.to_string()))?;
             for (i, f) in &found {
                 let cell = rec.get(*i).unwrap_or("");
                 if cell.is_empty() {
                     continue;
                 }
                 let v: f64 = cell.parse().map_err(|_| {
-                    format!(
-                        "{}:{}: column `{}`: `{cell}` is not a number",
-                        path.display(),
+                    fail(format!(
+                        "line {}: column `{}`: `{cell}` is not a number",
                         line + 2,
                         head[*i]
-                    )
+                    ))
                 })?;
                 f(&mut s).push(v);
             }

@@ -145,5 +145,5 @@ fn the_readers_of_a_run_read_its_parquet_log_as_its_csv() {
     let second = dp_sim::Series::read(&dir.path().join("timeseries-0002.parquet")).unwrap();
     assert_eq!((second.len(), second.t[0]), (500, 50.0));
     let bad = dp_sim::Series::read(&dir.path().join("missing")).unwrap_err();
-    assert!(bad.contains("missing"), "{bad}");
+    assert!(bad.path.ends_with("missing"), "{bad}");
 }
