@@ -35,7 +35,8 @@ pub struct StderrLog {
 
 impl StderrLog {
     /// Sends fd 2 to `path` (created or truncated). `keep`: leave the file when done (a run's
-    /// output directory); otherwise it is removed once its lines are on the real stderr.
+    /// output directory) unless it stayed empty; otherwise it is removed once its lines are on
+    /// the real stderr.
     pub fn start(path: &Path, keep: bool) -> Result<StderrLog> {
         let file = OpenOptions::new()
             .create(true)
@@ -92,7 +93,8 @@ impl Drop for StderrLog {
                 eprintln!("dp tui: (these lines are also in {})", self.path.display());
             }
         }
-        if !self.keep {
+        // An empty log is not worth a file, kept or not.
+        if !self.keep || text.is_empty() {
             let _ = std::fs::remove_file(&self.path);
         }
     }

@@ -59,5 +59,9 @@ fn main() {
     // stderr is the real one again: the log no longer grows.
     std::io::stderr().write_all(b"after the session\n").unwrap();
     assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+    // A session that logged nothing leaves no file, even where the log is kept.
+    let quiet = dir.path().join("quiet.log");
+    drop(StderrLog::start(&quiet, true).unwrap());
+    assert!(!quiet.exists(), "an empty session log was left behind");
     println!("session_log: stderr, background and UI-thread panics routed as documented");
 }
