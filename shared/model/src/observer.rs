@@ -16,9 +16,9 @@
 //! - K3, K4 literal or mass-scaled (K' = diag(M) K). Forward-Euler at the control step.
 
 use crate::env::flow_velocity_ned;
-use crate::math::{Mat3, Vec3, rot_yx_small, rot_z, small_sin_cos, ssa};
+use crate::math::{Mat3, Vec3, rot_yx_small, small_sin_cos, ssa};
 use crate::sensors::Measurement;
-use crate::wind::{WindLoadModel, relative_wind_velocity};
+use crate::wind::WindLoadModel;
 use dp_config::gains::{K5Form, ObserverGains, Scaling, TipCorrection, UnknownCode};
 use nalgebra::{SMatrix, SVector};
 
@@ -365,11 +365,17 @@ impl Observer {
     /// axes), eq. 24: τ_wind(V_rw, γ_rw) of eq. 5 for the measured wind (speed, from) relative
     /// to the estimated velocity ν̂ at the measured heading. Zero without a wind model.
     pub fn wind_load(&self, y: &Measurement) -> Vec3 {
+        self.wind_load_at(y, &Yaw(y.heading.sin_cos()))
+    }
+
+    /// [`Observer::wind_load`] with R(ψ) of the measured heading at hand (the step's own):
+    /// (u_rw, v_rw) = (u, v) − Rᵀ(ψ) v_w,NED (Fossen 2021, eq. 10.7), the same sums as
+    /// [`crate::wind::relative_wind_velocity`] with `rot_z` (v_w,NED has no down component).
+    fn wind_load_at(&self, y: &Measurement, r: &Yaw) -> Vec3 {
         match &self.wind {
             Some(w) => {
-                let wind_ned = flow_velocity_ned(y.wind_speed, y.wind_from);
-                let rw = relative_wind_velocity(&wind_ned, self.nu[0], self.nu[1], &rot_z(y.heading));
-                let t = w.load_relative(rw);
+                let wind = r.apply_t(&flow_velocity_ned(y.wind_speed, y.wind_from));
+                let t = w.load_relative((self.nu[0] - wind.x, self.nu[1] - wind.y));
                 Vec3::new(t[0], t[1], t[5])
             }
             None => Vec3::zeros(),
@@ -582,7 +588,7 @@ impl Observer {
         let xi_dot = aw_xi + k1_y;
         let eta_dot = r.apply(&self.nu) + k2_y;
         let bias_dot = -self.bias.component_mul(&mat.tb_inv) + k3_y;
-        let tau_wind = self.wind_load(y);
+        let tau_wind = self.wind_load_at(y, &r);
         let nu_dot =
             self.m_inv * (self.neg_d * self.nu + r.apply_t(&self.bias) + tau_ctl + tau_wind + r.apply_t(&k4_y) + crane);
         self.xi += xi_dot * dt;
