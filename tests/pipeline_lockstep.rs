@@ -142,3 +142,57 @@ fn run_with_other_gains_equals_simulate_with_them() {
         "the paper's gains changed nothing"
     );
 }
+
+/// A run whose vessel heels past its deck edge stops there in both runners with the same rows:
+/// `high_load` with a 140 m wire (70 m in the paper), whose roll becomes unstable at ≈ 600 t on
+/// the unlevelled hull (docs/reproduction.md). dp-plant does not publish the truth past the deck
+/// edge; `dp simulate` ends on the same tick.
+#[test]
+fn a_vessel_past_its_deck_edge_stops_both_runners_on_the_same_tick() {
+    let _serial = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = workspace().join("config");
+    let vessel = std::fs::read_to_string(cfg.join("vessels/s175.toml"))
+        .unwrap()
+        .replace("wire_length_m = 70.0", "wire_length_m = 140.0");
+    std::fs::write(tmp.path().join("s175_long_wire.toml"), vessel).unwrap();
+    let scenario = std::fs::read_to_string(cfg.join("scenarios/high_load.toml"))
+        .unwrap()
+        .replace("../vessels/s175.toml", "s175_long_wire.toml")
+        .replace("../gains/", &format!("{}/gains/", cfg.display()));
+    let path = tmp.path().join("long_wire.toml");
+    std::fs::write(&path, scenario).unwrap();
+    let out = |n: &str| tmp.path().join(n);
+    let args = |cmd: &'static str, o: &std::path::Path| {
+        vec![
+            cmd.to_string(),
+            path.display().to_string(),
+            "--out".into(),
+            o.display().to_string(),
+            "--no-plots".into(),
+        ]
+    };
+    let run = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        dp_cmd(&a).0
+    };
+    let sim = run(args("simulate", &out("sim")));
+    let name = unique("deck");
+    let mut a = args("run", &out("run"));
+    a.extend(["--name".to_string(), name.clone()]);
+    let piped = run(a);
+    for (what, o) in [("dp simulate", &sim), ("dp run", &piped)] {
+        assert!(!o.status.success(), "{what} ran on past the deck edge");
+        let err = stderr(o);
+        assert!(
+            err.contains("the vessel's roll reached") && err.contains("past the deck-edge immersion at 0.435 rad"),
+            "{what}: {err}"
+        );
+    }
+    assert_clean(&name);
+    // The roll diverges once the hook load passes ≈ 600 t: between 500 and 650 s.
+    let rows = assert_whole_rows(&out("sim"));
+    assert!((5000..6500).contains(&rows), "{rows} rows");
+    assert!(csv_bytes(&out("sim")) == csv_bytes(&out("run")), "the rows differ");
+    assert_eq!(metrics(&out("run"))["last_tick"], rows as u64 - 1);
+}

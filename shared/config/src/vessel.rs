@@ -21,6 +21,18 @@ pub struct Vessel {
     /// The ballast levelling system (none without this section).
     #[serde(default)]
     pub ballast: Option<Ballast>,
+    /// Hull particulars the data set does not carry (none: no deck-edge check).
+    #[serde(default)]
+    pub hull: Option<Hull>,
+}
+
+/// Hull particulars beyond the data set's. With them a run stops when the deck edge immerses
+/// (heel or trim past it): there the linear hydrostatics of eq. 1 no longer describe the vessel.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hull {
+    /// Moulded depth D, keel to the deck edge (m).
+    pub depth_m: f64,
 }
 
 /// Ballast levelling: water pumped between a fore and an aft tank (trim) and between a port and
@@ -363,6 +375,9 @@ impl Validate for Vessel {
             );
         }
         is.matrix_finite("propulsion.allocation", &p.allocation);
+        if let Some(h) = &self.hull {
+            is.positive("hull.depth_m", h.depth_m, "> 0 m (more than the data set's draught)");
+        }
         if let Some(b) = &self.ballast {
             is.positive("ballast.trim_lever_m", b.trim_lever_m, "> 0 m");
             is.positive("ballast.heel_lever_m", b.heel_lever_m, "> 0 m");

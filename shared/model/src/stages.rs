@@ -97,16 +97,92 @@ impl Design {
 pub struct PlantStage {
     pub plant: Plant,
     substeps: usize,
+    /// The heel and trim at which the deck edge immerses (no check without `[hull]`).
+    pub deck_edge: Option<DeckEdge>,
+}
+
+/// The heel and trim (rad) at which the deck edge immerses, for a wall-sided hull at even keel:
+/// atan((D − T) / (B/2)) and atan((D − T) / (L_pp/2)) with the depth D, draught T, beam B and
+/// length L_pp (m). Past them the linear hydrostatics g(η) = G η of eq. 1 (docs/model.md §2)
+/// no longer describe the vessel: a run stops there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeckEdge {
+    pub heel_rad: f64,
+    pub trim_rad: f64,
+}
+
+impl DeckEdge {
+    /// From the hull's depth and the data set's draught, beam and length (m); `None` unless
+    /// the depth exceeds the draught.
+    pub fn of(depth: f64, draught: f64, beam: f64, lpp: f64) -> Option<Self> {
+        let freeboard = depth - draught;
+        (freeboard > 0.0).then(|| Self {
+            heel_rad: (freeboard / (0.5 * beam)).atan(),
+            trim_rad: (freeboard / (0.5 * lpp)).atan(),
+        })
+    }
+
+    /// The first of roll and pitch in `eta` (η = [x, y, z, φ, θ, ψ]) past its limit.
+    pub fn immersed(&self, eta: &crate::Vec6) -> Option<Immersion> {
+        [("roll", eta[3], self.heel_rad), ("pitch", eta[4], self.trim_rad)]
+            .into_iter()
+            .find(|(_, angle, limit)| angle.abs() > *limit || angle.is_nan())
+            .map(|(what, angle, limit)| Immersion { what, angle, limit })
+    }
+}
+
+/// A roll or pitch past the deck-edge immersion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Immersion {
+    /// "roll" or "pitch".
+    pub what: &'static str,
+    /// The angle reached (rad).
+    pub angle: f64,
+    /// The deck-edge immersion angle (rad).
+    pub limit: f64,
+}
+
+impl std::fmt::Display for Immersion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the vessel's {} reached {:.3} rad ({:.1}°), past the deck-edge immersion at {:.3} rad ({:.1}°): \
+             the linear hydrostatics of eq. 1 no longer hold",
+            self.what,
+            self.angle,
+            self.angle.to_degrees(),
+            self.limit,
+            self.limit.to_degrees()
+        )
+    }
 }
 
 impl PlantStage {
     pub fn build(bundle: &ScenarioBundle, data: &VesselData, seed: u64) -> Result<Self, crate::ModelError> {
         let mut scenario = bundle.scenario.clone();
         scenario.seed = seed;
+        let h = &data.hydro;
+        let deck_edge = match &bundle.vessel.hull {
+            None => None,
+            Some(hull) => Some(DeckEdge::of(hull.depth_m, h.draught, h.beam, h.lpp).ok_or_else(|| {
+                crate::ModelError::Data(format!(
+                    "hull.depth_m: {} m must exceed the draught of {} ({} m)",
+                    hull.depth_m,
+                    h.file.display(),
+                    h.draught
+                ))
+            })?),
+        };
         Ok(Self {
             plant: Plant::new(&scenario, &bundle.vessel, data)?,
             substeps: scenario.rates.substeps(),
+            deck_edge,
         })
+    }
+
+    /// The deck-edge immersion of `truth` (this plant's output), if any.
+    pub fn immersed(&self, truth: &PlantOutput) -> Option<Immersion> {
+        self.deck_edge.and_then(|d| d.immersed(&truth.eta))
     }
 
     /// The truth at the current tick's time (advances nothing).
@@ -163,6 +239,8 @@ pub enum LoopError {
         why: Divergence,
         estimate: Box<[f64; 12]>,
     },
+    /// The truth of `tick` heels or trims past the deck edge ([`DeckEdge`]).
+    DeckEdge { tick: u64, t: f64, why: Immersion },
 }
 
 impl std::fmt::Display for LoopError {
@@ -181,6 +259,7 @@ impl std::fmt::Display for LoopError {
                 estimate[7],
                 estimate[8]
             ),
+            LoopError::DeckEdge { tick, t, why } => write!(f, "the run stops at tick {tick} (t = {t:.1} s): {why}"),
         }
     }
 }
@@ -320,5 +399,44 @@ impl ControllerStage {
         self.allocation
             .allocate(&command.tau, &mut demands[..self.allocation.len()]);
         Actuation { command, demands }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_s175_deck_edge_immerses_at_25_degrees_of_heel_and_4_of_trim() {
+        // D 15.4 m, T 9.5 m, B 25.4 m, L_pp 175 m: 5.9 m of freeboard over half the beam and
+        // half the length.
+        let d = DeckEdge::of(15.4, 9.5, 25.4, 175.0).unwrap();
+        assert!(
+            (d.heel_rad.to_degrees() - 24.92).abs() < 0.01,
+            "{}",
+            d.heel_rad.to_degrees()
+        );
+        assert!(
+            (d.trim_rad.to_degrees() - 3.86).abs() < 0.01,
+            "{}",
+            d.trim_rad.to_degrees()
+        );
+        let eta = |roll: f64, pitch: f64| crate::Vec6::new(3.0, -2.0, 0.5, roll, pitch, 1.0);
+        assert_eq!(d.immersed(&eta(0.43, 0.06)), None);
+        let heel = d.immersed(&eta(-0.44, 0.0)).unwrap();
+        assert_eq!((heel.what, heel.angle), ("roll", -0.44));
+        assert_eq!(d.immersed(&eta(0.0, 0.07)).unwrap().what, "pitch");
+        assert_eq!(
+            d.immersed(&eta(f64::NAN, 0.0)).unwrap().what,
+            "roll",
+            "a NaN state stops too"
+        );
+        let text = heel.to_string();
+        assert!(
+            text.contains("roll reached -0.440 rad") && text.contains("24.9°"),
+            "{text}"
+        );
+        // No freeboard, no deck edge to compute.
+        assert_eq!(DeckEdge::of(9.5, 9.5, 25.4, 175.0), None);
     }
 }

@@ -184,3 +184,25 @@ fn the_high_load_sway_oscillation_is_the_dp_sway_damping_and_the_roll_not_the_ob
     );
     assert!(y_gm < 0.3 && psi_gm < 0.01, "C44 × 3: {y_gm:.2} m, {psi_gm:.4} rad");
 }
+
+#[test]
+fn a_140_m_wire_heels_the_unlevelled_hull_past_its_deck_edge_and_the_run_stops_there() {
+    // The load's weight at the 79 m tip rolls the hull further as it heels (T h φ); the wire's
+    // pull back to the platform rights it (T h² φ / L). With L = 140 m the weight wins once
+    // T h (1 − h/L) passes C₄₄ (≈ 7 MN by that estimate): the roll diverges during the lift and
+    // the run stops at the deck edge (24.9° for the S-175's 15.4 m depth), not at the observer.
+    let mut b = common::scenario("high_load");
+    b.vessel.crane.wire_length_m = 140.0;
+    let d = data(&b);
+    let mut lp = ClosedLoop::new(&b, &d, b.scenario.seed).unwrap();
+    let limit = lp.plant.deck_edge.expect("the S-175 file gives its depth").heel_rad;
+    let stop = (0..18_000)
+        .find_map(|_| lp.tick().err())
+        .expect("the hull heels past its deck edge");
+    let dp_sim::closed_loop::LoopError::DeckEdge { t, why, .. } = stop else {
+        panic!("stopped otherwise: {stop}");
+    };
+    assert_eq!(why.what, "roll", "{why}");
+    assert!(why.angle.abs() > limit && why.angle.abs() < limit + 0.1, "{why}");
+    assert!((500.0..650.0).contains(&t), "stopped at {t} s");
+}

@@ -63,6 +63,17 @@ impl Stage for PlantRole {
         self.stage.advance(&ctl.body.demands);
         let step_ns = dp_msgs::monotonic_ns().saturating_sub(t0);
         cx.lat.record(LatencySource::PlantTick, step_ns);
-        Ok(Flow::Publish(Truth::new(k + 1, self.stage.output()).timed(step_ns)))
+        let truth = self.stage.output();
+        // Past the deck edge the model no longer holds: tick k + 1 is not published, so the
+        // rows end at tick k, as `dp simulate`'s do.
+        if let Some(why) = self.stage.immersed(&truth) {
+            let message = format!("the run stops at tick {} (t = {:.1} s): {why}", k + 1, truth.t);
+            return Ok(Flow::End {
+                output: None,
+                failed: Some(message.clone()),
+                message,
+            });
+        }
+        Ok(Flow::Publish(Truth::new(k + 1, truth).timed(step_ns)))
     }
 }

@@ -242,7 +242,7 @@ pub struct RunOutcome {
     pub seed: u64,
     pub wind_m_s: f64,
     pub passed: bool,
-    /// The criterion exceeded first ([`KEYS`]), or "observer diverged".
+    /// The criterion exceeded first ([`KEYS`]), "observer diverged" or "deck edge immersed".
     pub limited_by: Option<String>,
     /// When it was exceeded (s; none for the mean utilisation).
     pub exceeded_at_s: Option<f64>,
@@ -485,7 +485,8 @@ impl<'a> Study<'a> {
                 }
                 Err(e) => {
                     diverged = Some(match e {
-                        dp_model::stages::LoopError::Diverged { t, .. } => t,
+                        dp_model::stages::LoopError::Diverged { t, .. } => ("observer diverged", t),
+                        dp_model::stages::LoopError::DeckEdge { t, .. } => ("deck edge immersed", t),
                     });
                     break;
                 }
@@ -494,7 +495,7 @@ impl<'a> Study<'a> {
         let (values, exceeded) = judge.finish();
         let simulated_s = done as f64 / b.scenario.rates.control_hz;
         let (limited_by, exceeded_at_s) = match (diverged, exceeded) {
-            (Some(t), _) => (Some("observer diverged".to_string()), Some(t)),
+            (Some((why, t)), _) => (Some(why.to_string()), Some(t)),
             (None, Some((k, t))) => (Some(KEYS[k].to_string()), t),
             (None, None) => (None, None),
         };
