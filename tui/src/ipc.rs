@@ -144,16 +144,11 @@ impl LinkWatch {
         let link = self.link.as_ref()?;
         let now = link.state();
         if self.last.as_ref() != Some(&now) {
-            let _ = tx.send(match &now {
-                LinkState::Up(peer) => Action::Link {
-                    up: true,
-                    text: peer.clone(),
-                },
-                LinkState::Down(why) => Action::Link {
-                    up: false,
-                    text: why.clone(),
-                },
-            });
+            let (up, text) = match &now {
+                LinkState::Up(peer) => (true, peer.clone()),
+                LinkState::Down(why) => (false, why.clone()),
+            };
+            let _ = tx.send(Action::Link { up, text });
             self.last = Some(now.clone());
         }
         match now {

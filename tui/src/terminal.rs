@@ -59,11 +59,6 @@ impl StderrLog {
         })
     }
 
-    /// Where the lines go meanwhile.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     fn restore(&self) {
         // SAFETY: both descriptors are open; dup2 onto fd 2 only replaces what fd 2 points at.
         unsafe {

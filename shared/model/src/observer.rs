@@ -364,14 +364,10 @@ impl Observer {
     /// The wind load the observer's model takes as known (surge, sway (N), yaw (N m); body
     /// axes), eq. 24: τ_wind(V_rw, γ_rw) of eq. 5 for the measured wind (speed, from) relative
     /// to the estimated velocity ν̂ at the measured heading. Zero without a wind model.
-    pub fn wind_load(&self, y: &Measurement) -> Vec3 {
-        self.wind_load_at(y, &Yaw(y.heading.sin_cos()))
-    }
-
-    /// [`Observer::wind_load`] with R(ψ) of the measured heading at hand (the step's own):
-    /// (u_rw, v_rw) = (u, v) − Rᵀ(ψ) v_w,NED (Fossen 2021, eq. 10.7), the same sums as
-    /// [`crate::wind::relative_wind_velocity`] with `rot_z` (v_w,NED has no down component).
-    fn wind_load_at(&self, y: &Measurement, r: &Yaw) -> Vec3 {
+    /// `r`: R(ψ) of the measured heading (the step's own); (u_rw, v_rw) = (u, v) − Rᵀ(ψ) v_w,NED
+    /// (Fossen 2021, eq. 10.7), the same sums as [`crate::wind::relative_wind_velocity`] with
+    /// `rot_z` (v_w,NED has no down component).
+    fn wind_load(&self, y: &Measurement, r: &Yaw) -> Vec3 {
         match &self.wind {
             Some(w) => {
                 let wind = r.apply_t(&flow_velocity_ned(y.wind_speed, y.wind_from));
@@ -588,7 +584,7 @@ impl Observer {
         let xi_dot = aw_xi + k1_y;
         let eta_dot = r.apply(&self.nu) + k2_y;
         let bias_dot = -self.bias.component_mul(&mat.tb_inv) + k3_y;
-        let tau_wind = self.wind_load_at(y, &r);
+        let tau_wind = self.wind_load(y, &r);
         let nu_dot =
             self.m_inv * (self.neg_d * self.nu + r.apply_t(&self.bias) + tau_ctl + tau_wind + r.apply_t(&k4_y) + crane);
         self.xi += xi_dot * dt;

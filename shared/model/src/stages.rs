@@ -180,9 +180,13 @@ impl PlantStage {
         })
     }
 
-    /// The deck-edge immersion of `truth` (this plant's output), if any.
-    pub fn immersed(&self, truth: &PlantOutput) -> Option<Immersion> {
-        self.deck_edge.and_then(|d| d.immersed(&truth.eta))
+    /// `truth` (this plant's output at `tick`) against the deck edge: the error that ends the
+    /// run past it.
+    pub fn check(&self, tick: u64, truth: &PlantOutput) -> Result<(), LoopError> {
+        match self.deck_edge.and_then(|d| d.immersed(&truth.eta)) {
+            Some(why) => Err(LoopError::DeckEdge { tick, t: truth.t, why }),
+            None => Ok(()),
+        }
     }
 
     /// The truth at the current tick's time (advances nothing).

@@ -57,13 +57,7 @@ impl ClosedLoop {
     /// One control tick: returns the row of tick k and advances the plant to tick k + 1.
     pub fn tick(&mut self) -> Result<TickRecord, LoopError> {
         let truth = self.plant.output();
-        if let Some(why) = self.plant.immersed(&truth) {
-            return Err(LoopError::DeckEdge {
-                tick: self.tick,
-                t: truth.t,
-                why,
-            });
-        }
+        self.plant.check(self.tick, &truth)?;
         let meas = self.sensors.step(&truth);
         let est = match self.observer.as_mut() {
             Some(o) => Some(o.step(&meas, &self.last_tau, self.tick, truth.t)?),

@@ -66,8 +66,8 @@ impl Stage for PlantRole {
         let truth = self.stage.output();
         // Past the deck edge the model no longer holds: tick k + 1 is not published, so the
         // rows end at tick k, as `dp simulate`'s do.
-        if let Some(why) = self.stage.immersed(&truth) {
-            let message = format!("the run stops at tick {} (t = {:.1} s): {why}", k + 1, truth.t);
+        if let Err(stop) = self.stage.check(k + 1, &truth) {
+            let message = stop.to_string();
             return Ok(Flow::End {
                 output: None,
                 failed: Some(message.clone()),

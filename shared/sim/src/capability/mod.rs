@@ -466,7 +466,7 @@ impl<'a> Study<'a> {
             lost,
         );
         let ticks = (spec.timeline.duration_s * b.scenario.rates.control_hz).round() as u64;
-        let mut diverged = None;
+        let mut stopped = None;
         let mut done = 0;
         let every = (b.scenario.rates.control_hz.round() as u64).max(1);
         let sp = b.scenario.controller.setpoint;
@@ -484,7 +484,7 @@ impl<'a> Study<'a> {
                     }
                 }
                 Err(e) => {
-                    diverged = Some(match e {
+                    stopped = Some(match e {
                         dp_model::stages::LoopError::Diverged { t, .. } => ("observer diverged", t),
                         dp_model::stages::LoopError::DeckEdge { t, .. } => ("deck edge immersed", t),
                     });
@@ -494,7 +494,7 @@ impl<'a> Study<'a> {
         }
         let (values, exceeded) = judge.finish();
         let simulated_s = done as f64 / b.scenario.rates.control_hz;
-        let (limited_by, exceeded_at_s) = match (diverged, exceeded) {
+        let (limited_by, exceeded_at_s) = match (stopped, exceeded) {
             (Some((why, t)), _) => (Some(why.to_string()), Some(t)),
             (None, Some((k, t))) => (Some(KEYS[k].to_string()), t),
             (None, None) => (None, None),
